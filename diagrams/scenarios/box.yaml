@@ -1,0 +1,28 @@
+# Rigid box (flat plate, 30 x 10 cm) held near one end by the planar gantry,
+# seen from 1 m above by a 640x480, 60 deg camera looking straight down
+# (the paper's numerical simulation, Sect. 5). Paper defaults for the servo.
+name: box
+robot: gantry
+object:
+  shape: box
+  length: 0.30
+  width: 0.10
+  thickness: 0.02
+  mass: 0.5
+  grasp_point: [-0.12, 0.0]
+camera:
+  width: 640
+  height: 480
+  horizontal_fov_deg: 60.0
+  position: [0.1, 0.0, 1.0]
+  target: [0.1, 0.0, 0.0]
+servo:
+  num_samples: 50
+  window_size: 5
+  num_features: 3
+  gain: 0.01
+  local_target_threshold: 0.8
+  tikhonov: 0.01
+  estimate: inverse
+initial_pose: [0.0, 0.0, 0.0]
+time_step: 0.001

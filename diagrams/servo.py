@@ -1,0 +1,158 @@
+"""The servo subdiagram: PCA feature -> interaction matrix estimator -> controller.
+
+Any plant or sensor, simulated or real, plugs into the same three ports::
+
+    contour ------------> [PcaFeature] --s, S, U, c_bar, c_i--> [ServoController] --> pose_command
+    target_contour ------------------------------------------->        ^
+                          [InteractionMatrixEstimator] --G_i-----------'
+              pose_command (or measured pose) --> pose
+
+All stages sample at the same servo period (default one 30 fps camera frame),
+at the same instants, so the contour window and the pose window stay paired.
+"""
+
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from systems.interaction_matrix_estimator import ESTIMATES, METHODS, InteractionMatrixEstimator
+from systems.pca_feature import PcaFeature
+from systems.servo_controller import ServoController
+
+#: ``--method`` names of the servo variants built from the PCA feature.
+SERVO_METHODS = {
+    "pca-inverse": ("receding_horizon", "inverse"),  # eq. one-step-ctrl-inv
+    "pca-direct": ("receding_horizon", "direct"),  # eq. one-step-ctrl
+}
+
+
+@dataclass
+class ServoConfig:
+    """Parameters of the servo (paper defaults, Sect. 6 'Experiments')."""
+
+    num_samples: int = 50  # K, contour samples
+    window_size: int = 5  # M, receding window (and number of initial motions)
+    num_features: int = 3  # k = n
+    gain: float = 0.01  # alpha
+    local_target_threshold: float = 0.8  # epsilon of Algorithm 1
+    local_target_eta_max: int = 1000  # cap on eta in Algorithm 1 (not in the paper)
+    tikhonov: float = 0.01  # lambda
+    estimator: str = "receding_horizon"  # or "broyden"
+    estimate: str = "inverse"  # "inverse": eq. intMatInvEst; "direct": eq. intMatEst
+    broyden_gain: float = 0.5  # beta, Broyden mode only
+    period: float = 1.0 / 30.0  # servo period, seconds (one camera frame at 30 fps)
+    init_translation_fraction: float = 0.05  # initial motions: +- this x object length
+    init_rotation_deg: float = 5.0  # initial motions: +- this, degrees
+    ase_threshold: float = 1.0  # pixels, termination
+    hold_on_convergence: bool = True  # hold the pose once the termination is met
+
+    def validate(self) -> None:
+        """Raise ValueError with a readable message for an impossible configuration."""
+        checks = [
+            (self.num_samples >= 3, f"num_samples K must be >= 3, got {self.num_samples}"),
+            (self.window_size >= 1, f"window_size M must be >= 1, got {self.window_size}"),
+            (1 <= self.num_features <= 2 * self.num_samples,
+             f"num_features k must be in [1, 2K], got {self.num_features}"),
+            (self.gain > 0, f"gain alpha must be > 0, got {self.gain}"),
+            (0 <= self.local_target_threshold <= 1,
+             f"local_target_threshold epsilon must be in [0, 1], got "
+             f"{self.local_target_threshold}"),
+            (self.tikhonov >= 0, f"tikhonov lambda must be >= 0, got {self.tikhonov}"),
+            (self.estimator in METHODS, f"estimator must be one of {METHODS}"),
+            (self.estimate in ESTIMATES, f"estimate must be one of {ESTIMATES}"),
+            (0 <= self.broyden_gain <= 1, f"broyden_gain must be in [0, 1]"),
+            (self.period > 0, f"period must be > 0 s, got {self.period}"),
+            (self.init_translation_fraction >= 0 and self.init_rotation_deg >= 0,
+             "initial motion amplitudes must be >= 0"),
+            (self.ase_threshold > 0, "ase_threshold must be > 0 pixels"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"invalid servo configuration: {message}")
+
+    def with_method(self, method: str) -> "ServoConfig":
+        """A copy configured for one of ``SERVO_METHODS``."""
+        if method not in SERVO_METHODS:
+            raise ValueError(f"unknown method {method!r}; choose from {sorted(SERVO_METHODS)}")
+        estimator, estimate = SERVO_METHODS[method]
+        return ServoConfig(**{**self.__dict__, "estimator": estimator, "estimate": estimate})
+
+
+def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(0, 0, 0),
+                       seed: int = 0, measured_pose_input: bool = False) -> Diagram:
+    """Build the servo subdiagram.
+
+    .. pydrake_system::
+
+        name: ContourServo
+        input_ports:
+        - contour
+        - target_contour
+        - pose (only if measured_pose_input)
+        output_ports:
+        - pose_command
+        - status
+        - ase
+        - feature
+        - local_target
+        - explained_variance
+        - interaction_matrix
+
+    Args:
+        config: servo parameters.
+        object_length: characteristic length of the object (m), which scales the
+            initial random motions (paper: +- 5 % of it).
+        initial_pose: planar pose r_0 (x, y, theta) the robot starts at.
+        seed: seed of the initial random motions.
+        measured_pose_input: if True, the estimator's pose window is fed from a
+            ``pose`` input port (the measured end-effector pose); otherwise from
+            the commanded pose, as the paper assumes (r_{i+1} = r_i + dr_i).
+    """
+    config.validate()
+    if not object_length > 0:
+        raise ValueError(f"object length must be > 0 m, got {object_length}")
+    builder = DiagramBuilder()
+    common = dict(window_size=config.window_size, num_features=config.num_features,
+                  period=config.period)
+    pca = builder.AddNamedSystem("pca_feature", PcaFeature(num_samples=config.num_samples,
+                                                           **common))
+    estimator = builder.AddNamedSystem("interaction_matrix_estimator", InteractionMatrixEstimator(
+        num_dof=3, method=config.estimator, estimate=config.estimate,
+        tikhonov=config.tikhonov, broyden_gain=config.broyden_gain, **common))
+    controller = builder.AddNamedSystem("servo_controller", ServoController(
+        num_samples=config.num_samples, gain=config.gain,
+        epsilon=config.local_target_threshold, eta_max=config.local_target_eta_max,
+        ase_threshold=config.ase_threshold, hold_on_convergence=config.hold_on_convergence,
+        initial_pose=initial_pose,
+        translation_amplitude=config.init_translation_fraction * object_length,
+        rotation_amplitude=np.radians(config.init_rotation_deg), seed=seed, **common))
+
+    builder.Connect(pca.get_projected_window_output_port(),
+                    estimator.get_projected_window_input_port())
+    builder.Connect(pca.get_feature_output_port(), controller.get_feature_input_port())
+    builder.Connect(pca.get_basis_output_port(), controller.get_basis_input_port())
+    builder.Connect(pca.get_mean_contour_output_port(), controller.get_mean_contour_input_port())
+    builder.Connect(pca.get_latest_contour_output_port(),
+                    controller.get_latest_contour_input_port())
+    builder.Connect(estimator.get_interaction_matrix_inverse_output_port(),
+                    controller.get_interaction_matrix_inverse_input_port())
+    if measured_pose_input:
+        builder.ExportInput(estimator.get_pose_input_port(), "pose")
+    else:
+        builder.Connect(controller.get_pose_command_output_port(),
+                        estimator.get_pose_input_port())
+
+    builder.ExportInput(pca.get_contour_input_port(), "contour")
+    builder.ExportInput(controller.get_target_contour_input_port(), "target_contour")
+    builder.ExportOutput(controller.get_pose_command_output_port(), "pose_command")
+    builder.ExportOutput(controller.get_status_output_port(), "status")
+    builder.ExportOutput(controller.get_ase_output_port(), "ase")
+    builder.ExportOutput(pca.get_feature_output_port(), "feature")
+    builder.ExportOutput(controller.get_local_target_output_port(), "local_target")
+    builder.ExportOutput(pca.get_explained_variance_output_port(), "explained_variance")
+    builder.ExportOutput(estimator.get_interaction_matrix_output_port(), "interaction_matrix")
+    diagram = builder.Build()
+    diagram.set_name("contour_servo")
+    return diagram

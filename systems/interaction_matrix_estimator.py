@@ -1,0 +1,217 @@
+"""Online estimation of the interaction matrix L_i (paper Sect. 4.3, 4.4, 5).
+
+Model: ``delta_s = L delta_r`` (eq. 7), ``L`` is k x n (features x DoF).
+From the window of poses ``R_i = [r_{i-M} ... r_i]`` (kept here) and the
+projected window ``S_i = [s_{i-M} ... s_i]`` (from the PCA feature, expressed in
+the *current* basis U_i, recomputed every period) we form the consecutive
+differences ``Delta_R_i`` (n x M) and ``Delta_S_i`` (k x M) and estimate
+
+* ``direct``:  L_hat   = dS dR^T (dR dR^T + lambda I)^-1          eq. (intMatEst)
+* ``inverse``: L_hat_+ = dR dS^T (dS dS^T + lambda I)^-1          eq. (intMatInvEst)
+
+The other matrix of each pair is the Moore-Penrose pseudo-inverse, so both
+output ports are always consistent with the chosen estimate, and the controller
+uses ``interaction_matrix_inverse`` for either control law (eq. one-step-ctrl
+uses pinv(L_hat), eq. one-step-ctrl-inv uses L_hat_+).
+
+Index convention: the paper writes Delta_R_i = [dr_{i-M+1} ... dr_i], but dr_i is
+the motion commanded *after* c_i is seen. The faithful reading pairs each column
+of Delta_S_i (s_{j+1} - s_j, consecutive columns of S_i) with the motion that
+produced it, r_{j+1} - r_j; this is what storing the poses gives.
+
+Broyden mode (Sect. 5, "Comparison with the Broyden update law"): once the
+window is full for the first time, the estimate is initialised by the receding
+horizon formula, then only updated by
+``J_i = J_{i-1} + beta (dy - J_{i-1} dx) dx^T / (dx^T dx)`` with the latest
+difference pair (dx, dy) = (dr, ds) for ``direct`` and (ds, dr) for
+``inverse`` (the paper's formula has L_hat_i on both sides: a typo). The latest
+ds is taken in the current basis, as the paper does; that is precisely why
+Broyden degrades here (basis changes accumulate in the estimate).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from systems._framework import object_cache_producer
+
+METHODS = ("receding_horizon", "broyden")
+ESTIMATES = ("direct", "inverse")
+
+
+def tikhonov_least_squares(dY: np.ndarray, dX: np.ndarray, tikhonov: float) -> np.ndarray:
+    """The J minimising ||dY - J dX||^2 + lambda ||J||^2: dY dX^T (dX dX^T + lambda I)^-1.
+
+    With ``tikhonov == 0`` the minimum-norm least-squares solution dY pinv(dX) is
+    returned, which is the lambda -> 0 limit and is defined for rank-deficient dX.
+    """
+    if tikhonov < 0:
+        raise ValueError(f"the Tikhonov factor must be >= 0, got {tikhonov}")
+    if dX.shape[1] != dY.shape[1]:
+        raise ValueError("dX and dY need the same number of columns (one per motion)")
+    if dX.shape[1] == 0:
+        return np.zeros((dY.shape[0], dX.shape[0]))
+    if tikhonov == 0.0:
+        return dY @ np.linalg.pinv(dX)
+    gram = dX @ dX.T + tikhonov * np.eye(dX.shape[0])
+    # gram is symmetric positive definite: solve gram J^T = dX dY^T.
+    return np.linalg.solve(gram, dX @ dY.T).T
+
+
+def estimate_interaction_matrix(dS: np.ndarray, dR: np.ndarray, tikhonov: float) -> np.ndarray:
+    """L_hat (k x n) of eq. (intMatEst)."""
+    return tikhonov_least_squares(dS, dR, tikhonov)
+
+
+def estimate_inverse_interaction_matrix(dS: np.ndarray, dR: np.ndarray,
+                                        tikhonov: float) -> np.ndarray:
+    """L_hat_+ (n x k) of eq. (intMatInvEst)."""
+    return tikhonov_least_squares(dR, dS, tikhonov)
+
+
+def broyden_update(J: np.ndarray, dx: np.ndarray, dy: np.ndarray, gain: float) -> np.ndarray:
+    """One Broyden step of J (dy ~ J dx); J unchanged when dx is (numerically) zero."""
+    norm2 = float(dx @ dx)
+    if norm2 <= 1e-300:
+        return J
+    return J + gain * np.outer(dy - J @ dx, dx) / norm2
+
+
+class InteractionMatrixEstimator(LeafSystem):
+    """Receding-horizon (or Broyden) estimate of the interaction matrix L_i.
+
+    .. pydrake_system::
+
+        name: InteractionMatrixEstimator
+        input_ports:
+        - projected_window
+        - pose
+        output_ports:
+        - interaction_matrix
+        - interaction_matrix_inverse
+
+    ``projected_window`` is S_i from ``PcaFeature`` (k x (M+1), column-major,
+    oldest first). ``pose`` is the end-effector planar pose r (n), commanded or
+    measured; it is appended to the pose window every ``period`` at the same
+    instants the PCA feature samples the contour, so the two windows stay paired.
+    Outputs are L_hat (k x n) and L_hat_+ (n x k), column-major, recomputed from
+    the current S_i each period (direct feedthrough from ``projected_window``
+    only). With fewer than two samples both are zero.
+    """
+
+    def __init__(self, num_features: int = 3, num_dof: int = 3, window_size: int = 5,
+                 method: str = "receding_horizon", estimate: str = "inverse",
+                 tikhonov: float = 0.01, broyden_gain: float = 0.5,
+                 period: float = 1.0 / 30.0, offset: float = 0.0):
+        super().__init__()
+        if method not in METHODS:
+            raise ValueError(f"estimator method must be one of {METHODS}, got {method!r}")
+        if estimate not in ESTIMATES:
+            raise ValueError(f"estimate must be one of {ESTIMATES}, got {estimate!r}")
+        if tikhonov < 0:
+            raise ValueError(f"the Tikhonov factor lambda must be >= 0, got {tikhonov}")
+        if not 0.0 <= broyden_gain <= 1.0:
+            raise ValueError(f"the Broyden gain beta must be in [0, 1], got {broyden_gain}")
+        if window_size < 1 or num_features < 1 or num_dof < 1:
+            raise ValueError("the estimator needs M >= 1, k >= 1 and n >= 1")
+        self._k, self._n, self._M = num_features, num_dof, window_size
+        self._method, self._estimate = method, estimate
+        self._tikhonov, self._gain = tikhonov, broyden_gain
+        n_cols = window_size + 1
+
+        self._projected_window_port = self.DeclareVectorInputPort(
+            "projected_window", num_features * n_cols)
+        self._pose_port = self.DeclareVectorInputPort("pose", num_dof)
+        self._poses_state = self.DeclareDiscreteState(num_dof * n_cols)
+        self._count_state = self.DeclareDiscreteState(1)
+        # Broyden memory: the estimated matrix (direct k x n or inverse n x k) and
+        # whether it has been initialised.
+        self._broyden_state = self.DeclareDiscreteState(num_features * num_dof)
+        self._broyden_ready_state = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+
+        tickets = {self.discrete_state_ticket(s) for s in (
+            self._poses_state, self._count_state, self._broyden_state,
+            self._broyden_ready_state)}
+        tickets.add(self._projected_window_port.ticket())
+        self._estimate_cache = self.DeclareCacheEntry(
+            "interaction matrix estimate", object_cache_producer(self._calc_estimate), tickets)
+        cache = {self._estimate_cache.ticket()}
+        self._matrix_port = self.DeclareVectorOutputPort(
+            "interaction_matrix", num_features * num_dof,
+            lambda c, o: o.SetFromVector(self.estimate(c)[0].ravel(order="F")), cache)
+        self._inverse_port = self.DeclareVectorOutputPort(
+            "interaction_matrix_inverse", num_features * num_dof,
+            lambda c, o: o.SetFromVector(self.estimate(c)[1].ravel(order="F")), cache)
+
+    def get_projected_window_input_port(self):
+        return self._projected_window_port
+
+    def get_pose_input_port(self):
+        return self._pose_port
+
+    def get_interaction_matrix_output_port(self):
+        return self._matrix_port
+
+    def get_interaction_matrix_inverse_output_port(self):
+        return self._inverse_port
+
+    def estimate(self, context) -> tuple[np.ndarray, np.ndarray]:
+        """(L_hat, L_hat_+) for this context."""
+        return self._estimate_cache.Eval(context)
+
+    def pose_window(self, context) -> np.ndarray:
+        """The filled part of R_i (n x count), oldest first."""
+        count = int(context.get_discrete_state(self._count_state).get_value()[0])
+        flat = context.get_discrete_state(self._poses_state).get_value()
+        return flat.reshape(self._M + 1, self._n).T[:, self._M + 1 - count:]
+
+    def _differences(self, context) -> tuple[np.ndarray, np.ndarray]:
+        R = self.pose_window(context)
+        count = R.shape[1]
+        S = np.asarray(self._projected_window_port.Eval(context)).reshape(
+            self._k, self._M + 1, order="F")[:, self._M + 1 - count:]
+        return np.diff(S, axis=1), np.diff(R, axis=1)
+
+    def _receding_horizon(self, dS, dR) -> np.ndarray:
+        """The chosen estimate (direct L_hat or inverse L_hat_+) from the window."""
+        if self._estimate == "direct":
+            return estimate_interaction_matrix(dS, dR, self._tikhonov)
+        return estimate_inverse_interaction_matrix(dS, dR, self._tikhonov)
+
+    def _calc_estimate(self, context, value):
+        dS, dR = self._differences(context)
+        shape = (self._k, self._n) if self._estimate == "direct" else (self._n, self._k)
+        ready = context.get_discrete_state(self._broyden_ready_state).get_value()[0] > 0.5
+        if self._method == "broyden" and ready and dS.shape[1] > 0:
+            previous = context.get_discrete_state(self._broyden_state).get_value().reshape(
+                shape, order="F")
+            dx, dy = (dR[:, -1], dS[:, -1]) if self._estimate == "direct" else (
+                dS[:, -1], dR[:, -1])
+            J = broyden_update(previous, dx, dy, self._gain)
+        else:
+            J = self._receding_horizon(dS, dR)
+        J_pinv = np.linalg.pinv(J)
+        value.set_value((J, J_pinv) if self._estimate == "direct" else (J_pinv, J))
+
+    def _sample(self, context, discrete_state):
+        pose = np.asarray(self._pose_port.Eval(context), dtype=float)
+        if not np.all(np.isfinite(pose)):
+            raise ValueError("the end-effector pose input of the estimator is NaN or infinite")
+        count = int(context.get_discrete_state(self._count_state).get_value()[0])
+        if self._method == "broyden":
+            # Latch the estimate of the period that ends now; it becomes J_{i-1}.
+            L, L_inv = self.estimate(context)
+            J = L if self._estimate == "direct" else L_inv
+            discrete_state.get_mutable_vector(self._broyden_state).SetFromVector(
+                J.ravel(order="F"))
+            if count == self._M + 1:
+                discrete_state.get_mutable_vector(self._broyden_ready_state).SetFromVector([1.0])
+        rows = context.get_discrete_state(self._poses_state).get_value().reshape(
+            self._M + 1, self._n)
+        discrete_state.get_mutable_vector(self._poses_state).SetFromVector(
+            np.vstack([rows[1:], pose[None, :]]).ravel())
+        discrete_state.get_mutable_vector(self._count_state).SetFromVector(
+            [min(count + 1, self._M + 1)])
+

@@ -1,0 +1,248 @@
+"""PCA feature of a receding window of contours (paper Sect. 4.1 and 4.4).
+
+At servo iteration i the window ``Gamma_i = [c_{i-M} ... c_i]`` holds the M+1
+latest contours (eq. 12). Its mean ``c_bar_i`` and the eigenvectors ``U_i`` of
+``C = Gamma_bar Gamma_bar^T`` (eqs. 3-4) give the feature
+``s_i = U_i(k)^T (c_i - c_bar_i)`` (eq. 5), the projected window
+``S_i = U_i(k)^T Gamma_bar_i`` (eq. 13) and the explained variance
+``Upsilon(k)`` (eq. 6).
+
+Choices where the paper leaves room (documented and tested):
+
+* ``U_i`` is computed as the left singular vectors of ``Gamma_bar_i`` itself
+  (same eigenvectors as an SVD of C, far cheaper: 2K x (M+1) instead of
+  2K x 2K). ``U_i`` is returned *full* (2K x 2K), because the local target
+  (Algorithm 1) projects onto all 2K directions.
+* Eigenvectors have an arbitrary sign. We fix it deterministically: in every
+  column, the entry of largest magnitude is made positive. Nothing in the
+  receding-horizon method depends on this (all quantities of one iteration use
+  the same basis), but it makes features reproducible and less jumpy.
+* The 2K - M directions beyond the window's rank span the null space of the
+  data; their basis is whatever LAPACK returns (deterministic for given data).
+* While the window is still filling (initialisation), the PCA uses the contours
+  sampled so far; unfilled columns of ``S_i`` are zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from systems._framework import object_cache_producer
+
+
+@dataclass(frozen=True)
+class Subspace:
+    """Result of the PCA of one window: mean contour, full basis, eigenvalues."""
+
+    mean: np.ndarray  # (2K,) c_bar
+    basis: np.ndarray  # (2K, 2K) U, columns sorted by decreasing eigenvalue
+    eigenvalues: np.ndarray  # (2K,) sigma_j of eq. (6), decreasing, >= 0
+
+
+def pca_subspace(window: np.ndarray) -> Subspace:
+    """PCA of a window of contours ``Gamma`` (2K x m, one contour per column)."""
+    window = np.asarray(window, dtype=float)
+    if window.ndim != 2 or window.shape[1] < 1:
+        raise ValueError(f"the window must be a 2K x m matrix with m >= 1, got {window.shape}")
+    if not np.all(np.isfinite(window)):
+        raise ValueError("the contour window contains NaN or infinite values")
+    mean = window.mean(axis=1)
+    centered = window - mean[:, None]
+    basis, singular_values, _ = np.linalg.svd(centered, full_matrices=True)
+    eigenvalues = np.zeros(window.shape[0])
+    eigenvalues[: singular_values.size] = singular_values**2
+    # Deterministic sign: the largest-magnitude entry of each column is positive.
+    pivots = np.argmax(np.abs(basis), axis=0)
+    signs = np.sign(basis[pivots, np.arange(basis.shape[1])])
+    signs[signs == 0] = 1.0
+    return Subspace(mean, basis * signs, eigenvalues)
+
+
+def explained_variance(eigenvalues: np.ndarray, k: int) -> float:
+    """Upsilon(k) of eq. (6); 0 when the window holds no variance at all."""
+    total = float(np.sum(eigenvalues))
+    if total <= 0.0:
+        return 0.0
+    return float(np.sum(eigenvalues[:k]) / total)
+
+
+def project(subspace: Subspace, contours: np.ndarray, k: int) -> np.ndarray:
+    """Features ``U(k)^T (c - c_bar)`` of one contour (2K,) or of columns (2K, m)."""
+    centered = contours - (subspace.mean if contours.ndim == 1 else subspace.mean[:, None])
+    return subspace.basis[:, :k].T @ centered
+
+
+def check_contour(contour: np.ndarray, num_samples: int) -> None:
+    """Raise a researcher-readable error if ``contour`` is not a usable c (2K,)."""
+    if contour.shape != (2 * num_samples,):
+        raise ValueError(
+            f"contour must have 2K = {2 * num_samples} entries [u1, v1, ..., uK, vK], "
+            f"got shape {contour.shape}")
+    if not np.all(np.isfinite(contour)):
+        raise ValueError(
+            "contour contains NaN or infinite pixel coordinates: the sensor lost the object. "
+            "The servo needs a complete contour of K points every servo period.")
+
+
+class PcaFeature(LeafSystem):
+    """Receding-window PCA feature s_i of the sampled contour.
+
+    .. pydrake_system::
+
+        name: PcaFeature
+        input_ports:
+        - contour
+        output_ports:
+        - feature
+        - projected_window
+        - basis
+        - mean_contour
+        - latest_contour
+        - explained_variance
+        - window_count
+
+    Every ``period`` seconds (offset ``offset``) the contour input is appended
+    to the window of the M+1 latest contours, kept in the Context's discrete
+    state. All outputs depend only on that state (no direct feedthrough), so
+    they hold the PCA of ``Gamma_i`` for the whole servo period after sample i.
+
+    Outputs: ``feature`` s_i (k); ``projected_window`` S_i (k x (M+1),
+    column-major, oldest column first); ``basis`` U_i (2K x 2K, column-major);
+    ``mean_contour`` c_bar_i (2K); ``latest_contour`` c_i (2K, NaN before the
+    first sample);
+    ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``window_count``
+    number of contours in the window (0 ... M+1).
+    """
+
+    def __init__(self, num_samples: int = 50, window_size: int = 5, num_features: int = 3,
+                 period: float = 1.0 / 30.0, offset: float = 0.0):
+        super().__init__()
+        if num_samples < 2 or window_size < 1 or num_features < 1:
+            raise ValueError("PcaFeature needs K >= 2, M >= 1 and k >= 1")
+        if num_features > 2 * num_samples:
+            raise ValueError(f"k = {num_features} features exceed the contour size 2K")
+        if period <= 0:
+            raise ValueError(f"servo period must be positive, got {period}")
+        self._K, self._M, self._k = num_samples, window_size, num_features
+        n_coords, n_cols = 2 * num_samples, window_size + 1
+
+        self._contour_port = self.DeclareVectorInputPort("contour", n_coords)
+        self._window_state = self.DeclareDiscreteState(n_coords * n_cols)
+        self._count_state = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+
+        state_tickets = {self.discrete_state_ticket(self._window_state),
+                         self.discrete_state_ticket(self._count_state)}
+        self._subspace_cache = self.DeclareCacheEntry(
+            "window PCA", object_cache_producer(self._calc_subspace), state_tickets)
+        cache_ticket = {self._subspace_cache.ticket()}
+        self._feature_port = self.DeclareVectorOutputPort(
+            "feature", num_features, self._calc_feature, cache_ticket | state_tickets)
+        self._projected_window_port = self.DeclareVectorOutputPort(
+            "projected_window", num_features * n_cols, self._calc_projected_window,
+            cache_ticket | state_tickets)
+        self._basis_port = self.DeclareVectorOutputPort(
+            "basis", n_coords * n_coords, self._calc_basis, cache_ticket)
+        self._mean_port = self.DeclareVectorOutputPort(
+            "mean_contour", n_coords, self._calc_mean, cache_ticket)
+        self._latest_port = self.DeclareVectorOutputPort(
+            "latest_contour", n_coords, self._calc_latest, state_tickets)
+        self._explained_variance_port = self.DeclareVectorOutputPort(
+            "explained_variance", num_features, self._calc_explained_variance, cache_ticket)
+        self._count_port = self.DeclareVectorOutputPort(
+            "window_count", 1, self._calc_count, state_tickets)
+
+    # Port accessors (handles kept for diagram wiring).
+    def get_contour_input_port(self):
+        return self._contour_port
+
+    def get_feature_output_port(self):
+        return self._feature_port
+
+    def get_projected_window_output_port(self):
+        return self._projected_window_port
+
+    def get_basis_output_port(self):
+        return self._basis_port
+
+    def get_mean_contour_output_port(self):
+        return self._mean_port
+
+    def get_latest_contour_output_port(self):
+        return self._latest_port
+
+    def get_explained_variance_output_port(self):
+        return self._explained_variance_port
+
+    def get_window_count_output_port(self):
+        return self._count_port
+
+    # Context access.
+    def window(self, context) -> np.ndarray:
+        """The filled part of Gamma_i (2K x count), oldest contour first."""
+        count = self.window_count(context)
+        flat = context.get_discrete_state(self._window_state).get_value()
+        columns = flat.reshape(self._M + 1, 2 * self._K).T
+        return columns[:, self._M + 1 - count:]
+
+    def window_count(self, context) -> int:
+        return int(context.get_discrete_state(self._count_state).get_value()[0])
+
+    def subspace(self, context) -> Subspace:
+        return self._subspace_cache.Eval(context)
+
+    # Event and calc callbacks.
+    def _sample(self, context, discrete_state):
+        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
+        check_contour(contour, self._K)
+        flat = context.get_discrete_state(self._window_state).get_value()
+        rows = flat.reshape(self._M + 1, 2 * self._K)
+        shifted = np.vstack([rows[1:], contour[None, :]])
+        discrete_state.get_mutable_vector(self._window_state).SetFromVector(shifted.ravel())
+        count = min(self.window_count(context) + 1, self._M + 1)
+        discrete_state.get_mutable_vector(self._count_state).SetFromVector([count])
+
+    def _calc_subspace(self, context, value):
+        count = self.window_count(context)
+        if count == 0:
+            n = 2 * self._K
+            value.set_value(Subspace(np.zeros(n), np.eye(n), np.zeros(n)))
+        else:
+            value.set_value(pca_subspace(self.window(context)))
+
+    def _calc_feature(self, context, output: BasicVector):
+        if self.window_count(context) == 0:
+            output.SetFromVector(np.zeros(self._k))
+            return
+        latest = self.window(context)[:, -1]
+        output.SetFromVector(project(self.subspace(context), latest, self._k))
+
+    def _calc_projected_window(self, context, output: BasicVector):
+        S = np.zeros((self._k, self._M + 1))
+        count = self.window_count(context)
+        if count > 0:
+            S[:, self._M + 1 - count:] = project(self.subspace(context), self.window(context),
+                                                 self._k)
+        output.SetFromVector(S.ravel(order="F"))
+
+    def _calc_basis(self, context, output: BasicVector):
+        output.SetFromVector(self.subspace(context).basis.ravel(order="F"))
+
+    def _calc_mean(self, context, output: BasicVector):
+        output.SetFromVector(self.subspace(context).mean)
+
+    def _calc_latest(self, context, output: BasicVector):
+        if self.window_count(context) == 0:
+            output.SetFromVector(np.full(2 * self._K, np.nan))
+            return
+        output.SetFromVector(self.window(context)[:, -1])
+
+    def _calc_explained_variance(self, context, output: BasicVector):
+        eigenvalues = self.subspace(context).eigenvalues
+        output.SetFromVector([explained_variance(eigenvalues, j + 1) for j in range(self._k)])
+
+    def _calc_count(self, context, output: BasicVector):
+        output.SetFromVector([self.window_count(context)])

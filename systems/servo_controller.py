@@ -1,0 +1,318 @@
+"""Servo controller: local target, one-step control law, initialisation, termination.
+
+Paper Sect. 4.2 (local target, Algorithm 1), 4.4 (control laws eqs.
+one-step-ctrl / one-step-ctrl-inv), Sect. 5 (ASE, eq. ASE) and the Experiments'
+initialisation and termination rules.
+
+At servo iteration i the controller commands the planar pose
+``r_{i+1} = r_i + delta_r_i`` with
+
+* initialisation (i < M): ``delta_r_i`` is the i-th of M seeded random motions,
+  uniform in [-a_t, a_t]^2 x [-a_theta, a_theta] (paper: 5 % of the object
+  length and 5 degrees);
+* servoing: ``delta_r_i = -alpha G_i (s_i - s*_i)`` where ``G_i`` is the
+  estimator's ``interaction_matrix_inverse`` (pinv(L_hat_i) for eq.
+  one-step-ctrl, L_hat_+_i for eq. one-step-ctrl-inv) and ``s*_i`` the local
+  target of Algorithm 1;
+* after termination (ASE_{i-1} < threshold and ASE_i >= ASE_{i-1}) it holds the
+  pose (``hold_on_convergence``) or keeps servoing; the status stays CONVERGED.
+
+Reading of Algorithm 1 (the paper writes ``s^p = U_i c*_i``): we use
+``s^p = U_i^T (c*_i - c_bar_i)``, consistent with eqs. (5) and (s_S), so that
+its first k entries are exactly ``s*_i``. The ratio Psi is the L1 ratio of the
+paper; note that its denominator depends on the (arbitrary) basis the PCA
+returns for the null space of the window. The loop stops at the first eta with
+Psi_eta >= epsilon or Psi_eta < Psi_{eta-1}; since Psi may also rise forever
+towards a limit below epsilon, it is capped at ``eta_max`` (then eta_max is
+used, i.e. the target closest to the current contour that was tried).
+
+ASE (eq. ASE) is ``||c_i - c*||_2 / 2K``: the 2-norm over all 2K coordinates
+divided by 2K, so an ASE of 1 px is an RMS error of sqrt(2K) px per coordinate.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
+
+from systems._framework import object_cache_producer
+
+
+class ServoStatus(enum.IntEnum):
+    """Phase of the servo, as output on the ``status`` port (a float code)."""
+
+    INITIALISING = 0
+    SERVOING = 1
+    CONVERGED = 2
+
+
+def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
+    """ASE = ||c - c*||_2 / 2K (eq. ASE), pixels."""
+    return float(np.linalg.norm(contour - target) / contour.size)
+
+
+def termination_met(previous_ase: float, ase: float, threshold: float = 1.0) -> bool:
+    """Paper's termination at iteration i+1: ASE_i < threshold and ASE_{i+1} >= ASE_i."""
+    return bool(previous_ase < threshold and ase >= previous_ase)
+
+
+@dataclass(frozen=True)
+class LocalTarget:
+    feature: np.ndarray  # s*_i (k,)
+    eta: int  # the eta of Algorithm 1 that was accepted
+    psi: float  # Psi_eta of that eta
+
+
+def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
+                 target: np.ndarray, k: int, epsilon: float = 0.8,
+                 eta_max: int = 1000) -> LocalTarget:
+    """Algorithm 1: the local target s*_i for contour c_i and final target c*.
+
+    ``basis`` is the full U_i (2K x 2K), ``mean`` the window mean c_bar_i.
+    """
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
+    if eta_max < 1:
+        raise ValueError(f"eta_max must be >= 1, got {eta_max}")
+    current = basis.T @ (contour - mean)  # s^p at eta = infinity
+    error = basis.T @ (target - contour)  # U^T c_e
+    psi_previous = 0.0
+    chunk = 32
+    for first in range(1, eta_max + 1, chunk):
+        etas = np.arange(first, min(first + chunk, eta_max + 1))
+        projections = current[None, :] + error[None, :] / etas[:, None]
+        magnitude = np.abs(projections)
+        total = magnitude.sum(axis=1)
+        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
+        psi = np.where(total > 0.0, magnitude[:, :k].sum(axis=1) / np.where(total > 0, total, 1),
+                       1.0)
+        previous = np.concatenate([[psi_previous], psi[:-1]])
+        accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
+        if accepted.size:
+            j = accepted[0]
+            return LocalTarget(projections[j, :k].copy(), int(etas[j]), float(psi[j]))
+        psi_previous = psi[-1]
+    return LocalTarget(projections[-1, :k].copy(), int(etas[-1]), float(psi[-1]))
+
+
+def control_motion(interaction_matrix_inverse: np.ndarray, feature: np.ndarray,
+                   local_target_feature: np.ndarray, gain: float) -> np.ndarray:
+    """delta_r = -alpha G (s - s*) (eqs. one-step-ctrl and one-step-ctrl-inv)."""
+    return -gain * interaction_matrix_inverse @ (feature - local_target_feature)
+
+
+def initialization_motions(seed: int, window_size: int, translation_amplitude: float,
+                           rotation_amplitude: float) -> np.ndarray:
+    """M seeded random planar motions (M x 3): uniform in +-a_t, +-a_t, +-a_theta."""
+    if translation_amplitude < 0 or rotation_amplitude < 0:
+        raise ValueError("initialisation motion amplitudes must be >= 0")
+    rng = np.random.default_rng(seed)
+    amplitude = np.array([translation_amplitude, translation_amplitude, rotation_amplitude])
+    return rng.uniform(-1.0, 1.0, size=(window_size, 3)) * amplitude
+
+
+@dataclass(frozen=True)
+class ServoStep:
+    """Everything the controller decides in one servo period."""
+
+    command: np.ndarray  # r_{i+1}
+    motion: np.ndarray  # delta_r_i
+    status: ServoStatus
+    ase: float
+    local_target: np.ndarray
+    eta: int
+
+
+class ServoController(LeafSystem):
+    """Local target + one-step control law + initialisation + termination.
+
+    .. pydrake_system::
+
+        name: ServoController
+        input_ports:
+        - feature
+        - basis
+        - mean_contour
+        - latest_contour
+        - target_contour
+        - interaction_matrix_inverse
+        output_ports:
+        - pose_command
+        - status
+        - ase
+        - local_target
+
+    Inputs come from ``PcaFeature`` (``feature``, ``basis``, ``mean_contour``,
+    ``latest_contour``), the ``InteractionMatrixEstimator``
+    (``interaction_matrix_inverse``, n x k column-major) and the final target
+    contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians),
+    ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
+    first sample), ``local_target`` s*_i.
+
+    The Context holds the last commanded pose r_i, the iteration count, ASE and
+    status of the previous iteration (discrete state) and the M initialisation
+    motions (numeric parameter, seeded). Outputs are a function of that state
+    and of the inputs, which all change only at servo events; at each event the
+    controller latches its current outputs into its state.
+    """
+
+    def __init__(self, num_samples: int = 50, num_features: int = 3, window_size: int = 5,
+                 gain: float = 0.01, epsilon: float = 0.8, eta_max: int = 1000,
+                 ase_threshold: float = 1.0, hold_on_convergence: bool = True,
+                 initial_pose=(0.0, 0.0, 0.0), translation_amplitude: float = 0.015,
+                 rotation_amplitude: float = np.radians(5.0), seed: int = 0,
+                 period: float = 1.0 / 30.0, offset: float = 0.0):
+        super().__init__()
+        if gain <= 0:
+            raise ValueError(f"control gain alpha must be > 0, got {gain}")
+        if ase_threshold <= 0:
+            raise ValueError(f"ASE threshold must be > 0 pixels, got {ase_threshold}")
+        initial_pose = np.asarray(initial_pose, dtype=float)
+        if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
+            raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
+        if eta_max < 1:
+            raise ValueError(f"eta_max must be >= 1, got {eta_max}")
+        self._K, self._k, self._M, self._n = num_samples, num_features, window_size, 3
+        self._gain, self._epsilon, self._eta_max = gain, epsilon, eta_max
+        self._threshold, self._hold = ase_threshold, hold_on_convergence
+        n_coords = 2 * num_samples
+
+        self._feature_port = self.DeclareVectorInputPort("feature", num_features)
+        self._basis_port = self.DeclareVectorInputPort("basis", n_coords * n_coords)
+        self._mean_port = self.DeclareVectorInputPort("mean_contour", n_coords)
+        self._latest_port = self.DeclareVectorInputPort("latest_contour", n_coords)
+        self._target_port = self.DeclareVectorInputPort("target_contour", n_coords)
+        self._inverse_port = self.DeclareVectorInputPort(
+            "interaction_matrix_inverse", 3 * num_features)
+
+        self._pose_state = self.DeclareDiscreteState(initial_pose)
+        self._iteration_state = self.DeclareDiscreteState(1)
+        self._previous_ase_state = self.DeclareDiscreteState([np.nan])
+        self._status_state = self.DeclareDiscreteState([float(ServoStatus.INITIALISING)])
+        motions = initialization_motions(seed, window_size, translation_amplitude,
+                                         rotation_amplitude)
+        self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._latch)
+
+        tickets = {port.ticket() for port in (
+            self._feature_port, self._basis_port, self._mean_port, self._latest_port,
+            self._target_port, self._inverse_port)}
+        tickets |= {self.discrete_state_ticket(s) for s in (
+            self._pose_state, self._iteration_state, self._previous_ase_state,
+            self._status_state)}
+        tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
+        self._step_cache = self.DeclareCacheEntry(
+            "servo step", object_cache_producer(self._calc_step), tickets)
+        cache = {self._step_cache.ticket()}
+        self._command_port = self.DeclareVectorOutputPort(
+            "pose_command", 3, lambda c, o: o.SetFromVector(self.step(c).command), cache)
+        self._status_port = self.DeclareVectorOutputPort(
+            "status", 1, lambda c, o: o.SetFromVector([float(self.step(c).status)]), cache)
+        self._ase_port = self.DeclareVectorOutputPort(
+            "ase", 1, lambda c, o: o.SetFromVector([self.step(c).ase]), cache)
+        self._local_target_port = self.DeclareVectorOutputPort(
+            "local_target", num_features,
+            lambda c, o: o.SetFromVector(self.step(c).local_target), cache)
+
+    # Port accessors.
+    def get_feature_input_port(self):
+        return self._feature_port
+
+    def get_basis_input_port(self):
+        return self._basis_port
+
+    def get_mean_contour_input_port(self):
+        return self._mean_port
+
+    def get_latest_contour_input_port(self):
+        return self._latest_port
+
+    def get_target_contour_input_port(self):
+        return self._target_port
+
+    def get_interaction_matrix_inverse_input_port(self):
+        return self._inverse_port
+
+    def get_pose_command_output_port(self):
+        return self._command_port
+
+    def get_status_output_port(self):
+        return self._status_port
+
+    def get_ase_output_port(self):
+        return self._ase_port
+
+    def get_local_target_output_port(self):
+        return self._local_target_port
+
+    # Context access.
+    def step(self, context) -> ServoStep:
+        return self._step_cache.Eval(context)
+
+    def iteration(self, context) -> int:
+        """Number of servo events handled so far (= number of contours sampled)."""
+        return int(context.get_discrete_state(self._iteration_state).get_value()[0])
+
+    def initialization_motions(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._motions_param).get_value().reshape(
+            self._M, 3)
+
+    def set_initialization_motions(self, context, motions: np.ndarray) -> None:
+        motions = np.asarray(motions, dtype=float)
+        if motions.shape != (self._M, 3):
+            raise ValueError(f"initialisation motions must be M x 3 = {self._M} x 3")
+        context.get_mutable_numeric_parameter(self._motions_param).SetFromVector(motions.ravel())
+
+    def set_initial_pose(self, context, pose) -> None:
+        context.SetDiscreteState(self._pose_state, np.asarray(pose, dtype=float))
+
+    # Callbacks.
+    def _calc_step(self, context, value):
+        iteration = self.iteration(context)
+        pose = context.get_discrete_state(self._pose_state).get_value().copy()
+        zeros = np.zeros(self._k)
+        if iteration == 0:  # nothing sampled yet: stay at the initial pose
+            value.set_value(ServoStep(pose, np.zeros(3), ServoStatus.INITIALISING, np.nan,
+                                      zeros, 0))
+            return
+        contour = np.asarray(self._latest_port.Eval(context))
+        target = np.asarray(self._target_port.Eval(context))
+        if target.shape != contour.shape or not np.all(np.isfinite(target)):
+            raise ValueError("the target contour must be 2K finite pixel coordinates")
+        ase = average_sample_error(contour, target)
+        if iteration <= self._M:
+            motion = self.initialization_motions(context)[iteration - 1]
+            value.set_value(ServoStep(pose + motion, motion, ServoStatus.INITIALISING, ase,
+                                      zeros, 0))
+            return
+        previous_status = ServoStatus(
+            int(context.get_discrete_state(self._status_state).get_value()[0]))
+        previous_ase = context.get_discrete_state(self._previous_ase_state).get_value()[0]
+        converged = previous_status == ServoStatus.CONVERGED or (
+            iteration >= self._M + 2 and termination_met(previous_ase, ase, self._threshold))
+        status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
+        if converged and self._hold:
+            value.set_value(ServoStep(pose, np.zeros(3), status, ase, zeros, 0))
+            return
+        basis = np.asarray(self._basis_port.Eval(context)).reshape(
+            contour.size, contour.size, order="F")
+        target_i = local_target(basis, np.asarray(self._mean_port.Eval(context)), contour,
+                                target, self._k, self._epsilon, self._eta_max)
+        G = np.asarray(self._inverse_port.Eval(context)).reshape(3, self._k, order="F")
+        motion = control_motion(G, np.asarray(self._feature_port.Eval(context)),
+                                target_i.feature, self._gain)
+        value.set_value(ServoStep(pose + motion, motion, status, ase, target_i.feature,
+                                  target_i.eta))
+
+    def _latch(self, context, discrete_state):
+        step = self.step(context)
+        discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
+        discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(
+            [self.iteration(context) + 1])
+        discrete_state.get_mutable_vector(self._previous_ase_state).SetFromVector([step.ase])
+        discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
