@@ -43,8 +43,12 @@ class ServoConfig:
     estimate: str = "inverse"  # "inverse": eq. intMatInvEst; "direct": eq. intMatEst
     broyden_gain: float = 0.5  # beta, Broyden mode only
     period: float = 1.0 / 30.0  # servo period, seconds (one camera frame at 30 fps)
+    latency: float = 1e-3  # s from contour sampling to the new pose command
     init_translation_fraction: float = 0.05  # initial motions: +- this x object length
     init_rotation_deg: float = 5.0  # initial motions: +- this, degrees
+    pseudo_inverse_rcond: float = 0.01  # pinv(L_hat) drops singular values < this x largest
+    normalize_motions: bool = True  # estimate in units of the initial motion amplitudes
+    motion_limit_factor: float = 1.0  # per-iteration motion <= this x init amplitudes
     ase_threshold: float = 1.0  # pixels, termination
     hold_on_convergence: bool = True  # hold the pose once the termination is met
 
@@ -62,11 +66,13 @@ class ServoConfig:
             (self.tikhonov >= 0, f"tikhonov lambda must be >= 0, got {self.tikhonov}"),
             (self.estimator in METHODS, f"estimator must be one of {METHODS}"),
             (self.estimate in ESTIMATES, f"estimate must be one of {ESTIMATES}"),
-            (0 <= self.broyden_gain <= 1, f"broyden_gain must be in [0, 1]"),
+            (0 <= self.broyden_gain <= 1, "broyden_gain must be in [0, 1]"),
             (self.period > 0, f"period must be > 0 s, got {self.period}"),
-            (self.init_translation_fraction >= 0 and self.init_rotation_deg >= 0,
-             "initial motion amplitudes must be >= 0"),
+            (0 < self.latency < self.period, "latency must be in (0, period) s"),
+            (self.init_translation_fraction > 0 and self.init_rotation_deg > 0,
+             "initial motion amplitudes must be > 0"),
             (self.ase_threshold > 0, "ase_threshold must be > 0 pixels"),
+            (self.motion_limit_factor > 0, "motion_limit_factor must be > 0 (.inf disables)"),
         ]
         for ok, message in checks:
             if not ok:
@@ -113,6 +119,11 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
     config.validate()
     if not object_length > 0:
         raise ValueError(f"object length must be > 0 m, got {object_length}")
+    translation_amplitude = config.init_translation_fraction * object_length
+    rotation_amplitude = np.radians(config.init_rotation_deg)
+    motion_scale = None
+    if config.normalize_motions:
+        motion_scale = [translation_amplitude, translation_amplitude, rotation_amplitude]
     builder = DiagramBuilder()
     common = dict(window_size=config.window_size, num_features=config.num_features,
                   period=config.period)
@@ -120,14 +131,17 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
                                                            **common))
     estimator = builder.AddNamedSystem("interaction_matrix_estimator", InteractionMatrixEstimator(
         num_dof=3, method=config.estimator, estimate=config.estimate,
-        tikhonov=config.tikhonov, broyden_gain=config.broyden_gain, **common))
+        tikhonov=config.tikhonov, broyden_gain=config.broyden_gain, motion_scale=motion_scale,
+        pseudo_inverse_rcond=config.pseudo_inverse_rcond, **common))
     controller = builder.AddNamedSystem("servo_controller", ServoController(
         num_samples=config.num_samples, gain=config.gain,
         epsilon=config.local_target_threshold, eta_max=config.local_target_eta_max,
         ase_threshold=config.ase_threshold, hold_on_convergence=config.hold_on_convergence,
         initial_pose=initial_pose,
-        translation_amplitude=config.init_translation_fraction * object_length,
-        rotation_amplitude=np.radians(config.init_rotation_deg), seed=seed, **common))
+        translation_amplitude=translation_amplitude, rotation_amplitude=rotation_amplitude,
+        seed=seed, motion_limit_factor=config.motion_limit_factor, latency=config.latency,
+        num_features=config.num_features, window_size=config.window_size,
+        period=config.period))
 
     builder.Connect(pca.get_projected_window_output_port(),
                     estimator.get_projected_window_input_port())

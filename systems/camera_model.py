@@ -7,7 +7,9 @@ from the same object, so both sensors agree on what a pixel means.
 
 Conventions (Drake's): the camera frame C has +z along the optical axis, +x to
 the right of the image and +y down the image. Pixel (u, v) has u to the right
-and v down, with (0, 0) at the top-left corner of the image.
+and v down; pixel centres sit at integer coordinates, (0, 0) being the centre of
+the top-left pixel (the convention of OpenCV and of Drake's ``CameraInfo``, so
+the principal point of a centred camera is ((w - 1) / 2, (h - 1) / 2)).
 """
 
 from __future__ import annotations
@@ -33,9 +35,11 @@ class PinholeCamera:
 
     def __post_init__(self):
         if self.width <= 0 or self.height <= 0:
-            raise ValueError(f"camera image size must be positive, got {self.width}x{self.height}")
+            raise ValueError(
+                f"camera image size must be positive, got {self.width}x{self.height}")
         if not (self.fx > 0 and self.fy > 0):
-            raise ValueError(f"camera focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+            raise ValueError(
+                f"camera focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
 
     @staticmethod
     def from_fov(width: int, height: int, horizontal_fov_deg: float,
@@ -45,12 +49,12 @@ class PinholeCamera:
             raise ValueError(
                 f"horizontal field of view must be in (0, 180) degrees, got {horizontal_fov_deg}")
         f = 0.5 * width / np.tan(0.5 * np.radians(horizontal_fov_deg))
-        return PinholeCamera(width, height, f, f, 0.5 * width, 0.5 * height, X_WC)
+        return PinholeCamera(width, height, f, f, 0.5 * (width - 1), 0.5 * (height - 1), X_WC)
 
     def camera_info(self) -> CameraInfo:
         """The same intrinsics as a Drake ``CameraInfo`` (for ``RgbdSensor``)."""
-        return CameraInfo(width=self.width, height=self.height, fx=self.fx, fy=self.fy,
-                          cx=self.cx, cy=self.cy)
+        return CameraInfo(width=self.width, height=self.height, focal_x=self.fx,
+                          focal_y=self.fy, center_x=self.cx, center_y=self.cy)
 
     def project(self, p_WQ: np.ndarray) -> np.ndarray:
         """Pixel coordinates (N, 2) of world points ``p_WQ`` (N, 3).
@@ -72,7 +76,8 @@ class PinholeCamera:
         return uv
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 1.0, 0.0)) -> RigidTransform:
+def look_at(eye: np.ndarray, target: np.ndarray,
+            up: np.ndarray = (0.0, 1.0, 0.0)) -> RigidTransform:
     """Camera pose ``X_WC`` at ``eye`` whose optical axis passes through ``target``.
 
     ``up`` is the world direction that appears towards the top of the image.

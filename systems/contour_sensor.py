@@ -77,7 +77,8 @@ def _ray_exit_arclength(v: np.ndarray, origin: np.ndarray, direction: np.ndarray
         if t >= t_min - 1e-12 and -1e-12 <= u <= 1.0 + 1e-12 and t < best_t:
             best_t, best_s = t, s0 + np.clip(u, 0.0, 1.0) * length
     if best_s is None:
-        raise ValueError("the ray from the grasp point through the centroid never leaves the outline")
+        raise ValueError(
+            "the ray from the grasp point through the centroid never leaves the outline")
     return best_s
 
 

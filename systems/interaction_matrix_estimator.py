@@ -19,6 +19,14 @@ the motion commanded *after* c_i is seen. The faithful reading pairs each column
 of Delta_S_i (s_{j+1} - s_j, consecutive columns of S_i) with the motion that
 produced it, r_{j+1} - r_j; this is what storing the poses gives.
 
+Units. lambda is added to dR dR^T (or dS dS^T), so its effect depends on the
+units of the motions: with metres, lambda = 0.01 m^2 dwarfs centimetre motions
+and the direct estimate collapses. ``motion_scale`` (n,) divides every motion
+before the estimate (the servo diagram passes the initialisation amplitudes,
+5 % of the object length and 5 degrees), which makes lambda dimensionless and
+the servo invariant to the user's choice of length and angle units. Outputs are
+converted back to physical units. ``motion_scale = 1`` is the paper verbatim.
+
 Broyden mode (Sect. 5, "Comparison with the Broyden update law"): once the
 window is full for the first time, the estimate is initialised by the receding
 horizon formula, then only updated by
@@ -31,6 +39,8 @@ Broyden degrades here (basis changes accumulate in the estimate).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -38,6 +48,13 @@ from systems._framework import object_cache_producer
 
 METHODS = ("receding_horizon", "broyden")
 ESTIMATES = ("direct", "inverse")
+
+
+@dataclass(frozen=True)
+class _Estimate:
+    interaction_matrix: np.ndarray  # L_hat, k x n, physical units
+    interaction_matrix_inverse: np.ndarray  # L_hat_+, n x k, physical units
+    normalised: np.ndarray  # the estimated matrix (L_hat or L_hat_+) in scaled units
 
 
 def tikhonov_least_squares(dY: np.ndarray, dX: np.ndarray, tikhonov: float) -> np.ndarray:
@@ -103,6 +120,7 @@ class InteractionMatrixEstimator(LeafSystem):
     def __init__(self, num_features: int = 3, num_dof: int = 3, window_size: int = 5,
                  method: str = "receding_horizon", estimate: str = "inverse",
                  tikhonov: float = 0.01, broyden_gain: float = 0.5,
+                 motion_scale=None, pseudo_inverse_rcond: float = 1e-6,
                  period: float = 1.0 / 30.0, offset: float = 0.0):
         super().__init__()
         if method not in METHODS:
@@ -115,6 +133,12 @@ class InteractionMatrixEstimator(LeafSystem):
             raise ValueError(f"the Broyden gain beta must be in [0, 1], got {broyden_gain}")
         if window_size < 1 or num_features < 1 or num_dof < 1:
             raise ValueError("the estimator needs M >= 1, k >= 1 and n >= 1")
+        scale = np.ones(num_dof) if motion_scale is None else np.asarray(motion_scale, float)
+        if scale.shape != (num_dof,) or not np.all(scale > 0):
+            raise ValueError(f"motion_scale must be {num_dof} positive numbers, got {scale}")
+        if not 0.0 <= pseudo_inverse_rcond < 1.0:
+            raise ValueError(f"pseudo_inverse_rcond must be in [0, 1), got {pseudo_inverse_rcond}")
+        self._scale, self._rcond = scale, pseudo_inverse_rcond
         self._k, self._n, self._M = num_features, num_dof, window_size
         self._method, self._estimate = method, estimate
         self._tikhonov, self._gain = tikhonov, broyden_gain
@@ -158,8 +182,9 @@ class InteractionMatrixEstimator(LeafSystem):
         return self._inverse_port
 
     def estimate(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """(L_hat, L_hat_+) for this context."""
-        return self._estimate_cache.Eval(context)
+        """(L_hat, L_hat_+) for this context, in physical motion units."""
+        estimate = self._estimate_cache.Eval(context)
+        return estimate.interaction_matrix, estimate.interaction_matrix_inverse
 
     def pose_window(self, context) -> np.ndarray:
         """The filled part of R_i (n x count), oldest first."""
@@ -172,7 +197,7 @@ class InteractionMatrixEstimator(LeafSystem):
         count = R.shape[1]
         S = np.asarray(self._projected_window_port.Eval(context)).reshape(
             self._k, self._M + 1, order="F")[:, self._M + 1 - count:]
-        return np.diff(S, axis=1), np.diff(R, axis=1)
+        return np.diff(S, axis=1), np.diff(R, axis=1) / self._scale[:, None]
 
     def _receding_horizon(self, dS, dR) -> np.ndarray:
         """The chosen estimate (direct L_hat or inverse L_hat_+) from the window."""
@@ -192,8 +217,10 @@ class InteractionMatrixEstimator(LeafSystem):
             J = broyden_update(previous, dx, dy, self._gain)
         else:
             J = self._receding_horizon(dS, dR)
-        J_pinv = np.linalg.pinv(J)
-        value.set_value((J, J_pinv) if self._estimate == "direct" else (J_pinv, J))
+        J_pinv = np.linalg.pinv(J, rcond=self._rcond)
+        L, L_inv = (J, J_pinv) if self._estimate == "direct" else (J_pinv, J)
+        # Back to physical motion units: dr = scale * dr_normalised.
+        value.set_value(_Estimate(L / self._scale[None, :], L_inv * self._scale[:, None], J))
 
     def _sample(self, context, discrete_state):
         pose = np.asarray(self._pose_port.Eval(context), dtype=float)
@@ -202,8 +229,7 @@ class InteractionMatrixEstimator(LeafSystem):
         count = int(context.get_discrete_state(self._count_state).get_value()[0])
         if self._method == "broyden":
             # Latch the estimate of the period that ends now; it becomes J_{i-1}.
-            L, L_inv = self.estimate(context)
-            J = L if self._estimate == "direct" else L_inv
+            J = self._estimate_cache.Eval(context).normalised
             discrete_state.get_mutable_vector(self._broyden_state).SetFromVector(
                 J.ravel(order="F"))
             if count == self._M + 1:

@@ -14,6 +14,9 @@ At servo iteration i the controller commands the planar pose
   estimator's ``interaction_matrix_inverse`` (pinv(L_hat_i) for eq.
   one-step-ctrl, L_hat_+_i for eq. one-step-ctrl-inv) and ``s*_i`` the local
   target of Algorithm 1;
+* every servo motion is scaled down, if needed, to at most
+  ``motion_limit_factor`` times the initialisation amplitudes per iteration
+  (a safety net, not in the paper; the status says MOTION_LIMITED);
 * after termination (ASE_{i-1} < threshold and ASE_i >= ASE_{i-1}) it holds the
   pose (``hold_on_convergence``) or keeps servoing; the status stays CONVERGED.
 
@@ -47,6 +50,8 @@ class ServoStatus(enum.IntEnum):
     INITIALISING = 0
     SERVOING = 1
     CONVERGED = 2
+    #: servoing, but the last motion was scaled down to the per-iteration motion limit
+    MOTION_LIMITED = 3
 
 
 def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
@@ -104,6 +109,18 @@ def control_motion(interaction_matrix_inverse: np.ndarray, feature: np.ndarray,
     return -gain * interaction_matrix_inverse @ (feature - local_target_feature)
 
 
+def limit_motion(motion: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Scale ``motion`` down (keeping its direction) so that |motion_j| <= limit_j.
+
+    Returns the motion and whether it was limited. A safety net, not in the paper:
+    a badly conditioned estimate must not throw the robot across the workspace.
+    """
+    ratio = float(np.max(np.abs(motion) / limit))
+    if ratio <= 1.0:
+        return motion, False
+    return motion / ratio, True
+
+
 def initialization_motions(seed: int, window_size: int, translation_amplitude: float,
                            rotation_amplitude: float) -> np.ndarray:
     """M seeded random planar motions (M x 3): uniform in +-a_t, +-a_t, +-a_theta."""
@@ -150,13 +167,15 @@ class ServoController(LeafSystem):
     (``interaction_matrix_inverse``, n x k column-major) and the final target
     contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians),
     ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
-    first sample), ``local_target`` s*_i.
+    first decision), ``local_target`` s*_i.
 
-    The Context holds the last commanded pose r_i, the iteration count, ASE and
-    status of the previous iteration (discrete state) and the M initialisation
-    motions (numeric parameter, seeded). Outputs are a function of that state
-    and of the inputs, which all change only at servo events; at each event the
-    controller latches its current outputs into its state.
+    Timing: the PCA feature and the estimator sample at t_i = i * period; this
+    controller decides at t_i + ``latency`` (the computation delay of a real
+    loop; 0 < latency < period), from their freshly updated outputs, and stores
+    the decision in its discrete state. All outputs read that state only, so
+    they are constant between decisions and cheap to evaluate every plant step.
+    The Context holds r, the iteration count, ASE_i, the status and s*_i; the M
+    initialisation motions are a numeric parameter (seeded).
     """
 
     def __init__(self, num_samples: int = 50, num_features: int = 3, window_size: int = 5,
@@ -164,20 +183,31 @@ class ServoController(LeafSystem):
                  ase_threshold: float = 1.0, hold_on_convergence: bool = True,
                  initial_pose=(0.0, 0.0, 0.0), translation_amplitude: float = 0.015,
                  rotation_amplitude: float = np.radians(5.0), seed: int = 0,
-                 period: float = 1.0 / 30.0, offset: float = 0.0):
+                 motion_limit_factor: float = 1.0,
+                 period: float = 1.0 / 30.0, latency: float = 1e-3):
         super().__init__()
         if gain <= 0:
             raise ValueError(f"control gain alpha must be > 0, got {gain}")
         if ase_threshold <= 0:
             raise ValueError(f"ASE threshold must be > 0 pixels, got {ase_threshold}")
-        initial_pose = np.asarray(initial_pose, dtype=float)
-        if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
-            raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
         if not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
         if eta_max < 1:
             raise ValueError(f"eta_max must be >= 1, got {eta_max}")
-        self._K, self._k, self._M, self._n = num_samples, num_features, window_size, 3
+        if not 0.0 < latency < period:
+            raise ValueError(f"control latency must be in (0, period = {period}) s, got {latency}")
+        if not motion_limit_factor > 0:
+            raise ValueError(f"motion_limit_factor must be > 0 (inf disables), got "
+                             f"{motion_limit_factor}")
+        if not (translation_amplitude > 0 and rotation_amplitude > 0):
+            raise ValueError("initialisation motion amplitudes must be > 0: they also scale "
+                             "the per-iteration motion limit")
+        self._motion_limit = motion_limit_factor * np.array(
+            [translation_amplitude, translation_amplitude, rotation_amplitude])
+        initial_pose = np.asarray(initial_pose, dtype=float)
+        if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
+            raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
+        self._K, self._k, self._M = num_samples, num_features, window_size
         self._gain, self._epsilon, self._eta_max = gain, epsilon, eta_max
         self._threshold, self._hold = ase_threshold, hold_on_convergence
         n_coords = 2 * num_samples
@@ -192,32 +222,28 @@ class ServoController(LeafSystem):
 
         self._pose_state = self.DeclareDiscreteState(initial_pose)
         self._iteration_state = self.DeclareDiscreteState(1)
-        self._previous_ase_state = self.DeclareDiscreteState([np.nan])
+        self._ase_state = self.DeclareDiscreteState([np.nan])
         self._status_state = self.DeclareDiscreteState([float(ServoStatus.INITIALISING)])
+        self._local_target_state = self.DeclareDiscreteState(num_features)
         motions = initialization_motions(seed, window_size, translation_amplitude,
                                          rotation_amplitude)
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._latch)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, latency, self._decide)
 
         tickets = {port.ticket() for port in (
             self._feature_port, self._basis_port, self._mean_port, self._latest_port,
             self._target_port, self._inverse_port)}
         tickets |= {self.discrete_state_ticket(s) for s in (
-            self._pose_state, self._iteration_state, self._previous_ase_state,
-            self._status_state)}
+            self._pose_state, self._iteration_state, self._ase_state, self._status_state)}
         tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
         self._step_cache = self.DeclareCacheEntry(
             "servo step", object_cache_producer(self._calc_step), tickets)
-        cache = {self._step_cache.ticket()}
-        self._command_port = self.DeclareVectorOutputPort(
-            "pose_command", 3, lambda c, o: o.SetFromVector(self.step(c).command), cache)
-        self._status_port = self.DeclareVectorOutputPort(
-            "status", 1, lambda c, o: o.SetFromVector([float(self.step(c).status)]), cache)
-        self._ase_port = self.DeclareVectorOutputPort(
-            "ase", 1, lambda c, o: o.SetFromVector([self.step(c).ase]), cache)
-        self._local_target_port = self.DeclareVectorOutputPort(
-            "local_target", num_features,
-            lambda c, o: o.SetFromVector(self.step(c).local_target), cache)
+
+        self._command_port = self.DeclareStateOutputPort("pose_command", self._pose_state)
+        self._status_port = self.DeclareStateOutputPort("status", self._status_state)
+        self._ase_port = self.DeclareStateOutputPort("ase", self._ase_state)
+        self._local_target_port = self.DeclareStateOutputPort("local_target",
+                                                              self._local_target_state)
 
     # Port accessors.
     def get_feature_input_port(self):
@@ -252,10 +278,11 @@ class ServoController(LeafSystem):
 
     # Context access.
     def step(self, context) -> ServoStep:
+        """The decision the next event will store, from the current inputs and state."""
         return self._step_cache.Eval(context)
 
     def iteration(self, context) -> int:
-        """Number of servo events handled so far (= number of contours sampled)."""
+        """Number of decisions taken so far."""
         return int(context.get_discrete_state(self._iteration_state).get_value()[0])
 
     def initialization_motions(self, context) -> np.ndarray:
@@ -273,28 +300,27 @@ class ServoController(LeafSystem):
 
     # Callbacks.
     def _calc_step(self, context, value):
-        iteration = self.iteration(context)
+        i = self.iteration(context)
         pose = context.get_discrete_state(self._pose_state).get_value().copy()
         zeros = np.zeros(self._k)
-        if iteration == 0:  # nothing sampled yet: stay at the initial pose
-            value.set_value(ServoStep(pose, np.zeros(3), ServoStatus.INITIALISING, np.nan,
-                                      zeros, 0))
-            return
         contour = np.asarray(self._latest_port.Eval(context))
         target = np.asarray(self._target_port.Eval(context))
         if target.shape != contour.shape or not np.all(np.isfinite(target)):
             raise ValueError("the target contour must be 2K finite pixel coordinates")
+        if not np.all(np.isfinite(contour)):
+            raise RuntimeError("the servo controller decided before any contour was sampled: "
+                               "its latency must be > 0 after the PCA feature's sampling")
         ase = average_sample_error(contour, target)
-        if iteration <= self._M:
-            motion = self.initialization_motions(context)[iteration - 1]
+        if i < self._M:  # initialisation: the i-th random motion
+            motion = self.initialization_motions(context)[i]
             value.set_value(ServoStep(pose + motion, motion, ServoStatus.INITIALISING, ase,
                                       zeros, 0))
             return
         previous_status = ServoStatus(
             int(context.get_discrete_state(self._status_state).get_value()[0]))
-        previous_ase = context.get_discrete_state(self._previous_ase_state).get_value()[0]
+        previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
         converged = previous_status == ServoStatus.CONVERGED or (
-            iteration >= self._M + 2 and termination_met(previous_ase, ase, self._threshold))
+            i > self._M and termination_met(previous_ase, ase, self._threshold))
         status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
         if converged and self._hold:
             value.set_value(ServoStep(pose, np.zeros(3), status, ase, zeros, 0))
@@ -306,13 +332,18 @@ class ServoController(LeafSystem):
         G = np.asarray(self._inverse_port.Eval(context)).reshape(3, self._k, order="F")
         motion = control_motion(G, np.asarray(self._feature_port.Eval(context)),
                                 target_i.feature, self._gain)
+        motion, limited = limit_motion(motion, self._motion_limit)
+        if limited and not converged:
+            status = ServoStatus.MOTION_LIMITED
         value.set_value(ServoStep(pose + motion, motion, status, ase, target_i.feature,
                                   target_i.eta))
 
-    def _latch(self, context, discrete_state):
+    def _decide(self, context, discrete_state):
         step = self.step(context)
         discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
         discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(
             [self.iteration(context) + 1])
-        discrete_state.get_mutable_vector(self._previous_ase_state).SetFromVector([step.ase])
+        discrete_state.get_mutable_vector(self._ase_state).SetFromVector([step.ase])
         discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
+        discrete_state.get_mutable_vector(self._local_target_state).SetFromVector(
+            step.local_target)

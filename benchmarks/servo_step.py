@@ -1,0 +1,107 @@
+"""Timing of the servo: one servo-core step and one full closed-loop iteration.
+
+    python -m benchmarks.servo_step [--repeats 2000] [--iterations 300]
+
+* core step: PCA of the window + interaction matrix estimate + local target
+  (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data
+  (pure numpy functions, as the LeafSystems call them);
+* servo diagram step: the same through the Drake servo subdiagram (one periodic
+  update of the PCA feature, the estimator and the controller);
+* full iteration: one servo period of the box scene (plant at 1 ms, projected
+  sensor, servo), i.e. Simulator.AdvanceTo by one period.
+
+Prints medians and the ratio to a 30 fps camera frame (33.3 ms).
+"""
+
+import argparse
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from diagrams.scenario import load_scenario
+from diagrams.scene import build_scene, record_contour_at
+from diagrams.servo import ServoConfig, make_servo_diagram
+from systems.interaction_matrix_estimator import estimate_inverse_interaction_matrix
+from systems.pca_feature import pca_subspace, project
+from systems.servo_controller import control_motion, local_target
+
+FRAME = 1.0 / 30.0
+
+
+def _median_us(samples) -> float:
+    return 1e6 * float(np.median(samples))
+
+
+def core_step_times(repeats: int, K: int = 50, M: int = 5, k: int = 3) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    A = rng.normal(scale=300.0, size=(2 * K, 3))
+    poses = np.cumsum(rng.uniform(-1, 1, size=(M + 1, 3)) * [0.015, 0.015, 0.087], axis=0).T
+    window = 300.0 + A @ poses + rng.normal(scale=0.2, size=(2 * K, M + 1))
+    target = 300.0 + A @ np.array([0.05, 0.03, 0.2])
+    times = np.empty(repeats)
+    for j in range(repeats):
+        start = time.perf_counter()
+        subspace = pca_subspace(window)
+        S = project(subspace, window, k)
+        G = estimate_inverse_interaction_matrix(np.diff(S, axis=1), np.diff(poses, axis=1), 0.01)
+        s_star = local_target(subspace.basis, subspace.mean, window[:, -1], target, k).feature
+        control_motion(G, S[:, -1], s_star, 0.01)
+        times[j] = time.perf_counter() - start
+    return times
+
+
+def servo_diagram_step_times(repeats: int) -> np.ndarray:
+    config = ServoConfig()
+    servo = make_servo_diagram(config, object_length=0.3)
+    context = servo.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    base = rng.uniform(100, 500, size=2 * config.num_samples)
+    servo.GetInputPort("target_contour").FixValue(context, base + 5.0)
+    simulator = Simulator(servo, context)
+    times = np.empty(repeats)
+    for j in range(repeats):
+        servo.GetInputPort("contour").FixValue(simulator.get_context(),
+                                               base + rng.normal(scale=2.0, size=base.size))
+        start = time.perf_counter()
+        simulator.AdvanceTo((j + 0.5) * config.period)
+        times[j] = time.perf_counter() - start
+    return times[config.window_size + 1:]
+
+
+def full_iteration_times(iterations: int) -> np.ndarray:
+    scenario = load_scenario("box")
+    target = record_contour_at(scenario, [0.05, 0.03, 0.2])
+    scene = build_scene(scenario, target)
+    simulator = Simulator(scene.diagram, scene.create_context(scenario))
+    period = scenario.servo.period
+    times = np.empty(iterations)
+    for i in range(iterations):
+        start = time.perf_counter()
+        simulator.AdvanceTo((i + 0.5) * period)
+        times[i] = time.perf_counter() - start
+    return times[scenario.servo.window_size + 1:]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.servo_step",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--iterations", type=int, default=300)
+    args = parser.parse_args(argv)
+    rows = [
+        ("servo core step (numpy)", core_step_times(args.repeats)),
+        ("servo diagram step (Drake)", servo_diagram_step_times(args.repeats // 4)),
+        ("full iteration, box scene", full_iteration_times(args.iterations)),
+    ]
+    print(f"{'what':32} {'median':>12} {'p90':>12} {'x frame (33.3 ms)':>18}")
+    for name, samples in rows:
+        median = np.median(samples)
+        print(f"{name:32} {_median_us(samples):10.0f}us {1e6 * np.quantile(samples, 0.9):10.0f}us "
+              f"{median / FRAME:18.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

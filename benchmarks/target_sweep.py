@@ -1,0 +1,85 @@
+"""Closed-loop sweep over seeded random targets: convergence and iteration counts.
+
+    python -m benchmarks.target_sweep --scenario box --targets 10 --method pca-inverse
+
+Target offsets are drawn uniformly in [-max_translation, max_translation]^2 x
+[-max_rotation, max_rotation] from ``--seed``; target j uses servo seed j.
+Prints one row per target and the median / max iterations; ``--output`` also
+writes the rows as JSON.
+"""
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from diagrams.scenario import load_scenario
+from diagrams.servo import SERVO_METHODS
+from diagrams.simulate import run_servo
+
+
+def sweep_offsets(count: int, seed: int, max_translation: float,
+                  max_rotation: float) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    bounds = np.array([max_translation, max_translation, max_rotation])
+    return rng.uniform(-1.0, 1.0, size=(count, 3)) * bounds
+
+
+def _run(job):
+    scenario_name, method, seed, offset = job
+    result = run_servo(load_scenario(scenario_name), method, seed, offset)
+    keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
+            "final_pose_error", "wall_time_s", "simulated_time_s")
+    row = {key: result[key] for key in keys}
+    row["max_ase"] = float(np.max(result["ase"]))
+    return row
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.target_sweep",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="box")
+    parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS))
+    parser.add_argument("--targets", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=2026, help="seed of the target draw")
+    parser.add_argument("--max-translation", type=float, default=0.08, help="metres")
+    parser.add_argument("--max-rotation", type=float, default=0.35, help="radians")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--output", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if args.targets < 1:
+        parser.error("--targets must be >= 1")
+    offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
+    jobs = [(args.scenario, args.method, j, offset) for j, offset in enumerate(offsets)]
+    # Tiny matrices: one BLAS thread per worker, or the workers' threads thrash the cores.
+    # Spawned workers import numpy afresh, so they see these variables.
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
+    with ProcessPoolExecutor(max_workers=args.workers,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        rows = list(pool.map(_run, jobs))
+    print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'status':>15} {'iters':>6} "
+          f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'wall s':>6}")
+    for row in rows:
+        dx, dy, dth = row["target_offset"]
+        ex, ey, eth = row["final_pose_error"]
+        print(f"{row['seed']:>4} {dx:7.3f} {dy:7.3f} {dth:7.3f} {row['status']:>15} "
+              f"{row['iterations']:6d} {row['final_ase']:9.3f} {1e3 * np.hypot(ex, ey):8.2f} "
+              f"{1e3 * abs(eth):8.2f} {row['wall_time_s']:6.1f}")
+    iterations = np.array([row["iterations"] for row in rows])
+    converged = np.array([row["converged"] and row["final_ase"] < 1.0 for row in rows])
+    print(f"{args.scenario}/{args.method}: {converged.sum()}/{len(rows)} converged with final "
+          f"ASE < 1 px; iterations median {np.median(iterations):.0f}, max {iterations.max()}")
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(json.dumps(rows, indent=1))
+    return 0 if converged.all() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""Run one contour-servoing scenario end to end and write its results.
+
+    python -m diagrams.simulate --scenario box --seed 0 \
+        --target-offset 0.05 0.03 0.2 --output out/box
+
+The target is produced as in the paper's experiments: the robot moves by the
+target offset (metres, metres, radians, in the table plane), the contour is
+recorded once the object has settled, the robot starts again from the initial
+pose, and the servo runs until its termination condition (or a cap).
+
+Writes ``DIR/result.json`` and ``DIR/ase.png`` (ASE per iteration, blue before
+termination, red after, dashed line at the threshold, as the paper's figures).
+"""
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from tqdm import tqdm
+
+from diagrams.gantry import gantry_pose
+from diagrams.scenario import Scenario, builtin_scenarios, load_scenario, scenario_as_dict
+from diagrams.scene import build_scene, record_contour_at
+from diagrams.servo import SERVO_METHODS
+from systems.servo_controller import ServoStatus
+
+
+def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
+              target_offset=(0.05, 0.03, 0.2), progress: bool = False) -> dict:
+    """Simulate one servo run; returns the ``result.json`` dictionary.
+
+    The run is a pure function of its arguments (the plant, sensor and servo
+    are deterministic, the initial motions seeded).
+    """
+    start = time.perf_counter()
+    scenario = dataclasses.replace(scenario, servo=scenario.servo.with_method(method))
+    scenario.validate()
+    target_offset = np.asarray(target_offset, dtype=float)
+    if target_offset.shape != (3,) or not np.all(np.isfinite(target_offset)):
+        raise ValueError("target offset must be three finite numbers: dx dy dtheta")
+    initial_pose = scenario.initial_pose_array()
+    target_pose = initial_pose + target_offset
+    target_contour = record_contour_at(scenario, target_pose)
+
+    scene = build_scene(scenario, target_contour, seed)
+    context = scene.create_context(scenario)
+    simulator = Simulator(scene.diagram, context)
+    simulator.Initialize()
+    plant_context = scene.plant.GetMyContextFromRoot(simulator.get_context())
+    ports = {name: scene.diagram.GetOutputPort(name)
+             for name in ("ase", "status", "pose_command")}
+    period = scenario.servo.period
+
+    ase, poses, commands = [], [], []
+    motion_limited = 0
+    termination_iteration = None
+    status = ServoStatus.INITIALISING
+    servo_start = time.perf_counter()
+    bar = tqdm(total=scenario.max_iterations, disable=not progress, unit="it",
+               desc=f"{scenario.name}/{method}")
+    for i in range(scenario.max_iterations):
+        # Half a period after servo event i: outputs hold iteration i's decision.
+        simulator.AdvanceTo((i + 0.5) * period)
+        root = simulator.get_context()
+        ase.append(float(ports["ase"].Eval(root)[0]))
+        status = ServoStatus(int(ports["status"].Eval(root)[0]))
+        motion_limited += status == ServoStatus.MOTION_LIMITED
+        commands.append(ports["pose_command"].Eval(root).tolist())
+        poses.append(gantry_pose(scene.plant, plant_context, scene.gantry).tolist())
+        bar.update(1)
+        bar.set_postfix(ase=f"{ase[-1]:.3f}", status=status.name.lower())
+        if status == ServoStatus.CONVERGED and termination_iteration is None:
+            termination_iteration = i
+        if termination_iteration is not None and \
+                i >= termination_iteration + scenario.post_termination_iterations:
+            break
+    bar.close()
+    servo_wall = time.perf_counter() - servo_start
+
+    converged = termination_iteration is not None
+    iterations = termination_iteration + 1 if converged else len(ase)
+    final_pose = np.asarray(poses[iterations - 1])
+    pose_error = final_pose - target_pose
+    num_coords = 2 * scenario.servo.num_samples
+    final_ase = ase[iterations - 1]
+    return {
+        "scenario": scenario.name,
+        "method": method,
+        "seed": seed,
+        "robot": scenario.robot,
+        "sensor": "projected",
+        "iterations": iterations,
+        "init_iterations": scenario.servo.window_size,
+        "termination_iteration": termination_iteration,
+        "ase": ase,
+        "final_ase": final_ase,
+        "final_rms_pixel_error": final_ase * num_coords / np.sqrt(num_coords),
+        "converged": converged,
+        "motion_limited_iterations": int(motion_limited),
+        "status": status.name.lower() if converged else "max_iterations",
+        "target_offset": target_offset.tolist(),
+        "target_pose": target_pose.tolist(),
+        "final_pose": final_pose.tolist(),
+        "final_pose_error": pose_error.tolist(),
+        "pose": poses,
+        "pose_command": commands,
+        "wall_time_s": time.perf_counter() - start,
+        "servo_wall_time_s": servo_wall,
+        "simulated_time_s": simulator.get_context().get_time(),
+        "params": scenario_as_dict(scenario),
+    }
+
+
+def plot_ase(result: dict, path: Path) -> None:
+    """ASE per iteration: blue until termination, red after, dashed threshold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ase = np.asarray(result["ase"])
+    threshold = result["params"]["servo"]["ase_threshold"]
+    end = result["iterations"]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(np.arange(end), ase[:end], color="tab:blue", label="before termination")
+    if end < len(ase):
+        ax.plot(np.arange(end - 1, len(ase)), ase[end - 1:], color="tab:red",
+                label="after termination")
+    ax.axhline(threshold, color="black", linestyle="--", linewidth=1,
+               label=f"ASE = {threshold:g} px")
+    ax.axvspan(0, result["init_iterations"], color="0.9", label="initialisation")
+    ax.set_xlabel("iteration i")
+    ax.set_ylabel("ASE (px)")
+    ax.set_title(f"{result['scenario']} / {result['method']} / seed {result['seed']}: "
+                 f"{result['status']} after {result['iterations']} iterations")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+class _OneLineErrorParser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _OneLineErrorParser(
+        prog="python -m diagrams.simulate",
+        description="Contour servoing of a held object to a target contour (Drake simulation).")
+    parser.add_argument("--scenario", default="box",
+                        help=f"built-in scenario name {builtin_scenarios()} or a YAML file "
+                             "(default: box)")
+    parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS),
+                        help="servo variant: pca-inverse (eq. one-step-ctrl-inv) or pca-direct "
+                             "(eq. one-step-ctrl) (default: pca-inverse)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the initial random motions (default: 0)")
+    parser.add_argument("--target-offset", type=float, nargs=3, default=[0.05, 0.03, 0.2],
+                        metavar=("DX", "DY", "DTHETA"),
+                        help="target = initial pose + offset: metres, metres, radians "
+                             "(default: 0.05 0.03 0.2)")
+    parser.add_argument("--max-iterations", type=int, default=None,
+                        help="cap on servo iterations (default: the scenario's)")
+    parser.add_argument("--output", type=Path, required=True,
+                        help="directory for result.json and ase.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.max_iterations is not None:
+            scenario.max_iterations = args.max_iterations
+        if not np.all(np.isfinite(args.target_offset)):
+            raise ValueError("--target-offset values must be finite")
+        scenario.validate()
+    except (FileNotFoundError, ValueError, RuntimeError) as error:
+        parser.error(str(error).splitlines()[0])
+    result = run_servo(scenario, args.method, args.seed, args.target_offset,
+                       progress=not args.quiet)
+    args.output.mkdir(parents=True, exist_ok=True)
+    (args.output / "result.json").write_text(json.dumps(result, indent=1))
+    plot_ase(result, args.output / "ase.png")
+    print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "
+          f"after {result['iterations']} iterations, final ASE {result['final_ase']:.3f} px, "
+          f"wall {result['wall_time_s']:.1f} s -> {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""Shared test helpers: headless, offline, small."""
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import LeafSystem
+
+
+def advance_periodic(system, context, times: int = 1) -> None:
+    """Apply a system's unique periodic discrete update ``times`` times (Drake-way unit test)."""
+    for _ in range(times):
+        context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
+
+
+class LinearContourPlant(LeafSystem):
+    """Toy 'object': contour c = c0 + A r, a known linear function of the planar pose.
+
+    Input ``pose`` (3), output ``contour`` (2K). Its interaction matrix in any
+    orthonormal basis U of range(A) is U^T A, so Proposition 1 can be checked exactly.
+    """
+
+    def __init__(self, c0: np.ndarray, A: np.ndarray):
+        super().__init__()
+        self.c0, self.A = np.asarray(c0, float), np.asarray(A, float)
+        self._pose = self.DeclareVectorInputPort("pose", 3)
+        self.DeclareVectorOutputPort(
+            "contour", self.c0.size,
+            lambda context, out: out.SetFromVector(self.c0 + self.A @ self._pose.Eval(context)),
+            {self._pose.ticket()})
+
+
+@pytest.fixture
+def linear_object():
+    """c0 and a well-conditioned A (100 x 3) in pixels per (m, m, rad)."""
+    rng = np.random.default_rng(7)
+    c0 = rng.uniform(100.0, 500.0, size=100)
+    A = np.linalg.qr(rng.normal(size=(100, 3)))[0] * np.array([600.0, 500.0, 80.0])
+    return c0, A

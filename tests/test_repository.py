@@ -1,0 +1,28 @@
+"""Repository hygiene: lint, and the README's commands are the ones CI runs."""
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_ruff_is_clean():
+    ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
+    if not Path(ruff).exists():
+        pytest.skip("ruff is not installed (pip install -e '.[test]')")
+    result = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_ci_runs_the_readme_test_command():
+    readme = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    commands = re.findall(r"^\s*(python3 -m venv .*)$", readme, flags=re.MULTILINE)
+    assert len(commands) == 2, "README must have exactly two set-up commands"
+    assert commands[1].strip() in ci, "CI must run the README's test command"
+    assert "diagrams.simulate" in commands[0]

@@ -1,0 +1,105 @@
+import json
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from diagrams.scenario import Scenario, load_scenario
+from diagrams.scene import build_scene, record_contour_at
+from diagrams.simulate import main, run_servo
+from systems.servo_controller import ServoStatus
+
+
+@pytest.fixture
+def box():
+    return load_scenario("box")
+
+
+def test_box_scene_contour_is_in_the_image_and_follows_the_robot(box):
+    scene = build_scene(box)
+    context = scene.create_context(box)
+    contour = scene.contour(context).reshape(-1, 2)
+    assert np.all((contour >= 0) & (contour < [640, 480]))
+    moved = record_contour_at(box, box.initial_pose_array() + [0.05, 0.0, 0.0]).reshape(-1, 2)
+    # 5 cm along world x is ~ fx * 0.05 / depth pixels to the right, same rows.
+    shift = moved - contour
+    assert shift[:, 0] == pytest.approx(np.full(50, shift[0, 0]), abs=0.05)
+    assert shift[0, 0] == pytest.approx(554.256 * 0.05 / 0.978, rel=0.01)
+    np.testing.assert_allclose(shift[:, 1], 0.0, atol=0.05)
+
+
+def test_closed_loop_box_converges_with_paper_defaults(box):
+    result = run_servo(box, "pca-inverse", seed=0, target_offset=(0.05, 0.03, 0.2))
+    assert result["converged"] and result["status"] == "converged"
+    assert result["final_ase"] < 1.0
+    assert result["ase"][0] > 2.0  # started far from the target
+    assert np.linalg.norm(result["final_pose_error"][:2]) < 0.01
+    assert abs(result["final_pose_error"][2]) < 0.03
+    # After termination the pose is held: the recorded tail is flat.
+    tail = result["ase"][result["iterations"]:]
+    assert len(tail) == box.post_termination_iterations
+    assert np.ptp(tail) < 1e-3
+
+
+def test_runs_are_deterministic_and_contexts_independent(box):
+    box.max_iterations = 30
+    a = run_servo(box, "pca-inverse", seed=1, target_offset=(0.02, 0.0, 0.1))
+    b = run_servo(box, "pca-inverse", seed=1, target_offset=(0.02, 0.0, 0.1))
+    assert a["ase"] == b["ase"]
+    c = run_servo(box, "pca-inverse", seed=2, target_offset=(0.02, 0.0, 0.1))
+    assert c["ase"][1:] != a["ase"][1:]  # another seed, other initial motions
+
+    target = record_contour_at(box, [0.02, 0.0, 0.1])
+    scene = build_scene(box, target, seed=1)
+    simulator = Simulator(scene.diagram, scene.create_context(box))
+    simulator.AdvanceTo(10.5 * box.servo.period)
+    snapshot = simulator.get_context().Clone()
+    simulator.AdvanceTo(20.5 * box.servo.period)
+    later = scene.diagram.GetOutputPort("ase").Eval(simulator.get_context())[0]
+    replay = Simulator(scene.diagram, snapshot)
+    replay.AdvanceTo(20.5 * box.servo.period)
+    assert scene.diagram.GetOutputPort("ase").Eval(replay.get_context())[0] == later
+    assert scene.diagram.GetOutputPort("status").Eval(snapshot)[0] == ServoStatus.SERVOING
+
+
+def test_scenario_validation_messages():
+    bad = Scenario()
+    bad.servo.window_size = 0
+    with pytest.raises(ValueError, match="window_size"):
+        bad.validate()
+    worse = Scenario(robot="hexapod")
+    with pytest.raises(ValueError, match="robot"):
+        worse.validate()
+    with pytest.raises(FileNotFoundError, match="built-in scenarios"):
+        load_scenario("no_such_scenario")
+
+
+def test_script_writes_result_contract(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["--scenario", "box", "--seed", "0", "--target-offset", "0.02", "0", "0.05",
+                 "--max-iterations", "25", "--output", str(out), "--quiet"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    for key in ("scenario", "method", "seed", "iterations", "ase", "final_ase", "converged",
+                "status", "target_offset", "wall_time_s", "params"):
+        assert key in result
+    assert result["scenario"] == "box" and result["method"] == "pca-inverse"
+    assert len(result["ase"]) == result["iterations"] == 25
+    assert result["status"] == "max_iterations" and not result["converged"]
+    assert result["target_offset"] == [0.02, 0.0, 0.05]
+    assert result["params"]["servo"]["gain"] == 0.01
+    assert (out / "ase.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--scenario", "nope"], "no scenario"),
+    (["--target-offset", "1", "2"], "expected 3 arguments"),
+    (["--target-offset", "nan", "0", "0"], "finite"),
+    (["--method", "magic"], "invalid choice"),
+    (["--max-iterations", "2"], "max_iterations"),
+])
+def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv + ["--output", str(tmp_path)])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err

@@ -1,0 +1,210 @@
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from diagrams.servo import ServoConfig, make_servo_diagram
+from systems.pca_feature import pca_subspace, project
+from systems.servo_controller import (
+    ServoController,
+    ServoStatus,
+    average_sample_error,
+    control_motion,
+    initialization_motions,
+    limit_motion,
+    local_target,
+    termination_met,
+)
+from tests.conftest import LinearContourPlant, advance_periodic
+
+K, k, M = 50, 3, 5
+
+
+def test_ase_is_the_paper_formula():
+    c = np.zeros(2 * K)
+    target = np.full(2 * K, 3.0)
+    assert average_sample_error(c, target) == pytest.approx(np.sqrt(2 * K) * 3.0 / (2 * K))
+
+
+def test_termination_rule():
+    assert termination_met(0.9, 0.95)
+    assert termination_met(0.9, 0.9)
+    assert not termination_met(0.9, 0.89)  # still decreasing
+    assert not termination_met(1.2, 1.3)  # not below the threshold yet
+    assert termination_met(0.4, 0.5, threshold=0.5)
+
+
+def test_local_target_is_the_final_target_when_it_lies_in_the_subspace(linear_object):
+    c0, A = linear_object
+    rng = np.random.default_rng(0)
+    window = c0[:, None] + A @ rng.normal(scale=0.02, size=(3, M + 1))
+    subspace = pca_subspace(window)
+    target = c0 + A @ np.array([0.1, -0.05, 0.3])  # reachable, far away
+    result = local_target(subspace.basis, subspace.mean, window[:, -1], target, k)
+    assert result.eta == 1
+    assert result.psi == pytest.approx(1.0)
+    np.testing.assert_allclose(result.feature, project(subspace, target, k))
+
+
+def test_local_target_moves_closer_when_the_target_leaves_the_subspace(linear_object):
+    c0, A = linear_object
+    rng = np.random.default_rng(1)
+    window = c0[:, None] + A @ rng.normal(scale=0.02, size=(3, M + 1))
+    subspace = pca_subspace(window)
+    current = window[:, -1]
+    # A target far outside the window's subspace (a null-space direction).
+    target = current + 400.0 * subspace.basis[:, -1] + 20.0 * subspace.basis[:, 0]
+    result = local_target(subspace.basis, subspace.mean, current, target, k, epsilon=0.8)
+    assert 1 < result.eta < 1000
+    assert result.psi >= 0.8
+    previous = local_target(subspace.basis, subspace.mean, current, target, k, epsilon=0.8,
+                            eta_max=result.eta - 1)
+    assert previous.psi < 0.8  # the first eta that satisfies Algorithm 1's test
+    # The accepted local target c*_i = c_i + (c* - c_i) / eta, projected.
+    c_star_i = current + (target - current) / result.eta
+    np.testing.assert_allclose(result.feature, project(subspace, c_star_i, k))
+
+
+def test_local_target_is_capped_when_psi_rises_towards_a_limit_below_epsilon():
+    """If even c_i itself is not well represented by k components, Psi increases with eta
+    towards a limit < epsilon and Algorithm 1 would never stop: eta_max caps it."""
+    rng = np.random.default_rng(1)
+    window = rng.normal(scale=2.0, size=(2 * K, M + 1)) + 300.0  # 5 comparable directions
+    subspace = pca_subspace(window)
+    current = window[:, -1]
+    target = current + 400.0 * subspace.basis[:, -1]
+    result = local_target(subspace.basis, subspace.mean, current, target, k, epsilon=0.8,
+                          eta_max=200)
+    assert result.eta == 200 and result.psi < 0.8
+    with pytest.raises(ValueError, match="epsilon"):
+        local_target(subspace.basis, subspace.mean, current, target, k, epsilon=1.5)
+
+
+def test_control_law_and_seeded_initial_motions():
+    G = np.diag([0.1, 0.2, 0.3])
+    np.testing.assert_allclose(control_motion(G, np.ones(3), np.zeros(3), 0.01),
+                               [-0.001, -0.002, -0.003])
+    a = initialization_motions(0, M, 0.015, 0.087)
+    np.testing.assert_array_equal(a, initialization_motions(0, M, 0.015, 0.087))
+    assert not np.allclose(a, initialization_motions(1, M, 0.015, 0.087))
+    assert a.shape == (M, 3)
+    assert np.all(np.abs(a[:, :2]) <= 0.015) and np.all(np.abs(a[:, 2]) <= 0.087)
+
+
+def fixed_controller_context(controller, contour, target, iteration, status, previous_ase):
+    context = controller.CreateDefaultContext()
+    subspace = pca_subspace(np.column_stack([contour, contour + 1.0]))
+    controller.get_feature_input_port().FixValue(context, project(subspace, contour, k))
+    controller.get_basis_input_port().FixValue(context, subspace.basis.ravel(order="F"))
+    controller.get_mean_contour_input_port().FixValue(context, subspace.mean)
+    controller.get_latest_contour_input_port().FixValue(context, contour)
+    controller.get_target_contour_input_port().FixValue(context, target)
+    controller.get_interaction_matrix_inverse_input_port().FixValue(
+        context, np.full(3 * k, 1e-3))
+    context.SetDiscreteState(1, [iteration])
+    context.SetDiscreteState(2, [previous_ase])
+    context.SetDiscreteState(3, [float(status)])
+    return context
+
+
+def test_controller_phases_initialise_then_servo_then_hold():
+    controller = ServoController(num_samples=K, initial_pose=(0.1, 0.2, 0.3), seed=4)
+    contour = np.linspace(100, 200, 2 * K)
+    context = fixed_controller_context(controller, contour, contour + 0.5, 0,
+                                       ServoStatus.INITIALISING, np.nan)
+    motions = controller.initialization_motions(context)
+    np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context),
+                               [0.1, 0.2, 0.3])
+    advance_periodic(controller, context)
+    np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context),
+                               np.array([0.1, 0.2, 0.3]) + motions[0])
+    assert controller.get_status_output_port().Eval(context)[0] == ServoStatus.INITIALISING
+    advance_periodic(controller, context, M - 1)
+    assert controller.iteration(context) == M
+    advance_periodic(controller, context)  # first servo decision
+    assert controller.get_status_output_port().Eval(context)[0] == ServoStatus.SERVOING
+    # ASE stopped decreasing below 1 px: terminated, and the pose is held from now on.
+    context.SetDiscreteState(2, [0.05 - 1e-6])
+    held = controller.get_pose_command_output_port().Eval(context).copy()
+    advance_periodic(controller, context, 3)
+    assert controller.get_status_output_port().Eval(context)[0] == ServoStatus.CONVERGED
+    np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context), held)
+
+
+def test_bad_target_is_a_clear_error():
+    controller = ServoController(num_samples=K)
+    contour = np.linspace(100, 200, 2 * K)
+    target = contour.copy()
+    target[0] = np.nan
+    context = fixed_controller_context(controller, contour, target, 0,
+                                       ServoStatus.INITIALISING, np.nan)
+    with pytest.raises(ValueError, match="target contour"):
+        advance_periodic(controller, context)
+    with pytest.raises(ValueError, match="latency"):
+        ServoController(latency=0.0)
+
+
+def linear_loop(c0, A, target_pose, tikhonov, estimate="inverse"):
+    config = ServoConfig(tikhonov=tikhonov, estimate=estimate)
+    builder = DiagramBuilder()
+    servo = builder.AddSystem(make_servo_diagram(config, object_length=0.3, seed=3))
+    plant = builder.AddSystem(LinearContourPlant(c0, A))
+    target = builder.AddSystem(ConstantVectorSource(c0 + A @ target_pose))
+    builder.Connect(servo.GetOutputPort("pose_command"), plant.get_input_port())
+    builder.Connect(plant.get_output_port(), servo.GetInputPort("contour"))
+    builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))
+    return builder.Build(), servo, config.period
+
+
+@pytest.mark.parametrize("estimate", ["inverse", "direct"])
+def test_proposition_1_error_decays_by_one_minus_alpha_on_a_linear_plant(linear_object,
+                                                                          estimate):
+    """Known linear plant c = c0 + A r: after the M initial motions, every servo iteration
+    gives e_{i+1} = (1 - alpha) e_i (here in contour space: ASE_{i+1} = 0.99 ASE_i)."""
+    c0, A = linear_object
+    diagram, servo, period = linear_loop(c0, A, np.array([0.06, -0.04, 0.25]), 1e-9, estimate)
+    simulator = Simulator(diagram)
+    ase, status = [], []
+    for i in range(M + 40):
+        simulator.AdvanceTo((i + 0.5) * period)
+        ase.append(servo.GetOutputPort("ase").Eval(servo.GetMyContextFromRoot(simulator.get_context()))[0])
+        status.append(servo.GetOutputPort("status").Eval(servo.GetMyContextFromRoot(simulator.get_context()))[0])
+    assert status[M - 1] == ServoStatus.INITIALISING and status[M] == ServoStatus.SERVOING
+    ratios = np.array(ase[M + 1:]) / np.array(ase[M:-1])
+    np.testing.assert_allclose(ratios, 0.99, rtol=1e-6)
+
+
+def test_paper_tikhonov_factor_only_slightly_slows_the_linear_decay(linear_object):
+    c0, A = linear_object
+    diagram, servo, period = linear_loop(c0, A, np.array([0.06, -0.04, 0.25]), 0.01)
+    simulator = Simulator(diagram)
+    ase = []
+    for i in range(M + 30):
+        simulator.AdvanceTo((i + 0.5) * period)
+        ase.append(servo.GetOutputPort("ase").Eval(servo.GetMyContextFromRoot(simulator.get_context()))[0])
+    ratios = np.array(ase[M + 1:]) / np.array(ase[M:-1])
+    assert np.all(ratios < 1.0) and np.all(ratios > 0.99 - 1e-9)
+    np.testing.assert_allclose(ratios, 0.99, atol=2e-3)
+
+
+def test_motion_limit_scales_down_keeping_direction():
+    limit = np.array([0.015, 0.015, 0.087])
+    motion, limited = limit_motion(np.array([0.03, -0.0075, 0.0]), limit)
+    assert limited
+    np.testing.assert_allclose(motion, [0.015, -0.00375, 0.0])
+    small = np.array([0.001, 0.0, 0.01])
+    assert limit_motion(small, limit) == (pytest.approx(small), False)
+
+
+def test_controller_reports_a_limited_motion():
+    controller = ServoController(num_samples=K, translation_amplitude=0.015)
+    contour = np.linspace(100, 200, 2 * K)
+    context = fixed_controller_context(controller, contour, contour + 50.0, M,
+                                       ServoStatus.SERVOING, 10.0)
+    controller.get_interaction_matrix_inverse_input_port().FixValue(context, np.full(3 * k, 1.0))
+    advance_periodic(controller, context)
+    assert controller.get_status_output_port().Eval(context)[0] == ServoStatus.MOTION_LIMITED
+    step = controller.get_pose_command_output_port().Eval(context)
+    assert np.max(np.abs(step[:2]) / 0.015) == pytest.approx(1.0) or \
+        abs(step[2]) == pytest.approx(np.radians(5.0))
