@@ -53,12 +53,12 @@ def core_step_times(repeats: int, K: int = 50, M: int = 5, k: int = 3) -> np.nda
 
 
 def servo_diagram_step_times(repeats: int) -> np.ndarray:
-    config = ServoConfig()
+    config = ServoConfig(hold_on_convergence=False)  # keep servoing: time the whole step
     servo = make_servo_diagram(config, object_length=0.3)
     context = servo.CreateDefaultContext()
     rng = np.random.default_rng(1)
     base = rng.uniform(100, 500, size=2 * config.num_samples)
-    servo.GetInputPort("target_contour").FixValue(context, base + 5.0)
+    servo.GetInputPort("target_contour").FixValue(context, base + 50.0)
     simulator = Simulator(servo, context)
     times = np.empty(repeats)
     for j in range(repeats):

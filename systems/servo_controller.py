@@ -84,23 +84,25 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
         raise ValueError(f"eta_max must be >= 1, got {eta_max}")
     current = basis.T @ (contour - mean)  # s^p at eta = infinity
     error = basis.T @ (target - contour)  # U^T c_e
-    psi_previous = 0.0
-    chunk = 32
-    for first in range(1, eta_max + 1, chunk):
-        etas = np.arange(first, min(first + chunk, eta_max + 1))
-        projections = current[None, :] + error[None, :] / etas[:, None]
-        magnitude = np.abs(projections)
-        total = magnitude.sum(axis=1)
-        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
-        psi = np.where(total > 0.0, magnitude[:, :k].sum(axis=1) / np.where(total > 0, total, 1),
-                       1.0)
-        previous = np.concatenate([[psi_previous], psi[:-1]])
-        accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
-        if accepted.size:
-            j = accepted[0]
-            return LocalTarget(projections[j, :k].copy(), int(etas[j]), float(psi[j]))
-        psi_previous = psi[-1]
-    return LocalTarget(projections[-1, :k].copy(), int(etas[-1]), float(psi[-1]))
+    # c_i - c_bar lies in the span of the window, so `current` vanishes (to round-off)
+    # beyond the window's rank: there |s^p_j| = |error_j| / eta exactly. Splitting
+    # those components off makes scanning every eta cheap.
+    head = np.abs(current) > 1e-12 * max(np.abs(current).max(), 1e-300)
+    head[:k] = True
+    tail_sum = np.abs(error[~head]).sum()
+    etas = np.arange(1, eta_max + 1, dtype=float)
+    magnitude = np.abs(current[head][None, :] + error[head][None, :] / etas[:, None])
+    numerator = np.abs(current[:k][None, :] + error[:k][None, :] / etas[:, None]).sum(axis=1)
+    total = magnitude.sum(axis=1) + tail_sum / etas
+    # A projection that is exactly zero lies in (every) subspace: Psi = 1.
+    psi = np.ones_like(total)
+    np.divide(numerator, total, out=psi, where=total > 0.0)
+    previous = np.concatenate([[0.0], psi[:-1]])
+    accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
+    j = accepted[0] if accepted.size else eta_max - 1
+    eta = j + 1
+    feature = current[:k] + error[:k] / eta
+    return LocalTarget(feature, eta, float(psi[j]))
 
 
 def control_motion(interaction_matrix_inverse: np.ndarray, feature: np.ndarray,
