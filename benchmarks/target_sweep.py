@@ -34,7 +34,7 @@ def _run(job):
     scenario_name, method, seed, offset = job
     result = run_servo(load_scenario(scenario_name), method, seed, offset)
     keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
-            "final_pose_error", "wall_time_s", "simulated_time_s")
+            "final_pose_error", "motion_limited_iterations", "wall_time_s", "simulated_time_s")
     row = {key: result[key] for key in keys}
     row["max_ase"] = float(np.max(result["ase"]))
     return row
@@ -64,13 +64,14 @@ def main(argv=None) -> int:
                              mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = list(pool.map(_run, jobs))
     print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'status':>15} {'iters':>6} "
-          f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'wall s':>6}")
+          f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'limited':>7} {'wall s':>6}")
     for row in rows:
         dx, dy, dth = row["target_offset"]
         ex, ey, eth = row["final_pose_error"]
         print(f"{row['seed']:>4} {dx:7.3f} {dy:7.3f} {dth:7.3f} {row['status']:>15} "
               f"{row['iterations']:6d} {row['final_ase']:9.3f} {1e3 * np.hypot(ex, ey):8.2f} "
-              f"{1e3 * abs(eth):8.2f} {row['wall_time_s']:6.1f}")
+              f"{1e3 * abs(eth):8.2f} {row['motion_limited_iterations']:7d} "
+              f"{row['wall_time_s']:6.1f}")
     iterations = np.array([row["iterations"] for row in rows])
     converged = np.array([row["converged"] and row["final_ase"] < 1.0 for row in rows])
     print(f"{args.scenario}/{args.method}: {converged.sum()}/{len(rows)} converged with final "
