@@ -74,7 +74,7 @@ def full_iteration_times(iterations: int) -> np.ndarray:
     scenario = load_scenario("box")
     target = record_contour_at(scenario, [0.05, 0.03, 0.2])
     scene = build_scene(scenario, target)
-    simulator = Simulator(scene.diagram, scene.create_context(scenario))
+    simulator = Simulator(scene.diagram, scene.create_context())
     period = scenario.servo.period
     times = np.empty(iterations)
     for i in range(iterations):

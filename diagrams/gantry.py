@@ -15,6 +15,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
+    Frame,
     Joint,
     ModelInstanceIndex,
     PdControllerGains,
@@ -36,66 +37,67 @@ _LINK_SIZE = 0.05  # m, inertia shape of carriages and gripper
 @dataclass
 class Gantry:
     model_instance: ModelInstanceIndex
-    gripper: RigidBody
+    gripper_body: RigidBody
     joints: tuple[Joint, Joint, Joint]
 
+    @property
+    def gripper_frame(self) -> Frame:
+        """Gripper frame G: z along the table normal, at the held point."""
+        return self.gripper_body.body_frame()
 
-def add_gantry(plant: MultibodyPlant, config: GantryConfig, height: float,
-               payload_mass: float, payload_inertia_zz: float) -> Gantry:
-    """Add the gantry; its gripper frame moves in the plane z = ``height``.
+    @staticmethod
+    def add_to(plant: MultibodyPlant, config: GantryConfig, height: float,
+               payload_mass: float, payload_inertia_zz: float) -> "Gantry":
+        """Add the gantry; its gripper frame moves in the plane z = ``height``.
 
-    ``payload_mass`` and ``payload_inertia_zz`` (about the gripper axis) are the
-    held object's, used to tune each joint's PD gains to ``natural_frequency``.
-    """
-    instance = plant.AddModelInstance("gantry")
-    unit = UnitInertia.SolidBox(_LINK_SIZE, _LINK_SIZE, _LINK_SIZE)
+        ``payload_mass`` and ``payload_inertia_zz`` (about the gripper axis) are the
+        held object's, used to tune each joint's PD gains to ``natural_frequency``.
+        """
+        instance = plant.AddModelInstance("gantry")
+        unit = UnitInertia.SolidBox(_LINK_SIZE, _LINK_SIZE, _LINK_SIZE)
 
-    def add_link(name, mass):
-        return plant.AddRigidBody(name, instance, SpatialInertia(mass, np.zeros(3), unit))
+        def add_link(name, mass):
+            return plant.AddRigidBody(name, instance, SpatialInertia(mass, np.zeros(3), unit))
 
-    carriage_x = add_link("carriage_x", config.carriage_mass)
-    carriage_y = add_link("carriage_y", config.carriage_mass)
-    gripper = add_link("gripper", GRIPPER_MASS)
-    base = plant.AddFrame(FixedOffsetFrame("gantry_base", plant.world_frame(),
-                                           RigidTransform([0.0, 0.0, height]), instance))
-    joints = (
-        plant.AddJoint(PrismaticJoint("gantry_x", base, carriage_x.body_frame(), [1, 0, 0])),
-        plant.AddJoint(PrismaticJoint("gantry_y", carriage_x.body_frame(),
-                                      carriage_y.body_frame(), [0, 1, 0])),
-        plant.AddJoint(RevoluteJoint("gantry_theta", carriage_y.body_frame(),
-                                     gripper.body_frame(), [0, 0, 1])),
-    )
-    moving_mass = GRIPPER_MASS + payload_mass
-    effective_inertia = (2 * config.carriage_mass + moving_mass,
-                         config.carriage_mass + moving_mass,
-                         GRIPPER_MASS * unit[2, 2] + payload_inertia_zz)
-    w, zeta = config.natural_frequency, config.damping_ratio
-    for joint, inertia in zip(joints, effective_inertia, strict=True):
-        actuator = plant.AddJointActuator(f"{joint.name()}_motor", joint)
-        actuator.set_controller_gains(PdControllerGains(p=inertia * w**2,
-                                                        d=2.0 * zeta * inertia * w))
-    return Gantry(instance, gripper, joints)
+        carriage_x = add_link("carriage_x", config.carriage_mass)
+        carriage_y = add_link("carriage_y", config.carriage_mass)
+        gripper = add_link("gripper", GRIPPER_MASS)
+        base = plant.AddFrame(FixedOffsetFrame("gantry_base", plant.world_frame(),
+                                               RigidTransform([0.0, 0.0, height]), instance))
+        joints = (
+            plant.AddJoint(PrismaticJoint("gantry_x", base, carriage_x.body_frame(), [1, 0, 0])),
+            plant.AddJoint(PrismaticJoint("gantry_y", carriage_x.body_frame(),
+                                          carriage_y.body_frame(), [0, 1, 0])),
+            plant.AddJoint(RevoluteJoint("gantry_theta", carriage_y.body_frame(),
+                                         gripper.body_frame(), [0, 0, 1])),
+        )
+        moving_mass = GRIPPER_MASS + payload_mass
+        effective_inertia = (2 * config.carriage_mass + moving_mass,
+                             config.carriage_mass + moving_mass,
+                             GRIPPER_MASS * unit[2, 2] + payload_inertia_zz)
+        w, zeta = config.natural_frequency, config.damping_ratio
+        for joint, inertia in zip(joints, effective_inertia, strict=True):
+            actuator = plant.AddJointActuator(f"{joint.name()}_motor", joint)
+            actuator.set_controller_gains(PdControllerGains(p=inertia * w**2,
+                                                            d=2.0 * zeta * inertia * w))
+        return Gantry(instance, gripper, joints)
 
+    def connect_pose_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:
+        """Feed a planar pose command (with zero desired velocity) to the PD actuators;
+        returns the input port that takes r = (x, y, theta)."""
+        mux = builder.AddNamedSystem("gantry_desired_state", Multiplexer([3, 3]))
+        zero_velocity = builder.AddNamedSystem("gantry_zero_velocity",
+                                               ConstantVectorSource(np.zeros(3)))
+        builder.Connect(zero_velocity.get_output_port(), mux.get_input_port(1))
+        builder.Connect(mux.get_output_port(),
+                        plant.get_desired_state_input_port(self.model_instance))
+        return mux.get_input_port(0)
 
-def connect_pose_command(builder: DiagramBuilder, plant: MultibodyPlant,
-                         gantry: Gantry) -> InputPort:
-    """Feed a planar pose command (with zero desired velocity) to the gantry's PD
-    actuators; returns the input port that takes r = (x, y, theta)."""
-    mux = builder.AddNamedSystem("gantry_desired_state", Multiplexer([3, 3]))
-    zero_velocity = builder.AddNamedSystem("gantry_zero_velocity",
-                                           ConstantVectorSource(np.zeros(3)))
-    builder.Connect(zero_velocity.get_output_port(), mux.get_input_port(1))
-    builder.Connect(mux.get_output_port(),
-                    plant.get_desired_state_input_port(gantry.model_instance))
-    return mux.get_input_port(0)
+    def initialize(self, plant: MultibodyPlant, root_context, pose) -> None:
+        """Put the gantry at rest at planar pose r (x, y, theta)."""
+        plant_context = plant.GetMyMutableContextFromRoot(root_context)
+        plant.SetPositions(plant_context, self.model_instance, np.asarray(pose, dtype=float))
+        plant.SetVelocities(plant_context, self.model_instance, np.zeros(3))
 
-
-def set_gantry_pose(plant: MultibodyPlant, plant_context, gantry: Gantry, pose) -> None:
-    """Put the gantry at planar pose r (x, y, theta), at rest."""
-    plant.SetPositions(plant_context, gantry.model_instance, np.asarray(pose, dtype=float))
-    plant.SetVelocities(plant_context, gantry.model_instance, np.zeros(3))
-
-
-def gantry_pose(plant: MultibodyPlant, plant_context, gantry: Gantry) -> np.ndarray:
-    """Measured planar pose r (x, y, theta)."""
-    return plant.GetPositions(plant_context, gantry.model_instance)
+    def measured_pose(self, plant: MultibodyPlant, root_context) -> np.ndarray:
+        return plant.GetPositions(plant.GetMyContextFromRoot(root_context), self.model_instance)

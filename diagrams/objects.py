@@ -1,4 +1,10 @@
-"""Held objects: their bodies in the plant and their contour models for the sensor."""
+"""Held rigid objects: their bodies in the plant and their contour models for the sensor.
+
+Flat plates lying in the table plane: a ``box`` (rectangle) and an ``l_shape``
+(non-symmetric), welded to the gripper frame so that the grasp point sits at the
+gripper's origin (grasping itself is out of scope, as in the paper). The object
+frame O is at the centre of the outline's bounding box, z up, mid-thickness.
+"""
 
 from dataclasses import dataclass
 
@@ -6,7 +12,7 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import RigidBody, SpatialInertia, UnitInertia
+from pydrake.multibody.tree import Frame, RigidBody, SpatialInertia
 
 from diagrams.scenario import RigidObjectConfig
 from systems.contour_sensor import (
@@ -16,40 +22,68 @@ from systems.contour_sensor import (
     sample_closed_outline,
 )
 
-OBJECT_COLOR = [0.1, 0.3, 0.9, 1.0]  # uniformly coloured (blue), as in the paper
+OBJECT_COLOR = np.array([0.1, 0.3, 0.9, 1.0])  # uniformly coloured (blue), as in the paper
 
 
 @dataclass
 class HeldObject:
-    body: RigidBody
+    body: RigidBody | None  # None for a cable (many bodies)
     contour_model: ContourModel
-    mass: float
-    inertia_zz_about_grasp: float  # kg m^2, about the table normal through the grasp point
 
 
-def add_rigid_object(plant: MultibodyPlant, config: RigidObjectConfig, gripper: RigidBody,
-                     num_samples: int) -> HeldObject:
-    """Weld a flat rigid box to ``gripper`` so that ``grasp_point`` is at the gripper origin.
+def _pieces(config: RigidObjectConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The plate as axis-aligned rectangles: (centre xy, size xy) each."""
+    L, W = config.length, config.width
+    if config.shape == "box":
+        return [(np.zeros(2), np.array([L, W]))]
+    t = config.leg_width
+    return [(np.array([0.0, -0.5 * W + 0.5 * t]), np.array([L, t])),
+            (np.array([-0.5 * L + 0.5 * t, 0.5 * t]), np.array([t, W - t]))]
 
-    The contour model is the outline of the box's top face, sampled uniformly with
-    ``num_samples`` points, ordered as the paper's closed-contour pipeline does.
-    """
-    instance = plant.AddModelInstance("object")
-    L, W, T, m = config.length, config.width, config.thickness, config.mass
-    body = plant.AddRigidBody("object", instance,
-                              SpatialInertia(m, np.zeros(3), UnitInertia.SolidBox(L, W, T)))
-    plant.RegisterVisualGeometry(body, RigidTransform(), Box(L, W, T), "object_visual",
-                                 np.array(OBJECT_COLOR))
-    grasp = np.asarray(config.grasp_point, dtype=float)
-    plant.WeldFrames(gripper.body_frame(), body.body_frame(),
-                     RigidTransform([-grasp[0], -grasp[1], 0.0]))
-    outline = sample_closed_outline(rectangle_vertices(L, W), num_samples, grasp)
-    model = planar_outline_model(int(body.index()), outline, 0.5 * T)
-    return HeldObject(body, model, m, rigid_object_inertia_about_grasp(config))
+
+def outline_vertices(config: RigidObjectConfig) -> np.ndarray:
+    """Outline polygon of the plate in the object frame."""
+    if config.shape == "box":
+        return rectangle_vertices(config.length, config.width)
+    hx, hy, t = 0.5 * config.length, 0.5 * config.width, config.leg_width
+    return np.array([[-hx, -hy], [hx, -hy], [hx, -hy + t], [-hx + t, -hy + t], [-hx + t, hy],
+                     [-hx, hy]])
+
+
+def rigid_object_inertia(config: RigidObjectConfig) -> SpatialInertia:
+    """Spatial inertia about the object frame's origin (uniform plate)."""
+    pieces = _pieces(config)
+    areas = np.array([size.prod() for _, size in pieces])
+    total = SpatialInertia.Zero()
+    for (centre, size), area in zip(pieces, areas, strict=True):
+        piece = SpatialInertia.SolidBoxWithMass(config.mass * area / areas.sum(), size[0],
+                                                size[1], config.thickness)
+        total += piece.Shift([-centre[0], -centre[1], 0.0])
+    return total
 
 
 def rigid_object_inertia_about_grasp(config: RigidObjectConfig) -> float:
     """Moment of inertia (kg m^2) of the plate about the table normal through the grasp."""
     grasp = np.asarray(config.grasp_point, dtype=float)
-    m = config.mass
-    return m * (config.length**2 + config.width**2) / 12.0 + m * float(grasp @ grasp)
+    M_Og = rigid_object_inertia(config).Shift([grasp[0], grasp[1], 0.0])
+    return float(M_Og.CalcRotationalInertia().CopyToFullMatrix3()[2, 2])
+
+
+def add_rigid_object(plant: MultibodyPlant, config: RigidObjectConfig, gripper: Frame,
+                     num_samples: int) -> HeldObject:
+    """Weld the plate to ``gripper`` so that ``grasp_point`` is at the gripper origin.
+
+    The contour model is the outline of the plate's top face, sampled uniformly with
+    ``num_samples`` points, ordered as the paper's closed-contour pipeline does.
+    """
+    instance = plant.AddModelInstance("object")
+    body = plant.AddRigidBody("object", instance, rigid_object_inertia(config))
+    for j, (centre, size) in enumerate(_pieces(config)):
+        plant.RegisterVisualGeometry(body, RigidTransform([centre[0], centre[1], 0.0]),
+                                     Box(size[0], size[1], config.thickness),
+                                     f"object_visual_{j}", OBJECT_COLOR)
+    grasp = np.asarray(config.grasp_point, dtype=float)
+    plant.WeldFrames(gripper, body.body_frame(), RigidTransform([-grasp[0], -grasp[1], 0.0]))
+    outline = sample_closed_outline(outline_vertices(config), num_samples, grasp)
+    return HeldObject(body, planar_outline_model(int(body.index()), outline,
+                                                 0.5 * config.thickness))

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
+from diagrams.cable_geometry import arc_end_pose
 from diagrams.servo import ServoConfig
 from systems.camera_model import PinholeCamera, look_at
 
@@ -37,14 +38,43 @@ class CameraConfig:
 
 @dataclass
 class RigidObjectConfig:
-    """A flat rigid plate lying in the table plane, held at ``grasp_point``."""
+    """A flat rigid plate lying in the table plane, held at ``grasp_point``.
+
+    ``box``: a length x width rectangle. ``l_shape``: the same bounding box with a
+    rectangular notch, leaving two legs ``leg_width`` wide (non-symmetric outline).
+    """
 
     shape: str = "box"
     length: float = 0.30  # along the object's x axis, m
     width: float = 0.10  # along its y axis, m
+    leg_width: float = 0.05  # l_shape only, m
     thickness: float = 0.02  # m
     mass: float = 0.5  # kg
     grasp_point: list[float] = field(default_factory=lambda: [-0.12, 0.0])  # object frame, m
+
+
+@dataclass
+class CableConfig:
+    """A cable discretized into N rigid segments joined by revolute joints about the
+    table normal, with bending stiffness EI; left tip clamped to the table, right tip
+    held by the gripper (a SAP weld constraint).
+
+    The initial shape is a circular arc of curvature ``initial_curvature`` leaving the
+    left tip at ``left_tip`` (x, y, heading); it is an exact equilibrium (pure end
+    moment), and fixes the initial gripper pose. Quasi-static settling: each joint's
+    spring-damper relaxes with time constant ``relaxation_time`` (stiffness-proportional
+    damping) and the linear density is scaled down so inertia does not ring for
+    longer than a servo period (statics do not depend on it).
+    """
+
+    length: float = 0.5  # m
+    radius: float = 0.006  # m
+    num_segments: int = 20  # N
+    bending_stiffness: float = 0.01  # EI, N m^2
+    linear_density: float = 5e-6  # kg/m: scaled down to ~massless, see above
+    relaxation_time: float = 0.002  # s
+    left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
+    initial_curvature: float = 2.0  # 1/m
 
 
 @dataclass
@@ -57,14 +87,45 @@ class GantryConfig:
 
 
 @dataclass
+class ArmConfig:
+    """7-DoF KUKA arm under planar end-effector control (differential IK)."""
+
+    model: str = "lwr4"  # lwr4 (KUKA LWR IV, as in the paper) | iiwa14
+    base_position: list[float] = field(default_factory=lambda: [-0.55, 0.0, 0.0])
+    tool_length: float = 0.10  # flange to gripper point, m
+    diff_ik_time_step: float = 0.005  # s
+    velocity_limit_fraction: float = 0.5  # of the arm's joint speed limits
+    joint_centering_gain: float = 0.0  # pulls the null space towards seed_configuration
+    position_gains: list[float] = field(
+        default_factory=lambda: [1.2e4, 1.2e4, 6e3, 6e3, 2e3, 1e3, 1e3])  # N m / rad
+    joint_inertia_estimates: list[float] = field(
+        default_factory=lambda: [1.5, 1.5, 0.3, 0.3, 0.05, 0.03, 0.01])  # kg m^2, for damping
+    damping_ratio: float = 1.0
+    seed_configuration: list[float] = field(
+        default_factory=lambda: [0.0, 0.7, 0.0, -1.6, 0.0, 0.85, 0.0])
+
+
+@dataclass
+class WorkspaceConfig:
+    """Box of reachable planar poses: commands are clamped into it (and flagged)."""
+
+    lower: list[float] = field(default_factory=lambda: [-0.35, -0.4, -2.0])  # x, y, theta
+    upper: list[float] = field(default_factory=lambda: [0.35, 0.4, 2.0])
+
+
+@dataclass
 class Scenario:
     name: str = "box"
-    robot: str = "gantry"
+    robot: str = "gantry"  # gantry | lwr
+    object_kind: str = "rigid"  # rigid | cable
     object: RigidObjectConfig = field(default_factory=RigidObjectConfig)
+    cable: CableConfig = field(default_factory=CableConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     servo: ServoConfig = field(default_factory=ServoConfig)
     gantry: GantryConfig = field(default_factory=GantryConfig)
-    initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # x, y, theta
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
+    initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rigid only
     time_step: float = 1e-3  # plant, s
     settle_time: float = 1.0  # s, to reach the target pose when recording the target contour
     max_iterations: int = 3000  # servo iterations before giving up
@@ -73,15 +134,35 @@ class Scenario:
     def validate(self) -> None:
         self.servo.validate()
         problems = []
-        if self.robot not in ("gantry",):
-            problems.append(f"robot must be 'gantry', got {self.robot!r}")
-        if self.object.shape not in ("box",):
-            problems.append(f"object shape must be 'box', got {self.object.shape!r}")
-        if not (self.object.length > 0 and self.object.width > 0 and self.object.thickness > 0
-                and self.object.mass > 0):
+        if self.robot not in ROBOTS:
+            problems.append(f"robot must be one of {ROBOTS}, got {self.robot!r}")
+        if self.object_kind not in OBJECT_KINDS:
+            problems.append(f"object_kind must be one of {OBJECT_KINDS}, got "
+                            f"{self.object_kind!r}")
+        if self.object.shape not in RIGID_SHAPES:
+            problems.append(f"object shape must be one of {RIGID_SHAPES}, got "
+                            f"{self.object.shape!r}")
+        o = self.object
+        if not (o.length > 0 and o.width > 0 and o.thickness > 0 and o.mass > 0):
             problems.append("object dimensions and mass must be > 0")
-        if len(self.object.grasp_point) != 2 or len(self.initial_pose) != 3:
+        if o.shape == "l_shape" and not 0 < o.leg_width < min(o.length, o.width):
+            problems.append("l_shape leg_width must be > 0 and smaller than length and width")
+        c = self.cable
+        if not (c.length > 0 and c.radius > 0 and c.bending_stiffness > 0
+                and c.linear_density > 0 and c.relaxation_time > 0):
+            problems.append("cable length, radius, stiffness, density, relaxation time must be > 0")
+        if c.num_segments < 2:
+            problems.append(f"cable needs at least 2 segments, got {c.num_segments}")
+        if len(c.left_tip) != 3:
+            problems.append("cable left_tip needs 3 values (x, y, heading)")
+        if len(o.grasp_point) != 2 or len(self.initial_pose) != 3:
             problems.append("grasp_point needs 2 values, initial_pose 3 (x, y, theta)")
+        if len(self.workspace.lower) != 3 or len(self.workspace.upper) != 3 or np.any(
+                np.asarray(self.workspace.lower) >= np.asarray(self.workspace.upper)):
+            problems.append("workspace lower/upper need 3 values each, lower < upper")
+        if len(self.arm.position_gains) != 7 or len(self.arm.seed_configuration) != 7 or \
+                len(self.arm.joint_inertia_estimates) != 7:
+            problems.append("arm gains, inertia estimates and seed configuration need 7 values")
         if not 0 < self.time_step <= self.servo.period:
             problems.append("time_step must be > 0 and no longer than the servo period")
         if self.max_iterations <= self.servo.window_size:
@@ -90,14 +171,32 @@ class Scenario:
             problems.append("settle_time must be > 0 and post_termination_iterations >= 0")
         if problems:
             raise ValueError(f"invalid scenario {self.name!r}: " + "; ".join(problems))
+        if not self.workspace_contains(self.initial_pose_array()):
+            raise ValueError(f"invalid scenario {self.name!r}: the initial pose "
+                             f"{np.round(self.initial_pose_array(), 4).tolist()} is outside the "
+                             "workspace box")
 
     @property
     def object_length(self) -> float:
         """Characteristic length that scales the initial random motions."""
-        return float(self.object.length)
+        return float(self.cable.length if self.object_kind == "cable" else self.object.length)
 
     def initial_pose_array(self) -> np.ndarray:
+        """Initial planar gripper pose r_0: given for rigid objects, the end of the initial
+        arc for a cable."""
+        if self.object_kind == "cable":
+            return arc_end_pose(self.cable.left_tip, self.cable.initial_curvature,
+                                self.cable.length, self.cable.num_segments)
         return np.asarray(self.initial_pose, dtype=float)
+
+    def workspace_contains(self, pose) -> bool:
+        pose = np.asarray(pose, dtype=float)
+        return bool(np.all(pose >= self.workspace.lower) and np.all(pose <= self.workspace.upper))
+
+
+ROBOTS = ("gantry", "lwr")
+OBJECT_KINDS = ("rigid", "cable")
+RIGID_SHAPES = ("box", "l_shape")
 
 
 def builtin_scenarios() -> list[str]:

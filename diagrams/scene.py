@@ -1,61 +1,93 @@
 """The simulated scene: plant (robot + held object) -> contour sensor -> servo.
 
-``build_scene`` makes the whole diagram from a typed ``Scenario``. Without a
-target contour it builds the open-loop scene (the pose command is an exported
-input), which is how the target contour is recorded: move by the target offset,
-let the object settle, record the contour, as the paper's experiments do.
+``build_scene`` makes the whole diagram from a typed ``Scenario``: a planar
+gantry or a 7-DoF KUKA arm, holding a rigid plate or the right tip of a
+discretized cable, seen by the projected-contour sensor, servoed by the servo
+subdiagram. Without a target contour it builds the open-loop scene (the pose
+command is an exported input), which is how the target contour is recorded:
+move by the target offset, let the object settle, record the contour, as the
+paper's experiments do.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import Box, SceneGraph
+from pydrake.geometry import Box, Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from diagrams.gantry import Gantry, add_gantry, connect_pose_command, set_gantry_pose
+from diagrams.cable import Cable
+from diagrams.gantry import Gantry
+from diagrams.lwr import LwrArm
 from diagrams.objects import HeldObject, add_rigid_object, rigid_object_inertia_about_grasp
 from diagrams.scenario import Scenario
 from diagrams.servo import make_servo_diagram
+from diagrams.visualization import add_visualization
 from systems.contour_sensor import ProjectedContourSensor
 
-TABLE_COLOR = [0.85, 0.85, 0.8, 1.0]
+TABLE_COLOR = np.array([0.85, 0.85, 0.8, 1.0])
 TABLE_SIZE = (2.0, 2.0, 0.05)
 OBJECT_CLEARANCE = 0.002  # m between the table top and the object's underside
+SERVO_OUTPUTS = ("pose_command", "status", "ase", "feature", "local_target")
 
 
 @dataclass
 class Scene:
+    scenario: Scenario
     diagram: Diagram
     plant: MultibodyPlant
     scene_graph: SceneGraph
-    gantry: Gantry
+    robot: Gantry | LwrArm
     held_object: HeldObject
+    cable: Cable | None
     sensor: ProjectedContourSensor
     servo: Diagram | None  # None for the open-loop scene
 
-    def create_context(self, scenario: Scenario):
-        """A default context with the robot at rest at the scenario's initial pose."""
+    def create_context(self):
+        """A default context: robot at rest at the initial pose, cable on its initial arc."""
         context = self.diagram.CreateDefaultContext()
-        plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        set_gantry_pose(self.plant, plant_context, self.gantry, scenario.initial_pose_array())
+        self.robot.initialize(self.plant, context, self.scenario.initial_pose_array())
+        if self.cable is not None:
+            self.cable.set_initial_arc(self.plant, self.plant.GetMyMutableContextFromRoot(context))
         return context
 
     def contour(self, context) -> np.ndarray:
         return self.sensor.get_contour_output_port().Eval(
             self.sensor.GetMyContextFromRoot(context))
 
+    def measured_pose(self, context) -> np.ndarray:
+        """Planar pose (x, y, theta) of the gripper frame, from the plant."""
+        return self.robot.measured_pose(self.plant, context)
 
-def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None,
-                seed: int = 0) -> Scene:
+
+def _object_height(scenario: Scenario) -> float:
+    if scenario.object_kind == "cable":
+        return OBJECT_CLEARANCE + scenario.cable.radius
+    return OBJECT_CLEARANCE + 0.5 * scenario.object.thickness
+
+
+def _add_robot(plant: MultibodyPlant, scenario: Scenario, height: float) -> Gantry | LwrArm:
+    if scenario.robot == "lwr":
+        return LwrArm.add_to(plant, scenario.arm, height)
+    if scenario.object_kind == "cable":  # the cable's tip load on the gripper is negligible
+        payload_mass, payload_inertia = 0.0, 0.0
+    else:
+        payload_mass = scenario.object.mass
+        payload_inertia = rigid_object_inertia_about_grasp(scenario.object)
+    return Gantry.add_to(plant, scenario.gantry, height, payload_mass, payload_inertia)
+
+
+def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, seed: int = 0,
+                meshcat: Meshcat | None = None) -> Scene:
     """Build the scene diagram for ``scenario``.
 
     With ``target_contour`` the servo subdiagram closes the loop (exported outputs
     ``pose_command``, ``status``, ``ase``, ``feature``, ``local_target``); without,
-    the diagram exports the input ``pose_command`` for open-loop use.
+    the diagram exports the input ``pose_command`` for open-loop use. ``contour`` is
+    always exported. With ``meshcat``, the scene is visualised there.
     """
     scenario.validate()
     builder = DiagramBuilder()
@@ -64,49 +96,64 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None,
                              discrete_contact_approximation="sap"), builder)
     plant.RegisterVisualGeometry(
         plant.world_body(), RigidTransform([0, 0, -0.5 * TABLE_SIZE[2]]), Box(*TABLE_SIZE),
-        "table_visual", np.array(TABLE_COLOR))
-    obj = scenario.object
-    height = OBJECT_CLEARANCE + 0.5 * obj.thickness
-    # The gantry's PD gains are tuned for the held object.
-    gantry = add_gantry(plant, scenario.gantry, height, obj.mass,
-                        rigid_object_inertia_about_grasp(obj))
-    held = add_rigid_object(plant, obj, gantry.gripper, scenario.servo.num_samples)
+        "table_visual", TABLE_COLOR)
+    height = _object_height(scenario)
+    robot = _add_robot(plant, scenario, height)
+    cable = None
+    K = scenario.servo.num_samples
+    if scenario.object_kind == "cable":
+        cable = Cable.add_to(plant, scenario.cable, height)
+        gripper = robot.gripper_frame
+        cable.hold_right_tip(plant, gripper.body(), gripper.GetFixedPoseInBodyFrame())
+        held = HeldObject(None, cable.contour_model(K))
+    else:
+        held = add_rigid_object(plant, scenario.object, robot.gripper_frame, K)
     plant.Finalize()
 
-    sensor = builder.AddNamedSystem(
-        "contour_sensor", ProjectedContourSensor(scenario.camera.make_camera(),
-                                                 held.contour_model))
+    pose_input = robot.connect_pose_command(builder, plant)
+    if cable is not None:
+        cable.connect_bending_springs(builder, plant)
+    sensor = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
+        scenario.camera.make_camera(), held.contour_model))
     builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
-    pose_input = connect_pose_command(builder, plant, gantry)
 
     servo = None
     if target_contour is None:
         builder.ExportInput(pose_input, "pose_command")
     else:
         target_contour = np.asarray(target_contour, dtype=float)
-        expected = 2 * scenario.servo.num_samples
-        if target_contour.shape != (expected,) or not np.all(np.isfinite(target_contour)):
-            raise ValueError(f"target contour must be {expected} finite pixel coordinates")
+        if target_contour.shape != (2 * K,) or not np.all(np.isfinite(target_contour)):
+            raise ValueError(f"target contour must be {2 * K} finite pixel coordinates")
         servo = builder.AddNamedSystem("servo", make_servo_diagram(
-            scenario.servo, scenario.object_length, scenario.initial_pose_array(), seed))
+            scenario.servo, scenario.object_length, scenario.initial_pose_array(), seed,
+            workspace=(scenario.workspace.lower, scenario.workspace.upper)))
         target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))
         builder.Connect(sensor.get_contour_output_port(), servo.GetInputPort("contour"))
         builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))
         builder.Connect(servo.GetOutputPort("pose_command"), pose_input)
-        for name in ("pose_command", "status", "ase", "feature", "local_target"):
+        for name in SERVO_OUTPUTS:
             builder.ExportOutput(servo.GetOutputPort(name), name)
     builder.ExportOutput(sensor.get_contour_output_port(), "contour")
+    if meshcat is not None:
+        top = height + (scenario.cable.radius if cable is not None
+                        else 0.5 * scenario.object.thickness)
+        add_visualization(builder, scene_graph, meshcat, sensor, K, scenario.servo.period,
+                          top, target_contour)
     diagram = builder.Build()
     diagram.set_name(f"scene_{scenario.name}")
-    return Scene(diagram, plant, scene_graph, gantry, held, sensor, servo)
+    return Scene(scenario, diagram, plant, scene_graph, robot, held, cable, sensor, servo)
 
 
 def record_contour_at(scenario: Scenario, pose: np.ndarray) -> np.ndarray:
     """Command the robot to ``pose`` from the initial pose, let the object settle for
     ``scenario.settle_time`` and return the contour the sensor sees."""
+    pose = np.asarray(pose, dtype=float)
+    if not scenario.workspace_contains(pose):
+        raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
+                         f"box {scenario.workspace.lower} .. {scenario.workspace.upper}")
     scene = build_scene(scenario)
-    context = scene.create_context(scenario)
-    scene.diagram.GetInputPort("pose_command").FixValue(context, np.asarray(pose, float))
+    context = scene.create_context()
+    scene.diagram.GetInputPort("pose_command").FixValue(context, pose)
     simulator = Simulator(scene.diagram, context)
     simulator.AdvanceTo(scenario.settle_time)
     return scene.contour(simulator.get_context()).copy()

@@ -87,7 +87,8 @@ class ServoConfig:
 
 
 def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(0, 0, 0),
-                       seed: int = 0, measured_pose_input: bool = False) -> Diagram:
+                       seed: int = 0, measured_pose_input: bool = False,
+                       workspace=None) -> Diagram:
     """Build the servo subdiagram.
 
     .. pydrake_system::
@@ -115,6 +116,8 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
         measured_pose_input: if True, the estimator's pose window is fed from a
             ``pose`` input port (the measured end-effector pose); otherwise from
             the commanded pose, as the paper assumes (r_{i+1} = r_i + dr_i).
+        workspace: optional (lower, upper) box of planar poses; commands are clamped
+            into it and the status says WORKSPACE_LIMITED.
     """
     config.validate()
     if not object_length > 0:
@@ -139,7 +142,8 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
         ase_threshold=config.ase_threshold, hold_on_convergence=config.hold_on_convergence,
         initial_pose=initial_pose,
         translation_amplitude=translation_amplitude, rotation_amplitude=rotation_amplitude,
-        seed=seed, motion_limit_factor=config.motion_limit_factor, latency=config.latency,
+        seed=seed, motion_limit_factor=config.motion_limit_factor, workspace=workspace,
+        latency=config.latency,
         num_features=config.num_features, window_size=config.window_size,
         period=config.period))
 

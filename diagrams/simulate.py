@@ -23,7 +23,6 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from tqdm import tqdm
 
-from diagrams.gantry import gantry_pose
 from diagrams.scenario import Scenario, builtin_scenarios, load_scenario, scenario_as_dict
 from diagrams.scene import build_scene, record_contour_at
 from diagrams.servo import SERVO_METHODS
@@ -48,16 +47,14 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     target_contour = record_contour_at(scenario, target_pose)
 
     scene = build_scene(scenario, target_contour, seed)
-    context = scene.create_context(scenario)
-    simulator = Simulator(scene.diagram, context)
+    simulator = Simulator(scene.diagram, scene.create_context())
     simulator.Initialize()
-    plant_context = scene.plant.GetMyContextFromRoot(simulator.get_context())
     ports = {name: scene.diagram.GetOutputPort(name)
              for name in ("ase", "status", "pose_command")}
     period = scenario.servo.period
 
     ase, poses, commands = [], [], []
-    motion_limited = 0
+    motion_limited = workspace_limited = 0
     termination_iteration = None
     status = ServoStatus.INITIALISING
     servo_start = time.perf_counter()
@@ -70,8 +67,9 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         ase.append(float(ports["ase"].Eval(root)[0]))
         status = ServoStatus(int(ports["status"].Eval(root)[0]))
         motion_limited += status == ServoStatus.MOTION_LIMITED
+        workspace_limited += status == ServoStatus.WORKSPACE_LIMITED
         commands.append(ports["pose_command"].Eval(root).tolist())
-        poses.append(gantry_pose(scene.plant, plant_context, scene.gantry).tolist())
+        poses.append(scene.measured_pose(root).tolist())
         bar.update(1)
         bar.set_postfix(ase=f"{ase[-1]:.3f}", status=status.name.lower())
         if status == ServoStatus.CONVERGED and termination_iteration is None:
@@ -102,6 +100,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "final_rms_pixel_error": final_ase * num_coords / np.sqrt(num_coords),
         "converged": converged,
         "motion_limited_iterations": int(motion_limited),
+        "workspace_limited_iterations": int(workspace_limited),
         "status": status.name.lower() if converged else "max_iterations",
         "target_offset": target_offset.tolist(),
         "target_pose": target_pose.tolist(),

@@ -17,6 +17,8 @@ At servo iteration i the controller commands the planar pose
 * every servo motion is scaled down, if needed, to at most
   ``motion_limit_factor`` times the initialisation amplitudes per iteration
   (a safety net, not in the paper; the status says MOTION_LIMITED);
+* every command is clamped into the robot's ``workspace`` box (status
+  WORKSPACE_LIMITED), so the pose window holds poses the robot can reach;
 * after termination (ASE_{i-1} < threshold and ASE_i >= ASE_{i-1}) it holds the
   pose (``hold_on_convergence``) or keeps servoing; the status stays CONVERGED.
 
@@ -52,6 +54,8 @@ class ServoStatus(enum.IntEnum):
     CONVERGED = 2
     #: servoing, but the last motion was scaled down to the per-iteration motion limit
     MOTION_LIMITED = 3
+    #: servoing, but the command was clamped into the robot's workspace box
+    WORKSPACE_LIMITED = 4
 
 
 def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
@@ -185,7 +189,7 @@ class ServoController(LeafSystem):
                  ase_threshold: float = 1.0, hold_on_convergence: bool = True,
                  initial_pose=(0.0, 0.0, 0.0), translation_amplitude: float = 0.015,
                  rotation_amplitude: float = np.radians(5.0), seed: int = 0,
-                 motion_limit_factor: float = 1.0,
+                 motion_limit_factor: float = 1.0, workspace=None,
                  period: float = 1.0 / 30.0, latency: float = 1e-3):
         super().__init__()
         if gain <= 0:
@@ -209,6 +213,13 @@ class ServoController(LeafSystem):
         initial_pose = np.asarray(initial_pose, dtype=float)
         if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
             raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
+        lower, upper = (np.full(3, -np.inf), np.full(3, np.inf)) if workspace is None else (
+            np.asarray(workspace[0], dtype=float), np.asarray(workspace[1], dtype=float))
+        if lower.shape != (3,) or upper.shape != (3,) or np.any(lower >= upper):
+            raise ValueError("workspace must be (lower, upper), 3 values each, lower < upper")
+        if np.any(initial_pose < lower) or np.any(initial_pose > upper):
+            raise ValueError(f"initial pose {initial_pose} is outside the workspace box")
+        self._lower, self._upper = lower, upper
         self._K, self._k, self._M = num_samples, num_features, window_size
         self._gain, self._epsilon, self._eta_max = gain, epsilon, eta_max
         self._threshold, self._hold = ase_threshold, hold_on_convergence
@@ -314,8 +325,9 @@ class ServoController(LeafSystem):
                                "its latency must be > 0 after the PCA feature's sampling")
         ase = average_sample_error(contour, target)
         if i < self._M:  # initialisation: the i-th random motion
-            motion = self.initialization_motions(context)[i]
-            value.set_value(ServoStep(pose + motion, motion, ServoStatus.INITIALISING, ase,
+            command = np.clip(pose + self.initialization_motions(context)[i], self._lower,
+                              self._upper)
+            value.set_value(ServoStep(command, command - pose, ServoStatus.INITIALISING, ase,
                                       zeros, 0))
             return
         previous_status = ServoStatus(
@@ -335,9 +347,13 @@ class ServoController(LeafSystem):
         motion = control_motion(G, np.asarray(self._feature_port.Eval(context)),
                                 target_i.feature, self._gain)
         motion, limited = limit_motion(motion, self._motion_limit)
-        if limited and not converged:
-            status = ServoStatus.MOTION_LIMITED
-        value.set_value(ServoStep(pose + motion, motion, status, ase, target_i.feature,
+        command = np.clip(pose + motion, self._lower, self._upper)
+        if not converged:
+            if np.any(command != pose + motion):
+                status = ServoStatus.WORKSPACE_LIMITED
+            elif limited:
+                status = ServoStatus.MOTION_LIMITED
+        value.set_value(ServoStep(command, command - pose, status, ase, target_i.feature,
                                   target_i.eta))
 
     def _decide(self, context, discrete_state):

@@ -17,7 +17,7 @@ def box():
 
 def test_box_scene_contour_is_in_the_image_and_follows_the_robot(box):
     scene = build_scene(box)
-    context = scene.create_context(box)
+    context = scene.create_context()
     contour = scene.contour(context).reshape(-1, 2)
     assert np.all((contour >= 0) & (contour < [640, 480]))
     moved = record_contour_at(box, box.initial_pose_array() + [0.05, 0.0, 0.0]).reshape(-1, 2)
@@ -51,7 +51,7 @@ def test_runs_are_deterministic_and_contexts_independent(box):
 
     target = record_contour_at(box, [0.02, 0.0, 0.1])
     scene = build_scene(box, target, seed=1)
-    simulator = Simulator(scene.diagram, scene.create_context(box))
+    simulator = Simulator(scene.diagram, scene.create_context())
     simulator.AdvanceTo(10.5 * box.servo.period)
     snapshot = simulator.get_context().Clone()
     simulator.AdvanceTo(20.5 * box.servo.period)

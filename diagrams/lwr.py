@@ -1,0 +1,169 @@
+"""The KUKA arm option: a 7-DoF arm under planar end-effector control.
+
+The planar pose command r = (x, y, theta) becomes the gripper pose
+``X_WG = [RotZ(theta), (x, y, height)]`` (tool pointing down), tracked by
+Drake's ``DifferentialInverseKinematicsIntegrator`` (joint position and
+velocity limits respected) on a controller model of the arm alone; its joint
+positions (differentiated into a desired state) drive the plant's PD-controlled
+joint actuators, with gravity compensation as feed-forward.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsIntegrator,
+    DifferentialInverseKinematicsParameters,
+    InverseKinematics,
+)
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    Frame,
+    ModelInstanceIndex,
+    PdControllerGains,
+    RigidBody,
+    SpatialInertia,
+)
+from pydrake.solvers import Solve
+from pydrake.systems.framework import DiagramBuilder, InputPort
+from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
+
+from diagrams.arm_models import model_path
+from diagrams.scenario import ArmConfig
+from systems.gravity_compensation import GravityCompensation
+from systems.planar_pose import PlanarPoseToTransform, planar_to_transform, transform_to_planar
+
+TOOL_MASS = 0.5  # kg
+TOOL_COLOR = np.array([0.3, 0.3, 0.3, 1.0])
+MARKER_COLOR = np.array([0.1, 0.8, 0.1, 1.0])  # the paper tracks the end-effector by a green marker
+# X_FG: gripper frame G (z up when the tool points down) from the flange frame F.
+_R_FG = RotationMatrix.MakeXRotation(np.pi)
+
+
+def _add_arm_model(plant: MultibodyPlant, config: ArmConfig,
+                   name: str) -> tuple[ModelInstanceIndex, RigidBody, Frame]:
+    """Parse the arm, weld its base, weld a tool to the flange; returns (instance,
+    tool body, gripper frame G at the tool centre point)."""
+    parser = Parser(plant)
+    parser.SetAutoRenaming(True)
+    (instance,) = parser.AddModels(str(model_path(config.model)))
+    plant.RenameModelInstance(instance, name)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0", instance),
+                     RigidTransform(np.asarray(config.base_position, dtype=float)))
+    tool = plant.AddRigidBody(f"{name}_tool", instance, SpatialInertia.SolidBoxWithMass(
+        TOOL_MASS, 0.06, 0.06, config.tool_length).Shift([0, 0, -0.5 * config.tool_length]))
+    plant.WeldFrames(plant.GetFrameByName("flange", instance), tool.body_frame())
+    gripper = plant.AddFrame(FixedOffsetFrame(
+        "gripper", tool.body_frame(), RigidTransform(_R_FG, [0, 0, config.tool_length])))
+    if plant.geometry_source_is_registered():
+        plant.RegisterVisualGeometry(
+            tool, RigidTransform([0, 0, 0.5 * config.tool_length]),
+            Box(0.05, 0.05, config.tool_length), f"{name}_tool_visual", TOOL_COLOR)
+        plant.RegisterVisualGeometry(
+            tool, RigidTransform([0, 0, 0.01]), Box(0.07, 0.07, 0.02),
+            f"{name}_marker_visual", MARKER_COLOR)
+    return instance, tool, gripper
+
+
+@dataclass
+class LwrArm:
+    """A 7-DoF arm in the plant, plus its controller model and control systems."""
+
+    config: ArmConfig
+    model_instance: ModelInstanceIndex
+    tool: RigidBody
+    gripper_frame: Frame
+    height: float
+    controller_plant: MultibodyPlant | None = None
+    diff_ik: DifferentialInverseKinematicsIntegrator | None = None
+    interpolator: StateInterpolatorWithDiscreteDerivative | None = None
+    controller_gripper: Frame | None = None
+
+    @staticmethod
+    def add_to(plant: MultibodyPlant, config: ArmConfig, height: float) -> "LwrArm":
+        """Add the arm to ``plant`` (before Finalize) with PD gains on its actuators."""
+        instance, tool, gripper = _add_arm_model(plant, config, "arm")
+        kp = np.asarray(config.position_gains, dtype=float)
+        inertia = np.asarray(config.joint_inertia_estimates, dtype=float)
+        kd = 2.0 * config.damping_ratio * np.sqrt(kp * inertia)
+        for i, index in enumerate(plant.GetJointActuatorIndices(instance)):
+            plant.get_joint_actuator(index).set_controller_gains(PdControllerGains(kp[i], kd[i]))
+        return LwrArm(config, instance, tool, gripper, height)
+
+    @property
+    def gripper_body(self) -> RigidBody:
+        return self.tool
+
+    def connect_pose_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:
+        """Add differential IK, interpolation and gravity compensation; returns the
+        input port that takes the planar pose command r = (x, y, theta)."""
+        controller = MultibodyPlant(0.0)
+        _, _, gripper = _add_arm_model(controller, self.config, "arm")
+        controller.Finalize()
+        nq = controller.num_positions()
+        params = DifferentialInverseKinematicsParameters(nq, nq)
+        params.set_joint_position_limits((controller.GetPositionLowerLimits(),
+                                          controller.GetPositionUpperLimits()))
+        velocity_limit = controller.GetVelocityUpperLimits() * self.config.velocity_limit_fraction
+        params.set_joint_velocity_limits((-velocity_limit, velocity_limit))
+        params.set_nominal_joint_position(np.asarray(self.config.seed_configuration, float))
+        params.set_joint_centering_gain(self.config.joint_centering_gain * np.eye(nq))
+        step = self.config.diff_ik_time_step
+        diff_ik = builder.AddNamedSystem("arm_diff_ik", DifferentialInverseKinematicsIntegrator(
+            controller, gripper, step, params, log_only_when_result_state_changes=True))
+        to_transform = builder.AddNamedSystem("arm_planar_pose", PlanarPoseToTransform(
+            self.height))
+        interpolator = builder.AddNamedSystem(
+            "arm_desired_state", StateInterpolatorWithDiscreteDerivative(nq, step, True))
+        gravity = builder.AddNamedSystem("arm_gravity_compensation",
+                                         GravityCompensation(controller))
+        builder.Connect(to_transform.get_output_port(), diff_ik.GetInputPort("X_AE_desired"))
+        builder.Connect(plant.get_state_output_port(self.model_instance),
+                        diff_ik.GetInputPort("robot_state"))
+        builder.Connect(diff_ik.get_output_port(), interpolator.get_input_port())
+        builder.Connect(interpolator.get_output_port(),
+                        plant.get_desired_state_input_port(self.model_instance))
+        builder.Connect(plant.get_state_output_port(self.model_instance),
+                        gravity.get_input_port())
+        builder.Connect(gravity.get_output_port(),
+                        plant.get_actuation_input_port(self.model_instance))
+        self.controller_plant, self.diff_ik, self.interpolator = controller, diff_ik, interpolator
+        self.controller_gripper = gripper
+        return to_transform.get_input_port()
+
+    def solve_configuration(self, pose) -> np.ndarray:
+        """Joint positions putting the gripper at planar pose r (global IK near the seed)."""
+        controller = self.controller_plant
+        ik = InverseKinematics(controller)
+        X_WG = planar_to_transform(pose, self.height)
+        world = controller.world_frame()
+        ik.AddPositionConstraint(self.controller_gripper, np.zeros(3), world,
+                                 X_WG.translation() - 1e-4, X_WG.translation() + 1e-4)
+        ik.AddOrientationConstraint(self.controller_gripper, RotationMatrix(), world,
+                                    X_WG.rotation(), 1e-4)
+        seed = np.asarray(self.config.seed_configuration, dtype=float)
+        ik.prog().AddQuadraticErrorCost(np.eye(seed.size), seed, ik.q())
+        ik.prog().SetInitialGuess(ik.q(), seed)
+        result = Solve(ik.prog())
+        if not result.is_success():
+            raise ValueError(
+                f"the arm cannot reach the planar pose {np.round(pose, 4).tolist()} "
+                f"(x, y, theta) with the tool pointing down: move the object or the arm base")
+        return result.GetSolution(ik.q())
+
+    def initialize(self, plant: MultibodyPlant, root_context, pose) -> None:
+        """Put the arm at rest with the gripper at planar pose r, controllers in agreement."""
+        q0 = self.solve_configuration(pose)
+        plant.SetPositions(plant.GetMyMutableContextFromRoot(root_context), self.model_instance,
+                           q0)
+        self.diff_ik.SetPositions(self.diff_ik.GetMyMutableContextFromRoot(root_context), q0)
+        self.interpolator.set_initial_position(
+            self.interpolator.GetMyMutableContextFromRoot(root_context), q0)
+
+    def measured_pose(self, plant: MultibodyPlant, root_context) -> np.ndarray:
+        plant_context = plant.GetMyContextFromRoot(root_context)
+        return transform_to_planar(self.gripper_frame.CalcPoseInWorld(plant_context))

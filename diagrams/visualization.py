@@ -1,0 +1,103 @@
+"""Meshcat visualisation of a scene: robot, table, object, camera and contours.
+
+Drake's ``MeshcatVisualizer`` draws the plant. ``ContourVisualizer`` draws, as the
+paper's figures do, the target contour (red, static line) and the current contour
+(blue, K small spheres whose poses are published every servo period, so that they
+are also animated in a saved recording). Contours are pixels; for display only they
+are back-projected through the simulated camera onto the plane of the object.
+"""
+
+import numpy as np
+from pydrake.geometry import (
+    Cylinder,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    Rgba,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from systems.camera_model import PinholeCamera
+from systems.contour_sensor import ProjectedContourSensor
+
+TARGET_RGBA = Rgba(0.9, 0.1, 0.1, 1.0)
+CURRENT_RGBA = Rgba(0.1, 0.3, 1.0, 1.0)
+_LIFT = 0.004  # m above the object's top, so contours are not hidden by it
+
+
+def back_project(camera: PinholeCamera, contour: np.ndarray, height: float) -> np.ndarray:
+    """World points (K, 3) on the plane z = height that project to the contour's pixels."""
+    uv = np.asarray(contour, dtype=float).reshape(-1, 2)
+    rays_C = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
+                              (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
+    R_WC = camera.X_WC.rotation().matrix()
+    origin = camera.X_WC.translation()
+    rays_W = rays_C @ R_WC.T
+    scale = (height - origin[2]) / rays_W[:, 2]
+    return origin + rays_W * scale[:, None]
+
+
+class ContourVisualizer(LeafSystem):
+    """Publishes the current contour (and once, the target) to Meshcat.
+
+    .. pydrake_system::
+
+        name: ContourVisualizer
+        input_ports:
+        - contour
+    """
+
+    def __init__(self, meshcat: Meshcat, camera: PinholeCamera, num_samples: int,
+                 height: float, period: float, target_contour=None, prefix: str = "contours"):
+        super().__init__()
+        self._meshcat, self._camera, self._height = meshcat, camera, height + _LIFT
+        self._prefix = prefix
+        self._K = num_samples
+        self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        radius = 0.0035
+        for j in range(num_samples):
+            meshcat.SetObject(f"{prefix}/current/{j}", Sphere(radius), CURRENT_RGBA)
+        if target_contour is not None:
+            points = back_project(camera, target_contour, self._height)
+            meshcat.SetLine(f"{prefix}/target", points.T, 3.0, TARGET_RGBA)
+
+    def _publish(self, context):
+        contour = self._contour_port.Eval(context)
+        if not np.all(np.isfinite(contour)):
+            return
+        points = back_project(self._camera, contour, self._height)
+        t = context.get_time()
+        for j, p in enumerate(points):
+            self._meshcat.SetTransform(f"{self._prefix}/current/{j}", RigidTransform(p), t)
+
+
+def add_camera_frame(meshcat: Meshcat, camera: PinholeCamera, path: str = "camera") -> None:
+    """A small RGB triad (x, y, z = optical axis) at the camera pose."""
+    length, radius = 0.08, 0.003
+    # Cylinders lie along z; turn them onto x and y.
+    turns = (RotationMatrix.MakeYRotation(np.pi / 2), RotationMatrix.MakeXRotation(-np.pi / 2),
+             RotationMatrix())
+    colors = (Rgba(1, 0, 0, 1), Rgba(0, 1, 0, 1), Rgba(0, 0, 1, 1))
+    for axis, (turn, rgba) in enumerate(zip(turns, colors, strict=True)):
+        offset = np.zeros(3)
+        offset[axis] = 0.5 * length
+        meshcat.SetObject(f"{path}/axis_{axis}", Cylinder(radius, length), rgba)
+        meshcat.SetTransform(f"{path}/axis_{axis}", RigidTransform(turn, offset))
+    meshcat.SetTransform(path, camera.X_WC)
+
+
+def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat,
+                      sensor: ProjectedContourSensor, num_samples: int, period: float,
+                      contour_height: float, target_contour=None) -> None:
+    """Meshcat visualiser for the plant plus camera frame and contours (drawn at
+    ``contour_height``, the height of the observed outline)."""
+    MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                   MeshcatVisualizerParams(publish_period=period))
+    add_camera_frame(meshcat, sensor.camera)
+    viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
+        meshcat, sensor.camera, num_samples, contour_height, period, target_contour))
+    builder.Connect(sensor.get_contour_output_port(), viz.get_input_port())
