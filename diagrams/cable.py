@@ -67,10 +67,13 @@ class Cable:
             "cable_clamp", plant.world_frame(),
             RigidTransform(RotationMatrix.MakeZRotation(heading), [x, y, height]), instance))
         stiffness = bending_spring_stiffnesses(config.bending_stiffness, config.length, N)
+        tip_inertia = SpatialInertia.SolidCylinderWithMass(
+            mass + config.tip_mass, r, h, [1.0, 0.0, 0.0]).Shift([-0.5 * h, 0.0, 0.0])
         segments, joints = [], []
         X_SV = RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), [0.5 * h, 0.0, 0.0])
         for i in range(N):
-            body = plant.AddRigidBody(f"cable_segment_{i}", instance, inertia)
+            body = plant.AddRigidBody(f"cable_segment_{i}", instance,
+                                      tip_inertia if i == N - 1 else inertia)
             if plant.geometry_source_is_registered():
                 plant.RegisterVisualGeometry(body, X_SV, Cylinder(r, h), f"cable_visual_{i}",
                                              CABLE_COLOR)

@@ -76,10 +76,15 @@ class Gantry:
                              config.carriage_mass + moving_mass,
                              GRIPPER_MASS * unit[2, 2] + payload_inertia_zz)
         w, zeta = config.natural_frequency, config.damping_ratio
-        for joint, inertia in zip(joints, effective_inertia, strict=True):
+        # An elastic load (a held cable) adds stiffness, not inertia: keep the position
+        # loops much stiffer than any such load.
+        floors = (config.min_translational_stiffness, config.min_translational_stiffness,
+                  config.min_rotational_stiffness)
+        for joint, inertia, floor in zip(joints, effective_inertia, floors, strict=True):
+            kp = max(inertia * w**2, floor)
             actuator = plant.AddJointActuator(f"{joint.name()}_motor", joint)
-            actuator.set_controller_gains(PdControllerGains(p=inertia * w**2,
-                                                            d=2.0 * zeta * inertia * w))
+            actuator.set_controller_gains(PdControllerGains(
+                p=kp, d=2.0 * zeta * np.sqrt(kp * inertia)))
         return Gantry(instance, gripper, joints)
 
     def connect_pose_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:

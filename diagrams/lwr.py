@@ -41,7 +41,7 @@ TOOL_MASS = 0.5  # kg
 TOOL_COLOR = np.array([0.3, 0.3, 0.3, 1.0])
 MARKER_COLOR = np.array([0.1, 0.8, 0.1, 1.0])  # the paper tracks the end-effector by a green marker
 # X_FG: gripper frame G (z up when the tool points down) from the flange frame F.
-_R_FG = RotationMatrix.MakeXRotation(np.pi)
+_R_FG = RotationMatrix.MakeYRotation(np.pi)
 
 
 def _add_arm_model(plant: MultibodyPlant, config: ArmConfig,
@@ -90,8 +90,12 @@ class LwrArm:
         kp = np.asarray(config.position_gains, dtype=float)
         inertia = np.asarray(config.joint_inertia_estimates, dtype=float)
         kd = 2.0 * config.damping_ratio * np.sqrt(kp * inertia)
-        for i, index in enumerate(plant.GetJointActuatorIndices(instance)):
-            plant.get_joint_actuator(index).set_controller_gains(PdControllerGains(kp[i], kd[i]))
+        # (GetJointActuatorIndices(instance) is empty before Finalize: filter all.)
+        actuators = [plant.get_mutable_joint_actuator(index)
+                     for index in plant.GetJointActuatorIndices()
+                     if plant.get_joint_actuator(index).model_instance() == instance]
+        for i, actuator in enumerate(actuators):
+            actuator.set_controller_gains(PdControllerGains(p=kp[i], d=kd[i]))
         return LwrArm(config, instance, tool, gripper, height)
 
     @property
@@ -142,9 +146,9 @@ class LwrArm:
         X_WG = planar_to_transform(pose, self.height)
         world = controller.world_frame()
         ik.AddPositionConstraint(self.controller_gripper, np.zeros(3), world,
-                                 X_WG.translation() - 1e-4, X_WG.translation() + 1e-4)
+                                 X_WG.translation() - 1e-6, X_WG.translation() + 1e-6)
         ik.AddOrientationConstraint(self.controller_gripper, RotationMatrix(), world,
-                                    X_WG.rotation(), 1e-4)
+                                    X_WG.rotation(), 1e-6)
         seed = np.asarray(self.config.seed_configuration, dtype=float)
         ik.prog().AddQuadraticErrorCost(np.eye(seed.size), seed, ik.q())
         ik.prog().SetInitialGuess(ik.q(), seed)

@@ -70,9 +70,10 @@ class CableConfig:
     length: float = 0.5  # m
     radius: float = 0.006  # m
     num_segments: int = 20  # N
-    bending_stiffness: float = 0.01  # EI, N m^2
-    linear_density: float = 5e-6  # kg/m: scaled down to ~massless, see above
-    relaxation_time: float = 0.002  # s
+    bending_stiffness: float = 0.05  # EI, N m^2
+    linear_density: float = 5e-3  # kg/m
+    tip_mass: float = 0.05  # kg, the connector at the held tip (stiffens SAP's weld)
+    relaxation_time: float = 0.007  # s
     left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
     initial_curvature: float = 2.0  # 1/m
 
@@ -84,6 +85,8 @@ class GantryConfig:
     natural_frequency: float = 150.0  # rad/s of each joint's PD loop
     damping_ratio: float = 1.0
     carriage_mass: float = 2.0  # kg, each carriage
+    min_translational_stiffness: float = 2e4  # N/m, floor of the x, y position gains
+    min_rotational_stiffness: float = 500.0  # N m / rad, floor of the theta position gain
 
 
 @dataclass
@@ -97,12 +100,12 @@ class ArmConfig:
     velocity_limit_fraction: float = 0.5  # of the arm's joint speed limits
     joint_centering_gain: float = 0.0  # pulls the null space towards seed_configuration
     position_gains: list[float] = field(
-        default_factory=lambda: [1.2e4, 1.2e4, 6e3, 6e3, 2e3, 1e3, 1e3])  # N m / rad
+        default_factory=lambda: [1e5, 1e5, 5e4, 5e4, 1e4, 5e3, 5e3])  # N m / rad
     joint_inertia_estimates: list[float] = field(
         default_factory=lambda: [1.5, 1.5, 0.3, 0.3, 0.05, 0.03, 0.01])  # kg m^2, for damping
     damping_ratio: float = 1.0
     seed_configuration: list[float] = field(
-        default_factory=lambda: [0.0, 0.7, 0.0, -1.6, 0.0, 0.85, 0.0])
+        default_factory=lambda: [0.0, 1.02, 0.0, -1.555, 0.0, 0.566, 0.0])
 
 
 @dataclass
@@ -149,7 +152,7 @@ class Scenario:
             problems.append("l_shape leg_width must be > 0 and smaller than length and width")
         c = self.cable
         if not (c.length > 0 and c.radius > 0 and c.bending_stiffness > 0
-                and c.linear_density > 0 and c.relaxation_time > 0):
+                and c.linear_density > 0 and c.relaxation_time > 0 and c.tip_mass >= 0):
             problems.append("cable length, radius, stiffness, density, relaxation time must be > 0")
         if c.num_segments < 2:
             problems.append(f"cable needs at least 2 segments, got {c.num_segments}")

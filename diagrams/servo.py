@@ -19,7 +19,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from systems.interaction_matrix_estimator import ESTIMATES, METHODS, InteractionMatrixEstimator
 from systems.pca_feature import PcaFeature
-from systems.servo_controller import ServoController
+from systems.servo_controller import PSI_NORMS, ServoController
 
 #: ``--method`` names of the servo variants built from the PCA feature.
 SERVO_METHODS = {
@@ -38,6 +38,7 @@ class ServoConfig:
     gain: float = 0.01  # alpha
     local_target_threshold: float = 0.8  # epsilon of Algorithm 1
     local_target_eta_max: int = 1000  # cap on eta in Algorithm 1 (not in the paper)
+    local_target_norm: str = "l2"  # Psi of Algorithm 1: "l2" (energy) or "l1" (paper)
     tikhonov: float = 0.01  # lambda
     estimator: str = "receding_horizon"  # or "broyden"
     estimate: str = "inverse"  # "inverse": eq. intMatInvEst; "direct": eq. intMatEst
@@ -64,6 +65,8 @@ class ServoConfig:
              f"local_target_threshold epsilon must be in [0, 1], got "
              f"{self.local_target_threshold}"),
             (self.tikhonov >= 0, f"tikhonov lambda must be >= 0, got {self.tikhonov}"),
+            (self.local_target_norm in PSI_NORMS,
+             f"local_target_norm must be one of {PSI_NORMS}"),
             (self.estimator in METHODS, f"estimator must be one of {METHODS}"),
             (self.estimate in ESTIMATES, f"estimate must be one of {ESTIMATES}"),
             (0 <= self.broyden_gain <= 1, "broyden_gain must be in [0, 1]"),
@@ -143,6 +146,7 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
         initial_pose=initial_pose,
         translation_amplitude=translation_amplitude, rotation_amplitude=rotation_amplitude,
         seed=seed, motion_limit_factor=config.motion_limit_factor, workspace=workspace,
+        psi_norm=config.local_target_norm,
         latency=config.latency,
         num_features=config.num_features, window_size=config.window_size,
         period=config.period))

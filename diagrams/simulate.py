@@ -53,7 +53,11 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
              for name in ("ase", "status", "pose_command")}
     period = scenario.servo.period
 
-    ase, poses, commands = [], [], []
+    # Read just before each sampling instant t_{i+1}: the controller's state then holds
+    # iteration i's decision, and the plant is where the sensor samples c_{i+1}.
+    before_sample = 1e-3 * (period - scenario.servo.latency)
+    ase, commands = [], []
+    poses = [scene.measured_pose(simulator.get_context()).tolist()]  # pose[i] pairs with c_i
     motion_limited = workspace_limited = 0
     termination_iteration = None
     status = ServoStatus.INITIALISING
@@ -61,8 +65,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     bar = tqdm(total=scenario.max_iterations, disable=not progress, unit="it",
                desc=f"{scenario.name}/{method}")
     for i in range(scenario.max_iterations):
-        # Half a period after servo event i: outputs hold iteration i's decision.
-        simulator.AdvanceTo((i + 0.5) * period)
+        simulator.AdvanceTo((i + 1) * period - before_sample)
         root = simulator.get_context()
         ase.append(float(ports["ase"].Eval(root)[0]))
         status = ServoStatus(int(ports["status"].Eval(root)[0]))
@@ -84,6 +87,8 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     iterations = termination_iteration + 1 if converged else len(ase)
     final_pose = np.asarray(poses[iterations - 1])
     pose_error = final_pose - target_pose
+    tracking = tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
+                               scenario.servo.window_size)
     num_coords = 2 * scenario.servo.num_samples
     final_ase = ase[iterations - 1]
     return {
@@ -101,6 +106,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "converged": converged,
         "motion_limited_iterations": int(motion_limited),
         "workspace_limited_iterations": int(workspace_limited),
+        "tracking_error": tracking,
         "status": status.name.lower() if converged else "max_iterations",
         "target_offset": target_offset.tolist(),
         "target_pose": target_pose.tolist(),
@@ -113,6 +119,22 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "simulated_time_s": simulator.get_context().get_time(),
         "params": scenario_as_dict(scenario),
     }
+
+
+def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations: int) -> dict:
+    """How well the robot reached each commanded pose by the next sampling instant
+    (mm for x-y, mrad for theta): max and median, initialisation and servo phases apart."""
+    error = reached - commanded
+    xy_mm, theta_mrad = 1e3 * np.hypot(error[:, 0], error[:, 1]), 1e3 * np.abs(error[:, 2])
+    summary = {}
+    for phase, rows in (("initialisation", slice(0, init_iterations)),
+                        ("servoing", slice(init_iterations, None))):
+        if xy_mm[rows].size:
+            summary[phase] = {"xy_mm_max": float(xy_mm[rows].max()),
+                              "xy_mm_median": float(np.median(xy_mm[rows])),
+                              "theta_mrad_max": float(theta_mrad[rows].max()),
+                              "theta_mrad_median": float(np.median(theta_mrad[rows]))}
+    return summary
 
 
 def plot_ase(result: dict, path: Path) -> None:

@@ -46,7 +46,8 @@ class GravityCompensation(LeafSystem):
                                      self._calc, {self._state_port.ticket()})
 
     def _calc(self, context, output):
-        plant_context = self._scratch.get_mutable_cache_entry_value(context).get_mutable_value()
+        scratch = self._scratch.get_mutable_cache_entry_value(context)
+        plant_context = scratch.GetMutableValueOrThrow()
         self._plant.SetPositions(plant_context, self._state_port.Eval(context)[: self._nq])
         tau_g = self._plant.CalcGravityGeneralizedForces(plant_context)
         output.SetFromVector(-self._B_inv @ tau_g)

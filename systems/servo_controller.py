@@ -75,13 +75,23 @@ class LocalTarget:
     psi: float  # Psi_eta of that eta
 
 
+PSI_NORMS = ("l1", "l2")
+
+
 def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
                  target: np.ndarray, k: int, epsilon: float = 0.8,
-                 eta_max: int = 1000) -> LocalTarget:
+                 eta_max: int = 1000, norm: str = "l2") -> LocalTarget:
     """Algorithm 1: the local target s*_i for contour c_i and final target c*.
 
     ``basis`` is the full U_i (2K x 2K), ``mean`` the window mean c_bar_i.
+    ``norm``: "l1" is the paper's Psi (sums of |s^p_j|); "l2" sums s^p_j^2, the
+    share of the local target's energy inside the k-dimensional subspace, which is
+    independent of the null-space basis and mirrors the explained variance
+    Upsilon(k) (a ratio of eigenvalues, i.e. of squared projections).
     """
+    if norm not in PSI_NORMS:
+        raise ValueError(f"local target norm must be one of {PSI_NORMS}, got {norm!r}")
+    power = 1 if norm == "l1" else 2
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
     if eta_max < 1:
@@ -93,11 +103,12 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
     # those components off makes scanning every eta cheap.
     head = np.abs(current) > 1e-12 * max(np.abs(current).max(), 1e-300)
     head[:k] = True
-    tail_sum = np.abs(error[~head]).sum()
+    tail_sum = (np.abs(error[~head]) ** power).sum()
     etas = np.arange(1, eta_max + 1, dtype=float)
-    magnitude = np.abs(current[head][None, :] + error[head][None, :] / etas[:, None])
-    numerator = np.abs(current[:k][None, :] + error[:k][None, :] / etas[:, None]).sum(axis=1)
-    total = magnitude.sum(axis=1) + tail_sum / etas
+    magnitude = np.abs(current[head][None, :] + error[head][None, :] / etas[:, None]) ** power
+    numerator = (np.abs(current[:k][None, :] + error[:k][None, :] / etas[:, None])
+                 ** power).sum(axis=1)
+    total = magnitude.sum(axis=1) + tail_sum / etas**power
     # A projection that is exactly zero lies in (every) subspace: Psi = 1.
     psi = np.ones_like(total)
     np.divide(numerator, total, out=psi, where=total > 0.0)
@@ -189,7 +200,7 @@ class ServoController(LeafSystem):
                  ase_threshold: float = 1.0, hold_on_convergence: bool = True,
                  initial_pose=(0.0, 0.0, 0.0), translation_amplitude: float = 0.015,
                  rotation_amplitude: float = np.radians(5.0), seed: int = 0,
-                 motion_limit_factor: float = 1.0, workspace=None,
+                 motion_limit_factor: float = 1.0, workspace=None, psi_norm: str = "l2",
                  period: float = 1.0 / 30.0, latency: float = 1e-3):
         super().__init__()
         if gain <= 0:
@@ -200,6 +211,9 @@ class ServoController(LeafSystem):
             raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
         if eta_max < 1:
             raise ValueError(f"eta_max must be >= 1, got {eta_max}")
+        if psi_norm not in PSI_NORMS:
+            raise ValueError(f"psi_norm must be one of {PSI_NORMS}, got {psi_norm!r}")
+        self._psi_norm = psi_norm
         if not 0.0 < latency < period:
             raise ValueError(f"control latency must be in (0, period = {period}) s, got {latency}")
         if not motion_limit_factor > 0:
@@ -342,7 +356,8 @@ class ServoController(LeafSystem):
         basis = np.asarray(self._basis_port.Eval(context)).reshape(
             contour.size, contour.size, order="F")
         target_i = local_target(basis, np.asarray(self._mean_port.Eval(context)), contour,
-                                target, self._k, self._epsilon, self._eta_max)
+                                target, self._k, self._epsilon, self._eta_max,
+                                self._psi_norm)
         G = np.asarray(self._inverse_port.Eval(context)).reshape(3, self._k, order="F")
         motion = control_motion(G, np.asarray(self._feature_port.Eval(context)),
                                 target_i.feature, self._gain)

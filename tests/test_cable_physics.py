@@ -79,7 +79,7 @@ def test_pure_end_moment_bends_the_cable_into_an_arc_of_curvature_M_over_EI(num_
     # cable, whose tip is welded to a heavy gripper, is checked in the clamped test below.
     config = CableConfig(num_segments=num_segments, left_tip=[0.0, 0.0, 0.0],
                          bending_stiffness=0.01, length=0.5, linear_density=5e-3,
-                         relaxation_time=0.02)
+                         tip_mass=0.0, relaxation_time=0.02)
     moment = 0.02  # N m -> kappa = M / EI = 2 1/m, about a quarter turn over 0.5 m
     poses, angles = settle_cable_under_end_moment(config, moment)
     kappa = fit_circle_curvature(poses[1:, :2])

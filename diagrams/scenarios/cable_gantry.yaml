@@ -1,0 +1,22 @@
+# The cable of `cable`, held by the fast planar gantry instead of the arm: a 50 cm cable lying on the table, left tip clamped, right
+# tip held by the KUKA LWR IV arm (paper Sect. 5-6), seen from 1 m above by a
+# 640x480, 60 deg camera. Paper defaults for the servo.
+name: cable_gantry
+robot: gantry
+object_kind: cable
+cable:
+  length: 0.5
+  radius: 0.006
+  num_segments: 20
+  bending_stiffness: 0.05
+  left_tip: [-0.3, -0.15, -0.7]
+  initial_curvature: 4.0
+camera:
+  position: [-0.1, 0.0, 1.0]
+  target: [-0.1, 0.0, 0.0]
+arm:
+  model: lwr4
+  base_position: [-0.55, 0.0, 0.0]
+workspace:
+  lower: [-0.3, -0.3, -1.5]
+  upper: [0.15, 0.3, 2.0]
