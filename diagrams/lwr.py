@@ -116,6 +116,9 @@ class LwrArm:
         params.set_joint_velocity_limits((-velocity_limit, velocity_limit))
         params.set_nominal_joint_position(np.asarray(self.config.seed_configuration, float))
         params.set_joint_centering_gain(self.config.joint_centering_gain * np.eye(nq))
+        # A command far away asks for a velocity far beyond the limits; let diff IK go
+        # there at the limited speed instead of declaring itself stuck.
+        params.set_maximum_scaling_to_report_stuck(1e-6)
         step = self.config.diff_ik_time_step
         diff_ik = builder.AddNamedSystem("arm_diff_ik", DifferentialInverseKinematicsIntegrator(
             controller, gripper, step, params, log_only_when_result_state_changes=True))

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
 from tqdm import tqdm
 
@@ -30,8 +31,15 @@ from systems.servo_controller import ServoStatus
 
 
 def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
-              target_offset=(0.05, 0.03, 0.2), progress: bool = False) -> dict:
+              target_offset=(0.05, 0.03, 0.2), progress: bool = False,
+              meshcat: Meshcat | None = None, record: Path | None = None,
+              realtime_rate: float = 0.0) -> dict:
     """Simulate one servo run; returns the ``result.json`` dictionary.
+
+    With ``meshcat`` the run is drawn there (robot, table, object, camera frame,
+    target contour in red, current contour in blue); with ``record`` too, a
+    self-contained replay is saved to that HTML file. ``realtime_rate`` > 0 paces
+    the simulation (e.g. 1.0 to watch it live).
 
     The run is a pure function of its arguments (the plant, sensor and servo
     are deterministic, the initial motions seeded).
@@ -46,8 +54,11 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     target_pose = initial_pose + target_offset
     target_contour = record_contour_at(scenario, target_pose)
 
-    scene = build_scene(scenario, target_contour, seed)
+    scene = build_scene(scenario, target_contour, seed, meshcat=meshcat)
     simulator = Simulator(scene.diagram, scene.create_context())
+    simulator.set_target_realtime_rate(realtime_rate)
+    if meshcat is not None and record is not None:
+        meshcat.StartRecording(frames_per_second=1.0 / scenario.servo.period)
     simulator.Initialize()
     ports = {name: scene.diagram.GetOutputPort(name)
              for name in ("ase", "status", "pose_command")}
@@ -82,6 +93,11 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
             break
     bar.close()
     servo_wall = time.perf_counter() - servo_start
+    if meshcat is not None and record is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        Path(record).parent.mkdir(parents=True, exist_ok=True)
+        Path(record).write_text(meshcat.StaticHtml())
 
     converged = termination_iteration is not None
     iterations = termination_iteration + 1 if converged else len(ase)
@@ -191,6 +207,11 @@ def _parser() -> argparse.ArgumentParser:
                         help="cap on servo iterations (default: the scenario's)")
     parser.add_argument("--output", type=Path, required=True,
                         help="directory for result.json and ase.png")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="serve the scene live in Meshcat (prints the URL; runs in real "
+                             "time; waits for Enter at the end)")
+    parser.add_argument("--record", type=Path, default=None, metavar="FILE.html",
+                        help="save a self-contained Meshcat replay of the run to FILE.html")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -207,14 +228,24 @@ def main(argv=None) -> int:
         scenario.validate()
     except (FileNotFoundError, ValueError, RuntimeError) as error:
         parser.error(str(error).splitlines()[0])
+    meshcat = None
+    if args.meshcat or args.record:
+        meshcat = Meshcat(MeshcatParams(host="localhost", port=None if args.meshcat else 0))
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}", flush=True)
     result = run_servo(scenario, args.method, args.seed, args.target_offset,
-                       progress=not args.quiet)
+                       progress=not args.quiet, meshcat=meshcat, record=args.record,
+                       realtime_rate=1.0 if args.meshcat else 0.0)
     args.output.mkdir(parents=True, exist_ok=True)
     (args.output / "result.json").write_text(json.dumps(result, indent=1))
     plot_ase(result, args.output / "ase.png")
     print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "
           f"after {result['iterations']} iterations, final ASE {result['final_ase']:.3f} px, "
           f"wall {result['wall_time_s']:.1f} s -> {args.output}")
+    if args.record:
+        print(f"replay saved to {args.record}")
+    if args.meshcat and sys.stdin.isatty():
+        input("Press Enter to close Meshcat.")
     return 0
 
 

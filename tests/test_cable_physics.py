@@ -9,6 +9,7 @@ from pydrake.multibody.plant import (
     ExternallyAppliedSpatialForce,
     MultibodyPlantConfig,
 )
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
@@ -20,7 +21,8 @@ from diagrams.cable_geometry import (
     centre_line_samples,
     segment_poses,
 )
-from diagrams.scenario import CableConfig
+from diagrams.scenario import CableConfig, load_scenario
+from diagrams.scene import build_scene
 
 
 def fit_circle_curvature(points: np.ndarray) -> float:
@@ -88,3 +90,37 @@ def test_pure_end_moment_bends_the_cable_into_an_arc_of_curvature_M_over_EI(num_
     # joint excepted, see above), and the clamp joint turns half as much.
     np.testing.assert_allclose(angles[1:-1], angles[1], rtol=5e-3)
     assert angles[0] == pytest.approx(0.5 * angles[1], rel=5e-3)
+
+
+def clamped_centre_line(num_segments: int, offset, settle: float = 1.0) -> np.ndarray:
+    """World centre line (101 points) of the scene's cable, left tip clamped and right tip
+    held by the gantry at initial pose + offset, after settling."""
+    scenario = load_scenario("cable_gantry")
+    scenario.cable.num_segments = num_segments
+    scene = build_scene(scenario)
+    context = scene.create_context()
+    scene.diagram.GetInputPort("pose_command").FixValue(
+        context, scenario.initial_pose_array() + np.asarray(offset))
+    simulator = Simulator(scene.diagram, context)
+    simulator.AdvanceTo(settle)
+    plant = scene.plant
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+    model = scene.cable.contour_model(101)
+    return np.array([plant.get_body(BodyIndex(int(b))).body_frame().CalcPoseInWorld(
+        plant_context).multiply(p)[:2] for b, p in zip(model.body_indices, model.p_BQ,
+                                                       strict=True)])
+
+
+@pytest.mark.parametrize("offset", [[-0.08, 0.04, 0.5], [0.03, -0.05, -0.4]])
+def test_clamped_clamped_equilibrium_converges_with_the_number_of_segments(offset):
+    """Measured here (max deviation from N = 160): N = 10: 1.4-4.2 mm, 20: 0.35-1.7 mm,
+    40: 0.24-0.72 mm, 80: 0.15-0.28 mm. The default N = 20 is within 2 mm (~1 px)."""
+    reference = clamped_centre_line(80, offset)
+    deviation = {N: np.linalg.norm(clamped_centre_line(N, offset) - reference, axis=1).max()
+                 for N in (10, 20, 40)}
+    assert deviation[10] > deviation[20] > deviation[40]
+    assert deviation[20] < 2e-3
+    # The held tip is where the gripper is (SAP weld), whatever N.
+    scenario = load_scenario("cable_gantry")
+    np.testing.assert_allclose(reference[-1], (scenario.initial_pose_array() + offset)[:2],
+                               atol=1e-4)

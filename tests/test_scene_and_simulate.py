@@ -103,3 +103,30 @@ def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message)
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
+
+
+@pytest.mark.parametrize("name, offset", [("box_lwr", (0.05, 0.03, 0.2)),
+                                          ("cable", (-0.08, 0.04, 0.5))])
+def test_lwr_closed_loop_converges(name, offset):
+    result = run_servo(load_scenario(name), "pca-inverse", seed=0, target_offset=offset)
+    assert result["converged"] and result["final_ase"] < 1.0
+    assert result["robot"] == "lwr"
+    assert result["tracking_error"]["servoing"]["xy_mm_median"] < 2.0
+    assert result["workspace_limited_iterations"] == 0
+
+
+def test_meshcat_recording_shows_the_scene_and_both_contours(tmp_path):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    scenario = load_scenario("cable")
+    scenario.max_iterations = 12
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+    result = run_servo(scenario, "pca-inverse", seed=0, target_offset=(-0.08, 0.04, 0.5),
+                       meshcat=meshcat, record=tmp_path / "replay.html")
+    html = (tmp_path / "replay.html").read_text()
+    assert len(html) > 100_000
+    for path in ("contours/target", "contours/current/0", "camera/axis_2",
+                 "visualizer/cable/cable_segment_0", "visualizer/arm/link_3",
+                 "visualizer/table_visual"):
+        assert meshcat.HasPath(f"/drake/{path}"), path
+    assert len(result["ase"]) == 12

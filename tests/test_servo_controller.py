@@ -208,3 +208,19 @@ def test_controller_reports_a_limited_motion():
     step = controller.get_pose_command_output_port().Eval(context)
     assert np.max(np.abs(step[:2]) / 0.015) == pytest.approx(1.0) or \
         abs(step[2]) == pytest.approx(np.radians(5.0))
+
+
+def test_commands_are_clamped_into_the_workspace_and_flagged():
+    controller = ServoController(num_samples=K, initial_pose=(0.0, 0.0, 0.0),
+                                 workspace=([-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]))
+    contour = np.linspace(100, 200, 2 * K)
+    context = fixed_controller_context(controller, contour, contour + 50.0, M,
+                                       ServoStatus.SERVOING, 10.0)
+    controller.get_interaction_matrix_inverse_input_port().FixValue(context, np.full(3 * k, 1.0))
+    advance_periodic(controller, context, 3)
+    command = controller.get_pose_command_output_port().Eval(context)
+    assert np.all(np.abs(command) <= 0.01 + 1e-15)
+    assert controller.get_status_output_port().Eval(context)[0] == \
+        ServoStatus.WORKSPACE_LIMITED
+    with pytest.raises(ValueError, match="outside the workspace"):
+        ServoController(initial_pose=(0.5, 0, 0), workspace=([-0.1] * 3, [0.1] * 3))

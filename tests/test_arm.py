@@ -1,0 +1,86 @@
+"""The KUKA arm option: offline models, planar tracking, gravity compensation."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+
+from diagrams.arm_models import ARMS, arm_sdf, model_path
+from diagrams.scenario import load_scenario
+from diagrams.scene import build_scene
+from systems.gravity_compensation import GravityCompensation
+
+
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_models_load_offline_and_match_their_published_geometry(arm):
+    spec = ARMS[arm]
+    assert model_path(arm).read_text() == arm_sdf(spec), \
+        "models/*.sdf are stale: run python -m diagrams.arm_models"
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(model_path(arm)))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0"))
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    assert plant.num_positions() == 7 and plant.num_actuators() == 7
+    flange = plant.GetFrameByName("flange").CalcPoseInWorld(context).translation()
+    np.testing.assert_allclose(flange, [0, 0, sum(spec.joint_offsets) + spec.flange_offset])
+    np.testing.assert_allclose(np.degrees(plant.GetPositionUpperLimits()),
+                               spec.position_limits_deg, rtol=1e-6)
+    np.testing.assert_allclose(np.degrees(plant.GetVelocityUpperLimits()),
+                               spec.velocity_limits_deg, rtol=1e-6)
+    assert plant.CalcTotalMass(context) == pytest.approx(sum(spec.link_masses))
+
+
+def test_gravity_compensation_cancels_gravity_on_the_controller_model():
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(model_path("lwr4")))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0"))
+    plant.Finalize()
+    system = GravityCompensation(plant)
+    context = system.CreateDefaultContext()
+    q = np.array([0.1, 1.0, -0.2, -1.5, 0.3, 0.6, 0.0])
+    system.get_input_port().FixValue(context, np.concatenate([q, np.zeros(7)]))
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q)
+    np.testing.assert_allclose(system.get_output_port().Eval(context),
+                               -plant.CalcGravityGeneralizedForces(plant_context))
+    assert abs(system.get_output_port().Eval(context)[1]) > 10.0  # shoulder load, N m
+
+
+def track(scene, poses, dwell):
+    """Command each planar pose for ``dwell`` s; returns the measured pose at each end."""
+    simulator = Simulator(scene.diagram, scene.create_context())
+    port = scene.diagram.GetInputPort("pose_command")
+    reached = []
+    for pose in poses:
+        port.FixValue(simulator.get_context(), pose)
+        simulator.AdvanceTo(simulator.get_context().get_time() + dwell)
+        reached.append(scene.measured_pose(simulator.get_context()))
+    return np.array(reached)
+
+
+def test_lwr_tracks_a_planar_pose_sequence():
+    """Servo-sized steps (2 mm, 10 mrad) every 1/30 s, i.e. a 6 cm/s ramp: reached within
+    0.6 mm and 1 mrad by the next frame (measured: 0.54 mm, 0.82 mrad, the ramp lag of
+    diff IK + interpolation + PD); larger moves (up to 11 cm, 0.8 rad) within 0.1 mm and
+    0.1 mrad after 1 s (measured 0.05 mm; joint speeds are capped at half the limits)."""
+    scenario = load_scenario("box_lwr")
+    scene = build_scene(scenario)
+    r0 = scenario.initial_pose_array()
+    steps = r0 + np.cumsum(np.tile([0.002, -0.002, 0.01], (10, 1)), axis=0)
+    error = track(scene, steps, 1.0 / 30.0) - steps
+    assert np.abs(error[:, :2]).max() < 6e-4 and np.abs(error[:, 2]).max() < 1e-3
+    moves = r0 + np.array([[0.05, 0.05, 0.3], [-0.1, -0.05, -0.3], [0.1, 0.15, 0.5]])
+    error = track(scene, moves, 1.0) - moves
+    assert np.abs(error[:, :2]).max() < 1e-4 and np.abs(error[:, 2]).max() < 1e-4
+
+
+def test_unreachable_pose_is_a_clear_error_not_a_crash():
+    scenario = load_scenario("box_lwr")
+    scene = build_scene(scenario)
+    with pytest.raises(ValueError, match="cannot reach"):
+        scene.robot.solve_configuration([1.5, 0.0, 0.0])
+    scenario.initial_pose = [0.9, 0.0, 0.0]
+    with pytest.raises(ValueError, match="outside the workspace"):
+        scenario.validate()
