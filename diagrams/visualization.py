@@ -98,6 +98,10 @@ def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat:
     MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                    MeshcatVisualizerParams(publish_period=period))
     add_camera_frame(meshcat, sensor.camera)
+    # A viewpoint in front of and above the part of the table the camera looks at.
+    look = sensor.camera.X_WC.translation() * [1.0, 1.0, 0.0]
+    meshcat.SetCameraPose(look + [0.25, -0.75, 0.75], look)
+    meshcat.SetProperty("/Grid", "visible", False)
     viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
         meshcat, sensor.camera, num_samples, contour_height, period, target_contour))
     builder.Connect(sensor.get_contour_output_port(), viz.get_input_port())
