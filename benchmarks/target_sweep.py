@@ -31,12 +31,21 @@ def sweep_offsets(count: int, seed: int, max_translation: float,
 
 
 def _run(job):
-    scenario_name, method, seed, offset = job
-    result = run_servo(load_scenario(scenario_name), method, seed, offset)
+    scenario_name, robot, method, seed, offset = job
+    try:
+        result = run_servo(load_scenario(scenario_name, robot=robot), method, seed, offset)
+    except ValueError as error:  # e.g. a target outside the workspace: a row, not a crash
+        return {"seed": seed, "target_offset": list(offset), "converged": False,
+                "status": "invalid", "iterations": 0, "final_ase": float("nan"),
+                "final_pose_error": [float("nan")] * 3, "motion_limited_iterations": 0,
+                "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
+                "initial_ase": float("nan"),
+                "error": str(error)}
     keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s", "simulated_time_s")
     row = {key: result[key] for key in keys}
     row["max_ase"] = float(np.max(result["ase"]))
+    row["initial_ase"] = float(result["ase"][0])
     return row
 
 
@@ -44,6 +53,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.target_sweep",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="box")
+    parser.add_argument("--robot", choices=("gantry", "lwr"), default=None)
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS))
     parser.add_argument("--targets", type=int, default=10)
     parser.add_argument("--seed", type=int, default=2026, help="seed of the target draw")
@@ -55,7 +65,8 @@ def main(argv=None) -> int:
     if args.targets < 1:
         parser.error("--targets must be >= 1")
     offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
-    jobs = [(args.scenario, args.method, j, offset) for j, offset in enumerate(offsets)]
+    jobs = [(args.scenario, args.robot, args.method, j, offset)
+            for j, offset in enumerate(offsets)]
     # Tiny matrices: one BLAS thread per worker, or the workers' threads thrash the cores.
     # Spawned workers import numpy afresh, so they see these variables.
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -63,19 +74,25 @@ def main(argv=None) -> int:
     with ProcessPoolExecutor(max_workers=args.workers,
                              mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = list(pool.map(_run, jobs))
-    print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'status':>15} {'iters':>6} "
+    print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'ASE_0':>6} {'status':>15} {'iters':>6} "
           f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'limited':>7} {'wall s':>6}")
     for row in rows:
         dx, dy, dth = row["target_offset"]
         ex, ey, eth = row["final_pose_error"]
-        print(f"{row['seed']:>4} {dx:7.3f} {dy:7.3f} {dth:7.3f} {row['status']:>15} "
+        print(f"{row['seed']:>4} {dx:7.3f} {dy:7.3f} {dth:7.3f} {row['initial_ase']:6.2f} "
+              f"{row['status']:>15} "
               f"{row['iterations']:6d} {row['final_ase']:9.3f} {1e3 * np.hypot(ex, ey):8.2f} "
               f"{1e3 * abs(eth):8.2f} {row['motion_limited_iterations']:7d} "
               f"{row['wall_time_s']:6.1f}")
-    iterations = np.array([row["iterations"] for row in rows])
+    for row in rows:
+        if "error" in row:
+            print(f"seed {row['seed']}: {row['error']}")
+    iterations = np.array([row["iterations"] for row in rows if row["status"] != "invalid"])
     converged = np.array([row["converged"] and row["final_ase"] < 1.0 for row in rows])
-    print(f"{args.scenario}/{args.method}: {converged.sum()}/{len(rows)} converged with final "
-          f"ASE < 1 px; iterations median {np.median(iterations):.0f}, max {iterations.max()}")
+    robot = args.robot or load_scenario(args.scenario).robot
+    print(f"{args.scenario}/{robot}/{args.method}: {converged.sum()}/{len(rows)} converged "
+          f"with final ASE < 1 px; iterations median {np.median(iterations):.0f}, "
+          f"max {iterations.max()}")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(json.dumps(rows, indent=1))

@@ -112,8 +112,10 @@ class ArmConfig:
 class WorkspaceConfig:
     """Box of reachable planar poses: commands are clamped into it (and flagged)."""
 
-    lower: list[float] = field(default_factory=lambda: [-0.35, -0.4, -2.0])  # x, y, theta
-    upper: list[float] = field(default_factory=lambda: [0.35, 0.4, 2.0])
+    # Default: what the LWR (base at x = -0.55 m) reaches with the tool down; the gantry
+    # reaches more.
+    lower: list[float] = field(default_factory=lambda: [-0.3, -0.3, -1.5])  # x, y, theta
+    upper: list[float] = field(default_factory=lambda: [0.15, 0.3, 2.0])
 
 
 @dataclass
@@ -206,8 +208,9 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
 
 
-def load_scenario(name_or_path: str) -> Scenario:
-    """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path."""
+def load_scenario(name_or_path: str, robot: str | None = None) -> Scenario:
+    """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path;
+    ``robot`` ("gantry" or "lwr") overrides the scenario's robot."""
     path = Path(name_or_path)
     if not path.suffix:
         path = SCENARIO_DIR / f"{name_or_path}.yaml"
@@ -216,6 +219,8 @@ def load_scenario(name_or_path: str) -> Scenario:
             f"no scenario {name_or_path!r}: built-in scenarios are {builtin_scenarios()}, "
             "or give the path of a YAML file")
     scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    if robot is not None:
+        scenario.robot = robot
     scenario.validate()
     return scenario
 

@@ -1,7 +1,7 @@
 """Run one contour-servoing scenario end to end and write its results.
 
-    python -m diagrams.simulate --scenario box --seed 0 \
-        --target-offset 0.05 0.03 0.2 --output out/box
+    python -m diagrams.simulate --scenario cable --seed 0 \
+        --target-offset -0.08 0.04 0.5 --output out/cable
 
 The target is produced as in the paper's experiments: the robot moves by the
 target offset (metres, metres, radians, in the table plane), the contour is
@@ -31,7 +31,7 @@ from systems.servo_controller import ServoStatus
 
 
 def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
-              target_offset=(0.05, 0.03, 0.2), progress: bool = False,
+              target_offset=(-0.08, 0.04, 0.5), progress: bool = False,
               meshcat: Meshcat | None = None, record: Path | None = None,
               realtime_rate: float = 0.0) -> dict:
     """Simulate one servo run; returns the ``result.json`` dictionary.
@@ -191,18 +191,21 @@ def _parser() -> argparse.ArgumentParser:
     parser = _OneLineErrorParser(
         prog="python -m diagrams.simulate",
         description="Contour servoing of a held object to a target contour (Drake simulation).")
-    parser.add_argument("--scenario", default="box",
+    parser.add_argument("--scenario", default="cable",
                         help=f"built-in scenario name {builtin_scenarios()} or a YAML file "
-                             "(default: box)")
+                             "(default: cable)")
+    parser.add_argument("--robot", choices=("gantry", "lwr"), default=None,
+                        help="robot holding the object: the fast planar gantry or the KUKA LWR "
+                             "IV arm (default: the scenario's)")
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS),
                         help="servo variant: pca-inverse (eq. one-step-ctrl-inv) or pca-direct "
                              "(eq. one-step-ctrl) (default: pca-inverse)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the initial random motions (default: 0)")
-    parser.add_argument("--target-offset", type=float, nargs=3, default=[0.05, 0.03, 0.2],
+    parser.add_argument("--target-offset", type=float, nargs=3, default=[-0.08, 0.04, 0.5],
                         metavar=("DX", "DY", "DTHETA"),
                         help="target = initial pose + offset: metres, metres, radians "
-                             "(default: 0.05 0.03 0.2)")
+                             "(default: -0.08 0.04 0.5)")
     parser.add_argument("--max-iterations", type=int, default=None,
                         help="cap on servo iterations (default: the scenario's)")
     parser.add_argument("--output", type=Path, required=True,
@@ -220,7 +223,7 @@ def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario, robot=args.robot)
         if args.max_iterations is not None:
             scenario.max_iterations = args.max_iterations
         if not np.all(np.isfinite(args.target_offset)):

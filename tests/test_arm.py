@@ -65,7 +65,7 @@ def test_lwr_tracks_a_planar_pose_sequence():
     0.6 mm and 1 mrad by the next frame (measured: 0.54 mm, 0.82 mrad, the ramp lag of
     diff IK + interpolation + PD); larger moves (up to 11 cm, 0.8 rad) within 0.1 mm and
     0.1 mrad after 1 s (measured 0.05 mm; joint speeds are capped at half the limits)."""
-    scenario = load_scenario("box_lwr")
+    scenario = load_scenario("box", robot="lwr")
     scene = build_scene(scenario)
     r0 = scenario.initial_pose_array()
     steps = r0 + np.cumsum(np.tile([0.002, -0.002, 0.01], (10, 1)), axis=0)
@@ -77,7 +77,7 @@ def test_lwr_tracks_a_planar_pose_sequence():
 
 
 def test_unreachable_pose_is_a_clear_error_not_a_crash():
-    scenario = load_scenario("box_lwr")
+    scenario = load_scenario("box", robot="lwr")
     scene = build_scene(scenario)
     with pytest.raises(ValueError, match="cannot reach"):
         scene.robot.solve_configuration([1.5, 0.0, 0.0])

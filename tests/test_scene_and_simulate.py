@@ -105,10 +105,11 @@ def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message)
     assert len(err.splitlines()) == 1 and message in err
 
 
-@pytest.mark.parametrize("name, offset", [("box_lwr", (0.05, 0.03, 0.2)),
+@pytest.mark.parametrize("name, offset", [("box", (0.05, 0.03, 0.2)),
                                           ("cable", (-0.08, 0.04, 0.5))])
 def test_lwr_closed_loop_converges(name, offset):
-    result = run_servo(load_scenario(name), "pca-inverse", seed=0, target_offset=offset)
+    result = run_servo(load_scenario(name, robot="lwr"), "pca-inverse", seed=0,
+                       target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["robot"] == "lwr"
     assert result["tracking_error"]["servoing"]["xy_mm_median"] < 2.0
@@ -130,3 +131,10 @@ def test_meshcat_recording_shows_the_scene_and_both_contours(tmp_path):
                  "visualizer/table_visual"):
         assert meshcat.HasPath(f"/drake/{path}"), path
     assert len(result["ase"]) == 12
+
+
+def test_non_symmetric_l_shape_converges():
+    result = run_servo(load_scenario("l_shape"), "pca-inverse", seed=0,
+                       target_offset=(0.04, -0.03, 0.25))
+    assert result["converged"] and result["final_ase"] < 1.0
+    assert np.linalg.norm(result["final_pose_error"][:2]) < 0.01

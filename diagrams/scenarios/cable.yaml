@@ -9,7 +9,7 @@ cable:
   radius: 0.006
   num_segments: 20
   bending_stiffness: 0.05
-  left_tip: [-0.3, -0.15, -0.7]
+  left_tip: [-0.35, -0.15, -0.7]
   initial_curvature: 4.0
 camera:
   position: [-0.1, 0.0, 1.0]
@@ -17,6 +17,3 @@ camera:
 arm:
   model: lwr4
   base_position: [-0.55, 0.0, 0.0]
-workspace:
-  lower: [-0.3, -0.3, -1.5]
-  upper: [0.15, 0.3, 2.0]
