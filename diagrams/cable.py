@@ -31,7 +31,6 @@ from pydrake.systems.primitives import ConstantVectorSource
 from diagrams.cable_geometry import (
     arc_joint_angles,
     bending_spring_stiffnesses,
-    centre_line_samples,
     segment_length,
 )
 from diagrams.scenario import CableConfig
@@ -114,8 +113,8 @@ class Cable:
             self.config.initial_curvature, self.config.length, self.config.num_segments))
 
     def contour_model(self, num_samples: int) -> ContourModel:
-        """K points uniformly along the centre line, left tip first (an open contour)."""
-        segment, along = centre_line_samples(self.config.length, self.config.num_segments,
-                                             num_samples)
-        bodies = np.array([int(self.segments[i].index()) for i in segment])
-        return ContourModel(bodies, np.column_stack([along, np.zeros((num_samples, 2))]))
+        """The centre line's N + 1 vertices, left tip first (an open contour)."""
+        bodies = [int(body.index()) for body in self.segments]
+        p_BQ = np.zeros((self.config.num_segments + 1, 3))
+        p_BQ[-1, 0] = self.segment_length  # the right tip, at the end of the last segment
+        return ContourModel(np.array(bodies + bodies[-1:]), p_BQ, False, num_samples)

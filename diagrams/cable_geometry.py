@@ -48,15 +48,3 @@ def arc_end_pose(left_tip, curvature: float, length: float, num_segments: int) -
     """Right-tip pose (x, y, heading) of the initial arc: where the gripper starts."""
     angles = arc_joint_angles(curvature, length, num_segments)
     return segment_poses(left_tip, angles, length)[-1]
-
-
-def centre_line_samples(length: float, num_segments: int,
-                        num_samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """K samples uniformly spaced along the centre line, tip to tip: for each, the
-    segment index and the distance along that segment."""
-    if num_samples < 2:
-        raise ValueError("an open contour needs at least 2 samples")
-    h = segment_length(length, num_segments)
-    s = np.linspace(0.0, length, num_samples)
-    segment = np.minimum((s / h).astype(int), num_segments - 1)
-    return segment, s - segment * h

@@ -15,12 +15,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, RigidBody, SpatialInertia
 
 from diagrams.scenario import RigidObjectConfig
-from systems.contour_sensor import (
-    ContourModel,
-    planar_outline_model,
-    rectangle_vertices,
-    sample_closed_outline,
-)
+from systems.contour_sensor import ContourModel, planar_outline_model, rectangle_vertices
 
 OBJECT_COLOR = np.array([0.1, 0.3, 0.9, 1.0])  # uniformly coloured (blue), as in the paper
 
@@ -73,8 +68,8 @@ def add_rigid_object(plant: MultibodyPlant, config: RigidObjectConfig, gripper: 
                      num_samples: int) -> HeldObject:
     """Weld the plate to ``gripper`` so that ``grasp_point`` is at the gripper origin.
 
-    The contour model is the outline of the plate's top face, sampled uniformly with
-    ``num_samples`` points, ordered as the paper's closed-contour pipeline does.
+    The contour model is the outline of the plate's top face (its corners) and the
+    grasp point; sensors sample it with ``num_samples`` points.
     """
     instance = plant.AddModelInstance("object")
     body = plant.AddRigidBody("object", instance, rigid_object_inertia(config))
@@ -84,6 +79,5 @@ def add_rigid_object(plant: MultibodyPlant, config: RigidObjectConfig, gripper: 
                                      f"object_visual_{j}", OBJECT_COLOR)
     grasp = np.asarray(config.grasp_point, dtype=float)
     plant.WeldFrames(gripper, body.body_frame(), RigidTransform([-grasp[0], -grasp[1], 0.0]))
-    outline = sample_closed_outline(outline_vertices(config), num_samples, grasp)
-    return HeldObject(body, planar_outline_model(int(body.index()), outline,
-                                                 0.5 * config.thickness))
+    return HeldObject(body, planar_outline_model(int(body.index()), outline_vertices(config),
+                                                 0.5 * config.thickness, grasp, num_samples))

@@ -18,11 +18,11 @@ from diagrams.cable import Cable
 from diagrams.cable_geometry import (
     arc_end_pose,
     arc_joint_angles,
-    centre_line_samples,
     segment_poses,
 )
 from diagrams.scenario import CableConfig, load_scenario
 from diagrams.scene import build_scene
+from systems.contour_sampling import resample_polyline
 
 
 def fit_circle_curvature(points: np.ndarray) -> float:
@@ -44,9 +44,6 @@ def test_discrete_arc_geometry():
     np.testing.assert_allclose(poses[-1], arc_end_pose(left, 2.0, 0.5, 20))
     # Vertices of the discrete arc lie on a circle of curvature ~kappa.
     assert fit_circle_curvature(poses[1:, :2]) == pytest.approx(2.0, rel=2e-3)
-    segment, along = centre_line_samples(0.5, 20, 50)
-    assert segment[0] == 0 and along[0] == 0 and segment[-1] == 19
-    assert along[-1] == pytest.approx(0.025)
 
 
 def settle_cable_under_end_moment(config: CableConfig, moment: float, duration: float = 1.5):
@@ -106,9 +103,10 @@ def clamped_centre_line(num_segments: int, offset, settle: float = 1.0) -> np.nd
     plant = scene.plant
     plant_context = plant.GetMyContextFromRoot(simulator.get_context())
     model = scene.cable.contour_model(101)
-    return np.array([plant.get_body(BodyIndex(int(b))).body_frame().CalcPoseInWorld(
+    vertices = np.array([plant.get_body(BodyIndex(int(b))).body_frame().CalcPoseInWorld(
         plant_context).multiply(p)[:2] for b, p in zip(model.body_indices, model.p_BQ,
                                                        strict=True)])
+    return resample_polyline(vertices, 101, closed=False)
 
 
 @pytest.mark.parametrize("offset", [[-0.08, 0.04, 0.5], [0.03, -0.05, -0.4]])

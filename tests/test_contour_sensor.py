@@ -4,14 +4,19 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.sensors import CameraInfo
 
 from systems.camera_model import PinholeCamera, look_at
+from systems.contour_sampling import (
+    closed_contour_samples,
+    order_closed_contour,
+    polygon_centroid,
+    resample_polyline,
+    signed_area,
+)
 from systems.contour_sensor import (
     ContourModel,
     ProjectedContourSensor,
     planar_outline_model,
-    polygon_area_centroid,
     project_contour,
     rectangle_vertices,
-    sample_closed_outline,
 )
 
 K = 50
@@ -41,48 +46,69 @@ def test_pinhole_projection_and_look_at_conventions():
         (drake_info.center_x(), drake_info.center_y()))
 
 
-def test_closed_outline_is_uniform_clockwise_and_starts_on_the_grasp_centroid_ray():
-    vertices = rectangle_vertices(0.3, 0.1)
-    grasp = np.array([-0.12, 0.0])
-    points = sample_closed_outline(vertices, K, grasp)
-    assert points.shape == (K, 2)
-    spacing = np.linalg.norm(np.diff(np.vstack([points, points[:1]]), axis=0), axis=1)
-    perimeter = 2 * (0.3 + 0.1)
-    # Uniform by arc length: chords equal the arc spacing except where a corner is cut.
-    assert np.all(spacing <= perimeter / K + 1e-12)
-    assert np.sum(np.isclose(spacing, perimeter / K)) >= K - 4
-    area, _ = polygon_area_centroid(points)
-    assert area < 0  # clockwise seen from +z
-    np.testing.assert_allclose(points[0], [0.15, 0.0], atol=1e-12)  # far end of the ray
-    # Same object, grasped at the other end: the start flips with the grasp.
-    np.testing.assert_allclose(sample_closed_outline(vertices, K, -grasp)[0], [-0.15, 0.0],
-                               atol=1e-12)
+@pytest.mark.parametrize("closed", [True, False])
+def test_algorithm_2_resamples_to_exactly_k_uniform_points(closed):
+    polyline = np.array([[0, 0], [3, 0], [3, 0], [3, 4], [0, 4]], dtype=float)  # a repeat
+    points = resample_polyline(polyline, 14, closed)
+    assert points.shape == (14, 2)
+    length = 14.0 if closed else 10.0
+    spacing = length / (14 if closed else 13)
+    path = np.vstack([points, points[:1]]) if closed else points
+    chords = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert np.all(chords <= spacing + 1e-9)  # chords cut corners, never longer
+    np.testing.assert_allclose(np.sort(chords)[-6:], spacing)
+    np.testing.assert_allclose(points[0], polyline[0])
+    if not closed:
+        np.testing.assert_allclose(points[-1], polyline[-1])
 
 
-def test_l_shaped_outline():
-    L_shape = np.array([[0, 0], [0.2, 0], [0.2, 0.05], [0.05, 0.05], [0.05, 0.15], [0, 0.15]])
-    points = sample_closed_outline(L_shape, K, np.array([0.18, 0.02]))
-    assert polygon_area_centroid(points)[0] < 0
-    with pytest.raises(ValueError, match="at least 3"):
-        sample_closed_outline(L_shape, 2, np.zeros(2))
+def test_algorithm_2_degenerate_polylines_are_clear_errors():
+    with pytest.raises(ValueError, match="zero length"):
+        resample_polyline(np.ones((5, 2)), 10, closed=False)
+    with pytest.raises(ValueError, match="at least 2 points"):
+        resample_polyline(np.ones((1, 2)), 10, closed=True)
+    with pytest.raises(ValueError, match="NaN"):
+        resample_polyline(np.array([[0, 0], [np.nan, 1]]), 10, closed=False)
+    np.testing.assert_allclose(resample_polyline(np.array([[0, 0], [2, 0]]), 3, False),
+                               [[0, 0], [1, 0], [2, 0]])
 
 
-def test_sensor_projects_points_of_each_body():
+def test_closed_ordering_is_clockwise_on_screen_from_the_grasp_centroid_ray():
+    square = np.array([[0, 0], [0, 10], [20, 10], [20, 0]], dtype=float)  # either winding
+    ordered = order_closed_contour(square, grasp_point=[2.0, 5.0])
+    np.testing.assert_allclose(ordered[0], [20.0, 5.0])  # far side of the ray
+    assert signed_area(ordered) > 0  # clockwise with v down
+    np.testing.assert_allclose(polygon_centroid(square), [10, 5])
+    # Grasped at the other end: the first sample follows the grasp.
+    other = closed_contour_samples(square, [18.0, 5.0], 12).reshape(-1, 2)
+    np.testing.assert_allclose(other[0], [0.0, 5.0])
+    with pytest.raises(ValueError, match="no area"):
+        order_closed_contour(np.array([[0, 0], [1, 1], [2, 2]]), [0, 0])
+
+
+def test_sensor_projects_and_samples_each_body():
     camera = top_down_camera()
-    outline = sample_closed_outline(rectangle_vertices(0.3, 0.1), K, np.zeros(2))
-    model = planar_outline_model(1, outline, 0.01)
+    vertices = rectangle_vertices(0.3, 0.1)
+    model = planar_outline_model(1, vertices, 0.01, np.array([-0.12, 0.0]), K)
     sensor = ProjectedContourSensor(camera, model)
     context = sensor.CreateDefaultContext()
     X_WB = RigidTransform(RollPitchYaw(0, 0, 0.3), [0.05, -0.02, 0.0])
     sensor.get_body_poses_input_port().FixValue(context, [RigidTransform(), X_WB])
     contour = sensor.get_contour_output_port().Eval(context)
-    p_W = np.column_stack([outline, np.full(K, 0.01)]) @ X_WB.rotation().matrix().T + \
-        X_WB.translation()
-    np.testing.assert_allclose(contour, camera.project(p_W).ravel())
-    # A two-body model (e.g. a cable) uses each point's own body.
-    two = ContourModel(np.array([0, 1]), np.zeros((2, 3)))
+    corners = camera.project(np.column_stack([vertices, np.full(4, 0.01)])
+                             @ X_WB.rotation().matrix().T + X_WB.translation())
+    grasp = camera.project(X_WB.multiply([-0.12, 0.0, 0.01]))[0]
+    np.testing.assert_allclose(contour, closed_contour_samples(corners, grasp, K))
+    np.testing.assert_allclose(sensor.get_grasp_point_output_port().Eval(context), grasp)
+    # The first sample is the far end of the plate (top-down camera: a similarity).
+    far_end = camera.project(X_WB.multiply([0.15, 0.0, 0.01]))[0]
+    np.testing.assert_allclose(contour[:2], far_end, atol=1e-9)
+    # An open two-body polyline uses each point's own body.
+    two = ContourModel(np.array([0, 1]), np.zeros((2, 3)), False, 3)
+    ends = camera.project(np.vstack([np.zeros(3), X_WB.translation()]))
     np.testing.assert_allclose(project_contour(camera, two, [RigidTransform(), X_WB]),
-                               camera.project(np.vstack([np.zeros(3), X_WB.translation()]))
-                               .ravel())
+                               np.vstack([ends[0], ends.mean(axis=0), ends[1]]).ravel())
     with pytest.raises(ValueError, match="one body index per point"):
-        ContourModel(np.array([0]), np.zeros((2, 3)))
+        ContourModel(np.array([0]), np.zeros((2, 3)), False, 3)
+    with pytest.raises(ValueError, match="grasp point"):
+        ContourModel(np.zeros(3, int), np.zeros((3, 3)), True, 3)
