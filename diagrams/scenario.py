@@ -48,7 +48,7 @@ class RigidObjectConfig:
     length: float = 0.30  # along the object's x axis, m
     width: float = 0.10  # along its y axis, m
     leg_width: float = 0.05  # l_shape only, m
-    thickness: float = 0.02  # m
+    thickness: float = 0.005  # m (thin: a tilted camera sees little of the sides)
     mass: float = 0.5  # kg
     grasp_point: list[float] = field(default_factory=lambda: [-0.12, 0.0])  # object frame, m
 
@@ -122,6 +122,7 @@ class WorkspaceConfig:
 class Scenario:
     name: str = "box"
     robot: str = "gantry"  # gantry | lwr
+    sensor: str = "projected"  # projected (exact) | rendered (RgbdSensor + ContourExtractor)
     object_kind: str = "rigid"  # rigid | cable
     object: RigidObjectConfig = field(default_factory=RigidObjectConfig)
     cable: CableConfig = field(default_factory=CableConfig)
@@ -141,6 +142,11 @@ class Scenario:
         problems = []
         if self.robot not in ROBOTS:
             problems.append(f"robot must be one of {ROBOTS}, got {self.robot!r}")
+        if self.sensor not in SENSORS:
+            problems.append(f"sensor must be one of {SENSORS}, got {self.sensor!r}")
+        if self.sensor == "rendered" and self.object_kind == "cable":
+            problems.append("the rendered sensor extracts closed contours only so far: use "
+                            "sensor 'projected' for the cable")
         if self.object_kind not in OBJECT_KINDS:
             problems.append(f"object_kind must be one of {OBJECT_KINDS}, got "
                             f"{self.object_kind!r}")
@@ -200,6 +206,7 @@ class Scenario:
 
 
 ROBOTS = ("gantry", "lwr")
+SENSORS = ("projected", "rendered")
 OBJECT_KINDS = ("rigid", "cable")
 RIGID_SHAPES = ("box", "l_shape")
 
@@ -208,9 +215,11 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
 
 
-def load_scenario(name_or_path: str, robot: str | None = None) -> Scenario:
+def load_scenario(name_or_path: str, robot: str | None = None,
+                  sensor: str | None = None) -> Scenario:
     """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path;
-    ``robot`` ("gantry" or "lwr") overrides the scenario's robot."""
+    ``robot`` ("gantry" or "lwr") and ``sensor`` ("projected" or "rendered") override
+    the scenario's."""
     path = Path(name_or_path)
     if not path.suffix:
         path = SCENARIO_DIR / f"{name_or_path}.yaml"
@@ -221,6 +230,8 @@ def load_scenario(name_or_path: str, robot: str | None = None) -> Scenario:
     scenario = yaml_load_typed(schema=Scenario, filename=str(path))
     if robot is not None:
         scenario.robot = robot
+    if sensor is not None:
+        scenario.sensor = sensor
     scenario.validate()
     return scenario
 

@@ -23,9 +23,11 @@ from diagrams.cable import Cable
 from diagrams.gantry import Gantry
 from diagrams.lwr import LwrArm
 from diagrams.objects import HeldObject, add_rigid_object, rigid_object_inertia_about_grasp
+from diagrams.rendering import add_rendered_camera
 from diagrams.scenario import Scenario
 from diagrams.servo import make_servo_diagram
 from diagrams.visualization import add_visualization
+from systems.contour_extractor import ContourExtractor
 from systems.contour_sensor import ProjectedContourSensor
 
 TABLE_COLOR = np.array([0.85, 0.85, 0.8, 1.0])
@@ -45,6 +47,7 @@ class Scene:
     cable: Cable | None
     sensor: ProjectedContourSensor
     servo: Diagram | None  # None for the open-loop scene
+    extractor: ContourExtractor | None  # None with the projected sensor
 
     def create_context(self):
         """A default context: robot at rest at the initial pose, cable on its initial arc."""
@@ -55,8 +58,12 @@ class Scene:
         return context
 
     def contour(self, context) -> np.ndarray:
-        return self.sensor.get_contour_output_port().Eval(
-            self.sensor.GetMyContextFromRoot(context))
+        """The contour the servo sees (projected, or rendered and extracted)."""
+        return self.diagram.GetOutputPort("contour").Eval(context)
+
+    def true_contour(self, context) -> np.ndarray:
+        """The exact projected contour (ground truth of the vision pipeline)."""
+        return self.diagram.GetOutputPort("true_contour").Eval(context)
 
     def measured_pose(self, context) -> np.ndarray:
         """Planar pose (x, y, theta) of the gripper frame, from the plant."""
@@ -113,9 +120,22 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
     pose_input = robot.connect_pose_command(builder, plant)
     if cable is not None:
         cable.connect_bending_springs(builder, plant)
+    camera = scenario.camera.make_camera()
     sensor = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
-        scenario.camera.make_camera(), held.contour_model))
+        camera, held.contour_model))
     builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+    contour_port = sensor.get_contour_output_port()
+    extractor = None
+    if scenario.sensor == "rendered":
+        rgbd = add_rendered_camera(builder, scene_graph, camera)
+        extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
+        builder.Connect(rgbd.color_image_output_port(), extractor.get_color_image_input_port())
+        # The ideal end-effector marker tracker: the grasp point's pixel.
+        builder.Connect(sensor.get_grasp_point_output_port(),
+                        extractor.get_grasp_point_input_port())
+        contour_port = extractor.get_contour_output_port()
+        builder.ExportOutput(rgbd.color_image_output_port(), "color_image")
+        builder.ExportOutput(extractor.get_status_output_port(), "extraction_status")
 
     servo = None
     if target_contour is None:
@@ -128,12 +148,13 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
             scenario.servo, scenario.object_length, scenario.initial_pose_array(), seed,
             workspace=(scenario.workspace.lower, scenario.workspace.upper)))
         target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))
-        builder.Connect(sensor.get_contour_output_port(), servo.GetInputPort("contour"))
+        builder.Connect(contour_port, servo.GetInputPort("contour"))
         builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))
         builder.Connect(servo.GetOutputPort("pose_command"), pose_input)
         for name in SERVO_OUTPUTS:
             builder.ExportOutput(servo.GetOutputPort(name), name)
-    builder.ExportOutput(sensor.get_contour_output_port(), "contour")
+    builder.ExportOutput(contour_port, "contour")  # what the servo sees
+    builder.ExportOutput(sensor.get_contour_output_port(), "true_contour")  # exact projection
     if meshcat is not None:
         top = height + (scenario.cable.radius if cable is not None
                         else 0.5 * scenario.object.thickness)
@@ -141,7 +162,8 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
                           top, target_contour)
     diagram = builder.Build()
     diagram.set_name(f"scene_{scenario.name}")
-    return Scene(scenario, diagram, plant, scene_graph, robot, held, cable, sensor, servo)
+    return Scene(scenario, diagram, plant, scene_graph, robot, held, cable, sensor, servo,
+                 extractor)
 
 
 def record_contour_at(scenario: Scenario, pose: np.ndarray) -> np.ndarray:

@@ -112,7 +112,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "method": method,
         "seed": seed,
         "robot": scenario.robot,
-        "sensor": "projected",
+        "sensor": scenario.sensor,
         "iterations": iterations,
         "init_iterations": scenario.servo.window_size,
         "termination_iteration": termination_iteration,
@@ -197,6 +197,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--robot", choices=("gantry", "lwr"), default=None,
                         help="robot holding the object: the fast planar gantry or the KUKA LWR "
                              "IV arm (default: the scenario's)")
+    parser.add_argument("--sensor", choices=("projected", "rendered"), default=None,
+                        help="contour source: exact projection, or rendered image + contour "
+                             "extraction (default: the scenario's)")
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS),
                         help="servo variant: pca-inverse (eq. one-step-ctrl-inv) or pca-direct "
                              "(eq. one-step-ctrl) (default: pca-inverse)")
@@ -223,7 +226,7 @@ def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        scenario = load_scenario(args.scenario, robot=args.robot)
+        scenario = load_scenario(args.scenario, robot=args.robot, sensor=args.sensor)
         if args.max_iterations is not None:
             scenario.max_iterations = args.max_iterations
         if not np.all(np.isfinite(args.target_offset)):

@@ -8,8 +8,8 @@ from the same object, so both sensors agree on what a pixel means.
 Conventions (Drake's): the camera frame C has +z along the optical axis, +x to
 the right of the image and +y down the image. Pixel (u, v) has u to the right
 and v down; pixel centres sit at integer coordinates, (0, 0) being the centre of
-the top-left pixel (the convention of OpenCV and of Drake's ``CameraInfo``, so
-the principal point of a centred camera is ((w - 1) / 2, (h - 1) / 2)).
+the top-left pixel (OpenCV's convention), so the principal point of a centred
+camera is ((w - 1) / 2, (h - 1) / 2).
 """
 
 from __future__ import annotations
@@ -52,9 +52,15 @@ class PinholeCamera:
         return PinholeCamera(width, height, f, f, 0.5 * (width - 1), 0.5 * (height - 1), X_WC)
 
     def camera_info(self) -> CameraInfo:
-        """The same intrinsics as a Drake ``CameraInfo`` (for ``RgbdSensor``)."""
+        """The same camera as a Drake ``CameraInfo`` (for ``RgbdSensor``).
+
+        Drake's renderer measures the principal point from the image's top-left
+        *corner* (a pixel's centre at +0.5), ours from the top-left pixel's centre
+        (OpenCV's ``findContours`` convention), hence the half-pixel shift. Measured:
+        without it every extracted contour point sat 0.5 px off in u and v.
+        """
         return CameraInfo(width=self.width, height=self.height, focal_x=self.fx,
-                          focal_y=self.fy, center_x=self.cx, center_y=self.cy)
+                          focal_y=self.fy, center_x=self.cx + 0.5, center_y=self.cy + 0.5)
 
     def project(self, p_WQ: np.ndarray) -> np.ndarray:
         """Pixel coordinates (N, 2) of world points ``p_WQ`` (N, 3).

@@ -40,10 +40,10 @@ def test_pinhole_projection_and_look_at_conventions():
         look_at([0, 0, 1], [0, 0, 0], up=[0, 0, 1])
     info = camera.camera_info()
     assert (info.width(), info.height()) == (640, 480)
-    # Same principal point convention as Drake's own field-of-view constructor.
-    drake_info = CameraInfo(640, 480, 2 * np.arctan(240 / camera.fy))
-    assert (info.center_x(), info.center_y()) == pytest.approx(
-        (drake_info.center_x(), drake_info.center_y()))
+    # Drake measures from the image corner: the centred camera's principal point is the
+    # exact image centre there, and half a pixel less in ours (pixel centres at integers).
+    assert (info.center_x(), info.center_y()) == pytest.approx((320.0, 240.0))
+    assert CameraInfo(640, 480, 1.0).center_x() == pytest.approx(319.5)  # Drake's own
 
 
 @pytest.mark.parametrize("closed", [True, False])

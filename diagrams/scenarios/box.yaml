@@ -7,7 +7,7 @@ object:
   shape: box
   length: 0.30
   width: 0.10
-  thickness: 0.02
+  thickness: 0.005
   mass: 0.5
   grasp_point: [-0.12, 0.0]
 camera:

@@ -8,7 +8,7 @@ object:
   length: 0.25
   width: 0.20
   leg_width: 0.06
-  thickness: 0.02
+  thickness: 0.005
   mass: 0.6
   grasp_point: [0.09, -0.07]
 camera:
