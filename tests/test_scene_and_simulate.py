@@ -24,7 +24,8 @@ def test_box_scene_contour_is_in_the_image_and_follows_the_robot(box):
     # 5 cm along world x is ~ fx * 0.05 / depth pixels to the right, same rows.
     shift = moved - contour
     assert shift[:, 0] == pytest.approx(np.full(50, shift[0, 0]), abs=0.05)
-    assert shift[0, 0] == pytest.approx(554.256 * 0.05 / 0.978, rel=0.01)
+    depth = box.camera.position[2] - (0.002 + box.object.thickness)  # to the top face
+    assert shift[0, 0] == pytest.approx(554.256 * 0.05 / depth, rel=0.01)
     np.testing.assert_allclose(shift[:, 1], 0.0, atol=0.05)
 
 
