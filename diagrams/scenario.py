@@ -123,6 +123,7 @@ class Scenario:
     name: str = "box"
     robot: str = "gantry"  # gantry | lwr
     sensor: str = "projected"  # projected (exact) | rendered (RgbdSensor + ContourExtractor)
+    contour_noise_px: float = 0.0  # std of white Gaussian noise on each contour coordinate
     object_kind: str = "rigid"  # rigid | cable
     object: RigidObjectConfig = field(default_factory=RigidObjectConfig)
     cable: CableConfig = field(default_factory=CableConfig)
@@ -142,6 +143,8 @@ class Scenario:
         problems = []
         if self.robot not in ROBOTS:
             problems.append(f"robot must be one of {ROBOTS}, got {self.robot!r}")
+        if not self.contour_noise_px >= 0:
+            problems.append("contour_noise_px must be >= 0")
         if self.sensor not in SENSORS:
             problems.append(f"sensor must be one of {SENSORS}, got {self.sensor!r}")
         if self.sensor == "rendered" and self.object_kind == "cable":

@@ -12,12 +12,13 @@ paper's experiments do.
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.geometry import Box, Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, RandomSource
 
 from diagrams.cable import Cable
 from diagrams.gantry import Gantry
@@ -48,10 +49,14 @@ class Scene:
     sensor: ProjectedContourSensor
     servo: Diagram | None  # None for the open-loop scene
     extractor: ContourExtractor | None  # None with the projected sensor
+    seed: int = 0
 
     def create_context(self):
-        """A default context: robot at rest at the initial pose, cable on its initial arc."""
+        """A default context: robot at rest at the initial pose, cable on its initial arc,
+        random sources (contour noise) seeded with the scene's seed."""
         context = self.diagram.CreateDefaultContext()
+        if self.scenario.contour_noise_px > 0:
+            self.diagram.SetRandomContext(context, RandomGenerator(self.seed))
         self.robot.initialize(self.plant, context, self.scenario.initial_pose_array())
         if self.cable is not None:
             self.cable.set_initial_arc(self.plant, self.plant.GetMyMutableContextFromRoot(context))
@@ -136,6 +141,9 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
         contour_port = extractor.get_contour_output_port()
         builder.ExportOutput(rgbd.color_image_output_port(), "color_image")
         builder.ExportOutput(extractor.get_status_output_port(), "extraction_status")
+    if scenario.contour_noise_px > 0:
+        contour_port = _add_contour_noise(builder, contour_port, scenario.contour_noise_px,
+                                          scenario.servo.period)
 
     servo = None
     if target_contour is None:
@@ -163,7 +171,20 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
     diagram = builder.Build()
     diagram.set_name(f"scene_{scenario.name}")
     return Scene(scenario, diagram, plant, scene_graph, robot, held, cable, sensor, servo,
-                 extractor)
+                 extractor, seed)
+
+
+def _add_contour_noise(builder: DiagramBuilder, contour_port, sigma: float, period: float):
+    """contour + N(0, sigma^2) per coordinate, a new draw every servo period."""
+    size = contour_port.size()
+    noise = builder.AddNamedSystem("contour_noise", RandomSource(
+        RandomDistribution.kGaussian, size, period))
+    gain = builder.AddNamedSystem("contour_noise_gain", Gain(sigma, size))
+    adder = builder.AddNamedSystem("noisy_contour", Adder(2, size))
+    builder.Connect(noise.get_output_port(), gain.get_input_port())
+    builder.Connect(contour_port, adder.get_input_port(0))
+    builder.Connect(gain.get_output_port(), adder.get_input_port(1))
+    return adder.get_output_port()
 
 
 def record_contour_at(scenario: Scenario, pose: np.ndarray) -> np.ndarray:

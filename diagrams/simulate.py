@@ -200,6 +200,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sensor", choices=("projected", "rendered"), default=None,
                         help="contour source: exact projection, or rendered image + contour "
                              "extraction (default: the scenario's)")
+    parser.add_argument("--contour-noise", type=float, default=None, metavar="PX",
+                        help="std (pixels) of white Gaussian noise added to every contour "
+                             "coordinate each frame, seeded by --seed (default: the "
+                             "scenario's, 0)")
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS),
                         help="servo variant: pca-inverse (eq. one-step-ctrl-inv) or pca-direct "
                              "(eq. one-step-ctrl) (default: pca-inverse)")
@@ -229,6 +233,8 @@ def main(argv=None) -> int:
         scenario = load_scenario(args.scenario, robot=args.robot, sensor=args.sensor)
         if args.max_iterations is not None:
             scenario.max_iterations = args.max_iterations
+        if args.contour_noise is not None:
+            scenario.contour_noise_px = args.contour_noise
         if not np.all(np.isfinite(args.target_offset)):
             raise ValueError("--target-offset values must be finite")
         scenario.validate()

@@ -139,3 +139,22 @@ def test_non_symmetric_l_shape_converges():
                        target_offset=(0.04, -0.03, 0.25))
     assert result["converged"] and result["final_ase"] < 1.0
     assert np.linalg.norm(result["final_pose_error"][:2]) < 0.01
+
+
+def test_contour_noise_is_seeded_white_and_of_the_requested_size(box):
+    box.contour_noise_px = 0.5
+    target = record_contour_at(box, [0.02, 0.0, 0.1])
+    differences = []
+    for _ in range(2):
+        scene = build_scene(box, target, seed=3)
+        simulator = Simulator(scene.diagram, scene.create_context())
+        samples = []
+        for i in range(40):
+            simulator.AdvanceTo((i + 0.5) * box.servo.period)
+            root = simulator.get_context()
+            samples.append(scene.contour(root) - scene.true_contour(root))
+        differences.append(np.array(samples))
+    np.testing.assert_array_equal(differences[0], differences[1])  # same seed, same noise
+    noise = differences[0][1:]
+    assert np.std(noise) == pytest.approx(0.5, rel=0.05)
+    assert abs(np.corrcoef(noise[:-1].ravel(), noise[1:].ravel())[0, 1]) < 0.05
