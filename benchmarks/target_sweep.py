@@ -31,9 +31,12 @@ def sweep_offsets(count: int, seed: int, max_translation: float,
 
 
 def _run(job):
-    scenario_name, robot, method, seed, offset = job
+    scenario_name, robot, sensor, gain, method, seed, offset = job
     try:
-        result = run_servo(load_scenario(scenario_name, robot=robot), method, seed, offset)
+        scenario = load_scenario(scenario_name, robot=robot, sensor=sensor)
+        if gain is not None:
+            scenario.servo.gain = gain
+        result = run_servo(scenario, method, seed, offset)
     except ValueError as error:  # e.g. a target outside the workspace: a row, not a crash
         return {"seed": seed, "target_offset": list(offset), "converged": False,
                 "status": "invalid", "iterations": 0, "final_ase": float("nan"),
@@ -54,6 +57,8 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="box")
     parser.add_argument("--robot", choices=("gantry", "lwr"), default=None)
+    parser.add_argument("--sensor", choices=("projected", "rendered"), default=None)
+    parser.add_argument("--gain", type=float, default=None, help="override alpha")
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS))
     parser.add_argument("--targets", type=int, default=10)
     parser.add_argument("--seed", type=int, default=2026, help="seed of the target draw")
@@ -65,7 +70,7 @@ def main(argv=None) -> int:
     if args.targets < 1:
         parser.error("--targets must be >= 1")
     offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
-    jobs = [(args.scenario, args.robot, args.method, j, offset)
+    jobs = [(args.scenario, args.robot, args.sensor, args.gain, args.method, j, offset)
             for j, offset in enumerate(offsets)]
     # Tiny matrices: one BLAS thread per worker, or the workers' threads thrash the cores.
     # Spawned workers import numpy afresh, so they see these variables.

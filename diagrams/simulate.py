@@ -200,6 +200,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sensor", choices=("projected", "rendered"), default=None,
                         help="contour source: exact projection, or rendered image + contour "
                              "extraction (default: the scenario's)")
+    parser.add_argument("--gain", type=float, default=None, metavar="ALPHA",
+                        help="control gain alpha (default: the scenario's, paper 0.01; with "
+                             "image noise 0.05-0.1 is needed, see README)")
     parser.add_argument("--contour-noise", type=float, default=None, metavar="PX",
                         help="std (pixels) of white Gaussian noise added to every contour "
                              "coordinate each frame, seeded by --seed (default: the "
@@ -233,6 +236,8 @@ def main(argv=None) -> int:
         scenario = load_scenario(args.scenario, robot=args.robot, sensor=args.sensor)
         if args.max_iterations is not None:
             scenario.max_iterations = args.max_iterations
+        if args.gain is not None:
+            scenario.servo.gain = args.gain
         if args.contour_noise is not None:
             scenario.contour_noise_px = args.contour_noise
         if not np.all(np.isfinite(args.target_offset)):

@@ -158,3 +158,12 @@ def test_contour_noise_is_seeded_white_and_of_the_requested_size(box):
     noise = differences[0][1:]
     assert np.std(noise) == pytest.approx(0.5, rel=0.05)
     assert abs(np.corrcoef(noise[:-1].ravel(), noise[1:].ravel())[0, 1]) < 0.05
+
+
+def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
+    scenario = load_scenario("box_tilted")
+    assert scenario.sensor == "rendered" and scenario.servo.gain == 0.1
+    result = run_servo(scenario, "pca-inverse", seed=0, target_offset=(0.05, 0.03, 0.2))
+    assert result["converged"] and result["final_ase"] < 1.0
+    assert result["sensor"] == "rendered"
+    assert np.linalg.norm(result["final_pose_error"][:2]) < 0.015

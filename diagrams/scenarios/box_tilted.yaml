@@ -1,7 +1,12 @@
-# The box of `box`, seen by a camera that is neither above the workspace nor
-# aligned with the table axes: tilted about 40 deg and rolled (uncalibrated servo).
+# The box of `box`, seen through the rendered camera (RgbdSensor + contour
+# extraction) that is neither above the workspace nor aligned with the table axes:
+# tilted about 40 deg and rolled. The servo is uncalibrated: nothing changes but
+# the gain. alpha = 0.1 instead of the paper's 0.01: with alpha = 0.01 each
+# iteration moves the contour by ~0.2 px, below the extraction noise (~0.35 px), the
+# window carries no information and the servo stalls (measured, see README).
 name: box_tilted
 robot: gantry
+sensor: rendered
 object_kind: rigid
 object:
   shape: box
@@ -13,4 +18,6 @@ camera:
   position: [0.6, -0.5, 0.9]
   target: [0.05, 0.0, 0.0]
   up: [0.5, 1.0, 0.0]
+servo:
+  gain: 0.1
 initial_pose: [0.0, 0.0, 0.0]
