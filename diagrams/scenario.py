@@ -147,9 +147,6 @@ class Scenario:
             problems.append("contour_noise_px must be >= 0")
         if self.sensor not in SENSORS:
             problems.append(f"sensor must be one of {SENSORS}, got {self.sensor!r}")
-        if self.sensor == "rendered" and self.object_kind == "cable":
-            problems.append("the rendered sensor extracts closed contours only so far: use "
-                            "sensor 'projected' for the cable")
         if self.object_kind not in OBJECT_KINDS:
             problems.append(f"object_kind must be one of {OBJECT_KINDS}, got "
                             f"{self.object_kind!r}")

@@ -28,7 +28,7 @@ from diagrams.rendering import add_rendered_camera
 from diagrams.scenario import Scenario
 from diagrams.servo import make_servo_diagram
 from diagrams.visualization import add_visualization
-from systems.contour_extractor import ContourExtractor
+from systems.contour_extractor import ContourExtractor, ExtractionStatus, OpenContourExtractor
 from systems.contour_sensor import ProjectedContourSensor
 
 TABLE_COLOR = np.array([0.85, 0.85, 0.8, 1.0])
@@ -48,7 +48,7 @@ class Scene:
     cable: Cable | None
     sensor: ProjectedContourSensor
     servo: Diagram | None  # None for the open-loop scene
-    extractor: ContourExtractor | None  # None with the projected sensor
+    extractor: ContourExtractor | OpenContourExtractor | None  # None: projected sensor
     seed: int = 0
 
     def create_context(self):
@@ -133,11 +133,18 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
     extractor = None
     if scenario.sensor == "rendered":
         rgbd = add_rendered_camera(builder, scene_graph, camera)
-        extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
+        if cable is None:
+            extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
+            # The ideal end-effector marker tracker: the grasp point's pixel.
+            builder.Connect(sensor.get_grasp_point_output_port(),
+                            extractor.get_grasp_point_input_port())
+        else:
+            extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
+                K, scenario.servo.period))
+            # The two known ends: the clamp (fixed) and the gripper (tracked).
+            builder.Connect(sensor.get_end_points_output_port(),
+                            extractor.get_end_points_input_port())
         builder.Connect(rgbd.color_image_output_port(), extractor.get_color_image_input_port())
-        # The ideal end-effector marker tracker: the grasp point's pixel.
-        builder.Connect(sensor.get_grasp_point_output_port(),
-                        extractor.get_grasp_point_input_port())
         contour_port = extractor.get_contour_output_port()
         builder.ExportOutput(rgbd.color_image_output_port(), "color_image")
         builder.ExportOutput(extractor.get_status_output_port(), "extraction_status")
@@ -199,4 +206,12 @@ def record_contour_at(scenario: Scenario, pose: np.ndarray) -> np.ndarray:
     scene.diagram.GetInputPort("pose_command").FixValue(context, pose)
     simulator = Simulator(scene.diagram, context)
     simulator.AdvanceTo(scenario.settle_time)
-    return scene.contour(simulator.get_context()).copy()
+    contour = scene.contour(simulator.get_context()).copy()
+    if not np.all(np.isfinite(contour)):
+        status = scene.diagram.GetOutputPort("extraction_status").Eval(
+            simulator.get_context())[0]
+        raise ValueError(
+            f"the camera cannot see the object's contour at the target pose "
+            f"{np.round(pose, 4).tolist()} ({ExtractionStatus(int(status)).name.lower()}): "
+            "it is occluded or leaves the image; move the camera or choose another target")
+    return contour

@@ -250,9 +250,12 @@ def main(argv=None) -> int:
         meshcat = Meshcat(MeshcatParams(host="localhost", port=None if args.meshcat else 0))
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    result = run_servo(scenario, args.method, args.seed, args.target_offset,
-                       progress=not args.quiet, meshcat=meshcat, record=args.record,
-                       realtime_rate=1.0 if args.meshcat else 0.0)
+    try:
+        result = run_servo(scenario, args.method, args.seed, args.target_offset,
+                           progress=not args.quiet, meshcat=meshcat, record=args.record,
+                           realtime_rate=1.0 if args.meshcat else 0.0)
+    except ValueError as error:  # an unreachable or invisible target, an impossible pose
+        parser.error(str(error).splitlines()[0])
     args.output.mkdir(parents=True, exist_ok=True)
     (args.output / "result.json").write_text(json.dumps(result, indent=1))
     plot_ase(result, args.output / "ase.png")

@@ -1,10 +1,17 @@
-"""Contour extractor: image -> ordered contour (paper Sect. 6.1, closed contours).
+"""Contour extractor: image -> ordered contour (paper Sect. 6.1).
 
-The closed-contour pipeline of the paper: HSV segmentation of the uniformly
+Closed contours (rigid objects, sponges): HSV segmentation of the uniformly
 coloured object, Gaussian blur of size 3, ``cv2.findContours``, then the shared
 image-space sampling (``systems.contour_sampling``): Algorithm 2 to exactly K
 points, clockwise from the ray grasp point -> centroid. The grasp point pixel is
 an input (the paper tracks the end-effector with a marker).
+
+Open contours (cables): inside a region of interest, thresholding (a dark cable
+on a light table), morphological opening; the mask, dilated, becomes the next
+frame's region of interest (kept in the Context); ``cv2.findContours`` gives the
+boundary around the cable, which is split at the two known ends (clamp and
+gripper pixels, an input) into its two sides; each side is resampled to K points
+(Algorithm 2) and the two are merged point-wise into the centre line.
 
 Beside the contour it reports a status: OK, OBJECT_LOST (no blob of the object's
 colour, or too small), or CONTOUR_REJECTED (the blob touches the image border,
@@ -21,7 +28,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from systems._framework import object_cache_producer
-from systems.contour_sampling import closed_contour_samples, signed_area
+from systems.contour_sampling import closed_contour_samples, resample_polyline, signed_area
 
 
 class ExtractionStatus(enum.IntEnum):
@@ -74,6 +81,80 @@ def offset_outline(points: np.ndarray, distance: float) -> np.ndarray:
     # Outward: for a positive shoelace area (clockwise on screen), (t_v, -t_u) points out.
     sign = 1.0 if signed_area(points) > 0 else -1.0
     return points + sign * distance * normal
+
+
+def segment_dark(rgb: np.ndarray, max_value: int, roi: np.ndarray | None) -> np.ndarray:
+    """Binary mask of the dark pixels (HSV value <= max_value) inside the ROI mask,
+    after a 3x3 morphological opening (removes speckle)."""
+    value = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)[:, :, 2]
+    mask = np.where(value <= max_value, 255, 0).astype(np.uint8)
+    if roi is not None:
+        mask &= roi
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+
+
+def split_at_ends(boundary: np.ndarray, first_end: np.ndarray,
+                  last_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two sides of a closed boundary around a thin object, each from the boundary
+    point nearest ``first_end`` to the one nearest ``last_end``."""
+    i = int(np.argmin(np.linalg.norm(boundary - first_end, axis=1)))
+    j = int(np.argmin(np.linalg.norm(boundary - last_end, axis=1)))
+    if i == j:
+        raise ValueError("the two ends of the open contour meet")
+    rolled = np.roll(boundary, -i, axis=0)
+    k = (j - i) % len(boundary)
+    side_a = rolled[:k + 1]
+    side_b = np.vstack([rolled[k:], rolled[:1]])[::-1]
+    return side_a, side_b
+
+
+def trim_to_ends(centre_line: np.ndarray, first_end: np.ndarray,
+                 last_end: np.ndarray) -> np.ndarray:
+    """The centre line cut where it passes the known ends, which become its end points.
+
+    The boundary of a thick object extends past its ends (a cable's caps): without
+    this, the samples spread over a longer curve than the object's centre line.
+    """
+    i = int(np.argmin(np.linalg.norm(centre_line - first_end, axis=1)))
+    j = int(np.argmin(np.linalg.norm(centre_line - last_end, axis=1)))
+    if j - i < 1:
+        raise ValueError("the known ends are not in order along the centre line")
+    return np.vstack([first_end, centre_line[i + 1:j], last_end])
+
+
+def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
+                         roi: np.ndarray | None = None, max_value: int = 60,
+                         min_area: float = 100.0, roi_dilation: int = 15
+                         ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
+    """The centre line c (2K,) of a thin dark object from ``ends`` = [u0, v0, u1, v1]
+    (first sample first), a status, and the region of interest for the next frame."""
+    mask = segment_dark(rgb, max_value, roi)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
+    if not contours or not np.all(np.isfinite(ends)):
+        return lost
+    largest = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(largest) < min_area:
+        return lost
+    boundary = largest[:, 0, :].astype(float)
+    h, w = mask.shape
+    if (boundary[:, 0].min() <= 0 or boundary[:, 1].min() <= 0
+            or boundary[:, 0].max() >= w - 1 or boundary[:, 1].max() >= h - 1):
+        return np.full(2 * num_samples, np.nan), ExtractionStatus.CONTOUR_REJECTED, roi
+    ends = np.asarray(ends, dtype=float).reshape(2, 2)
+    try:
+        side_a, side_b = split_at_ends(boundary, ends[0], ends[1])
+        dense = 4 * num_samples
+        centre = 0.5 * (resample_polyline(side_a, dense, closed=False)
+                        + resample_polyline(side_b, dense, closed=False))
+        centre = resample_polyline(trim_to_ends(centre, ends[0], ends[1]), num_samples,
+                                   closed=False)
+    except ValueError:
+        return np.full(2 * num_samples, np.nan), ExtractionStatus.CONTOUR_REJECTED, roi
+    blob = np.zeros_like(mask)
+    cv2.drawContours(blob, [largest], -1, 255, thickness=-1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * roi_dilation + 1,) * 2)
+    return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
 
 
 def extract_closed_contour(rgb: np.ndarray, grasp_point: np.ndarray, num_samples: int,
@@ -148,3 +229,81 @@ class ContourExtractor(LeafSystem):
                                                self._K, self._low, self._high,
                                                self._min_area))
 
+
+
+class OpenContourExtractor(LeafSystem):
+    """Open-contour (cable) extraction from a colour image, with a tracked ROI.
+
+    .. pydrake_system::
+
+        name: OpenContourExtractor
+        input_ports:
+        - color_image
+        - end_points
+        output_ports:
+        - contour
+        - status
+
+    ``end_points`` = [u0, v0, u1, v1]: the two known ends (the clamped tip, first
+    sample, and the gripper). The region of interest (the previous frame's dilated
+    cable mask; the whole image at first) is abstract state, updated every
+    ``period`` at the instants the servo samples, so contexts stay independent.
+    """
+
+    def __init__(self, num_samples: int = 50, period: float = 1.0 / 30.0,
+                 max_value: int = 60, min_area: float = 100.0, roi_dilation: int = 15):
+        super().__init__()
+        self._K, self._max_value, self._min_area = num_samples, max_value, min_area
+        self._dilation = roi_dilation
+        self._image_port = self.DeclareAbstractInputPort(
+            "color_image", AbstractValue.Make(ImageRgba8U()))
+        self._ends_port = self.DeclareVectorInputPort("end_points", 4)
+        self._roi_state = self.DeclareAbstractState(AbstractValue.Make(_NoRoi()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._track_roi)
+        tickets = {self._image_port.ticket(), self._ends_port.ticket(),
+                   self.abstract_state_ticket(self._roi_state)}
+        self._cache = self.DeclareCacheEntry(
+            "extraction", object_cache_producer(self._calc_extraction), tickets)
+        self._contour_port = self.DeclareVectorOutputPort(
+            "contour", 2 * num_samples,
+            lambda context, out: out.SetFromVector(self._cache.Eval(context)[0]),
+            {self._cache.ticket()})
+        self._status_port = self.DeclareVectorOutputPort(
+            "status", 1,
+            lambda context, out: out.SetFromVector([float(self._cache.Eval(context)[1])]),
+            {self._cache.ticket()})
+
+    def get_color_image_input_port(self):
+        return self._image_port
+
+    def get_end_points_input_port(self):
+        return self._ends_port
+
+    def get_contour_output_port(self):
+        return self._contour_port
+
+    def get_status_output_port(self):
+        return self._status_port
+
+    def region_of_interest(self, context) -> np.ndarray | None:
+        roi = context.get_abstract_state(self._roi_state).get_value()
+        return None if isinstance(roi, _NoRoi) else roi
+
+    def _calc_extraction(self, context, value):
+        rgb = np.asarray(self._image_port.Eval(context).data)
+        if rgb.size == 0:
+            value.set_value((np.full(2 * self._K, np.nan), ExtractionStatus.OBJECT_LOST, None))
+            return
+        value.set_value(extract_open_contour(
+            rgb, np.asarray(self._ends_port.Eval(context)), self._K,
+            self.region_of_interest(context), self._max_value, self._min_area,
+            self._dilation))
+
+    def _track_roi(self, context, state):
+        _, status, roi = self._cache.Eval(context)
+        if status == ExtractionStatus.OK:
+            state.get_mutable_abstract_state(int(self._roi_state)).set_value(roi)
+
+
+class _NoRoi:
+    """Marker value: no region of interest yet (search the whole image)."""

@@ -104,12 +104,15 @@ class ProjectedContourSensor(LeafSystem):
         output_ports:
         - contour
         - grasp_point
+        - end_points
 
     ``body_poses`` takes ``MultibodyPlant.get_body_poses_output_port()``.
     ``contour`` is the 2K vector [u_1, v_1, ..., u_K, v_K] (pixels; may lie
     outside the image bounds if the object leaves the field of view).
     ``grasp_point`` is the grasp point's pixel (closed outlines; the ideal marker
-    tracker the vision pipeline uses to order its contour).
+    tracker the vision pipeline uses to order its contour). ``end_points`` are the
+    pixels of the outline's first and last points [u0, v0, u1, v1] (for a cable: the
+    clamped tip and the gripper, the two known ends the open-contour pipeline uses).
     """
 
     def __init__(self, camera: PinholeCamera, model: ContourModel):
@@ -123,6 +126,9 @@ class ProjectedContourSensor(LeafSystem):
             prerequisites_of_calc={self._body_poses_port.ticket()})
         self._grasp_port = self.DeclareVectorOutputPort(
             "grasp_point", 2, self._calc_grasp,
+            prerequisites_of_calc={self._body_poses_port.ticket()})
+        self._ends_port = self.DeclareVectorOutputPort(
+            "end_points", 4, self._calc_ends,
             prerequisites_of_calc={self._body_poses_port.ticket()})
 
     @property
@@ -142,6 +148,9 @@ class ProjectedContourSensor(LeafSystem):
     def get_grasp_point_output_port(self):
         return self._grasp_port
 
+    def get_end_points_output_port(self):
+        return self._ends_port
+
     def _calc_contour(self, context, output):
         poses = self._body_poses_port.Eval(context)
         output.SetFromVector(project_contour(self._camera, self._model, poses))
@@ -152,3 +161,9 @@ class ProjectedContourSensor(LeafSystem):
             return
         poses = self._body_poses_port.Eval(context)
         output.SetFromVector(project_grasp_point(self._camera, self._model, poses))
+
+    def _calc_ends(self, context, output):
+        poses = self._body_poses_port.Eval(context)
+        m = self._model
+        ends = _to_world(m.body_indices[[0, -1]], m.p_BQ[[0, -1]], poses)
+        output.SetFromVector(self._camera.project(ends).ravel())

@@ -167,3 +167,19 @@ def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["sensor"] == "rendered"
     assert np.linalg.norm(result["final_pose_error"][:2]) < 0.015
+
+
+def test_rendered_cable_closed_loop_converges_with_the_gantry():
+    scenario = load_scenario("cable", robot="gantry", sensor="rendered")
+    scenario.servo.gain = 0.1  # image noise: see README "Noise and the gain"
+    result = run_servo(scenario, "pca-inverse", seed=0, target_offset=(-0.08, 0.04, 0.5))
+    assert result["converged"] and result["final_ase"] < 1.0
+    assert result["ase"][0] > 1.0
+
+
+def test_a_target_the_camera_cannot_see_is_a_clear_error(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--scenario", "cable", "--robot", "lwr", "--sensor", "rendered",
+              "--output", str(tmp_path), "--quiet"])
+    assert exit_info.value.code == 2
+    assert "cannot see the object's contour" in capsys.readouterr().err
