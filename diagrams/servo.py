@@ -1,6 +1,8 @@
 """The servo subdiagram: PCA feature -> interaction matrix estimator -> controller.
 
-Any plant or sensor, simulated or real, plugs into the same three ports::
+Any plant or sensor, simulated or real, plugs into the same three ports. A sensor
+that has no usable contour in a frame sends NaN coordinates: the windows skip that
+frame and the controller holds the pose (status HOLDING) until contours return::
 
     contour ------------> [PcaFeature] --s, S, U, c_bar, c_i--> [ServoController] --> pose_command
     target_contour ------------------------------------------->        ^
@@ -138,6 +140,7 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
     estimator = builder.AddNamedSystem("interaction_matrix_estimator", InteractionMatrixEstimator(
         num_dof=3, method=config.estimator, estimate=config.estimate,
         tikhonov=config.tikhonov, broyden_gain=config.broyden_gain, motion_scale=motion_scale,
+        num_contour_coordinates=2 * config.num_samples,
         pseudo_inverse_rcond=config.pseudo_inverse_rcond, **common))
     controller = builder.AddNamedSystem("servo_controller", ServoController(
         num_samples=config.num_samples, gain=config.gain,
@@ -160,13 +163,15 @@ def make_servo_diagram(config: ServoConfig, object_length: float, initial_pose=(
                     controller.get_latest_contour_input_port())
     builder.Connect(estimator.get_interaction_matrix_inverse_output_port(),
                     controller.get_interaction_matrix_inverse_input_port())
+    builder.Connect(pca.get_contour_valid_output_port(), controller.get_contour_valid_input_port())
     if measured_pose_input:
         builder.ExportInput(estimator.get_pose_input_port(), "pose")
     else:
         builder.Connect(controller.get_pose_command_output_port(),
                         estimator.get_pose_input_port())
 
-    builder.ExportInput(pca.get_contour_input_port(), "contour")
+    builder.ConnectInput(builder.ExportInput(pca.get_contour_input_port(), "contour"),
+                         estimator.get_contour_input_port())
     builder.ExportInput(controller.get_target_contour_input_port(), "target_contour")
     builder.ExportOutput(controller.get_pose_command_output_port(), "pose_command")
     builder.ExportOutput(controller.get_status_output_port(), "status")

@@ -69,7 +69,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     before_sample = 1e-3 * (period - scenario.servo.latency)
     ase, commands = [], []
     poses = [scene.measured_pose(simulator.get_context()).tolist()]  # pose[i] pairs with c_i
-    motion_limited = workspace_limited = 0
+    motion_limited = workspace_limited = holding = 0
     termination_iteration = None
     status = ServoStatus.INITIALISING
     servo_start = time.perf_counter()
@@ -82,6 +82,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         status = ServoStatus(int(ports["status"].Eval(root)[0]))
         motion_limited += status == ServoStatus.MOTION_LIMITED
         workspace_limited += status == ServoStatus.WORKSPACE_LIMITED
+        holding += status == ServoStatus.HOLDING
         commands.append(ports["pose_command"].Eval(root).tolist())
         poses.append(scene.measured_pose(root).tolist())
         bar.update(1)
@@ -122,6 +123,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "converged": converged,
         "motion_limited_iterations": int(motion_limited),
         "workspace_limited_iterations": int(workspace_limited),
+        "holding_iterations": int(holding),
         "tracking_error": tracking,
         "status": status.name.lower() if converged else "max_iterations",
         "target_offset": target_offset.tolist(),

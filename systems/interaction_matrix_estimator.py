@@ -104,6 +104,7 @@ class InteractionMatrixEstimator(LeafSystem):
         input_ports:
         - projected_window
         - pose
+        - contour
         output_ports:
         - interaction_matrix
         - interaction_matrix_inverse
@@ -112,6 +113,8 @@ class InteractionMatrixEstimator(LeafSystem):
     oldest first). ``pose`` is the end-effector planar pose r (n), commanded or
     measured; it is appended to the pose window every ``period`` at the same
     instants the PCA feature samples the contour, so the two windows stay paired.
+    ``contour`` (optional) is the same contour the PCA feature samples: when it
+    is NaN (no contour this frame) both skip the instant.
     Outputs are L_hat (k x n) and L_hat_+ (n x k), column-major, recomputed from
     the current S_i each period (direct feedthrough from ``projected_window``
     only). With fewer than two samples both are zero.
@@ -121,6 +124,7 @@ class InteractionMatrixEstimator(LeafSystem):
                  method: str = "receding_horizon", estimate: str = "inverse",
                  tikhonov: float = 0.01, broyden_gain: float = 0.5,
                  motion_scale=None, pseudo_inverse_rcond: float = 1e-6,
+                 num_contour_coordinates: int = 100,
                  period: float = 1.0 / 30.0, offset: float = 0.0):
         super().__init__()
         if method not in METHODS:
@@ -147,6 +151,8 @@ class InteractionMatrixEstimator(LeafSystem):
         self._projected_window_port = self.DeclareVectorInputPort(
             "projected_window", num_features * n_cols)
         self._pose_port = self.DeclareVectorInputPort("pose", num_dof)
+        # Sampled with the pose only to know whether the PCA feature keeps this instant.
+        self._contour_port = self.DeclareVectorInputPort("contour", num_contour_coordinates)
         self._poses_state = self.DeclareDiscreteState(num_dof * n_cols)
         self._count_state = self.DeclareDiscreteState(1)
         # Broyden memory: the estimated matrix (direct k x n or inverse n x k) and
@@ -174,6 +180,9 @@ class InteractionMatrixEstimator(LeafSystem):
 
     def get_pose_input_port(self):
         return self._pose_port
+
+    def get_contour_input_port(self):
+        return self._contour_port
 
     def get_interaction_matrix_output_port(self):
         return self._matrix_port
@@ -223,6 +232,9 @@ class InteractionMatrixEstimator(LeafSystem):
         value.set_value(_Estimate(L / self._scale[None, :], L_inv * self._scale[:, None], J))
 
     def _sample(self, context, discrete_state):
+        if self._contour_port.HasValue(context) and not np.all(
+                np.isfinite(self._contour_port.Eval(context))):
+            return  # no contour this frame: the PCA window skips it, so does the pose window
         pose = np.asarray(self._pose_port.Eval(context), dtype=float)
         if not np.all(np.isfinite(pose)):
             raise ValueError("the end-effector pose input of the estimator is NaN or infinite")

@@ -75,16 +75,17 @@ def project(subspace: Subspace, contours: np.ndarray, k: int) -> np.ndarray:
     return subspace.basis[:, :k].T @ centered
 
 
-def check_contour(contour: np.ndarray, num_samples: int) -> None:
-    """Raise a researcher-readable error if ``contour`` is not a usable c (2K,)."""
+def check_contour(contour: np.ndarray, num_samples: int) -> bool:
+    """Whether ``contour`` is usable; raise a readable error if it is not a c (2K,) at all.
+
+    A contour with NaN or infinite coordinates is how sensors say "no contour this
+    frame" (object lost, contour rejected): it is not an error, it is skipped.
+    """
     if contour.shape != (2 * num_samples,):
         raise ValueError(
             f"contour must have 2K = {2 * num_samples} entries [u1, v1, ..., uK, vK], "
             f"got shape {contour.shape}")
-    if not np.all(np.isfinite(contour)):
-        raise ValueError(
-            "contour contains NaN or infinite pixel coordinates: the sensor lost the object. "
-            "The servo needs a complete contour of K points every servo period.")
+    return bool(np.all(np.isfinite(contour)))
 
 
 class PcaFeature(LeafSystem):
@@ -103,6 +104,7 @@ class PcaFeature(LeafSystem):
         - latest_contour
         - explained_variance
         - window_count
+        - contour_valid
 
     Every ``period`` seconds (offset ``offset``) the contour input is appended
     to the window of the M+1 latest contours, kept in the Context's discrete
@@ -114,7 +116,9 @@ class PcaFeature(LeafSystem):
     ``mean_contour`` c_bar_i (2K); ``latest_contour`` c_i (2K, NaN before the
     first sample);
     ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``window_count``
-    number of contours in the window (0 ... M+1).
+    number of contours in the window (0 ... M+1); ``contour_valid`` 1 if the last
+    sampled contour was usable and entered the window, 0 if it was skipped (a
+    sensor reports "no contour" with NaN coordinates; the window is then kept).
     """
 
     def __init__(self, num_samples: int = 50, window_size: int = 5, num_features: int = 3,
@@ -132,6 +136,7 @@ class PcaFeature(LeafSystem):
         self._contour_port = self.DeclareVectorInputPort("contour", n_coords)
         self._window_state = self.DeclareDiscreteState(n_coords * n_cols)
         self._count_state = self.DeclareDiscreteState(1)
+        self._valid_state = self.DeclareDiscreteState([0.0])
         self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
 
         state_tickets = {self.discrete_state_ticket(self._window_state),
@@ -154,6 +159,7 @@ class PcaFeature(LeafSystem):
             "explained_variance", num_features, self._calc_explained_variance, cache_ticket)
         self._count_port = self.DeclareVectorOutputPort(
             "window_count", 1, self._calc_count, state_tickets)
+        self._valid_port = self.DeclareStateOutputPort("contour_valid", self._valid_state)
 
     # Port accessors (handles kept for diagram wiring).
     def get_contour_input_port(self):
@@ -180,6 +186,9 @@ class PcaFeature(LeafSystem):
     def get_window_count_output_port(self):
         return self._count_port
 
+    def get_contour_valid_output_port(self):
+        return self._valid_port
+
     # Context access.
     def window(self, context) -> np.ndarray:
         """The filled part of Gamma_i (2K x count), oldest contour first."""
@@ -197,7 +206,10 @@ class PcaFeature(LeafSystem):
     # Event and calc callbacks.
     def _sample(self, context, discrete_state):
         contour = np.asarray(self._contour_port.Eval(context), dtype=float)
-        check_contour(contour, self._K)
+        valid = check_contour(contour, self._K)
+        discrete_state.get_mutable_vector(self._valid_state).SetFromVector([float(valid)])
+        if not valid:  # keep the window as it is: the servo holds until contours return
+            return
         flat = context.get_discrete_state(self._window_state).get_value()
         rows = flat.reshape(self._M + 1, 2 * self._K)
         shifted = np.vstack([rows[1:], contour[None, :]])

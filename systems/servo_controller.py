@@ -56,6 +56,8 @@ class ServoStatus(enum.IntEnum):
     MOTION_LIMITED = 3
     #: servoing, but the command was clamped into the robot's workspace box
     WORKSPACE_LIMITED = 4
+    #: no usable contour this frame (object lost, contour rejected): holding the pose
+    HOLDING = 5
 
 
 def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
@@ -173,6 +175,7 @@ class ServoController(LeafSystem):
         - latest_contour
         - target_contour
         - interaction_matrix_inverse
+        - contour_valid
         output_ports:
         - pose_command
         - status
@@ -180,7 +183,9 @@ class ServoController(LeafSystem):
         - local_target
 
     Inputs come from ``PcaFeature`` (``feature``, ``basis``, ``mean_contour``,
-    ``latest_contour``), the ``InteractionMatrixEstimator``
+    ``latest_contour``, ``contour_valid``: when the last frame had no usable contour
+    the controller holds the pose, says HOLDING, and resumes where it was when
+    contours return), the ``InteractionMatrixEstimator``
     (``interaction_matrix_inverse``, n x k column-major) and the final target
     contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians),
     ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
@@ -246,12 +251,14 @@ class ServoController(LeafSystem):
         self._target_port = self.DeclareVectorInputPort("target_contour", n_coords)
         self._inverse_port = self.DeclareVectorInputPort(
             "interaction_matrix_inverse", 3 * num_features)
+        self._valid_port = self.DeclareVectorInputPort("contour_valid", 1)
 
         self._pose_state = self.DeclareDiscreteState(initial_pose)
         self._iteration_state = self.DeclareDiscreteState(1)
         self._ase_state = self.DeclareDiscreteState([np.nan])
         self._status_state = self.DeclareDiscreteState([float(ServoStatus.INITIALISING)])
         self._local_target_state = self.DeclareDiscreteState(num_features)
+        self._holding_state = self.DeclareDiscreteState([0.0])
         motions = initialization_motions(seed, window_size, translation_amplitude,
                                          rotation_amplitude)
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
@@ -259,7 +266,7 @@ class ServoController(LeafSystem):
 
         tickets = {port.ticket() for port in (
             self._feature_port, self._basis_port, self._mean_port, self._latest_port,
-            self._target_port, self._inverse_port)}
+            self._target_port, self._inverse_port, self._valid_port)}
         tickets |= {self.discrete_state_ticket(s) for s in (
             self._pose_state, self._iteration_state, self._ase_state, self._status_state)}
         tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
@@ -267,7 +274,10 @@ class ServoController(LeafSystem):
             "servo step", object_cache_producer(self._calc_step), tickets)
 
         self._command_port = self.DeclareStateOutputPort("pose_command", self._pose_state)
-        self._status_port = self.DeclareStateOutputPort("status", self._status_state)
+        self._status_port = self.DeclareVectorOutputPort(
+            "status", 1, self._calc_status,
+            {self.discrete_state_ticket(self._status_state),
+             self.discrete_state_ticket(self._holding_state)})
         self._ase_port = self.DeclareStateOutputPort("ase", self._ase_state)
         self._local_target_port = self.DeclareStateOutputPort("local_target",
                                                               self._local_target_state)
@@ -290,6 +300,9 @@ class ServoController(LeafSystem):
 
     def get_interaction_matrix_inverse_input_port(self):
         return self._inverse_port
+
+    def get_contour_valid_input_port(self):
+        return self._valid_port
 
     def get_pose_command_output_port(self):
         return self._command_port
@@ -330,6 +343,12 @@ class ServoController(LeafSystem):
         i = self.iteration(context)
         pose = context.get_discrete_state(self._pose_state).get_value().copy()
         zeros = np.zeros(self._k)
+        if self._valid_port.HasValue(context) and self._valid_port.Eval(context)[0] < 0.5:
+            # No usable contour this frame: hold.
+            previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
+            value.set_value(ServoStep(pose, np.zeros(3), ServoStatus.HOLDING, previous_ase,
+                                      zeros, 0))
+            return
         contour = np.asarray(self._latest_port.Eval(context))
         target = np.asarray(self._target_port.Eval(context))
         if target.shape != contour.shape or not np.all(np.isfinite(target)):
@@ -371,12 +390,21 @@ class ServoController(LeafSystem):
         value.set_value(ServoStep(command, command - pose, status, ase, target_i.feature,
                                   target_i.eta))
 
+    def _calc_status(self, context, output):
+        holding = context.get_discrete_state(self._holding_state).get_value()[0] > 0.5
+        phase = context.get_discrete_state(self._status_state).get_value()[0]
+        output.SetFromVector([float(ServoStatus.HOLDING) if holding else phase])
+
     def _decide(self, context, discrete_state):
         step = self.step(context)
+        holding = step.status == ServoStatus.HOLDING
+        discrete_state.get_mutable_vector(self._holding_state).SetFromVector([float(holding)])
+        if holding:  # pose, iteration, ASE and phase resume as they were with contours
+            return
         discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
+        discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
         discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(
             [self.iteration(context) + 1])
         discrete_state.get_mutable_vector(self._ase_state).SetFromVector([step.ase])
-        discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
         discrete_state.get_mutable_vector(self._local_target_state).SetFromVector(
             step.local_target)

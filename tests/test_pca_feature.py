@@ -4,7 +4,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from systems.pca_feature import PcaFeature, explained_variance, pca_subspace, project
+from systems.pca_feature import (
+    PcaFeature,
+    check_contour,
+    explained_variance,
+    pca_subspace,
+    project,
+)
 from tests.conftest import advance_periodic
 
 K, M, k = 50, 5, 3
@@ -105,14 +111,21 @@ def test_outputs_while_the_window_fills():
     np.testing.assert_allclose(S[:, -2:], project(pca_subspace(contours.T), contours.T, k))
 
 
-def test_nan_contour_is_a_clear_error():
-    system = PcaFeature(num_samples=K)
+def test_a_missing_contour_is_skipped_and_a_malformed_one_is_a_clear_error():
+    system = PcaFeature(num_samples=K, window_size=M)
     context = system.CreateDefaultContext()
-    contour = np.zeros(2 * K)
-    contour[3] = np.nan
-    system.get_contour_input_port().FixValue(context, contour)
-    with pytest.raises(ValueError, match="lost the object"):
-        advance_periodic(system, context)
+    good = random_window(8)[:, 0]
+    system.get_contour_input_port().FixValue(context, good)
+    advance_periodic(system, context)
+    assert system.get_contour_valid_output_port().Eval(context)[0] == 1.0
+    lost = np.full(2 * K, np.nan)  # what a sensor sends when it sees no contour
+    system.get_contour_input_port().FixValue(context, lost)
+    advance_periodic(system, context)
+    assert system.get_contour_valid_output_port().Eval(context)[0] == 0.0
+    assert system.window_count(context) == 1  # the window is kept as it was
+    np.testing.assert_array_equal(system.get_latest_contour_output_port().Eval(context), good)
+    with pytest.raises(ValueError, match="2K = 100 entries"):
+        check_contour(np.zeros(7), K)
 
 
 def test_short_simulation_samples_at_the_servo_period():

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.servo import ServoConfig, make_servo_diagram
@@ -224,3 +224,50 @@ def test_commands_are_clamped_into_the_workspace_and_flagged():
         ServoStatus.WORKSPACE_LIMITED
     with pytest.raises(ValueError, match="outside the workspace"):
         ServoController(initial_pose=(0.5, 0, 0), workspace=([-0.1] * 3, [0.1] * 3))
+
+
+def test_servo_holds_while_contours_are_missing_and_resumes(linear_object):
+    """A sensor that loses the object sends NaN: the servo holds still, says HOLDING,
+    keeps its windows, and carries on with the same decay once contours return."""
+    c0, A = linear_object
+    config = ServoConfig(tikhonov=1e-9)
+    builder = DiagramBuilder()
+    servo = builder.AddSystem(make_servo_diagram(config, object_length=0.3, seed=3))
+    plant = builder.AddSystem(LinearContourPlant(c0, A))
+    dropout = builder.AddSystem(_Dropout(2 * K, config.period, lost=range(M + 10, M + 15)))
+    target = builder.AddSystem(ConstantVectorSource(c0 + A @ np.array([0.06, -0.04, 0.25])))
+    builder.Connect(servo.GetOutputPort("pose_command"), plant.get_input_port())
+    builder.Connect(plant.get_output_port(), dropout.get_input_port())
+    builder.Connect(dropout.get_output_port(), servo.GetInputPort("contour"))
+    builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))
+    simulator = Simulator(builder.Build())
+    status, ase, pose = [], [], []
+    for i in range(M + 30):
+        simulator.AdvanceTo((i + 0.5) * config.period)
+        context = servo.GetMyContextFromRoot(simulator.get_context())
+        status.append(servo.GetOutputPort("status").Eval(context)[0])
+        ase.append(servo.GetOutputPort("ase").Eval(context)[0])
+        pose.append(servo.GetOutputPort("pose_command").Eval(context).copy())
+    lost = list(range(M + 10, M + 15))
+    assert all(status[i] == ServoStatus.HOLDING for i in lost)
+    assert status[M + 16] == ServoStatus.SERVOING
+    np.testing.assert_array_equal(pose[lost[0]], pose[lost[-1]])  # held still
+    decisions = [a for i, a in enumerate(ase) if i >= M and i not in lost]
+    ratios = np.array(decisions[1:]) / np.array(decisions[:-1])
+    ratios = ratios[ratios != 1.0]  # the repeated ASE while holding
+    np.testing.assert_allclose(ratios, 0.99, rtol=1e-6)  # same decay before and after
+
+
+class _Dropout(LeafSystem):
+    """Passes the contour through, except at the given frames where it sends NaN."""
+
+    def __init__(self, size, period, lost):
+        super().__init__()
+        self._period, self._lost = period, set(lost)
+        self._in = self.DeclareVectorInputPort("contour", size)
+        self.DeclareVectorOutputPort("out", size, self._calc)
+
+    def _calc(self, context, output):
+        frame = int(round(context.get_time() / self._period))
+        value = self._in.Eval(context)
+        output.SetFromVector(np.full(value.size, np.nan) if frame in self._lost else value)
