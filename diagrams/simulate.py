@@ -33,13 +33,17 @@ from systems.servo_controller import ServoStatus
 def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
               target_offset=(-0.08, 0.04, 0.5), progress: bool = False,
               meshcat: Meshcat | None = None, record: Path | None = None,
-              realtime_rate: float = 0.0) -> dict:
+              realtime_rate: float = 0.0, debug_frames: Path | None = None,
+              debug_every: int = 10) -> dict:
     """Simulate one servo run; returns the ``result.json`` dictionary.
 
     With ``meshcat`` the run is drawn there (robot, table, object, camera frame,
     target contour in red, current contour in blue); with ``record`` too, a
     self-contained replay is saved to that HTML file. ``realtime_rate`` > 0 paces
-    the simulation (e.g. 1.0 to watch it live).
+    the simulation (e.g. 1.0 to watch it live). With ``debug_frames``, every
+    ``debug_every``-th iteration is saved there as a PNG: the camera image (rendered
+    sensor; a blank table otherwise) with the current contour in blue and the target
+    in red.
 
     The run is a pure function of its arguments (the plant, sensor and servo
     are deterministic, the initial motions seeded).
@@ -85,6 +89,9 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         holding += status == ServoStatus.HOLDING
         commands.append(ports["pose_command"].Eval(root).tolist())
         poses.append(scene.measured_pose(root).tolist())
+        if debug_frames is not None and i % debug_every == 0:
+            save_debug_frame(scene, root, target_contour, i, status, ase[-1],
+                             Path(debug_frames) / f"frame_{i:05d}.png")
         bar.update(1)
         bar.set_postfix(ase=f"{ase[-1]:.3f}", status=status.name.lower())
         if status == ServoStatus.CONVERGED and termination_iteration is None:
@@ -137,6 +144,29 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "simulated_time_s": simulator.get_context().get_time(),
         "params": scenario_as_dict(scenario),
     }
+
+
+def save_debug_frame(scene, root, target_contour: np.ndarray, iteration: int,
+                     status: ServoStatus, ase: float, path: Path) -> None:
+    """The camera's view with the current (blue) and target (red) contours drawn."""
+    import cv2
+
+    camera = scene.scenario.camera
+    if scene.scenario.sensor == "rendered":
+        image = np.asarray(scene.diagram.GetOutputPort("color_image").Eval(root).data)
+        image = cv2.cvtColor(np.ascontiguousarray(image[:, :, :3]), cv2.COLOR_RGB2BGR)
+    else:
+        image = np.full((camera.height, camera.width, 3), (204, 216, 216), np.uint8)
+    for contour, color in ((target_contour, (0, 0, 230)), (scene.contour(root), (230, 60, 0))):
+        if np.all(np.isfinite(contour)):
+            points = np.round(contour.reshape(-1, 2)).astype(np.int32)
+            cv2.polylines(image, [points], scene.cable is None, color, 1, cv2.LINE_AA)
+            for p in points:
+                cv2.circle(image, tuple(int(x) for x in p), 2, color, -1, cv2.LINE_AA)
+    cv2.putText(image, f"i={iteration} {status.name.lower()} ASE={ase:.3f} px", (10, 24),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), image)
 
 
 def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations: int) -> dict:
@@ -227,6 +257,9 @@ def _parser() -> argparse.ArgumentParser:
                              "time; waits for Enter at the end)")
     parser.add_argument("--record", type=Path, default=None, metavar="FILE.html",
                         help="save a self-contained Meshcat replay of the run to FILE.html")
+    parser.add_argument("--debug-frames", type=Path, default=None, metavar="DIR",
+                        help="save every 10th iteration's camera view with the current "
+                             "(blue) and target (red) contours to DIR/frame_*.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -255,7 +288,8 @@ def main(argv=None) -> int:
     try:
         result = run_servo(scenario, args.method, args.seed, args.target_offset,
                            progress=not args.quiet, meshcat=meshcat, record=args.record,
-                           realtime_rate=1.0 if args.meshcat else 0.0)
+                           realtime_rate=1.0 if args.meshcat else 0.0,
+                           debug_frames=args.debug_frames)
     except ValueError as error:  # an unreachable or invisible target, an impossible pose
         parser.error(str(error).splitlines()[0])
     args.output.mkdir(parents=True, exist_ok=True)

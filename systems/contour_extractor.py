@@ -129,6 +129,11 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
     """The centre line c (2K,) of a thin dark object from ``ends`` = [u0, v0, u1, v1]
     (first sample first), a status, and the region of interest for the next frame."""
     mask = segment_dark(rgb, max_value, roi)
+    if roi is not None and (np.count_nonzero(mask) < min_area or np.any(
+            mask & (roi - cv2.erode(roi, np.ones((3, 3), np.uint8))))):
+        # Nothing in the ROI, or the object reaches its border: it moved further than
+        # the ROI margin since the last frame. Search the whole image, do not cut it.
+        mask = segment_dark(rgb, max_value, None)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
     if not contours or not np.all(np.isfinite(ends)):

@@ -192,3 +192,17 @@ def test_rendered_cable_matches_the_projected_ground_truth():
     error = np.linalg.norm((scene.contour(context) - scene.true_contour(context))
                            .reshape(-1, 2), axis=1)
     assert error.mean() < 1.5 and error.max() < 2.5
+
+
+def test_an_object_that_outgrew_its_region_of_interest_is_searched_everywhere():
+    _, _, roi = extract_open_contour(cable_image(), ENDS, K, roi_dilation=3)
+    moved = CABLE + [0, 40]  # farther than the ROI margin in one frame
+
+    def shifted(image):
+        image[:] = TABLE
+        cv2.polylines(image, [moved], False, (30, 30, 30), 8)
+
+    ends = ENDS + [0, 40, 0, 40]
+    contour, status, _ = extract_open_contour(cable_image(shifted), ends, K, roi=roi)
+    assert status == ExtractionStatus.OK
+    assert abs(np.mean(contour[1::2]) - (np.mean(cable_truth()[:, 1]) + 40)) < 1.0

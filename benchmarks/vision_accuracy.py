@@ -1,0 +1,67 @@
+"""Rendered-and-extracted contours against the projected ground truth.
+
+    python -m benchmarks.vision_accuracy [--poses 12]
+
+For each object (box, L-plate, cable) and camera (top-down; tilted and rolled), the
+robot (the gantry: the arm hides the grasped end from a camera above) visits seeded
+random poses; at each, after settling, the rendered image's extracted contour is
+compared point by point with the exact projection. Prints mean / median / max
+per-point error in pixels (640x480).
+"""
+
+import argparse
+import sys
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from diagrams.scenario import load_scenario
+from diagrams.scene import build_scene
+
+TILTED = {  # camera position, target, up: looking from the front-right, rolled
+    "box": ([0.6, -0.5, 0.9], [0.05, 0.0, 0.0], [0.5, 1.0, 0.0]),
+    "l_shape": ([0.6, -0.5, 0.9], [0.0, 0.0, 0.0], [0.5, 1.0, 0.0]),
+    "cable": ([0.3, -0.7, 0.9], [-0.15, -0.05, 0.0], [0.3, 1.0, 0.0]),
+}
+RANGES = {"box": (0.08, 0.35), "l_shape": (0.08, 0.35), "cable": (0.05, 0.4)}
+
+
+def point_errors(name: str, tilted: bool, poses: int, seed: int = 0) -> np.ndarray:
+    scenario = load_scenario(name, robot="gantry", sensor="rendered")
+    if tilted:
+        scenario.camera.position, scenario.camera.target, scenario.camera.up = TILTED[name]
+    scene = build_scene(scenario)
+    simulator = Simulator(scene.diagram, scene.create_context())
+    port = scene.diagram.GetInputPort("pose_command")
+    translation, rotation = RANGES[name]
+    rng = np.random.default_rng(seed)
+    errors = []
+    for _ in range(poses):
+        pose = scenario.initial_pose_array() + rng.uniform(-1, 1, 3) * [translation,
+                                                                         translation, rotation]
+        port.FixValue(simulator.get_context(), pose)
+        simulator.AdvanceTo(simulator.get_context().get_time() + 0.3)
+        root = simulator.get_context()
+        difference = (scene.contour(root) - scene.true_contour(root)).reshape(-1, 2)
+        errors.append(np.linalg.norm(difference, axis=1))
+    return np.concatenate(errors)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.vision_accuracy",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--poses", type=int, default=12)
+    args = parser.parse_args(argv)
+    print(f"{'object':8} {'camera':16} {'mean px':>8} {'median':>8} {'max':>8} {'lost':>5}")
+    for name in ("box", "l_shape", "cable"):
+        for tilted in (False, True):
+            e = point_errors(name, tilted, args.poses)
+            lost = int(np.isnan(e).sum() / 50)
+            e = e[np.isfinite(e)]
+            print(f"{name:8} {'tilted + rolled' if tilted else 'top-down':16} "
+                  f"{e.mean():8.3f} {np.median(e):8.3f} {e.max():8.3f} {lost:5d}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
