@@ -106,20 +106,34 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
     head = np.abs(current) > 1e-12 * max(np.abs(current).max(), 1e-300)
     head[:k] = True
     tail_sum = (np.abs(error[~head]) ** power).sum()
-    etas = np.arange(1, eta_max + 1, dtype=float)
-    magnitude = np.abs(current[head][None, :] + error[head][None, :] / etas[:, None]) ** power
-    numerator = (np.abs(current[:k][None, :] + error[:k][None, :] / etas[:, None])
-                 ** power).sum(axis=1)
-    total = magnitude.sum(axis=1) + tail_sum / etas**power
-    # A projection that is exactly zero lies in (every) subspace: Psi = 1.
-    psi = np.ones_like(total)
-    np.divide(numerator, total, out=psi, where=total > 0.0)
-    previous = np.concatenate([[0.0], psi[:-1]])
-    accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
-    j = accepted[0] if accepted.size else eta_max - 1
+    head_current, head_error = current[head], error[head]
+
+    def psi_of(etas: np.ndarray) -> np.ndarray:
+        magnitude = np.abs(head_current[None, :] + head_error[None, :] / etas[:, None]) ** power
+        numerator = (np.abs(current[:k][None, :] + error[:k][None, :] / etas[:, None])
+                     ** power).sum(axis=1)
+        total = magnitude.sum(axis=1) + tail_sum / etas**power
+        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
+        psi = np.ones_like(total)
+        np.divide(numerator, total, out=psi, where=total > 0.0)
+        return psi
+
+    # Usually a small eta is accepted: try the first few before scanning them all.
+    psi_previous, j = 0.0, eta_max - 1
+    for etas in (np.arange(1.0, min(16, eta_max) + 1), np.arange(17.0, eta_max + 1)):
+        if etas.size == 0:
+            continue
+        psi = psi_of(etas)
+        previous = np.concatenate([[psi_previous], psi[:-1]])
+        accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
+        if accepted.size:
+            j = int(etas[accepted[0]]) - 1
+            break
+        psi_previous = psi[-1]
     eta = j + 1
     feature = current[:k] + error[:k] / eta
-    return LocalTarget(feature, eta, float(psi[j]))
+    psi_j = float(psi_of(np.array([float(eta)]))[0])
+    return LocalTarget(feature, eta, psi_j)
 
 
 def control_motion(interaction_matrix_inverse: np.ndarray, feature: np.ndarray,
