@@ -8,7 +8,8 @@
 * servo diagram step: the same through the Drake servo subdiagram (one periodic
   update of the PCA feature, the estimator and the controller);
 * full iteration: one servo period of the box scene (plant at 1 ms, projected
-  sensor, servo), i.e. Simulator.AdvanceTo by one period.
+  sensor, servo), i.e. Simulator.AdvanceTo by one period; and the same with the
+  rendered camera (RenderEngineVtk, 640x480) and the contour extractor.
 
 Prints medians and the ratio to a 30 fps camera frame (33.3 ms).
 """
@@ -70,8 +71,8 @@ def servo_diagram_step_times(repeats: int) -> np.ndarray:
     return times[config.window_size + 1:]
 
 
-def full_iteration_times(iterations: int) -> np.ndarray:
-    scenario = load_scenario("box")
+def full_iteration_times(iterations: int, sensor: str = "projected") -> np.ndarray:
+    scenario = load_scenario("box", sensor=sensor)
     target = record_contour_at(scenario, [0.05, 0.03, 0.2])
     scene = build_scene(scenario, target)
     simulator = Simulator(scene.diagram, scene.create_context())
@@ -94,6 +95,8 @@ def main(argv=None) -> int:
         ("servo core step (numpy)", core_step_times(args.repeats)),
         ("servo diagram step (Drake)", servo_diagram_step_times(args.repeats // 4)),
         ("full iteration, box scene", full_iteration_times(args.iterations)),
+        ("full iteration, rendered camera", full_iteration_times(args.iterations // 3,
+                                                                 "rendered")),
     ]
     print(f"{'what':32} {'median':>12} {'p90':>12} {'x frame (33.3 ms)':>18}")
     for name, samples in rows:
