@@ -90,8 +90,9 @@ class Cable:
     def hold_right_tip(self, plant: MultibodyPlant, gripper_body: RigidBody,
                        X_BG: RigidTransform) -> None:
         """Weld the right tip to the gripper frame G (pose ``X_BG`` in ``gripper_body``)."""
-        plant.AddWeldConstraint(self.segments[-1], RigidTransform([self.segment_length, 0, 0]),
-                                gripper_body, X_BG)
+        X_SP = RigidTransform(RotationMatrix.MakeZRotation(self.config.grasp_yaw),
+                              [self.segment_length, 0, 0])
+        plant.AddWeldConstraint(self.segments[-1], X_SP, gripper_body, X_BG)
 
     def connect_bending_springs(self, builder: DiagramBuilder, plant: MultibodyPlant) -> None:
         """The springs' set-point: straight joints (zero angle, zero velocity)."""

@@ -76,6 +76,9 @@ class CableConfig:
     relaxation_time: float = 0.007  # s
     left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
     initial_curvature: float = 2.0  # 1/m
+    # The gripper's x axis relative to the cable's tangent at the held tip (pi: the
+    # gripper faces back along the cable, e.g. when the cable lies beyond the gripper).
+    grasp_yaw: float = 0.0
 
 
 @dataclass
@@ -196,8 +199,10 @@ class Scenario:
         """Initial planar gripper pose r_0: given for rigid objects, the end of the initial
         arc for a cable."""
         if self.object_kind == "cable":
-            return arc_end_pose(self.cable.left_tip, self.cable.initial_curvature,
-                                self.cable.length, self.cable.num_segments)
+            x, y, heading = arc_end_pose(self.cable.left_tip, self.cable.initial_curvature,
+                                         self.cable.length, self.cable.num_segments)
+            yaw = (heading + self.cable.grasp_yaw + np.pi) % (2 * np.pi) - np.pi
+            return np.array([x, y, yaw])
         return np.asarray(self.initial_pose, dtype=float)
 
     def workspace_contains(self, pose) -> bool:

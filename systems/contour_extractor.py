@@ -83,11 +83,14 @@ def offset_outline(points: np.ndarray, distance: float) -> np.ndarray:
     return points + sign * distance * normal
 
 
-def segment_dark(rgb: np.ndarray, max_value: int, roi: np.ndarray | None) -> np.ndarray:
-    """Binary mask of the dark pixels (HSV value <= max_value) inside the ROI mask,
-    after a 3x3 morphological opening (removes speckle)."""
-    value = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)[:, :, 2]
-    mask = np.where(value <= max_value, 255, 0).astype(np.uint8)
+def segment_dark(rgb: np.ndarray, max_value: int, roi: np.ndarray | None,
+                 max_saturation: int = 80) -> np.ndarray:
+    """Binary mask of the dark, colourless pixels (HSV value <= max_value, saturation
+    <= max_saturation: shaded coloured parts such as the arm's are excluded) inside
+    the ROI mask, after a 3x3 morphological opening (removes speckle)."""
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)
+    dark = (hsv[:, :, 2] <= max_value) & (hsv[:, :, 1] <= max_saturation)
+    mask = np.where(dark, 255, 0).astype(np.uint8)
     if roi is not None:
         mask &= roi
     return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))

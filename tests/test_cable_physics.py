@@ -89,10 +89,19 @@ def test_pure_end_moment_bends_the_cable_into_an_arc_of_curvature_M_over_EI(num_
     assert angles[0] == pytest.approx(0.5 * angles[1], rel=5e-3)
 
 
+def clamped_scenario():
+    """The cable scene with a fixed layout (independent of the default scenario's)."""
+    scenario = load_scenario("cable", robot="gantry")
+    scenario.cable.left_tip = [-0.35, -0.15, -0.7]
+    scenario.cable.initial_curvature = 4.0
+    scenario.cable.grasp_yaw = 0.0
+    return scenario
+
+
 def clamped_centre_line(num_segments: int, offset, settle: float = 1.0) -> np.ndarray:
     """World centre line (101 points) of the scene's cable, left tip clamped and right tip
     held by the gantry at initial pose + offset, after settling."""
-    scenario = load_scenario("cable", robot="gantry")
+    scenario = clamped_scenario()
     scenario.cable.num_segments = num_segments
     scene = build_scene(scenario)
     context = scene.create_context()
@@ -119,6 +128,6 @@ def test_clamped_clamped_equilibrium_converges_with_the_number_of_segments(offse
     assert deviation[10] > deviation[20] > deviation[40]
     assert deviation[20] < 2e-3
     # The held tip is where the gripper is (SAP weld), whatever N.
-    scenario = load_scenario("cable", robot="gantry")
+    scenario = clamped_scenario()
     np.testing.assert_allclose(reference[-1], (scenario.initial_pose_array() + offset)[:2],
                                atol=1e-4)

@@ -177,9 +177,8 @@ def test_rendered_cable_closed_loop_converges_with_the_gantry():
     assert result["ase"][0] > 1.0
 
 
-def test_a_target_the_camera_cannot_see_is_a_clear_error(capsys, tmp_path):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["--scenario", "cable", "--robot", "lwr", "--sensor", "rendered",
-              "--output", str(tmp_path), "--quiet"])
-    assert exit_info.value.code == 2
-    assert "cannot see the object's contour" in capsys.readouterr().err
+def test_a_target_the_camera_cannot_see_is_a_clear_error():
+    scenario = load_scenario("box", sensor="rendered")
+    scenario.camera.position, scenario.camera.target = [0.9, 0.0, 1.0], [0.9, 0.0, 0.0]
+    with pytest.raises(ValueError, match="cannot see the object's contour"):
+        record_contour_at(scenario, [0.05, 0.0, 0.0])

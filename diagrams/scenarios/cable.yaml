@@ -1,6 +1,8 @@
-# The default scenario: a 50 cm cable lying on the table, left tip clamped, right
-# tip held by the KUKA LWR IV arm (paper Sect. 5-6), seen from 1 m above by a
-# 640x480, 60 deg camera. Paper defaults for the servo.
+# The default scenario: a 50 cm cable lying on the table, left tip clamped on the
+# far side of the workspace, right tip held by the KUKA LWR IV arm (paper Sect. 5-6),
+# seen from 1 m above by a 640x480, 60 deg camera. The cable lies beyond the gripper,
+# so the arm does not pass between the camera and the cable. Paper defaults for the
+# servo (with the rendered sensor, --gain 0.1: see README "Noise and the gain").
 name: cable
 robot: lwr
 object_kind: cable
@@ -9,11 +11,12 @@ cable:
   radius: 0.006
   num_segments: 20
   bending_stiffness: 0.05
-  left_tip: [-0.35, -0.15, -0.7]
+  left_tip: [0.25, -0.25, 1.22]
   initial_curvature: 4.0
+  grasp_yaw: 3.141592653589793
 camera:
-  position: [-0.1, 0.0, 1.0]
-  target: [-0.1, 0.0, 0.0]
+  position: [0.1, -0.05, 1.0]
+  target: [0.1, -0.05, 0.0]
 arm:
   model: lwr4
   base_position: [-0.55, 0.0, 0.0]
