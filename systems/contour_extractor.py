@@ -176,7 +176,46 @@ def extract_closed_contour(rgb: np.ndarray, grasp_point: np.ndarray, num_samples
     return closed_contour_samples(outline, grasp_point, num_samples), status
 
 
-class ContourExtractor(LeafSystem):
+class _Extractor(LeafSystem):
+    """What both extractors share: the image input, and contour + status outputs
+    computed once per frame by ``_calc_extraction`` into a cache entry."""
+
+    def __init__(self, num_samples: int):
+        super().__init__()
+        self._K = num_samples
+        self._image_port = self.DeclareAbstractInputPort(
+            "color_image", AbstractValue.Make(ImageRgba8U()))
+
+    def _declare_outputs(self, prerequisites: set) -> None:
+        self._cache = self.DeclareCacheEntry(
+            "extraction", object_cache_producer(self._calc_extraction),
+            prerequisites | {self._image_port.ticket()})
+        self._contour_port = self.DeclareVectorOutputPort(
+            "contour", 2 * self._K,
+            lambda context, out: out.SetFromVector(self._cache.Eval(context)[0]),
+            {self._cache.ticket()})
+        self._status_port = self.DeclareVectorOutputPort(
+            "status", 1,
+            lambda context, out: out.SetFromVector([float(self._cache.Eval(context)[1])]),
+            {self._cache.ticket()})
+
+    def get_color_image_input_port(self):
+        return self._image_port
+
+    def get_contour_output_port(self):
+        return self._contour_port
+
+    def get_status_output_port(self):
+        return self._status_port
+
+    def _rgb(self, context) -> np.ndarray:
+        return np.asarray(self._image_port.Eval(context).data)
+
+    def _calc_extraction(self, context, value):
+        raise NotImplementedError
+
+
+class ContourExtractor(_Extractor):
     """Closed-contour extraction from a colour image.
 
     .. pydrake_system::
@@ -197,39 +236,16 @@ class ContourExtractor(LeafSystem):
 
     def __init__(self, num_samples: int = 50, hsv_low=BLUE_HSV[0], hsv_high=BLUE_HSV[1],
                  min_area: float = 200.0):
-        super().__init__()
-        self._K, self._low, self._high, self._min_area = num_samples, hsv_low, hsv_high, \
-            min_area
-        self._image_port = self.DeclareAbstractInputPort(
-            "color_image", AbstractValue.Make(ImageRgba8U()))
+        super().__init__(num_samples)
+        self._low, self._high, self._min_area = hsv_low, hsv_high, min_area
         self._grasp_port = self.DeclareVectorInputPort("grasp_point", 2)
-        tickets = {self._image_port.ticket(), self._grasp_port.ticket()}
-        self._cache = self.DeclareCacheEntry(
-            "extraction", object_cache_producer(self._calc_extraction), tickets)
-        self._contour_port = self.DeclareVectorOutputPort(
-            "contour", 2 * num_samples,
-            lambda context, out: out.SetFromVector(self._cache.Eval(context)[0]),
-            {self._cache.ticket()})
-        self._status_port = self.DeclareVectorOutputPort(
-            "status", 1,
-            lambda context, out: out.SetFromVector([float(self._cache.Eval(context)[1])]),
-            {self._cache.ticket()})
-
-    def get_color_image_input_port(self):
-        return self._image_port
+        self._declare_outputs({self._grasp_port.ticket()})
 
     def get_grasp_point_input_port(self):
         return self._grasp_port
 
-    def get_contour_output_port(self):
-        return self._contour_port
-
-    def get_status_output_port(self):
-        return self._status_port
-
     def _calc_extraction(self, context, value):
-        image = self._image_port.Eval(context)
-        rgb = np.asarray(image.data)
+        rgb = self._rgb(context)
         if rgb.size == 0:
             value.set_value((np.full(2 * self._K, np.nan), ExtractionStatus.OBJECT_LOST))
             return
@@ -238,8 +254,7 @@ class ContourExtractor(LeafSystem):
                                                self._min_area))
 
 
-
-class OpenContourExtractor(LeafSystem):
+class OpenContourExtractor(_Extractor):
     """Open-contour (cable) extraction from a colour image, with a tracked ROI.
 
     .. pydrake_system::
@@ -260,45 +275,23 @@ class OpenContourExtractor(LeafSystem):
 
     def __init__(self, num_samples: int = 50, period: float = 1.0 / 30.0,
                  max_value: int = 60, min_area: float = 100.0, roi_dilation: int = 15):
-        super().__init__()
-        self._K, self._max_value, self._min_area = num_samples, max_value, min_area
-        self._dilation = roi_dilation
-        self._image_port = self.DeclareAbstractInputPort(
-            "color_image", AbstractValue.Make(ImageRgba8U()))
+        super().__init__(num_samples)
+        self._max_value, self._min_area, self._dilation = max_value, min_area, roi_dilation
         self._ends_port = self.DeclareVectorInputPort("end_points", 4)
         self._roi_state = self.DeclareAbstractState(AbstractValue.Make(_NoRoi()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._track_roi)
-        tickets = {self._image_port.ticket(), self._ends_port.ticket(),
-                   self.abstract_state_ticket(self._roi_state)}
-        self._cache = self.DeclareCacheEntry(
-            "extraction", object_cache_producer(self._calc_extraction), tickets)
-        self._contour_port = self.DeclareVectorOutputPort(
-            "contour", 2 * num_samples,
-            lambda context, out: out.SetFromVector(self._cache.Eval(context)[0]),
-            {self._cache.ticket()})
-        self._status_port = self.DeclareVectorOutputPort(
-            "status", 1,
-            lambda context, out: out.SetFromVector([float(self._cache.Eval(context)[1])]),
-            {self._cache.ticket()})
-
-    def get_color_image_input_port(self):
-        return self._image_port
+        self._declare_outputs({self._ends_port.ticket(),
+                               self.abstract_state_ticket(self._roi_state)})
 
     def get_end_points_input_port(self):
         return self._ends_port
-
-    def get_contour_output_port(self):
-        return self._contour_port
-
-    def get_status_output_port(self):
-        return self._status_port
 
     def region_of_interest(self, context) -> np.ndarray | None:
         roi = context.get_abstract_state(self._roi_state).get_value()
         return None if isinstance(roi, _NoRoi) else roi
 
     def _calc_extraction(self, context, value):
-        rgb = np.asarray(self._image_port.Eval(context).data)
+        rgb = self._rgb(context)
         if rgb.size == 0:
             value.set_value((np.full(2 * self._K, np.nan), ExtractionStatus.OBJECT_LOST, None))
             return
