@@ -182,3 +182,18 @@ def test_a_target_the_camera_cannot_see_is_a_clear_error():
     scenario.camera.position, scenario.camera.target = [0.9, 0.0, 1.0], [0.9, 0.0, 0.0]
     with pytest.raises(ValueError, match="cannot see the object's contour"):
         record_contour_at(scenario, [0.05, 0.0, 0.0])
+
+
+def test_script_sensor_gain_noise_and_debug_frames_flags(tmp_path):
+    out = tmp_path / "run"
+    assert main(["--scenario", "box", "--sensor", "rendered", "--gain", "0.1",
+                 "--contour-noise", "0.2", "--seed", "1", "--target-offset", "0.03", "0", "0.1",
+                 "--max-iterations", "12", "--output", str(out),
+                 "--debug-frames", str(out / "frames"), "--quiet"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["sensor"] == "rendered"
+    assert result["params"]["servo"]["gain"] == 0.1
+    assert result["params"]["contour_noise_px"] == 0.2
+    assert result["holding_iterations"] == 0
+    frames = sorted((out / "frames").glob("frame_*.png"))
+    assert [f.name for f in frames] == ["frame_00000.png", "frame_00010.png"]
