@@ -24,9 +24,11 @@ At servo iteration i the controller commands the planar pose
 
 Reading of Algorithm 1 (the paper writes ``s^p = U_i c*_i``): we use
 ``s^p = U_i^T (c*_i - c_bar_i)``, consistent with eqs. (5) and (s_S), so that
-its first k entries are exactly ``s*_i``. The ratio Psi is the L1 ratio of the
-paper; note that its denominator depends on the (arbitrary) basis the PCA
-returns for the null space of the window. The loop stops at the first eta with
+its first k entries are exactly ``s*_i``. The ratio Psi is, by default, the
+share of squared projections (``psi_norm="l2"``); the paper's L1 ratio
+(``"l1"``) depends on the (arbitrary) basis the PCA returns for the null space of
+the window, and measured here it makes the local target collapse onto the current
+contour for the cable (README). The loop stops at the first eta with
 Psi_eta >= epsilon or Psi_eta < Psi_{eta-1}; since Psi may also rise forever
 towards a limit below epsilon, it is capped at ``eta_max`` (then eta_max is
 used, i.e. the target closest to the current contour that was tried).
