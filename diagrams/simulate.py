@@ -111,6 +111,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     iterations = termination_iteration + 1 if converged else len(ase)
     final_pose = np.asarray(poses[iterations - 1])
     pose_error = final_pose - target_pose
+    pose_error[2] = _wrap_angle(pose_error[2])
     tracking = tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
                                scenario.servo.window_size)
     num_coords = 2 * scenario.servo.num_samples
@@ -146,6 +147,11 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     }
 
 
+def _wrap_angle(angle):
+    """Angle difference(s) brought into [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
 def save_debug_frame(scene, root, target_contour: np.ndarray, iteration: int,
                      status: ServoStatus, ase: float, path: Path) -> None:
     """The camera's view with the current (blue) and target (red) contours drawn."""
@@ -173,6 +179,7 @@ def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations:
     """How well the robot reached each commanded pose by the next sampling instant
     (mm for x-y, mrad for theta): max and median, initialisation and servo phases apart."""
     error = reached - commanded
+    error[:, 2] = _wrap_angle(error[:, 2])
     xy_mm, theta_mrad = 1e3 * np.hypot(error[:, 0], error[:, 1]), 1e3 * np.abs(error[:, 2])
     summary = {}
     for phase, rows in (("initialisation", slice(0, init_iterations)),
