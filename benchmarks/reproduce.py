@@ -1,0 +1,155 @@
+"""Reproduce the paper's experiments (Sect. 5) and write a report.
+
+    python -m benchmarks.reproduce [NAME ...] --output DIR [--quick]
+
+Writes ``DIR/report.md`` (tables and figures), ``DIR/*.png`` and
+``DIR/results.json`` (every number). Experiments implemented so far:
+
+* ``explained_variance_small``: the paper's Table "Explained variance ... small
+  motion" and Fig. test_k: six distinct initial cable shapes; around each, M = 10
+  random motions of the held tip (translations +-5 % of the cable length, rotations
+  +-5 deg); PCA of the 10 contours; Upsilon(k) for k = 1, 2, 3.
+
+``--quick`` runs a reduced version (for the test suite): fewer shapes and motions.
+"""
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from tqdm import tqdm
+
+from diagrams.scenario import load_scenario
+from diagrams.scene import build_scene
+from systems.pca_feature import explained_variance, pca_subspace
+
+#: Six distinct initial cable shapes: (left tip heading, initial curvature 1/m).
+CABLE_SHAPES = ((1.22, 4.0), (1.4, 4.5), (1.6, 3.5), (1.1, 5.0), (2.0, 4.0), (1.8, 5.0))
+PAPER_SMALL_MOTION = {  # Table "Explained variance for the 6 trials with small motion"
+    1: (0.727, 0.795, 0.871, 0.847, 0.847, 0.705),
+    2: (0.992, 0.995, 0.996, 0.997, 0.997, 0.994),
+    3: (0.999, 0.999, 0.999, 0.999, 0.999, 0.999),
+}
+
+
+@dataclass
+class ExperimentOutput:
+    markdown: str
+    numbers: dict
+
+
+def cable_contours_around(heading: float, curvature: float, motions: np.ndarray,
+                          settle: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Contours (2K x m) of the cable after each motion (m x 3, relative to the initial
+    gripper pose), held by the gantry, seen by the projected sensor; and the initial one."""
+    scenario = load_scenario("cable", robot="gantry")
+    scenario.cable.left_tip[2] = heading
+    scenario.cable.initial_curvature = curvature
+    # The gantry reaches further than the arm's default workspace box.
+    scenario.workspace.lower, scenario.workspace.upper = [-1.0, -1.0, -7.0], [1.0, 1.0, 7.0]
+    scenario.validate()
+    scene = build_scene(scenario)
+    simulator = Simulator(scene.diagram, scene.create_context())
+    port = scene.diagram.GetInputPort("pose_command")
+    r0 = scenario.initial_pose_array()
+    initial = scene.contour(simulator.get_context()).copy()
+    contours = []
+    for motion in motions:
+        port.FixValue(simulator.get_context(), r0 + motion)
+        simulator.AdvanceTo(simulator.get_context().get_time() + settle)
+        contours.append(scene.contour(simulator.get_context()).copy())
+    return np.column_stack(contours), initial
+
+
+def explained_variance_small(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    shapes = CABLE_SHAPES[:2] if quick else CABLE_SHAPES
+    num_motions = 4 if quick else 10
+    length = load_scenario("cable").cable.length
+    rng = np.random.default_rng(2020)
+    amplitude = np.array([0.05 * length, 0.05 * length, np.radians(5.0)])
+    table, windows = {k: [] for k in (1, 2, 3)}, []
+    for heading, curvature in tqdm(shapes, desc="explained_variance_small", disable=not progress):
+        motions = rng.uniform(-1.0, 1.0, size=(num_motions, 3)) * amplitude
+        window, initial = cable_contours_around(heading, curvature, motions)
+        eigenvalues = pca_subspace(window).eigenvalues
+        for k in table:
+            table[k].append(explained_variance(eigenvalues, k))
+        windows.append((initial, window))
+    _plot_shapes(windows, output / "explained_variance_small.png")
+    header = "| k | " + " | ".join(f"trial {j + 1}" for j in range(len(shapes))) + " |"
+    rule = "|---" * (len(shapes) + 1) + "|"
+    rows = [f"| {k} | " + " | ".join(f"{v:.3f}" for v in table[k]) + " |" for k in table]
+    paper = [f"| {k} (paper) | " + " | ".join(f"{v:.3f}" for v in PAPER_SMALL_MOTION[k]
+                                             [:len(shapes)]) + " |" for k in table]
+    lowest = {k: min(table[k]) for k in table}
+    markdown = "\n".join([
+        "## Explained variance, small motions (paper Table 1, Fig. test_k)", "",
+        f"{len(shapes)} initial cable shapes (gantry, projected sensor), {num_motions} random "
+        "tip motions each (+-5 % of the length, +-5 deg), PCA of the contours.", "",
+        header, rule, *rows, *paper, "",
+        f"Lowest measured: Upsilon(1) = {lowest[1]:.3f}, Upsilon(2) = {lowest[2]:.3f}, "
+        f"Upsilon(3) = {lowest[3]:.3f}. The paper: k = 3 gives 0.999 in every trial.", "",
+        "![shapes](explained_variance_small.png)", ""])
+    return ExperimentOutput(markdown, {"upsilon": {str(k): v for k, v in table.items()},
+                                       "shapes": [list(s) for s in shapes],
+                                       "motions_per_shape": num_motions})
+
+
+def _plot_shapes(windows, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(windows), figsize=(3 * len(windows), 3), squeeze=False)
+    for ax, (initial, window) in zip(axes[0], windows, strict=True):
+        for column in window.T:
+            ax.plot(*column.reshape(-1, 2).T, "k--", lw=0.6)
+        ax.plot(*initial.reshape(-1, 2).T, "r-", lw=1.5)
+        ax.invert_yaxis()
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+EXPERIMENTS = {"explained_variance_small": explained_variance_small}
+
+
+class _OneLineErrorParser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def main(argv=None) -> int:
+    parser = _OneLineErrorParser(prog="python -m benchmarks.reproduce",
+                                 description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", metavar="NAME",
+                        help=f"experiments to run (default: all): {sorted(EXPERIMENTS)}")
+    parser.add_argument("--output", type=Path, required=True, help="report directory")
+    parser.add_argument("--quick", action="store_true", help="reduced version (tests)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.names) - set(EXPERIMENTS))
+    if unknown:
+        parser.error(f"unknown experiment(s) {unknown}; choose from {sorted(EXPERIMENTS)}")
+    args.output.mkdir(parents=True, exist_ok=True)
+    sections, numbers = ["# Reproduction report", ""], {}
+    for name in args.names or list(EXPERIMENTS):
+        result = EXPERIMENTS[name](args.output, args.quick, not args.quiet)
+        sections.append(result.markdown)
+        numbers[name] = result.numbers
+    (args.output / "report.md").write_text("\n".join(sections))
+    (args.output / "results.json").write_text(json.dumps(numbers, indent=1))
+    print(f"report: {args.output / 'report.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
