@@ -9,6 +9,8 @@ Writes ``DIR/report.md`` (tables and figures), ``DIR/*.png`` and
   motion" and Fig. test_k: six distinct initial cable shapes; around each, M = 10
   random motions of the held tip (translations +-5 % of the cable length, rotations
   +-5 deg); PCA of the 10 contours; Upsilon(k) for k = 1, 2, 3.
+* ``rigid_feature_correlation``: the paper's Table "Correlation": correlation of
+  the PCA features of 10 randomly moved box contours with the box pose.
 
 ``--quick`` runs a reduced version (for the test suite): fewer shapes and motions.
 """
@@ -25,7 +27,7 @@ from tqdm import tqdm
 
 from diagrams.scenario import load_scenario
 from diagrams.scene import build_scene
-from systems.pca_feature import explained_variance, pca_subspace
+from systems.pca_feature import explained_variance, pca_subspace, project
 
 #: Six distinct initial cable shapes: (left tip heading, initial curvature 1/m).
 CABLE_SHAPES = ((1.22, 4.0), (1.4, 4.5), (1.6, 3.5), (1.1, 5.0), (2.0, 4.0), (1.8, 5.0))
@@ -119,7 +121,65 @@ def _plot_shapes(windows, path: Path) -> None:
     plt.close(fig)
 
 
-EXPERIMENTS = {"explained_variance_small": explained_variance_small}
+PAPER_CORRELATION = ((-0.2819, -0.3343, 0.9887), (0.2607, -0.8547, -0.0465),
+                     (0.9230, 0.3629, -0.1426))  # Table "Correlation", rows s1..s3
+
+
+def feature_pose_correlation(grasp_point, seed: int = 7, num_motions: int = 10) -> np.ndarray:
+    """rho[i, j]: correlation of PCA feature s_i with pose parameter j (x, y, theta) over
+    random motions of the box (rotation in [-0.11, 0.09] rad, translation up to 15 % of
+    its width), the box held at ``grasp_point`` (object frame)."""
+    scenario = load_scenario("box")
+    scenario.object.grasp_point = list(grasp_point)
+    width = scenario.object.width
+    rng = np.random.default_rng(seed)
+    motions = np.column_stack([rng.uniform(-0.15, 0.15, (num_motions, 2)) * width,
+                               rng.uniform(-0.11, 0.09, num_motions)])
+    scene = build_scene(scenario)
+    simulator = Simulator(scene.diagram, scene.create_context())
+    port = scene.diagram.GetInputPort("pose_command")
+    r0 = scenario.initial_pose_array()
+    contours, poses = [], []
+    for motion in motions:
+        port.FixValue(simulator.get_context(), r0 + motion)
+        simulator.AdvanceTo(simulator.get_context().get_time() + 0.2)
+        contours.append(scene.contour(simulator.get_context()).copy())
+        poses.append(scene.measured_pose(simulator.get_context()))
+    window, poses = np.column_stack(contours), np.array(poses)
+    features = project(pca_subspace(window), window, 3).T  # (M, 3)
+    return np.array([[np.corrcoef(features[:, i], poses[:, j])[0, 1] for j in range(3)]
+                     for i in range(3)])
+
+
+def rigid_feature_correlation(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    """Paper Table "Correlation", for the box held near its end (our scenario) and held at
+    its centre."""
+    names = ("x", "y", "theta")
+    cases = {"held 12 cm from its centre": [-0.12, 0.0], "held at its centre": [0.0, 0.0]}
+    lines, numbers = ["## Rigid feature analysis (paper Table \"Correlation\")", "",
+                      "Box, 10 random motions (translation up to 15 % of the width, rotation "
+                      "in [-0.11, 0.09] rad); correlation of each PCA feature with the box "
+                      "pose (x, y, theta of the held point). Signs are arbitrary.", ""], {}
+    for label, grasp in tqdm(cases.items(), desc="rigid_feature_correlation",
+                             disable=not progress):
+        rho = feature_pose_correlation(grasp)
+        numbers[label] = rho.tolist()
+        lines += [f"{label}:", "", "| | x | y | theta | x (paper) | y (paper) | theta (paper) |",
+                  "|---" * 7 + "|"]
+        lines += [f"| s{i + 1} | " + " | ".join(f"{rho[i, j]:+.3f}" for j in range(3)) + " | "
+                  + " | ".join(f"{v:+.3f}" for v in PAPER_CORRELATION[i]) + " |"
+                  for i in range(3)]
+        tied = [f"s{i + 1}-{names[int(np.argmax(np.abs(rho[i])))]}" for i in range(3)
+                if np.max(np.abs(rho[i])) > 0.9]
+        lines += ["", f"Tied to one parameter (|rho| > 0.9): {', '.join(tied) or 'none'}.", ""]
+    lines += ["The paper finds each feature tied to one parameter. We see it when the box is "
+              "held at its centre; held near its end, a rotation also sweeps the box sideways "
+              "and the y and theta features mix.", ""]
+    return ExperimentOutput("\n".join(lines), numbers)
+
+
+EXPERIMENTS = {"explained_variance_small": explained_variance_small,
+               "rigid_feature_correlation": rigid_feature_correlation}
 
 
 class _OneLineErrorParser(argparse.ArgumentParser):

@@ -3,6 +3,7 @@ predicts, so it cannot silently rot."""
 
 import json
 
+import numpy as np
 import pytest
 
 from benchmarks.reproduce import main
@@ -28,3 +29,11 @@ def test_unknown_experiment_exits_2(tmp_path, capsys):
         main(["nope", "--output", str(tmp_path)])
     assert exit_info.value.code == 2
     assert "unknown experiment" in capsys.readouterr().err
+
+
+def test_rigid_features_are_each_tied_to_one_pose_parameter_when_held_at_the_centre(tmp_path):
+    assert main(["rigid_feature_correlation", "--output", str(tmp_path), "--quiet"]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())["rigid_feature_correlation"]
+    centre = np.abs(np.array(numbers["held at its centre"]))
+    assert np.all(centre.max(axis=1) > 0.9)
+    assert sorted(np.argmax(centre, axis=1)) == [0, 1, 2]  # one parameter per feature
