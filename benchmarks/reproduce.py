@@ -178,8 +178,114 @@ def rigid_feature_correlation(output: Path, quick: bool, progress: bool) -> Expe
     return ExperimentOutput("\n".join(lines), numbers)
 
 
+def servo_log(scenario, target_offset, iterations: int, seed: int = 0):
+    """Contours c_i and commanded poses r_i at every servo sample of a closed-loop run."""
+    from diagrams.scene import record_contour_at
+
+    target = record_contour_at(scenario, scenario.initial_pose_array() + target_offset)
+    scene = build_scene(scenario, target, seed)
+    simulator = Simulator(scene.diagram, scene.create_context())
+    period = scenario.servo.period
+    before = 1e-3 * (period - scenario.servo.latency)
+    contours = [scene.contour(simulator.get_context()).copy()]
+    poses = [scene.diagram.GetOutputPort("pose_command").Eval(simulator.get_context()).copy()]
+    for i in range(iterations):
+        simulator.AdvanceTo((i + 1) * period - before)
+        root = simulator.get_context()
+        contours.append(scene.contour(root).copy())
+        poses.append(scene.diagram.GetOutputPort("pose_command").Eval(root).copy())
+    # poses[i + 1] is the command decided at iteration i, i.e. r_{i+1}; contours[i + 1] is
+    # c_{i+1}, sampled with the robot there. Pair c_i with r_i.
+    return np.column_stack(contours[1:]), np.array(poses[:-1]).T
+
+
+def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
+    """One-step prediction of s_{i+1} = s_i + L_i dr_i, receding horizon vs Broyden, with
+    the ground truth s_{i+1} projected in the same basis U_i; returns (truth, {name: pred})."""
+    from systems.interaction_matrix_estimator import broyden_update, estimate_interaction_matrix
+
+    M, k = window_size, 3
+    truth, predictions = [], {"receding horizon": []} | {f"Broyden beta={b}": [] for b in gains}
+    broyden = {}
+    for i in range(M, contours.shape[1] - 1):
+        window = contours[:, i - M:i + 1]
+        subspace = pca_subspace(window)
+        S = project(subspace, window, k)
+        dS, dR = np.diff(S, axis=1), np.diff(poses[:, i - M:i + 1], axis=1) / scale[:, None]
+        dr = (poses[:, i + 1] - poses[:, i]) / scale
+        s_next = project(subspace, contours[:, i + 1], k)
+        truth.append(s_next)
+        L = estimate_interaction_matrix(dS, dR, tikhonov)
+        predictions["receding horizon"].append(S[:, -1] + L @ dr)
+        for b in gains:
+            J = broyden.get(b, L)  # initialised once from the first full window
+            if b in broyden:
+                J = broyden_update(J, dR[:, -1], dS[:, -1], b)
+            broyden[b] = J
+            predictions[f"Broyden beta={b}"].append(S[:, -1] + J @ dr)
+    return np.array(truth), {name: np.array(p) for name, p in predictions.items()}
+
+
+def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    """Paper Fig. RH_Brod: one-step prediction of (s1, s2, s3) along a cable servo run."""
+    scenario = load_scenario("cable", robot="gantry")
+    config = scenario.servo
+    iterations = 40 if quick else 300
+    with tqdm(total=1, desc="receding_horizon_vs_broyden", disable=not progress) as bar:
+        contours, poses = servo_log(scenario, np.array([-0.08, 0.04, 0.5]), iterations)
+        bar.update(1)
+    length = scenario.cable.length
+    scale = np.array([0.05 * length, 0.05 * length, np.radians(5.0)])
+    gains = (0.1, 0.5, 1.0)
+    truth, predictions = one_step_predictions(contours, poses, config.window_size,
+                                              config.tikhonov, scale, gains)
+    rms = {name: np.sqrt(np.mean((p - truth) ** 2, axis=0)).tolist()
+           for name, p in predictions.items()}
+    _plot_predictions(truth, predictions, output / "receding_horizon_vs_broyden.png")
+    rows = [f"| {name} | " + " | ".join(f"{v:.3f}" for v in values) + " |"
+            for name, values in rms.items()]
+    best = min(rms, key=lambda name: sum(rms[name]))
+    markdown = "\n".join([
+        "## Receding horizon vs Broyden (paper Fig. RH_Brod)", "",
+        f"Cable (gantry, projected sensor), pca-inverse servo run of {iterations} iterations "
+        "towards (-8 cm, 4 cm, 0.5 rad). At every iteration, the direct interaction matrix "
+        "from the receding window (eq. intMatEst) or updated by Broyden predicts s_{i+1}; the "
+        "truth is c_{i+1} projected in the same basis U_i. RMS prediction error (pixels):", "",
+        "| estimate | s1 | s2 | s3 |", "|---|---|---|---|", *rows, "",
+        f"Lowest total error: {best}. The paper: the receding horizon outperforms all three "
+        "Broyden gains.", "", "![predictions](receding_horizon_vs_broyden.png)", ""])
+    return ExperimentOutput(markdown, {"rms_prediction_error_px": rms,
+                                       "iterations": iterations})
+
+
+def _plot_predictions(truth, predictions, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
+    for row in range(3):
+        axes[row, 0].plot(truth[:, row], "r--", label="ground truth")
+        axes[row, 0].plot(predictions["receding horizon"][:, row], "b", lw=0.8,
+                          label="receding horizon")
+        axes[row, 1].plot(truth[:, row], "r--", label="ground truth")
+        for name, p in predictions.items():
+            if name.startswith("Broyden"):
+                axes[row, 1].plot(p[:, row], lw=0.8, label=name)
+        axes[row, 0].set_ylabel(f"s{row + 1} (px)")
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 1].legend(fontsize=7)
+    axes[2, 0].set_xlabel("iteration")
+    axes[2, 1].set_xlabel("iteration")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 EXPERIMENTS = {"explained_variance_small": explained_variance_small,
-               "rigid_feature_correlation": rigid_feature_correlation}
+               "rigid_feature_correlation": rigid_feature_correlation,
+               "receding_horizon_vs_broyden": receding_horizon_vs_broyden}
 
 
 class _OneLineErrorParser(argparse.ArgumentParser):

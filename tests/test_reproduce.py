@@ -37,3 +37,14 @@ def test_rigid_features_are_each_tied_to_one_pose_parameter_when_held_at_the_cen
     centre = np.abs(np.array(numbers["held at its centre"]))
     assert np.all(centre.max(axis=1) > 0.9)
     assert sorted(np.argmax(centre, axis=1)) == [0, 1, 2]  # one parameter per feature
+
+
+def test_receding_horizon_vs_broyden_predictions(tmp_path):
+    assert main(["receding_horizon_vs_broyden", "--output", str(tmp_path), "--quick",
+                 "--quiet"]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())["receding_horizon_vs_broyden"]
+    rms = numbers["rms_prediction_error_px"]
+    assert set(rms) == {"receding horizon", "Broyden beta=0.1", "Broyden beta=0.5",
+                        "Broyden beta=1.0"}
+    assert all(np.all(np.isfinite(v)) and len(v) == 3 for v in rms.values())
+    assert (tmp_path / "receding_horizon_vs_broyden.png").stat().st_size > 10_000
