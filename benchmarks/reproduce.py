@@ -283,9 +283,82 @@ def _plot_predictions(truth, predictions, path: Path) -> None:
     plt.close(fig)
 
 
+def _compare_methods(title: str, runs: dict, path: Path, note: str) -> tuple[str, dict]:
+    """Markdown table + ASE figure for runs {label: result.json dict}."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    rows, numbers = [], {}
+    for label, result in runs.items():
+        ax.semilogy(result["ase"], label=label, lw=1)
+        numbers[label] = {key: result[key] for key in ("status", "iterations", "final_ase",
+                                                        "final_pose_error")}
+        rows.append(f"| {label} | {result['status']} | {result['iterations']} | "
+                    f"{result['ase'][0]:.2f} | {result['final_ase']:.3f} |")
+    ax.axhline(1.0, ls="--", c="k", lw=0.8)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("ASE (px)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    markdown = "\n".join([f"## {title}", "", note, "",
+                           "| run | status | iterations | ASE_0 | final ASE |",
+                           "|---|---|---|---|---|", *rows, "", f"![ASE]({path.name})", ""])
+    return markdown, numbers
+
+
+def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    """Paper Fig. sim_singlearm_DLO_ASE: the cable, one reachable target, both control laws
+    (the Fourier baseline is not implemented yet); and with contour noise."""
+    from diagrams.simulate import run_servo
+
+    runs = {}
+    cases = [("pca-inverse", 0.0, 0.01), ("pca-direct", 0.0, 0.01),
+             ("pca-inverse, noise 0.01 L", 2.77, 0.01), ("pca-inverse, noise 0.01 L, alpha 0.1",
+                                                         2.77, 0.1)]
+    for label, noise, gain in tqdm(cases, desc="cable_methods", disable=not progress):
+        scenario = load_scenario("cable", robot="gantry")
+        scenario.contour_noise_px, scenario.servo.gain = noise, gain
+        scenario.max_iterations = 60 if quick else 1500
+        runs[label] = run_servo(scenario, label.split(",")[0], 0, (-0.08, 0.04, 0.5))
+    markdown, numbers = _compare_methods(
+        "Cable, reachable target (paper Figs. sim_singlearm_DLO, cable_sim3)", runs,
+        output / "cable_methods.png",
+        "Gantry, projected sensor, target (-8 cm, 4 cm, 0.5 rad). Noise: white Gaussian, "
+        "sigma = 0.01 x the cable length in the image (0.5 m ~ 277 px -> 2.77 px), as the "
+        "paper's Fig. cable_sim3. Fourier baseline: not implemented yet.")
+    return ExperimentOutput(markdown, numbers)
+
+
+def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    """Paper Fig. sim_singlearm_rigid_ASE: the box, two targets, both control laws (the
+    image-moments baseline is not implemented yet)."""
+    from diagrams.simulate import run_servo
+
+    runs = {}
+    targets = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
+    cases = [(t, m) for t in targets for m in ("pca-inverse", "pca-direct")]
+    for target, method in tqdm(cases, desc="box_methods", disable=not progress):
+        scenario = load_scenario("box")
+        scenario.max_iterations = 60 if quick else 3000
+        runs[f"{target}, {method}"] = run_servo(scenario, method, 0, targets[target])
+    markdown, numbers = _compare_methods(
+        "Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)", runs,
+        output / "box_methods.png",
+        f"Gantry, projected sensor, targets {targets}. Image-moments baseline: not "
+        "implemented yet.")
+    return ExperimentOutput(markdown, numbers)
+
+
 EXPERIMENTS = {"explained_variance_small": explained_variance_small,
                "rigid_feature_correlation": rigid_feature_correlation,
-               "receding_horizon_vs_broyden": receding_horizon_vs_broyden}
+               "receding_horizon_vs_broyden": receding_horizon_vs_broyden,
+               "cable_methods": cable_methods,
+               "box_methods": box_methods}
 
 
 class _OneLineErrorParser(argparse.ArgumentParser):

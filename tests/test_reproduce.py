@@ -48,3 +48,12 @@ def test_receding_horizon_vs_broyden_predictions(tmp_path):
                         "Broyden beta=1.0"}
     assert all(np.all(np.isfinite(v)) and len(v) == 3 for v in rms.values())
     assert (tmp_path / "receding_horizon_vs_broyden.png").stat().st_size > 10_000
+
+
+def test_method_comparisons_run_and_report_every_case(tmp_path):
+    assert main(["cable_methods", "box_methods", "--output", str(tmp_path), "--quick",
+                 "--quiet"]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())
+    assert len(numbers["cable_methods"]) == 4 and len(numbers["box_methods"]) == 4
+    report = (tmp_path / "report.md").read_text()
+    assert "not implemented yet" in report  # the missing baselines are said, not hidden
