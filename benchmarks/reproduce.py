@@ -354,11 +354,42 @@ def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     return ExperimentOutput(markdown, numbers)
 
 
+def cable_unreachable(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    """Paper Fig. cable_sim2: an unreachable target. The target is the contour of the
+    same cable clamped 8 cm further along x: no motion of the held tip can give it."""
+    from diagrams.scene import record_contour_at
+    from diagrams.simulate import run_servo
+
+    scenario = load_scenario("cable", robot="gantry")
+    other = load_scenario("cable", robot="gantry")
+    other.cable.left_tip[0] += 0.08
+    other.workspace.lower, other.workspace.upper = [-1.0, -1.0, -7.0], [1.0, 1.0, 7.0]
+    target = record_contour_at(other, other.initial_pose_array())
+    if quick:
+        scenario.max_iterations, scenario.stall_iterations = 80, 40
+    with tqdm(total=1, desc="cable_unreachable", disable=not progress) as bar:
+        result = run_servo(scenario, "pca-inverse", 0, (0.0, 0.0, 0.0), target_contour=target)
+        bar.update(1)
+    markdown, numbers = _compare_methods(
+        "Cable, unreachable target (paper Fig. cable_sim2)", {"pca-inverse": result},
+        output / "cable_unreachable.png",
+        "Target: the contour of the same cable clamped 8 cm further along x (no tip "
+        "motion reaches it). The run stops when the best ASE has not improved by "
+        f"{100 * scenario.stall_tolerance:g} % for {scenario.stall_iterations} iterations.")
+    lowest = float(np.min(result["ase"]))
+    markdown += (f"\nIt gets stuck at ASE {result['ase'][-1]:.2f} px (lowest {lowest:.2f}, "
+                 f"from {result['ase'][0]:.2f}), reported as {result['status']}. The paper: "
+                 "stuck in a local minimum.\n")
+    numbers["lowest_ase"] = lowest
+    return ExperimentOutput(markdown, numbers)
+
+
 EXPERIMENTS = {"explained_variance_small": explained_variance_small,
                "rigid_feature_correlation": rigid_feature_correlation,
                "receding_horizon_vs_broyden": receding_horizon_vs_broyden,
                "cable_methods": cable_methods,
-               "box_methods": box_methods}
+               "box_methods": box_methods,
+               "cable_unreachable": cable_unreachable}
 
 
 class _OneLineErrorParser(argparse.ArgumentParser):

@@ -140,6 +140,10 @@ class Scenario:
     settle_time: float = 1.0  # s, to reach the target pose when recording the target contour
     max_iterations: int = 3000  # servo iterations before giving up
     post_termination_iterations: int = 20  # iterations recorded after termination
+    # Stop and report "stalled" when the best ASE has not improved by stall_tolerance
+    # (relative) for stall_iterations servo iterations (0 disables).
+    stall_iterations: int = 300
+    stall_tolerance: float = 0.01
 
     def validate(self) -> None:
         self.servo.validate()
@@ -181,6 +185,8 @@ class Scenario:
             problems.append("time_step must be > 0 and no longer than the servo period")
         if self.max_iterations <= self.servo.window_size:
             problems.append("max_iterations must exceed the M initialisation iterations")
+        if self.stall_iterations < 0 or not 0 < self.stall_tolerance < 1:
+            problems.append("stall_iterations must be >= 0 and stall_tolerance in (0, 1)")
         if self.settle_time <= 0 or self.post_termination_iterations < 0:
             problems.append("settle_time must be > 0 and post_termination_iterations >= 0")
         if problems:

@@ -34,7 +34,7 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
               target_offset=(-0.08, 0.04, 0.5), progress: bool = False,
               meshcat: Meshcat | None = None, record: Path | None = None,
               realtime_rate: float = 0.0, debug_frames: Path | None = None,
-              debug_every: int = 10) -> dict:
+              debug_every: int = 10, target_contour: np.ndarray | None = None) -> dict:
     """Simulate one servo run; returns the ``result.json`` dictionary.
 
     With ``meshcat`` the run is drawn there (robot, table, object, camera frame,
@@ -45,6 +45,12 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     sensor; a blank table otherwise) with the current contour in blue and the target
     in red.
 
+    ``target_contour`` replaces the recorded target (e.g. an unreachable shape); the
+    target offset is then only used for the reported pose error.
+
+    The run stops at termination (plus ``post_termination_iterations``), when it
+    stalls (the best ASE has not improved by ``stall_tolerance`` for
+    ``stall_iterations`` iterations: status "stalled"), or at ``max_iterations``.
     The run is a pure function of its arguments (the plant, sensor and servo
     are deterministic, the initial motions seeded).
     """
@@ -56,7 +62,8 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         raise ValueError("target offset must be three finite numbers: dx dy dtheta")
     initial_pose = scenario.initial_pose_array()
     target_pose = initial_pose + target_offset
-    target_contour = record_contour_at(scenario, target_pose)
+    if target_contour is None:
+        target_contour = record_contour_at(scenario, target_pose)
 
     scene = build_scene(scenario, target_contour, seed, meshcat=meshcat)
     simulator = Simulator(scene.diagram, scene.create_context())
@@ -75,6 +82,8 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
     poses = [scene.measured_pose(simulator.get_context()).tolist()]  # pose[i] pairs with c_i
     motion_limited = workspace_limited = holding = 0
     termination_iteration = None
+    stalled = False
+    best_ase, best_iteration = np.inf, 0
     status = ServoStatus.INITIALISING
     servo_start = time.perf_counter()
     bar = tqdm(total=scenario.max_iterations, disable=not progress, unit="it",
@@ -98,6 +107,13 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
             termination_iteration = i
         if termination_iteration is not None and \
                 i >= termination_iteration + scenario.post_termination_iterations:
+            break
+        if ase[-1] < best_ase * (1.0 - scenario.stall_tolerance):
+            best_ase, best_iteration = ase[-1], i
+        if termination_iteration is None and scenario.stall_iterations and \
+                i - max(best_iteration, scenario.servo.window_size) >= \
+                scenario.stall_iterations:
+            stalled = True
             break
     bar.close()
     servo_wall = time.perf_counter() - servo_start
@@ -133,7 +149,8 @@ def run_servo(scenario: Scenario, method: str = "pca-inverse", seed: int = 0,
         "workspace_limited_iterations": int(workspace_limited),
         "holding_iterations": int(holding),
         "tracking_error": tracking,
-        "status": status.name.lower() if converged else "max_iterations",
+        "status": status.name.lower() if converged else (
+            "stalled" if stalled else "max_iterations"),
         "target_offset": target_offset.tolist(),
         "target_pose": target_pose.tolist(),
         "final_pose": final_pose.tolist(),

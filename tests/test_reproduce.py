@@ -57,3 +57,10 @@ def test_method_comparisons_run_and_report_every_case(tmp_path):
     assert len(numbers["cable_methods"]) == 4 and len(numbers["box_methods"]) == 4
     report = (tmp_path / "report.md").read_text()
     assert "not implemented yet" in report  # the missing baselines are said, not hidden
+
+
+def test_unreachable_target_is_reported_as_stalled(tmp_path):
+    assert main(["cable_unreachable", "--output", str(tmp_path), "--quick", "--quiet"]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())["cable_unreachable"]
+    assert numbers["pca-inverse"]["status"] == "stalled"
+    assert numbers["lowest_ase"] > 1.0
