@@ -173,8 +173,8 @@ def build_scene(scenario: Scenario, target_contour: np.ndarray | None = None, se
     if meshcat is not None:
         top = height + (scenario.cable.radius if cable is not None
                         else 0.5 * scenario.object.thickness)
-        add_visualization(builder, scene_graph, meshcat, sensor, K, scenario.servo.period,
-                          top, target_contour)
+        add_visualization(builder, scene_graph, meshcat, camera, contour_port,
+                          scenario.servo.period, top, target_contour)
     diagram = builder.Build()
     diagram.set_name(f"scene_{scenario.name}")
     return Scene(scenario, diagram, plant, scene_graph, robot, held, cable, sensor, servo,

@@ -18,10 +18,9 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 
 from systems.camera_model import PinholeCamera
-from systems.contour_sensor import ProjectedContourSensor
 
 TARGET_RGBA = Rgba(0.9, 0.1, 0.1, 1.0)
 CURRENT_RGBA = Rgba(0.1, 0.3, 1.0, 1.0)
@@ -91,17 +90,18 @@ def add_camera_frame(meshcat: Meshcat, camera: PinholeCamera, path: str = "camer
 
 
 def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat,
-                      sensor: ProjectedContourSensor, num_samples: int, period: float,
+                      camera: PinholeCamera, contour_port: OutputPort, period: float,
                       contour_height: float, target_contour=None) -> None:
-    """Meshcat visualiser for the plant plus camera frame and contours (drawn at
-    ``contour_height``, the height of the observed outline)."""
+    """Meshcat visualiser for the plant plus camera frame and contours: the target and
+    ``contour_port`` (what the servo sees), drawn at ``contour_height``, the height of
+    the observed outline."""
     MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                    MeshcatVisualizerParams(publish_period=period))
-    add_camera_frame(meshcat, sensor.camera)
+    add_camera_frame(meshcat, camera)
     # A viewpoint in front of and above the part of the table the camera looks at.
-    look = sensor.camera.X_WC.translation() * [1.0, 1.0, 0.0]
+    look = camera.X_WC.translation() * [1.0, 1.0, 0.0]
     meshcat.SetCameraPose(look + [0.25, -0.75, 0.75], look)
     meshcat.SetProperty("/Grid", "visible", False)
     viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
-        meshcat, sensor.camera, num_samples, contour_height, period, target_contour))
-    builder.Connect(sensor.get_contour_output_port(), viz.get_input_port())
+        meshcat, camera, contour_port.size() // 2, contour_height, period, target_contour))
+    builder.Connect(contour_port, viz.get_input_port())
