@@ -15,7 +15,6 @@ Writes ``DIR/report.md`` (tables and figures), ``DIR/*.png`` and
 ``--quick`` runs a reduced version (for the test suite): fewer shapes and motions.
 """
 
-import argparse
 import json
 import sys
 from dataclasses import dataclass
@@ -26,7 +25,9 @@ from pydrake.systems.analysis import Simulator
 from tqdm import tqdm
 
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene
+from diagrams.scene import build_scene, record_contour_at
+from diagrams.simulate import OneLineErrorParser, run_servo
+from systems.interaction_matrix_estimator import broyden_update, estimate_interaction_matrix
 from systems.pca_feature import explained_variance, pca_subspace, project
 
 #: Six distinct initial cable shapes: (left tip heading, initial curvature 1/m).
@@ -180,8 +181,6 @@ def rigid_feature_correlation(output: Path, quick: bool, progress: bool) -> Expe
 
 def servo_log(scenario, target_offset, iterations: int, seed: int = 0):
     """Contours c_i and commanded poses r_i at every servo sample of a closed-loop run."""
-    from diagrams.scene import record_contour_at
-
     target = record_contour_at(scenario, scenario.initial_pose_array() + target_offset)
     scene = build_scene(scenario, target, seed)
     simulator = Simulator(scene.diagram, scene.create_context())
@@ -202,8 +201,6 @@ def servo_log(scenario, target_offset, iterations: int, seed: int = 0):
 def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
     """One-step prediction of s_{i+1} = s_i + L_i dr_i, receding horizon vs Broyden, with
     the ground truth s_{i+1} projected in the same basis U_i; returns (truth, {name: pred})."""
-    from systems.interaction_matrix_estimator import broyden_update, estimate_interaction_matrix
-
     M, k = window_size, 3
     truth, predictions = [], {"receding horizon": []} | {f"Broyden beta={b}": [] for b in gains}
     broyden = {}
@@ -314,8 +311,6 @@ def _compare_methods(title: str, runs: dict, path: Path, note: str) -> tuple[str
 def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. sim_singlearm_DLO_ASE: the cable, one reachable target, both control laws
     (the Fourier baseline is not implemented yet); and with contour noise."""
-    from diagrams.simulate import run_servo
-
     runs = {}
     cases = [("pca-inverse", 0.0, 0.01), ("pca-direct", 0.0, 0.01),
              ("pca-inverse, noise 0.01 L", 2.77, 0.01), ("pca-inverse, noise 0.01 L, alpha 0.1",
@@ -337,8 +332,6 @@ def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput
 def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. sim_singlearm_rigid_ASE: the box, two targets, both control laws (the
     image-moments baseline is not implemented yet)."""
-    from diagrams.simulate import run_servo
-
     runs = {}
     targets = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
     cases = [(t, m) for t in targets for m in ("pca-inverse", "pca-direct")]
@@ -357,9 +350,6 @@ def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
 def cable_unreachable(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. cable_sim2: an unreachable target. The target is the contour of the
     same cable clamped 8 cm further along x: no motion of the held tip can give it."""
-    from diagrams.scene import record_contour_at
-    from diagrams.simulate import run_servo
-
     scenario = load_scenario("cable", robot="gantry")
     other = load_scenario("cable", robot="gantry")
     other.cable.left_tip[0] += 0.08
@@ -392,13 +382,8 @@ EXPERIMENTS = {"explained_variance_small": explained_variance_small,
                "cable_unreachable": cable_unreachable}
 
 
-class _OneLineErrorParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
 def main(argv=None) -> int:
-    parser = _OneLineErrorParser(prog="python -m benchmarks.reproduce",
+    parser = OneLineErrorParser(prog="python -m benchmarks.reproduce",
                                  description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", metavar="NAME",
                         help=f"experiments to run (default: all): {sorted(EXPERIMENTS)}")

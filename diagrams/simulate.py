@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
@@ -172,8 +173,6 @@ def _wrap_angle(angle):
 def save_debug_frame(scene, root, target_contour: np.ndarray, iteration: int,
                      status: ServoStatus, ase: float, path: Path) -> None:
     """The camera's view with the current (blue) and target (red) contours drawn."""
-    import cv2
-
     camera = scene.scenario.camera
     if scene.scenario.sensor == "rendered":
         image = np.asarray(scene.diagram.GetOutputPort("color_image").Eval(root).data)
@@ -238,13 +237,15 @@ def plot_ase(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
-class _OneLineErrorParser(argparse.ArgumentParser):
+class OneLineErrorParser(argparse.ArgumentParser):
+    """argparse that reports bad input as one line and exit code 2."""
+
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _OneLineErrorParser(
+    parser = OneLineErrorParser(
         prog="python -m diagrams.simulate",
         description="Contour servoing of a held object to a target contour (Drake simulation).")
     parser.add_argument("--scenario", default="cable",

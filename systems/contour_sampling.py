@@ -17,12 +17,6 @@ contour with these functions, from an image-space outline: so they agree on what
 import numpy as np
 
 
-def polyline_length(points: np.ndarray, closed: bool) -> float:
-    points = np.asarray(points, dtype=float)
-    path = np.vstack([points, points[:1]]) if closed else points
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-
-
 def resample_polyline(points: np.ndarray, num_samples: int, closed: bool) -> np.ndarray:
     """Exactly K points uniformly spaced by arc length along an ordered polyline (N, 2).
 

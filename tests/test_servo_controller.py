@@ -271,3 +271,18 @@ class _Dropout(LeafSystem):
         frame = int(round(context.get_time() / self._period))
         value = self._in.Eval(context)
         output.SetFromVector(np.full(value.size, np.nan) if frame in self._lost else value)
+
+
+def test_initial_pose_and_initialisation_motions_are_per_context_parameters():
+    controller = ServoController(num_samples=K, seed=0)
+    a, b = controller.CreateDefaultContext(), controller.CreateDefaultContext()
+    motions = np.full((M, 3), 0.001)
+    controller.set_initialization_motions(a, motions)
+    controller.set_initial_pose(a, [0.1, -0.1, 0.2])
+    np.testing.assert_array_equal(controller.initialization_motions(a), motions)
+    np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(a),
+                               [0.1, -0.1, 0.2])
+    assert not np.allclose(controller.initialization_motions(b), motions)  # independent
+    np.testing.assert_array_equal(controller.get_pose_command_output_port().Eval(b), 0.0)
+    with pytest.raises(ValueError, match="M x 3"):
+        controller.set_initialization_motions(a, np.zeros((2, 3)))
