@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 from tqdm import tqdm
 
+from diagrams.cli import OneLineErrorParser
+from diagrams.run import run
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene, record_contour_at
-from diagrams.simulate import OneLineErrorParser, run_servo
+from diagrams.station import OpenLoop, make_station, record_contour_at
 from systems.interaction_matrix_estimator import broyden_update, estimate_interaction_matrix
 from systems.pca_feature import explained_variance, pca_subspace, project
 
@@ -54,34 +54,25 @@ def cable_contours_around(heading: float, curvature: float, motions: np.ndarray,
     spaced commands, ``settle`` / 2 apart in total, then settles for ``settle``, so that
     large motions stay quasi-static."""
     scenario = load_scenario("cable", robot="gantry")
-    scenario.cable.left_tip[2] = heading
-    scenario.cable.initial_curvature = curvature
+    scenario.object.left_tip[2] = heading
+    scenario.object.initial_curvature = curvature
     # The gantry reaches further than the arm's default workspace box.
     scenario.workspace.lower, scenario.workspace.upper = [-1.0, -1.0, -7.0], [1.0, 1.0, 7.0]
-    scenario.validate()
-    scene = build_scene(scenario)
-    simulator = Simulator(scene.diagram, scene.create_context())
-    port = scene.diagram.GetInputPort("pose_command")
+    loop = OpenLoop(make_station(scenario))
     r0 = scenario.initial_pose_array()
-    initial = scene.contour(simulator.get_context()).copy()
-    contours, previous = [], r0
+    initial = loop.read("contour")
+    contours = []
     for motion in motions:
-        for fraction in np.linspace(0.0, 1.0, ramp_steps + 1)[1:-1]:
-            port.FixValue(simulator.get_context(), previous + fraction * (r0 + motion - previous))
-            simulator.AdvanceTo(simulator.get_context().get_time() + 0.5 * settle / ramp_steps)
-        port.FixValue(simulator.get_context(), r0 + motion)
-        simulator.AdvanceTo(simulator.get_context().get_time() + settle)
-        contours.append(scene.contour(simulator.get_context()).copy())
-        previous = r0 + motion
+        loop.move_to(r0 + motion, settle, ramp_steps)
+        contours.append(loop.read("contour"))
     return np.column_stack(contours), initial
 
 
 def explained_variance_small(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     shapes = CABLE_SHAPES[:2] if quick else CABLE_SHAPES
     num_motions = 4 if quick else 10
-    length = load_scenario("cable").cable.length
+    amplitude = load_scenario("cable").motion_amplitudes()  # +-5 % of the length, +-5 deg
     rng = np.random.default_rng(2020)
-    amplitude = np.array([0.05 * length, 0.05 * length, np.radians(5.0)])
     table, windows = {k: [] for k in (1, 2, 3)}, []
     for heading, curvature in tqdm(shapes, desc="explained_variance_small", disable=not progress):
         motions = rng.uniform(-1.0, 1.0, size=(num_motions, 3)) * amplitude
@@ -132,8 +123,8 @@ def explained_variance_large(output: Path, quick: bool, progress: bool) -> Exper
     """Paper Table "Explained variance ... large motion" and Fig. large_movement: PCA of
     M = 10 cable shapes after large motions, Upsilon(k) for k = 0..5; three draws."""
     scenario = load_scenario("cable", robot="gantry")
-    length, (heading, curvature) = scenario.cable.length, CABLE_SHAPES[0]
-    start, clamp = scenario.initial_pose_array(), np.array(scenario.cable.left_tip[:2])
+    length, (heading, curvature) = scenario.object_length, CABLE_SHAPES[0]
+    start, clamp = scenario.initial_pose_array(), np.array(scenario.object.left_tip[:2])
     draws = (1,) if quick else (1, 2, 3)
     num_motions = 4 if quick else 10
     table, windows, largest = [], [], []
@@ -194,16 +185,13 @@ def feature_pose_correlation(grasp_point, seed: int = 7, num_motions: int = 10) 
     rng = np.random.default_rng(seed)
     motions = np.column_stack([rng.uniform(-0.15, 0.15, (num_motions, 2)) * width,
                                rng.uniform(-0.11, 0.09, num_motions)])
-    scene = build_scene(scenario)
-    simulator = Simulator(scene.diagram, scene.create_context())
-    port = scene.diagram.GetInputPort("pose_command")
+    loop = OpenLoop(make_station(scenario))
     r0 = scenario.initial_pose_array()
     contours, poses = [], []
     for motion in motions:
-        port.FixValue(simulator.get_context(), r0 + motion)
-        simulator.AdvanceTo(simulator.get_context().get_time() + 0.2)
-        contours.append(scene.contour(simulator.get_context()).copy())
-        poses.append(scene.measured_pose(simulator.get_context()))
+        loop.move_to(r0 + motion, 0.2)
+        contours.append(loop.read("contour"))
+        poses.append(loop.read("gripper_pose"))
     window, poses = np.column_stack(contours), np.array(poses)
     features = project(pca_subspace(window), window, 3).T  # (M, 3)
     return np.array([[np.corrcoef(features[:, i], poses[:, j])[0, 1] for j in range(3)]
@@ -238,22 +226,16 @@ def rigid_feature_correlation(output: Path, quick: bool, progress: bool) -> Expe
 
 
 def servo_log(scenario, target_offset, iterations: int, seed: int = 0):
-    """Contours c_i and commanded poses r_i at every servo sample of a closed-loop run."""
-    target = record_contour_at(scenario, scenario.initial_pose_array() + target_offset)
-    scene = build_scene(scenario, target, seed)
-    simulator = Simulator(scene.diagram, scene.create_context())
-    period = scenario.servo.period
-    before = 1e-3 * (period - scenario.servo.latency)
-    contours = [scene.contour(simulator.get_context()).copy()]
-    poses = [scene.diagram.GetOutputPort("pose_command").Eval(simulator.get_context()).copy()]
-    for i in range(iterations):
-        simulator.AdvanceTo((i + 1) * period - before)
-        root = simulator.get_context()
-        contours.append(scene.contour(root).copy())
-        poses.append(scene.diagram.GetOutputPort("pose_command").Eval(root).copy())
-    # poses[i + 1] is the command decided at iteration i, i.e. r_{i+1}; contours[i + 1] is
-    # c_{i+1}, sampled with the robot there. Pair c_i with r_i.
-    return np.column_stack(contours[1:]), np.array(poses[:-1]).T
+    """Contours c_i and commanded poses r_i at every servo sample of a closed-loop run of
+    exactly ``iterations`` iterations (held after termination, never stopped early)."""
+    scenario.max_iterations = scenario.post_termination_iterations = iterations
+    scenario.servo.stall_iterations = 0
+    result = run(scenario, seed, target_offset, log_contours=True)
+    # contour[j] was logged at t_j; pose_command[i] is the command decided at iteration i,
+    # i.e. r_{i+1}, and contour[i + 1] = c_{i+1} was sampled with the robot there.
+    contours = np.asarray(result["contour"])[1:]
+    poses = np.vstack([scenario.initial_pose_array(), result["pose_command"][:-1]])
+    return contours.T, poses.T
 
 
 def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
@@ -289,8 +271,7 @@ def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> Ex
     with tqdm(total=1, desc="receding_horizon_vs_broyden", disable=not progress) as bar:
         contours, poses = servo_log(scenario, np.array([-0.08, 0.04, 0.5]), iterations)
         bar.update(1)
-    length = scenario.cable.length
-    scale = np.array([0.05 * length, 0.05 * length, np.radians(5.0)])
+    scale = scenario.motion_amplitudes()
     gains = (0.1, 0.5, 1.0)
     truth, predictions = one_step_predictions(contours, poses, config.window_size,
                                               config.tikhonov, scale, gains)
@@ -377,11 +358,11 @@ def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput
              ("fourier, noise 0.01 L", 2.77, 0.01, 0.0)]
     for label, noise, gain, excitation in tqdm(cases, desc="cable_methods",
                                                disable=not progress):
-        scenario = load_scenario("cable", robot="gantry")
+        scenario = load_scenario("cable", robot="gantry", method=label.split(",")[0])
         scenario.contour_noise_px, scenario.servo.gain = noise, gain
         scenario.servo.excitation = excitation
         scenario.max_iterations = 60 if quick else 1500
-        runs[label] = run_servo(scenario, label.split(",")[0], 0, (-0.08, 0.04, 0.5))
+        runs[label] = run(scenario, 0, (-0.08, 0.04, 0.5))
     markdown, numbers = _compare_methods(
         "Cable, reachable target (paper Figs. sim_singlearm_DLO, cable_sim3)", runs,
         output / "cable_methods.png",
@@ -401,9 +382,9 @@ def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     targets = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
     cases = [(t, m) for t in targets for m in ("pca-inverse", "pca-direct", "moments")]
     for target, method in tqdm(cases, desc="box_methods", disable=not progress):
-        scenario = load_scenario("box")
+        scenario = load_scenario("box", method=method)
         scenario.max_iterations = 60 if quick else 3000
-        runs[f"{target}, {method}"] = run_servo(scenario, method, 0, targets[target])
+        runs[f"{target}, {method}"] = run(scenario, 0, targets[target])
     markdown, numbers = _compare_methods(
         "Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)", runs,
         output / "box_methods.png",
@@ -418,20 +399,21 @@ def cable_unreachable(output: Path, quick: bool, progress: bool) -> ExperimentOu
     same cable clamped 8 cm further along x: no motion of the held tip can give it."""
     scenario = load_scenario("cable", robot="gantry")
     other = load_scenario("cable", robot="gantry")
-    other.cable.left_tip[0] += 0.08
+    other.object.left_tip[0] += 0.08
     other.workspace.lower, other.workspace.upper = [-1.0, -1.0, -7.0], [1.0, 1.0, 7.0]
     target = record_contour_at(other, other.initial_pose_array())
     if quick:
-        scenario.max_iterations, scenario.stall_iterations = 80, 40
+        scenario.max_iterations, scenario.servo.stall_iterations = 80, 40
     with tqdm(total=1, desc="cable_unreachable", disable=not progress) as bar:
-        result = run_servo(scenario, "pca-inverse", 0, (0.0, 0.0, 0.0), target_contour=target)
+        result = run(scenario, 0, (0.0, 0.0, 0.0), target_contour=target)
         bar.update(1)
     markdown, numbers = _compare_methods(
         "Cable, unreachable target (paper Fig. cable_sim2)", {"pca-inverse": result},
         output / "cable_unreachable.png",
         "Target: the contour of the same cable clamped 8 cm further along x (no tip "
         "motion reaches it). The run stops when the best ASE has not improved by "
-        f"{100 * scenario.stall_tolerance:g} % for {scenario.stall_iterations} iterations.")
+        f"{100 * scenario.servo.stall_tolerance:g} % for {scenario.servo.stall_iterations} "
+        "iterations.")
     lowest = float(np.min(result["ase"]))
     markdown += (f"\nIt gets stuck at ASE {result['ase'][-1]:.2f} px (lowest {lowest:.2f}, "
                  f"from {result['ase'][0]:.2f}), reported as {result['status']}. The paper: "

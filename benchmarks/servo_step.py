@@ -5,13 +5,16 @@
 * core step: PCA of the window + interaction matrix estimate + local target
   (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data
   (pure numpy functions, as the LeafSystems call them);
-* servo diagram step: the same through the Drake servo subdiagram (one periodic
-  update of the PCA feature, the estimator and the controller);
+* servo diagram step: the same through the Drake servo subdiagram, ports included
+  (one forced discrete update of the PCA feature, the estimator and the controller
+  on a new contour);
 * full iteration: one servo period of the box scene (plant at 1 ms, projected
-  sensor, servo), i.e. Simulator.AdvanceTo by one period; and the same with the
-  rendered camera (RenderEngineVtk, 640x480) and the contour extractor.
+  sensor, servo) in ``diagrams.run.run`` (wall time of the run / iterations: a
+  mean, since the run loop is Drake's); and the same with the rendered camera
+  (RenderEngineVtk, 640x480) and the contour extractor.
 
-Prints medians and the ratio to a 30 fps camera frame (33.3 ms).
+Prints medians (means for full iterations), p90 and the ratio to a 30 fps camera
+frame (33.3 ms).
 """
 
 import argparse
@@ -19,10 +22,9 @@ import sys
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
+from diagrams.run import run
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene, record_contour_at
 from diagrams.servo import ServoConfig, make_servo_diagram
 from systems.interaction_matrix_estimator import estimate_inverse_interaction_matrix
 from systems.pca_feature import pca_subspace, project
@@ -55,34 +57,31 @@ def core_step_times(repeats: int, K: int = 50, M: int = 5, k: int = 3) -> np.nda
 
 def servo_diagram_step_times(repeats: int) -> np.ndarray:
     config = ServoConfig(hold_on_convergence=False)  # keep servoing: time the whole step
-    servo = make_servo_diagram(config, object_length=0.3)
+    servo = make_servo_diagram(config, "pca-inverse", object_length=0.3)
     context = servo.CreateDefaultContext()
     rng = np.random.default_rng(1)
     base = rng.uniform(100, 500, size=2 * config.num_samples)
     servo.GetInputPort("target_contour").FixValue(context, base + 50.0)
-    simulator = Simulator(servo, context)
+    update = servo.AllocateDiscreteVariables()
     times = np.empty(repeats)
     for j in range(repeats):
-        servo.GetInputPort("contour").FixValue(simulator.get_context(),
+        servo.GetInputPort("contour").FixValue(context,
                                                base + rng.normal(scale=2.0, size=base.size))
         start = time.perf_counter()
-        simulator.AdvanceTo((j + 0.5) * config.period)
+        servo.CalcForcedDiscreteVariableUpdate(context, update)
+        context.SetDiscreteState(update)
         times[j] = time.perf_counter() - start
     return times[config.window_size + 1:]
 
 
 def full_iteration_times(iterations: int, sensor: str = "projected") -> np.ndarray:
+    """Mean wall time of one servo period of a box run (``iterations`` of them)."""
     scenario = load_scenario("box", sensor=sensor)
-    target = record_contour_at(scenario, [0.05, 0.03, 0.2])
-    scene = build_scene(scenario, target)
-    simulator = Simulator(scene.diagram, scene.create_context())
-    period = scenario.servo.period
-    times = np.empty(iterations)
-    for i in range(iterations):
-        start = time.perf_counter()
-        simulator.AdvanceTo((i + 0.5) * period)
-        times[i] = time.perf_counter() - start
-    return times[scenario.servo.window_size + 1:]
+    scenario.servo.hold_on_convergence = False  # keep servoing: time the whole step
+    scenario.servo.stall_iterations = 0
+    scenario.max_iterations = scenario.post_termination_iterations = iterations
+    result = run(scenario, 0, (0.05, 0.03, 0.2))
+    return np.array([result["servo_wall_time_s"] / len(result["ase"])])
 
 
 def main(argv=None) -> int:

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.scenario import load_scenario
-from diagrams.servo import SERVO_METHODS
-from diagrams.simulate import run_servo
+from diagrams.run import run
+from diagrams.scenario import ROBOTS, SENSORS, load_scenario
+from diagrams.sensors import TRACKINGS
+from systems.servo_config import SERVO_METHODS
 
 
 def sweep_offsets(count: int, seed: int, max_translation: float,
@@ -33,12 +34,14 @@ def sweep_offsets(count: int, seed: int, max_translation: float,
 def _run(job):
     scenario_name, robot, sensor, gain, method, seed, offset, *options = job
     try:
-        scenario = load_scenario(scenario_name, robot=robot, sensor=sensor)
+        scenario = load_scenario(scenario_name, robot=robot, sensor=sensor, method=method)
         for name, value in (options[0] if options else {}).items():
-            setattr(scenario, name, value)
+            if name == "tracking" and scenario.sensor.kind != "rendered":
+                raise ValueError("tracking needs the rendered sensor")
+            setattr(scenario.sensor if name == "tracking" else scenario, name, value)
         if gain is not None:
             scenario.servo.gain = gain
-        result = run_servo(scenario, method, seed, offset)
+        result = run(scenario, seed, offset)
     except ValueError as error:  # e.g. a target outside the workspace: a row, not a crash
         return {"seed": seed, "target_offset": list(offset), "converged": False,
                 "status": "invalid", "iterations": 0, "final_ase": float("nan"),
@@ -82,15 +85,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.target_sweep",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="box")
-    parser.add_argument("--robot", choices=("gantry", "lwr"), default=None)
-    parser.add_argument("--sensor", choices=("projected", "rendered"), default=None)
+    parser.add_argument("--robot", choices=sorted(ROBOTS), default=None)
+    parser.add_argument("--sensor", choices=sorted(SENSORS), default=None)
     parser.add_argument("--gain", type=float, default=None, help="override alpha")
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS))
     parser.add_argument("--targets", type=int, default=10)
     parser.add_argument("--seed", type=int, default=2026, help="seed of the target draw")
     parser.add_argument("--max-translation", type=float, default=0.08, help="metres")
     parser.add_argument("--max-rotation", type=float, default=0.35, help="radians")
-    parser.add_argument("--tracking", choices=("ideal", "marker"), default=None,
+    parser.add_argument("--tracking", choices=TRACKINGS, default=None,
                         help="rendered sensor: end-effector pixel from the projection "
                              "(ideal) or the detected marker (gantry)")
     parser.add_argument("--estimator-pose", choices=("commanded", "measured"), default=None,
@@ -102,7 +105,7 @@ def main(argv=None) -> int:
     if args.targets < 1:
         parser.error("--targets must be >= 1")
     offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
-    options = {name: value for name, value in (("end_effector_tracking", args.tracking),
+    options = {name: value for name, value in (("tracking", args.tracking),
                                                ("estimator_pose", args.estimator_pose))
                if value is not None}
     jobs = [(args.scenario, args.robot, args.sensor, args.gain, args.method, j, offset,
@@ -123,7 +126,7 @@ def main(argv=None) -> int:
             print(f"seed {row['seed']}: {row['error']}")
     iterations = np.array([row["iterations"] for row in rows if row["status"] != "invalid"])
     converged = np.array([row["converged"] and row["final_ase"] < 1.0 for row in rows])
-    robot = args.robot or load_scenario(args.scenario).robot
+    robot = args.robot or load_scenario(args.scenario).robot.kind
     print(f"{args.scenario}/{robot}/{args.method}: {converged.sum()}/{len(rows)} converged "
           f"with final ASE < 1 px; iterations median {np.median(iterations):.0f}, "
           f"max {iterations.max()}")

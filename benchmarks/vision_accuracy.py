@@ -15,10 +15,9 @@ import argparse
 import sys
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene
+from diagrams.station import OpenLoop, make_station
 
 TILTED = {  # camera position, target, up: looking from the front-right, rolled
     "box": ([0.6, -0.5, 0.9], [0.05, 0.0, 0.0], [0.5, 1.0, 0.0]),
@@ -35,22 +34,18 @@ def point_errors(name: str, tilted: bool, poses: int, seed: int = 0,
                  robot: str | None = "gantry", tracking: str | None = None) -> np.ndarray:
     scenario = load_scenario(name, robot=robot, sensor="rendered")
     if tracking is not None:
-        scenario.end_effector_tracking = tracking
+        scenario.sensor.tracking = tracking
     if tilted:
         scenario.camera.position, scenario.camera.target, scenario.camera.up = TILTED[name]
-    scene = build_scene(scenario)
-    simulator = Simulator(scene.diagram, scene.create_context())
-    port = scene.diagram.GetInputPort("pose_command")
+    loop = OpenLoop(make_station(scenario))
     translation, rotation = RANGES[name]
     rng = np.random.default_rng(seed)
     errors = []
     for _ in range(poses):
         pose = scenario.initial_pose_array() + rng.uniform(-1, 1, 3) * [translation,
                                                                          translation, rotation]
-        port.FixValue(simulator.get_context(), pose)
-        simulator.AdvanceTo(simulator.get_context().get_time() + 0.3)
-        root = simulator.get_context()
-        difference = (scene.contour(root) - scene.true_contour(root)).reshape(-1, 2)
+        loop.move_to(pose, 0.3)
+        difference = (loop.read("contour") - loop.read("true_contour")).reshape(-1, 2)
         errors.append(np.linalg.norm(difference, axis=1))
     return np.concatenate(errors)
 

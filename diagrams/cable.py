@@ -11,7 +11,8 @@ clamp spring 2 EI / h); the right tip is welded to the gripper by a SAP weld
 constraint, which keeps the plant's discrete solver consistent (SAP everywhere).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from pydrake.geometry import Cylinder
@@ -19,6 +20,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
+    Frame,
     ModelInstanceIndex,
     PdControllerGains,
     RevoluteJoint,
@@ -29,19 +31,99 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.cable_geometry import (
+    arc_end_pose,
     arc_joint_angles,
     bending_spring_stiffnesses,
     segment_length,
 )
-from diagrams.scenario import CableConfig
+from diagrams.objects import OBJECT_CLEARANCE, HeldObject
+from systems.appearance import CABLE_RGBA
 from systems.contour_sensor import ContourModel
-
-CABLE_COLOR = np.array([0.12, 0.12, 0.12, 1.0])  # dark: contrasts with the light table
 
 
 @dataclass
 class Cable:
-    config: CableConfig
+    """Scenario kind ``object: !Cable {...}``: a cable discretized into N rigid segments
+    joined by revolute joints about the table normal, with bending stiffness EI; left
+    tip clamped to the table, right tip held by the gripper (a SAP weld constraint).
+
+    The initial shape is a circular arc of curvature ``initial_curvature`` leaving the
+    left tip at ``left_tip`` (x, y, heading); it is an exact equilibrium (pure end
+    moment), and fixes the initial gripper pose. Quasi-static settling: each joint's
+    spring-damper relaxes with time constant ``relaxation_time`` (stiffness-proportional
+    damping) and the linear density is scaled down so inertia does not ring for
+    longer than a servo period (statics do not depend on it).
+    """
+
+    kind: ClassVar[str] = "cable"
+    closed_contour: ClassVar[bool] = False
+    length: float = 0.5  # m
+    radius: float = 0.006  # m
+    num_segments: int = 20  # N
+    bending_stiffness: float = 0.05  # EI, N m^2
+    linear_density: float = 5e-3  # kg/m
+    tip_mass: float = 0.05  # kg, the connector at the held tip (stiffens SAP's weld)
+    relaxation_time: float = 0.007  # s
+    left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
+    initial_curvature: float = 2.0  # 1/m
+    # The gripper's x axis relative to the cable's tangent at the held tip (pi: the
+    # gripper faces back along the cable, e.g. when the cable lies beyond the gripper).
+    grasp_yaw: float = 0.0
+
+    @property
+    def characteristic_length(self) -> float:
+        return float(self.length)
+
+    def rest_height(self) -> float:
+        """Height of the centre line (and the gripper plane) above the table."""
+        return OBJECT_CLEARANCE + self.radius
+
+    def contour_height(self) -> float:
+        """Height of the cable's top, where the camera sees its outline."""
+        return self.rest_height() + self.radius
+
+    def initial_gripper_pose(self, given) -> np.ndarray:
+        """The end of the initial arc (the scenario's initial pose is not used)."""
+        del given
+        x, y, heading = arc_end_pose(self.left_tip, self.initial_curvature, self.length,
+                                     self.num_segments)
+        yaw = (heading + self.grasp_yaw + np.pi) % (2 * np.pi) - np.pi
+        return np.array([x, y, yaw])
+
+    def payload(self) -> tuple[float, float]:
+        """The cable's tip load on the gripper is negligible."""
+        return 0.0, 0.0
+
+    def problems(self) -> list[str]:
+        problems = []
+        values = (self.length, self.radius, self.bending_stiffness, self.linear_density,
+                  self.relaxation_time)
+        if not (all(np.isfinite(v) and v > 0 for v in values) and self.tip_mass >= 0):
+            problems.append("cable length, radius, stiffness, density, relaxation time must "
+                            "be finite and > 0, tip_mass >= 0")
+        if self.num_segments < 2:
+            problems.append(f"cable needs at least 2 segments, got {self.num_segments}")
+        if len(self.left_tip) != 3 or not np.all(np.isfinite(self.left_tip)):
+            problems.append("cable left_tip needs 3 finite values (x, y, heading)")
+        if not (np.isfinite(self.initial_curvature) and np.isfinite(self.grasp_yaw)):
+            problems.append("cable initial_curvature and grasp_yaw must be finite")
+        return problems
+
+    def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int) -> HeldObject:
+        """The cable in ``plant``, its right tip welded to ``gripper``."""
+        cable = CableBody.add_to(plant, self, self.rest_height())
+        cable.hold_right_tip(plant, gripper.body(), gripper.GetFixedPoseInBodyFrame())
+        return HeldObject(
+            None, cable.contour_model(num_samples), connect=cable.connect_bending_springs,
+            initialize=lambda plant, context: cable.set_initial_arc(
+                plant, plant.GetMyMutableContextFromRoot(context)))
+
+
+@dataclass
+class CableBody:
+    """The cable in a plant: its segments and joints."""
+
+    config: Cable
     model_instance: ModelInstanceIndex
     segments: list[RigidBody]
     joints: list[RevoluteJoint]
@@ -52,7 +134,7 @@ class Cable:
         return segment_length(self.config.length, self.config.num_segments)
 
     @staticmethod
-    def add_to(plant: MultibodyPlant, config: CableConfig, height: float) -> "Cable":
+    def add_to(plant: MultibodyPlant, config: Cable, height: float) -> "CableBody":
         """Add the cable (before Finalize), left tip clamped at ``config.left_tip``."""
         instance = plant.AddModelInstance("cable")
         N, h, r = config.num_segments, segment_length(config.length, config.num_segments), \
@@ -75,7 +157,7 @@ class Cable:
                                       tip_inertia if i == N - 1 else inertia)
             if plant.geometry_source_is_registered():
                 plant.RegisterVisualGeometry(body, X_SV, Cylinder(r, h), f"cable_visual_{i}",
-                                             CABLE_COLOR)
+                                             CABLE_RGBA)
             parent = clamp if i == 0 else plant.AddFrame(FixedOffsetFrame(
                 f"cable_end_{i - 1}", segments[-1].body_frame(), RigidTransform([h, 0, 0])))
             joint = plant.AddJoint(RevoluteJoint(f"cable_joint_{i}", parent, body.body_frame(),
@@ -85,7 +167,7 @@ class Cable:
                 p=stiffness[i], d=config.relaxation_time * stiffness[i]))
             segments.append(body)
             joints.append(joint)
-        return Cable(config, instance, segments, joints, height)
+        return CableBody(config, instance, segments, joints, height)
 
     def hold_right_tip(self, plant: MultibodyPlant, gripper_body: RigidBody,
                        X_BG: RigidTransform) -> None:

@@ -9,6 +9,7 @@ so it needs no compensation here.
 """
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from pydrake.geometry import Cylinder
@@ -26,11 +27,10 @@ from pydrake.multibody.tree import (
     SpatialInertia,
     UnitInertia,
 )
-from pydrake.systems.framework import DiagramBuilder, InputPort
-from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
-from diagrams.scenario import GantryConfig
-from systems.marker_tracker import MARKER_RADIUS, MARKER_RGBA
+from systems.appearance import MARKER_RADIUS, MARKER_RGBA
 
 GRIPPER_MASS = 0.2  # kg
 _LINK_SIZE = 0.05  # m, inertia shape of carriages and gripper
@@ -38,6 +38,34 @@ _LINK_SIZE = 0.05  # m, inertia shape of carriages and gripper
 
 @dataclass
 class Gantry:
+    """Scenario kind ``robot: !Gantry {...}``: a planar XY-theta gantry,
+    position-controlled by the plant's PD actuators."""
+
+    kind: ClassVar[str] = "gantry"
+    natural_frequency: float = 150.0  # rad/s of each joint's PD loop
+    damping_ratio: float = 1.0
+    carriage_mass: float = 2.0  # kg, each carriage
+    min_translational_stiffness: float = 2e4  # N/m, floor of the x, y position gains
+    min_rotational_stiffness: float = 500.0  # N m / rad, floor of the theta position gain
+
+    def problems(self) -> list[str]:
+        values = (self.natural_frequency, self.damping_ratio, self.carriage_mass,
+                  self.min_translational_stiffness, self.min_rotational_stiffness)
+        if not all(np.isfinite(v) and v > 0 for v in values):
+            return ["gantry natural_frequency, damping_ratio, carriage_mass and stiffness "
+                    "floors must be finite and > 0"]
+        return []
+
+    def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
+               payload_inertia_zz: float, marker_height: float) -> "GantryRobot":
+        return GantryRobot.add_to(plant, self, height, payload_mass, payload_inertia_zz,
+                                  marker_height)
+
+
+@dataclass
+class GantryRobot:
+    """The gantry in a plant: its joints and gripper body."""
+
     model_instance: ModelInstanceIndex
     gripper_body: RigidBody
     joints: tuple[Joint, Joint, Joint]
@@ -48,9 +76,9 @@ class Gantry:
         return self.gripper_body.body_frame()
 
     @staticmethod
-    def add_to(plant: MultibodyPlant, config: GantryConfig, height: float,
+    def add_to(plant: MultibodyPlant, config: Gantry, height: float,
                payload_mass: float, payload_inertia_zz: float,
-               marker_height: float = 0.01) -> "Gantry":
+               marker_height: float) -> "GantryRobot":
         """Add the gantry; its gripper frame moves in the plane z = ``height``.
 
         ``payload_mass`` and ``payload_inertia_zz`` (about the gripper axis) are the
@@ -71,7 +99,7 @@ class Gantry:
         if plant.geometry_source_is_registered():
             plant.RegisterVisualGeometry(gripper, RigidTransform([0.0, 0.0, marker_height]),
                                          Cylinder(MARKER_RADIUS, 0.001), "gantry_marker_visual",
-                                         np.array(MARKER_RGBA))
+                                         MARKER_RGBA)
         base = plant.AddFrame(FixedOffsetFrame("gantry_base", plant.world_frame(),
                                                RigidTransform([0.0, 0.0, height]), instance))
         joints = (
@@ -95,7 +123,7 @@ class Gantry:
             actuator = plant.AddJointActuator(f"{joint.name()}_motor", joint)
             actuator.set_controller_gains(PdControllerGains(
                 p=kp, d=2.0 * zeta * np.sqrt(kp * inertia)))
-        return Gantry(instance, gripper, joints)
+        return GantryRobot(instance, gripper, joints)
 
     def connect_pose_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:
         """Feed a planar pose command (with zero desired velocity) to the PD actuators;
@@ -108,11 +136,14 @@ class Gantry:
                         plant.get_desired_state_input_port(self.model_instance))
         return mux.get_input_port(0)
 
+    def connect_gripper_pose(self, builder: DiagramBuilder, plant: MultibodyPlant) -> OutputPort:
+        """The measured planar pose: the gantry's joint positions (theta unwrapped)."""
+        split = builder.AddNamedSystem("gantry_positions", Demultiplexer([3, 3]))
+        builder.Connect(plant.get_state_output_port(self.model_instance), split.get_input_port())
+        return split.get_output_port(0)
+
     def initialize(self, plant: MultibodyPlant, root_context, pose) -> None:
         """Put the gantry at rest at planar pose r (x, y, theta)."""
         plant_context = plant.GetMyMutableContextFromRoot(root_context)
         plant.SetPositions(plant_context, self.model_instance, np.asarray(pose, dtype=float))
         plant.SetVelocities(plant_context, self.model_instance, np.zeros(3))
-
-    def measured_pose(self, plant: MultibodyPlant, root_context) -> np.ndarray:
-        return plant.GetPositions(plant.GetMyContextFromRoot(root_context), self.model_instance)

@@ -8,7 +8,8 @@ positions (differentiated into a desired state) drive the plant's PD-controlled
 joint actuators, with gravity compensation as feed-forward.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from pydrake.geometry import Box, Cylinder
@@ -29,24 +30,88 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 from pydrake.solvers import Solve
-from pydrake.systems.framework import DiagramBuilder, InputPort
+from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
 
-from diagrams.arm_models import model_path
-from diagrams.scenario import ArmConfig
+from diagrams.arm_models import ARMS, model_path
+from systems.appearance import MARKER_RADIUS, MARKER_RGBA, TOOL_RGBA
 from systems.gravity_compensation import GravityCompensation
-from systems.marker_tracker import MARKER_RADIUS, MARKER_RGBA
-from systems.planar_pose import PlanarPoseToTransform, planar_to_transform, transform_to_planar
+from systems.planar_pose import (
+    FramePlanarPose,
+    PlanarPoseToTransform,
+    planar_to_transform,
+)
 
 TOOL_MASS = 0.5  # kg
 FINGER_CLEARANCE = 0.004  # m, between the marker disc and the finger above it
-# Saturated, so that its shaded sides are not mistaken for the dark cable.
-TOOL_COLOR = np.array([0.95, 0.75, 0.1, 1.0])
+#: |tool_reach| that puts the gripper and its marker out from under the wrist, so that a
+#: camera above sees them: the wrist's radius (0.048 m), the marker's (0.012) and a margin.
+MARKER_CLEAR_REACH = 0.07  # m
+
+
+@dataclass
+class Arm:
+    """Scenario kind ``robot: !Arm {...}``: a 7-DoF KUKA arm under planar end-effector
+    control (differential IK)."""
+
+    kind: ClassVar[str] = "lwr"
+    model: str = "lwr4"  # lwr4 (KUKA LWR IV, as in the paper) | iiwa14
+    base_position: list[float] = field(default_factory=lambda: [-0.55, 0.0, 0.0])
+    tool_length: float = 0.10  # flange to gripper point, m
+    # Horizontal offset of the gripper point from the flange axis along the flange's x
+    # (an L-shaped tool), m; the wrist is then |tool_reach| from the gripper along the
+    # gripper's x axis (negative: along -x). At least MARKER_CLEAR_REACH in magnitude puts
+    # the gripper and its marker out from under the wrist, so a camera above sees them.
+    tool_reach: float = 0.0
+    diff_ik_time_step: float = 0.005  # s
+    velocity_limit_fraction: float = 0.5  # of the arm's joint speed limits
+    joint_centering_gain: float = 0.0  # pulls the null space towards seed_configuration
+    position_gains: list[float] = field(
+        default_factory=lambda: [1e5, 1e5, 5e4, 5e4, 1e4, 5e3, 5e3])  # N m / rad
+    joint_inertia_estimates: list[float] = field(
+        default_factory=lambda: [1.5, 1.5, 0.3, 0.3, 0.05, 0.03, 0.01])  # kg m^2, for damping
+    damping_ratio: float = 1.0
+    seed_configuration: list[float] = field(
+        default_factory=lambda: [0.0, 1.02, 0.0, -1.555, 0.0, 0.566, 0.0])
+
+    @property
+    def marker_visible(self) -> bool:
+        """Whether a camera above sees the marker (an L-shaped tool)."""
+        return abs(self.tool_reach) >= MARKER_CLEAR_REACH
+
+    def problems(self) -> list[str]:
+        problems = []
+        if self.model not in ARMS:
+            problems.append(f"arm model must be one of {sorted(ARMS)}, got {self.model!r}")
+        if len(self.base_position) != 3 or not np.all(np.isfinite(self.base_position)):
+            problems.append("arm base_position needs 3 finite values (x, y, z)")
+        if not (np.isfinite(self.tool_length) and self.tool_length > 0):
+            problems.append("arm tool_length must be finite and > 0")
+        if not np.isfinite(self.tool_reach):
+            problems.append("arm tool_reach must be finite")
+        if not (self.diff_ik_time_step > 0 and 0 < self.velocity_limit_fraction <= 1
+                and self.joint_centering_gain >= 0 and self.damping_ratio > 0):
+            problems.append("arm diff_ik_time_step and damping_ratio must be > 0, "
+                            "velocity_limit_fraction in (0, 1], joint_centering_gain >= 0")
+        vectors = (self.position_gains, self.seed_configuration, self.joint_inertia_estimates)
+        if any(len(v) != 7 or not np.all(np.isfinite(v)) for v in vectors):
+            problems.append("arm gains, inertia estimates and seed configuration need 7 "
+                            "finite values")
+        elif not (np.all(np.asarray(self.position_gains) > 0)
+                  and np.all(np.asarray(self.joint_inertia_estimates) > 0)):
+            problems.append("arm position gains and inertia estimates must be > 0")
+        return problems
+
+    def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
+               payload_inertia_zz: float, marker_height: float) -> "LwrArm":
+        """The arm in ``plant``; its PD gains do not depend on the payload."""
+        del payload_mass, payload_inertia_zz
+        return LwrArm.add_to(plant, self, height, marker_height)
 # X_FG: gripper frame G (z up when the tool points down) from the flange frame F.
 _R_FG = RotationMatrix.MakeYRotation(np.pi)
 
 
-def _add_arm_model(plant: MultibodyPlant, config: ArmConfig, name: str,
+def _add_arm_model(plant: MultibodyPlant, config: Arm, name: str,
                    marker_height: float = 0.01) -> tuple[ModelInstanceIndex, RigidBody, Frame]:
     """Parse the arm, weld its base, weld a tool to the flange; returns (instance,
     tool body, gripper frame G at the tool centre point).
@@ -74,9 +139,9 @@ def _add_arm_model(plant: MultibodyPlant, config: ArmConfig, name: str,
         return instance, tool, gripper
     if reach == 0:
         plant.RegisterVisualGeometry(tool, RigidTransform([0, 0, 0.5 * L]), Box(0.05, 0.05, L),
-                                     f"{name}_tool_visual", TOOL_COLOR)
+                                     f"{name}_tool_visual", TOOL_RGBA)
         plant.RegisterVisualGeometry(tool, RigidTransform([0, 0, 0.01]), Box(0.07, 0.07, 0.02),
-                                     f"{name}_marker_visual", np.array(MARKER_RGBA))
+                                     f"{name}_marker_visual", MARKER_RGBA)
         return instance, tool, gripper
     # Tool z points down from the flange; G is at z = L. Finger: 10 x 10 mm, its
     # underside FINGER_CLEARANCE above the marker, from the post to past the disc.
@@ -84,13 +149,13 @@ def _add_arm_model(plant: MultibodyPlant, config: ArmConfig, name: str,
     finger_end = reach + np.copysign(MARKER_RADIUS + 0.005, reach)
     plant.RegisterVisualGeometry(
         tool, RigidTransform([0, 0, 0.5 * (finger_low - 0.01)]),
-        Box(0.05, 0.05, finger_low - 0.01), f"{name}_tool_visual", TOOL_COLOR)
+        Box(0.05, 0.05, finger_low - 0.01), f"{name}_tool_visual", TOOL_RGBA)
     plant.RegisterVisualGeometry(
         tool, RigidTransform([0.5 * finger_end, 0, finger_low - 0.005]),
-        Box(abs(finger_end), 0.01, 0.01), f"{name}_tool_finger_visual", TOOL_COLOR)
+        Box(abs(finger_end), 0.01, 0.01), f"{name}_tool_finger_visual", TOOL_RGBA)
     plant.RegisterVisualGeometry(
         tool, RigidTransform([reach, 0, L - marker_height]), Cylinder(MARKER_RADIUS, 0.001),
-        f"{name}_marker_visual", np.array(MARKER_RGBA))
+        f"{name}_marker_visual", MARKER_RGBA)
     return instance, tool, gripper
 
 
@@ -98,7 +163,7 @@ def _add_arm_model(plant: MultibodyPlant, config: ArmConfig, name: str,
 class LwrArm:
     """A 7-DoF arm in the plant, plus its controller model and control systems."""
 
-    config: ArmConfig
+    config: Arm
     model_instance: ModelInstanceIndex
     tool: RigidBody
     gripper_frame: Frame
@@ -109,8 +174,8 @@ class LwrArm:
     controller_gripper: Frame | None = None
 
     @staticmethod
-    def add_to(plant: MultibodyPlant, config: ArmConfig, height: float,
-               marker_height: float = 0.01) -> "LwrArm":
+    def add_to(plant: MultibodyPlant, config: Arm, height: float,
+               marker_height: float) -> "LwrArm":
         """Add the arm to ``plant`` (before Finalize) with PD gains on its actuators;
         ``marker_height``: of the marker disc above the gripper point (L-shaped tool)."""
         instance, tool, gripper = _add_arm_model(plant, config, "arm", marker_height)
@@ -169,6 +234,14 @@ class LwrArm:
         self.controller_gripper = gripper
         return to_transform.get_input_port()
 
+    def connect_gripper_pose(self, builder: DiagramBuilder, plant: MultibodyPlant) -> OutputPort:
+        """The measured planar pose of the gripper frame (yaw in (-pi, pi])."""
+        gripper = self.gripper_frame
+        pose = builder.AddNamedSystem("arm_gripper_pose", FramePlanarPose(
+            int(gripper.body().index()), gripper.GetFixedPoseInBodyFrame()))
+        builder.Connect(plant.get_body_poses_output_port(), pose.get_body_poses_input_port())
+        return pose.get_pose_output_port()
+
     def solve_configuration(self, pose) -> np.ndarray:
         """Joint positions putting the gripper at planar pose r (global IK near the seed)."""
         controller = self.controller_plant
@@ -197,7 +270,3 @@ class LwrArm:
         self.diff_ik.SetPositions(self.diff_ik.GetMyMutableContextFromRoot(root_context), q0)
         self.interpolator.set_initial_position(
             self.interpolator.GetMyMutableContextFromRoot(root_context), q0)
-
-    def measured_pose(self, plant: MultibodyPlant, root_context) -> np.ndarray:
-        plant_context = plant.GetMyContextFromRoot(root_context)
-        return transform_to_planar(self.gripper_frame.CalcPoseInWorld(plant_context))

@@ -2,22 +2,41 @@
 
 A scenario fixes everything a run depends on except the seed and the target
 offset, which the script takes from the command line: a run is a pure function
-of (scenario, seed, target offset, method).
+of (scenario, seed, target offset).
+
+Robot, object, sensor and driver are tagged unions (Drake YAML's ``!Tag``), each
+kind a dataclass in its own module that adds itself to the station::
+
+    robot: !Gantry {}                     # or !Arm {model: lwr4, base_position: [...]}
+    object: !Box {length: 0.3}            # or !LPlate {...}, !Cable {...}
+    sensor: !Rendered {tracking: marker}  # or !Projected {}
+    driver: !Simulated {}                 # or !Lcm {...} (a real arm)
+
+A file may name a ``base`` scenario (a built-in name, or a path relative to the
+file): it is loaded first and the file overlays it (``yaml_load_typed(...,
+defaults=base)``), so shared blocks are written once.
 """
 
-
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
 
-from diagrams.cable_geometry import arc_end_pose
-from diagrams.servo import MOMENTS_NEED_A_CLOSED_CONTOUR, ServoConfig
+from diagrams.cable import Cable
+from diagrams.drivers import Lcm, Simulated
+from diagrams.gantry import Gantry
+from diagrams.lwr import Arm
+from diagrams.objects import Box, LPlate
+from diagrams.sensors import Projected, Rendered
 from systems.camera_model import PinholeCamera, look_at
+from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
+ESTIMATOR_POSES = ("commanded", "measured")
+ROBOTS = {"gantry": Gantry, "lwr": Arm}
+SENSORS = {"projected": Projected, "rendered": Rendered}
 
 
 @dataclass
@@ -35,105 +54,13 @@ class CameraConfig:
         return PinholeCamera.from_fov(self.width, self.height, self.horizontal_fov_deg,
                                       look_at(self.position, self.target, self.up))
 
-
-@dataclass
-class RigidObjectConfig:
-    """A flat rigid plate lying in the table plane, held at ``grasp_point``.
-
-    ``box``: a length x width rectangle. ``l_shape``: the same bounding box with a
-    rectangular notch, leaving two legs ``leg_width`` wide (non-symmetric outline).
-    """
-
-    shape: str = "box"
-    length: float = 0.30  # along the object's x axis, m
-    width: float = 0.10  # along its y axis, m
-    leg_width: float = 0.05  # l_shape only, m
-    thickness: float = 0.005  # m (thin: a tilted camera sees little of the sides)
-    mass: float = 0.5  # kg
-    grasp_point: list[float] = field(default_factory=lambda: [-0.12, 0.0])  # object frame, m
-    handle_width: float = 0.02  # m, when the grasp point is off the plate
-
-    def handle(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The handle from the grasp point to the plate, as (centre xy, size xy), or
-        None when the grasp point lies on the plate. A handle leaves one end of the
-        plate along x: the grasp point must lie beyond that end, within the width."""
-        grasp = np.asarray(self.grasp_point, dtype=float)
-        hx, hy, half = 0.5 * self.length, 0.5 * self.width, 0.5 * self.handle_width
-        if abs(grasp[0]) <= hx and abs(grasp[1]) <= hy:
-            return None
-        # The end's extent in y: the whole width, but an L's +x end is only its leg.
-        top = -hy + self.leg_width if self.shape == "l_shape" and grasp[0] > 0 else hy
-        if not (abs(grasp[0]) > hx and -hy + half <= grasp[1] <= top - half):
-            raise ValueError(
-                f"grasp point {grasp.tolist()} is off the plate but not beyond one of its "
-                f"ends: a handle leaves the plate along x (|x| > {hx:.3f} m, y within that "
-                f"end, {self.handle_width} m wide)")
-        end = np.copysign(hx, grasp[0])
-        return (np.array([0.5 * (grasp[0] + end), grasp[1]]),
-                np.array([abs(grasp[0] - end), self.handle_width]))
-
-
-@dataclass
-class CableConfig:
-    """A cable discretized into N rigid segments joined by revolute joints about the
-    table normal, with bending stiffness EI; left tip clamped to the table, right tip
-    held by the gripper (a SAP weld constraint).
-
-    The initial shape is a circular arc of curvature ``initial_curvature`` leaving the
-    left tip at ``left_tip`` (x, y, heading); it is an exact equilibrium (pure end
-    moment), and fixes the initial gripper pose. Quasi-static settling: each joint's
-    spring-damper relaxes with time constant ``relaxation_time`` (stiffness-proportional
-    damping) and the linear density is scaled down so inertia does not ring for
-    longer than a servo period (statics do not depend on it).
-    """
-
-    length: float = 0.5  # m
-    radius: float = 0.006  # m
-    num_segments: int = 20  # N
-    bending_stiffness: float = 0.05  # EI, N m^2
-    linear_density: float = 5e-3  # kg/m
-    tip_mass: float = 0.05  # kg, the connector at the held tip (stiffens SAP's weld)
-    relaxation_time: float = 0.007  # s
-    left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
-    initial_curvature: float = 2.0  # 1/m
-    # The gripper's x axis relative to the cable's tangent at the held tip (pi: the
-    # gripper faces back along the cable, e.g. when the cable lies beyond the gripper).
-    grasp_yaw: float = 0.0
-
-
-@dataclass
-class GantryConfig:
-    """Planar XY-theta gantry, position-controlled by the plant's PD actuators."""
-
-    natural_frequency: float = 150.0  # rad/s of each joint's PD loop
-    damping_ratio: float = 1.0
-    carriage_mass: float = 2.0  # kg, each carriage
-    min_translational_stiffness: float = 2e4  # N/m, floor of the x, y position gains
-    min_rotational_stiffness: float = 500.0  # N m / rad, floor of the theta position gain
-
-
-@dataclass
-class ArmConfig:
-    """7-DoF KUKA arm under planar end-effector control (differential IK)."""
-
-    model: str = "lwr4"  # lwr4 (KUKA LWR IV, as in the paper) | iiwa14
-    base_position: list[float] = field(default_factory=lambda: [-0.55, 0.0, 0.0])
-    tool_length: float = 0.10  # flange to gripper point, m
-    # Horizontal offset of the gripper point from the flange axis along the flange's x
-    # (an L-shaped tool), m; the wrist is then |tool_reach| from the gripper along the
-    # gripper's x axis (negative: along -x). At least MARKER_CLEAR_REACH in magnitude puts
-    # the gripper and its marker out from under the wrist, so a camera above sees them.
-    tool_reach: float = 0.0
-    diff_ik_time_step: float = 0.005  # s
-    velocity_limit_fraction: float = 0.5  # of the arm's joint speed limits
-    joint_centering_gain: float = 0.0  # pulls the null space towards seed_configuration
-    position_gains: list[float] = field(
-        default_factory=lambda: [1e5, 1e5, 5e4, 5e4, 1e4, 5e3, 5e3])  # N m / rad
-    joint_inertia_estimates: list[float] = field(
-        default_factory=lambda: [1.5, 1.5, 0.3, 0.3, 0.05, 0.03, 0.01])  # kg m^2, for damping
-    damping_ratio: float = 1.0
-    seed_configuration: list[float] = field(
-        default_factory=lambda: [0.0, 1.02, 0.0, -1.555, 0.0, 0.566, 0.0])
+    def problems(self) -> list[str]:
+        vectors = (self.position, self.target, self.up)
+        if any(len(v) != 3 or not np.all(np.isfinite(v)) for v in vectors):
+            return ["camera position, target and up need 3 finite values each"]
+        if not (self.width > 0 and self.height > 0 and 0 < self.horizontal_fov_deg < 180):
+            return ["camera width and height must be > 0, horizontal_fov_deg in (0, 180)"]
+        return []
 
 
 @dataclass
@@ -145,111 +72,87 @@ class WorkspaceConfig:
     lower: list[float] = field(default_factory=lambda: [-0.3, -0.3, -1.5])  # x, y, theta
     upper: list[float] = field(default_factory=lambda: [0.15, 0.3, 2.0])
 
+    def problems(self) -> list[str]:
+        lower, upper = np.asarray(self.lower, float), np.asarray(self.upper, float)
+        if lower.shape != (3,) or upper.shape != (3,) or np.any(np.isnan(lower)) or \
+                np.any(np.isnan(upper)) or np.any(lower >= upper):
+            return ["workspace lower/upper need 3 values each (x, y, theta), lower < upper"]
+        return []
+
+    def contains(self, pose) -> bool:
+        pose = np.asarray(pose, dtype=float)
+        return bool(np.all(pose >= self.lower) and np.all(pose <= self.upper))
+
+
+def _default_plant_config() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="sap")
+
 
 @dataclass
 class Scenario:
     name: str = "box"
-    robot: str = "gantry"  # gantry | lwr
-    sensor: str = "projected"  # projected (exact) | rendered (RgbdSensor + ContourExtractor)
-    # Rendered sensor: where the end-effector's pixel comes from. "ideal": the projection
-    # of the grasp point (a perfect tracker); "marker": the green marker found in the
-    # image (MarkerTracker; gantry only: the LWR's wrist hides its marker from above).
-    end_effector_tracking: str = "ideal"
+    base: str = ""  # the scenario this one overlays ("" = none)
+    # pca-inverse | pca-direct | pca-broyden | fourier | moments (the CLI may override)
+    method: str = "pca-inverse"
+    robot: Gantry | Arm = field(default_factory=Gantry)
+    object: Box | LPlate | Cable = field(default_factory=Box)
+    sensor: Projected | Rendered = field(default_factory=Projected)
+    driver: Simulated | Lcm = field(default_factory=Simulated)
     # The poses the interaction-matrix estimator pairs with the contours: "commanded"
     # (the paper: r_{i+1} = r_i + dr_i) or "measured" (the gripper's actual pose).
     estimator_pose: str = "commanded"
     contour_noise_px: float = 0.0  # std of white Gaussian noise on each contour coordinate
-    object_kind: str = "rigid"  # rigid | cable
-    object: RigidObjectConfig = field(default_factory=RigidObjectConfig)
-    cable: CableConfig = field(default_factory=CableConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     servo: ServoConfig = field(default_factory=ServoConfig)
-    gantry: GantryConfig = field(default_factory=GantryConfig)
-    arm: ArmConfig = field(default_factory=ArmConfig)
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
+    plant: MultibodyPlantConfig = field(default_factory=_default_plant_config)
     initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rigid only
-    time_step: float = 1e-3  # plant, s
     settle_time: float = 1.0  # s, to reach the target pose when recording the target contour
     max_iterations: int = 3000  # servo iterations before giving up
     post_termination_iterations: int = 20  # iterations recorded after termination
-    # Stop and report "stalled" when the best ASE has not improved by stall_tolerance
-    # (relative) for stall_iterations servo iterations (0 disables).
-    stall_iterations: int = 300
-    stall_tolerance: float = 0.01
 
-    def validate(self) -> None:
-        self.servo.validate()
-        problems = []
-        if self.robot not in ROBOTS:
-            problems.append(f"robot must be one of {ROBOTS}, got {self.robot!r}")
-        if not self.contour_noise_px >= 0:
-            problems.append("contour_noise_px must be >= 0")
-        if self.sensor not in SENSORS:
-            problems.append(f"sensor must be one of {SENSORS}, got {self.sensor!r}")
+    def problems(self) -> list[str]:
+        problems = [*self.servo.problems(), *self.robot.problems(), *self.object.problems(),
+                    *self.sensor.problems(), *self.driver.problems(self.robot),
+                    *self.camera.problems(), *self.workspace.problems()]
+        if self.method not in SERVO_METHODS:
+            problems.append(f"method must be one of {sorted(SERVO_METHODS)}, got "
+                            f"{self.method!r}")
+        elif SERVO_METHODS[self.method].feature == "moments" and \
+                not self.object.closed_contour:
+            problems.append(MOMENTS_NEED_A_CLOSED_CONTOUR)
+        if not (np.isfinite(self.contour_noise_px) and self.contour_noise_px >= 0):
+            problems.append("contour_noise_px must be finite and >= 0")
         if self.estimator_pose not in ESTIMATOR_POSES:
             problems.append(f"estimator_pose must be one of {ESTIMATOR_POSES}, got "
                             f"{self.estimator_pose!r}")
-        elif self.estimator_pose == "measured" and not (
+        elif self.estimator_pose == "measured" and not self.workspace.problems() and not (
                 -np.pi < self.workspace.lower[2] and self.workspace.upper[2] < np.pi):
             problems.append("estimator_pose 'measured' reads the gripper's yaw in (-pi, pi]: "
                             "keep the workspace's theta range inside it")
-        if self.end_effector_tracking not in TRACKINGS:
-            problems.append(f"end_effector_tracking must be one of {TRACKINGS}, got "
-                            f"{self.end_effector_tracking!r}")
-        elif self.end_effector_tracking == "marker" and (
-                self.sensor != "rendered" or (
-                    self.robot == "lwr" and abs(self.arm.tool_reach) < MARKER_CLEAR_REACH)):
+        if getattr(self.sensor, "tracking", "ideal") == "marker" and \
+                not getattr(self.robot, "marker_visible", True):
             problems.append(
-                "end_effector_tracking 'marker' needs the rendered sensor and, with the arm, "
-                f"an L-shaped tool (|arm.tool_reach| >= {MARKER_CLEAR_REACH} m): from above, the "
-                "LWR's wrist hides the marker on a straight tool")
-        if self.object_kind not in OBJECT_KINDS:
-            problems.append(f"object_kind must be one of {OBJECT_KINDS}, got "
-                            f"{self.object_kind!r}")
-        if self.object_kind == "cable" and self.servo.feature == "moments":
-            problems.append(MOMENTS_NEED_A_CLOSED_CONTOUR)
-        if self.object.shape not in RIGID_SHAPES:
-            problems.append(f"object shape must be one of {RIGID_SHAPES}, got "
-                            f"{self.object.shape!r}")
-        o = self.object
-        if not (o.length > 0 and o.width > 0 and o.thickness > 0 and o.mass > 0):
-            problems.append("object dimensions and mass must be > 0")
-        if o.shape == "l_shape" and not 0 < o.leg_width < min(o.length, o.width):
-            problems.append("l_shape leg_width must be > 0 and smaller than length and width")
-        c = self.cable
-        if self.arm.tool_length <= 0:
-            problems.append("arm tool_length must be > 0")
-        if not (c.length > 0 and c.radius > 0 and c.bending_stiffness > 0
-                and c.linear_density > 0 and c.relaxation_time > 0 and c.tip_mass >= 0):
-            problems.append("cable length, radius, stiffness, density, relaxation time must be > 0")
-        if c.num_segments < 2:
-            problems.append(f"cable needs at least 2 segments, got {c.num_segments}")
-        if len(c.left_tip) != 3:
-            problems.append("cable left_tip needs 3 values (x, y, heading)")
-        if len(o.grasp_point) != 2 or len(self.initial_pose) != 3:
-            problems.append("grasp_point needs 2 values, initial_pose 3 (x, y, theta)")
-        elif self.object_kind == "rigid":
-            try:
-                o.handle()
-            except ValueError as error:
-                problems.append(str(error))
-        if len(self.workspace.lower) != 3 or len(self.workspace.upper) != 3 or np.any(
-                np.asarray(self.workspace.lower) >= np.asarray(self.workspace.upper)):
-            problems.append("workspace lower/upper need 3 values each, lower < upper")
-        if len(self.arm.position_gains) != 7 or len(self.arm.seed_configuration) != 7 or \
-                len(self.arm.joint_inertia_estimates) != 7:
-            problems.append("arm gains, inertia estimates and seed configuration need 7 values")
-        if not 0 < self.time_step <= self.servo.period:
-            problems.append("time_step must be > 0 and no longer than the servo period")
+                "marker tracking on the arm needs an L-shaped tool (|robot.tool_reach| >= "
+                "0.07 m): from above, the LWR's wrist hides the marker on a straight tool")
+        if len(self.initial_pose) != 3 or not np.all(np.isfinite(self.initial_pose)):
+            problems.append("initial_pose needs 3 finite values (x, y, theta)")
+        step = self.plant.time_step
+        if not (np.isfinite(step) and 0 < step <= self.servo.period):
+            problems.append("plant time_step must be > 0 and no longer than the servo period")
         if self.max_iterations <= self.servo.window_size:
             problems.append("max_iterations must exceed the M initialisation iterations")
-        if self.stall_iterations < 0 or not 0 < self.stall_tolerance < 1:
-            problems.append("stall_iterations must be >= 0 and stall_tolerance in (0, 1)")
-        if self.settle_time <= 0 or self.post_termination_iterations < 0:
-            problems.append("settle_time must be > 0 and post_termination_iterations >= 0")
+        if not (np.isfinite(self.settle_time) and self.settle_time > 0) or \
+                self.post_termination_iterations < 0:
+            problems.append("settle_time must be finite and > 0, "
+                            "post_termination_iterations >= 0")
+        return problems
+
+    def validate(self) -> None:
+        problems = self.problems()
         if problems:
             raise ValueError(f"invalid scenario {self.name!r}: " + "; ".join(problems))
-        if not self.workspace_contains(self.initial_pose_array()):
+        if not self.workspace.contains(self.initial_pose_array()):
             raise ValueError(f"invalid scenario {self.name!r}: the initial pose "
                              f"{np.round(self.initial_pose_array(), 4).tolist()} is outside the "
                              "workspace box")
@@ -257,56 +160,123 @@ class Scenario:
     @property
     def object_length(self) -> float:
         """Characteristic length that scales the initial random motions."""
-        return float(self.cable.length if self.object_kind == "cable" else self.object.length)
+        return self.object.characteristic_length
 
     def initial_pose_array(self) -> np.ndarray:
         """Initial planar gripper pose r_0: given for rigid objects, the end of the initial
         arc for a cable."""
-        if self.object_kind == "cable":
-            x, y, heading = arc_end_pose(self.cable.left_tip, self.cable.initial_curvature,
-                                         self.cable.length, self.cable.num_segments)
-            yaw = (heading + self.cable.grasp_yaw + np.pi) % (2 * np.pi) - np.pi
-            return np.array([x, y, yaw])
-        return np.asarray(self.initial_pose, dtype=float)
+        return self.object.initial_gripper_pose(self.initial_pose)
 
     def workspace_contains(self, pose) -> bool:
-        pose = np.asarray(pose, dtype=float)
-        return bool(np.all(pose >= self.workspace.lower) and np.all(pose <= self.workspace.upper))
+        return self.workspace.contains(pose)
 
-
-ROBOTS = ("gantry", "lwr")
-SENSORS = ("projected", "rendered")
-TRACKINGS = ("ideal", "marker")
-ESTIMATOR_POSES = ("commanded", "measured")
-MARKER_CLEAR_REACH = 0.07  # m: the wrist's radius (0.048 m), the marker's (0.012) and a margin
-OBJECT_KINDS = ("rigid", "cable")
-RIGID_SHAPES = ("box", "l_shape")
+    def motion_amplitudes(self) -> np.ndarray:
+        """The servo's initial motion amplitudes for this object (m, m, rad)."""
+        return self.servo.motion_amplitudes(self.object_length)
 
 
 def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
 
 
-def load_scenario(name_or_path: str, robot: str | None = None,
-                  sensor: str | None = None) -> Scenario:
-    """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path;
-    ``robot`` ("gantry" or "lwr") and ``sensor`` ("projected" or "rendered") override
-    the scenario's."""
+#: Keys of the scenario files before the tagged unions, and what replaced them.
+_LEGACY_KEYS = {
+    "object_kind": "object: !Box | !LPlate | !Cable {...}",
+    "cable": "object: !Cable {...}", "gantry": "robot: !Gantry {...}",
+    "arm": "robot: !Arm {...}", "time_step": "plant: {time_step: ...}",
+    "end_effector_tracking": "sensor: !Rendered {tracking: ...}",
+    "stall_iterations": "servo: {stall_iterations: ...}",
+    "stall_tolerance": "servo: {stall_tolerance: ...}",
+}
+_LEGACY_SERVO_KEYS = ("feature", "estimator", "estimate", "normalized_control")
+
+
+def _legacy_form(raw: dict) -> str | None:
+    """What replaced the first old-form key of a raw scenario mapping, or None."""
+    for key, new in _LEGACY_KEYS.items():
+        if key in raw:
+            return f"'{key}' is now {new}"
+    for key, new in (("robot", "!Gantry {} | !Arm {...}"),
+                     ("sensor", "!Projected {} | !Rendered {tracking: ...}")):
+        if isinstance(raw.get(key), str):
+            return f"'{key}: {raw[key]}' is now {key}: {new}"
+    if isinstance(raw.get("object"), dict) and "shape" in raw["object"]:
+        return "'object: {shape: ...}' is now object: !Box {...} | !LPlate {...}"
+    servo = raw.get("servo")
+    if isinstance(servo, dict):
+        for key in _LEGACY_SERVO_KEYS:
+            if key in servo:
+                methods = " | ".join(SERVO_METHODS)
+                return f"'servo.{key}' is set by the method now (method: {methods})"
+    return None
+
+
+def _resolve(name_or_path: str, relative_to: Path | None = None) -> Path:
     path = Path(name_or_path)
-    if not path.suffix:
-        path = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if path.suffix not in (".yaml", ".yml"):
+        builtin = SCENARIO_DIR / f"{name_or_path}.yaml"
+        if builtin.is_file() or not path.is_file():
+            path = builtin
+    elif relative_to is not None and not path.is_absolute():
+        path = relative_to / path
     if not path.is_file():
         raise FileNotFoundError(
             f"no scenario {name_or_path!r}: built-in scenarios are {builtin_scenarios()}, "
             "or give the path of a YAML file")
-    scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    return path
+
+
+def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> Scenario:
+    if path.resolve() in chain:
+        raise ValueError(f"scenario {path} is its own base (a cycle of 'base:' entries)")
+    try:
+        raw = yaml_load(filename=str(path))
+    except Exception as error:  # yaml syntax: PyYAML's errors span several lines
+        raise ValueError(f"scenario {path} is not valid YAML: "
+                         f"{' '.join(str(error).split())}") from None
+    if not isinstance(raw, dict):
+        raise ValueError(f"scenario {path} must be a YAML mapping (name: ..., robot: ...)")
+    legacy = _legacy_form(raw)
+    if legacy is not None:
+        raise ValueError(f"scenario {path} uses the old form: {legacy} (see "
+                         f"{SCENARIO_DIR / 'box.yaml'})")
+    base = raw.get("base") or ""
+    defaults = Scenario() if not base else _load_file(_resolve(str(base), path.parent),
+                                                       (*chain, path.resolve()))
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path), defaults=defaults)
+    except (RuntimeError, TypeError, ValueError) as error:
+        raise ValueError(f"scenario {path}: {' '.join(str(error).split())}") from None
+    scenario.base = str(base)
+    if "name" not in raw:
+        scenario.name = path.stem
+    return scenario
+
+
+def load_scenario(name_or_path: str, robot: str | None = None,
+                  sensor: str | None = None, method: str | None = None) -> Scenario:
+    """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path,
+    validated. ``robot`` ("gantry" or "lwr"), ``sensor`` ("projected" or "rendered")
+    and ``method`` override the scenario's; a robot or sensor of another kind than the
+    scenario's starts from that kind's defaults."""
+    scenario = _load_file(_resolve(name_or_path))
     if robot is not None:
-        scenario.robot = robot
+        scenario.robot = with_kind(scenario.robot, ROBOTS, robot, "robot")
     if sensor is not None:
-        scenario.sensor = sensor
+        scenario.sensor = with_kind(scenario.sensor, SENSORS, sensor, "sensor")
+    if method is not None:
+        scenario.method = method
     scenario.validate()
     return scenario
 
 
+def with_kind(current, kinds: dict, name: str, what: str):
+    """``current`` if it is of kind ``name``, else that kind's defaults."""
+    if name not in kinds:
+        raise ValueError(f"{what} must be one of {sorted(kinds)}, got {name!r}")
+    return current if current.kind == name else kinds[name]()
+
+
 def scenario_as_dict(scenario: Scenario) -> dict:
-    return dataclasses.asdict(scenario)
+    """The scenario as plain data (JSON-able); a tagged kind carries its tag as ``_tag``."""
+    return yaml_load(data=yaml_dump_typed(scenario))

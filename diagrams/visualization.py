@@ -25,6 +25,7 @@ from systems.camera_model import PinholeCamera
 TARGET_RGBA = Rgba(0.9, 0.1, 0.1, 1.0)
 CURRENT_RGBA = Rgba(0.1, 0.3, 1.0, 1.0)
 _LIFT = 0.004  # m above the object's top, so contours are not hidden by it
+CONTOURS_PATH = "contours"
 
 
 def back_project(camera: PinholeCamera, contour: np.ndarray, height: float) -> np.ndarray:
@@ -40,7 +41,7 @@ def back_project(camera: PinholeCamera, contour: np.ndarray, height: float) -> n
 
 
 class ContourVisualizer(LeafSystem):
-    """Publishes the current contour (and once, the target) to Meshcat.
+    """Publishes the current contour to Meshcat (as K spheres, animated in recordings).
 
     .. pydrake_system::
 
@@ -50,7 +51,7 @@ class ContourVisualizer(LeafSystem):
     """
 
     def __init__(self, meshcat: Meshcat, camera: PinholeCamera, num_samples: int,
-                 height: float, period: float, target_contour=None, prefix: str = "contours"):
+                 height: float, period: float, prefix: str = CONTOURS_PATH):
         super().__init__()
         self._meshcat, self._camera, self._height = meshcat, camera, height + _LIFT
         self._prefix = prefix
@@ -60,9 +61,6 @@ class ContourVisualizer(LeafSystem):
         radius = 0.0035
         for j in range(num_samples):
             meshcat.SetObject(f"{prefix}/current/{j}", Sphere(radius), CURRENT_RGBA)
-        if target_contour is not None:
-            points = back_project(camera, target_contour, self._height)
-            meshcat.SetLine(f"{prefix}/target", points.T, 3.0, TARGET_RGBA)
 
     def _publish(self, context):
         contour = self._contour_port.Eval(context)
@@ -89,12 +87,18 @@ def add_camera_frame(meshcat: Meshcat, camera: PinholeCamera, path: str = "camer
     meshcat.SetTransform(path, camera.X_WC)
 
 
+def show_target_contour(meshcat: Meshcat, camera: PinholeCamera, target_contour,
+                        contour_height: float) -> None:
+    """The target contour as a red line on the object's plane."""
+    points = back_project(camera, target_contour, contour_height + _LIFT)
+    meshcat.SetLine(f"{CONTOURS_PATH}/target", points.T, 3.0, TARGET_RGBA)
+
+
 def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat,
                       camera: PinholeCamera, contour_port: OutputPort, period: float,
-                      contour_height: float, target_contour=None) -> None:
-    """Meshcat visualiser for the plant plus camera frame and contours: the target and
-    ``contour_port`` (what the servo sees), drawn at ``contour_height``, the height of
-    the observed outline."""
+                      contour_height: float) -> None:
+    """Meshcat visualiser for the plant plus camera frame and ``contour_port`` (what the
+    servo sees), drawn at ``contour_height``, the height of the observed outline."""
     MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                    MeshcatVisualizerParams(publish_period=period))
     add_camera_frame(meshcat, camera)
@@ -103,5 +107,5 @@ def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat:
     meshcat.SetCameraPose(look + [0.25, -0.75, 0.75], look)
     meshcat.SetProperty("/Grid", "visible", False)
     viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
-        meshcat, camera, contour_port.size() // 2, contour_height, period, target_contour))
+        meshcat, camera, contour_port.size() // 2, contour_height, period))
     builder.Connect(contour_port, viz.get_input_port())

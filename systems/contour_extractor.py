@@ -19,35 +19,13 @@ i.e. the object is leaving the field of view, so its outline is not its contour)
 When the status is not OK the contour output is NaN: the servo must not use it.
 """
 
-import enum
-
 import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageRgba8U
 
-from systems._framework import object_cache_producer
+from systems.appearance import BLUE_HSV, DARK_MAX_VALUE
 from systems.contour_sampling import closed_contour_samples, resample_polyline, signed_area
-
-
-class ExtractionStatus(enum.IntEnum):
-    OK = 0
-    OBJECT_LOST = 1
-    CONTOUR_REJECTED = 2
-
-
-#: HSV range (OpenCV: H in [0, 180), S and V in [0, 256)) of the blue objects.
-BLUE_HSV = ((100, 120, 60), (130, 255, 255))
-
-
-def segment_hsv(rgb: np.ndarray, low, high) -> np.ndarray:
-    """Binary mask (uint8, 0 / 255) of the pixels whose HSV value lies in [low, high],
-    Gaussian-blurred (size 3) and re-thresholded, as the paper's pipeline does."""
-    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)
-    mask = cv2.inRange(hsv, np.array(low, np.uint8), np.array(high, np.uint8))
-    blurred = cv2.GaussianBlur(mask, (3, 3), 0)
-    return np.where(blurred >= 128, 255, 0).astype(np.uint8)
+from systems.image_stage import ExtractionStatus, ImageStage, segment_hsv
 
 
 def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | None,
@@ -126,7 +104,7 @@ def trim_to_ends(centre_line: np.ndarray, first_end: np.ndarray,
 
 
 def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
-                         roi: np.ndarray | None = None, max_value: int = 60,
+                         roi: np.ndarray | None = None, max_value: int = DARK_MAX_VALUE,
                          min_area: float = 100.0, roi_dilation: int = 15
                          ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
     """The centre line c (2K,) of a thin dark object from ``ends`` = [u0, v0, u1, v1]
@@ -174,42 +152,6 @@ def extract_closed_contour(rgb: np.ndarray, grasp_point: np.ndarray, num_samples
         lost = ExtractionStatus.OBJECT_LOST if status == ExtractionStatus.OK else status
         return np.full(2 * num_samples, np.nan), lost
     return closed_contour_samples(outline, grasp_point, num_samples), status
-
-
-class ImageStage(LeafSystem):
-    """What the image stages share (both extractors, the marker tracker): the
-    ``color_image`` input, and a vector output plus a ``status`` output, both read
-    from one (value, ExtractionStatus) pair computed once per image by
-    ``_calc_extraction`` into a cache entry."""
-
-    def __init__(self):
-        super().__init__()
-        self._image_port = self.DeclareAbstractInputPort(
-            "color_image", AbstractValue.Make(ImageRgba8U()))
-
-    def _declare_outputs(self, name: str, size: int, prerequisites: set) -> None:
-        self._cache = self.DeclareCacheEntry(
-            name, object_cache_producer(self._calc_extraction),
-            prerequisites | {self._image_port.ticket()})
-        self._value_port = self.DeclareVectorOutputPort(
-            name, size, lambda context, out: out.SetFromVector(self._cache.Eval(context)[0]),
-            {self._cache.ticket()})
-        self._status_port = self.DeclareVectorOutputPort(
-            "status", 1,
-            lambda context, out: out.SetFromVector([float(self._cache.Eval(context)[1])]),
-            {self._cache.ticket()})
-
-    def get_color_image_input_port(self):
-        return self._image_port
-
-    def get_status_output_port(self):
-        return self._status_port
-
-    def _rgb(self, context) -> np.ndarray:
-        return np.asarray(self._image_port.Eval(context).data)
-
-    def _calc_extraction(self, context, value):
-        raise NotImplementedError
 
 
 class _Extractor(ImageStage):
@@ -285,7 +227,7 @@ class OpenContourExtractor(_Extractor):
     """
 
     def __init__(self, num_samples: int = 50, period: float = 1.0 / 30.0,
-                 max_value: int = 60, min_area: float = 100.0, roi_dilation: int = 15):
+                 max_value: int = DARK_MAX_VALUE, min_area: float = 100.0, roi_dilation: int = 15):
         super().__init__(num_samples)
         self._max_value, self._min_area, self._dilation = max_value, min_area, roi_dilation
         self._ends_port = self.DeclareVectorInputPort("end_points", 4)

@@ -23,6 +23,7 @@ from pydrake.systems.framework import LeafSystem
 
 from systems.camera_model import PinholeCamera
 from systems.contour_sampling import closed_contour_samples, open_contour_samples
+from systems.image_stage import ExtractionStatus
 
 
 @dataclass(frozen=True)
@@ -103,12 +104,16 @@ class ProjectedContourSensor(LeafSystem):
         - body_poses
         output_ports:
         - contour
+        - status
         - grasp_point
         - end_points
 
     ``body_poses`` takes ``MultibodyPlant.get_body_poses_output_port()``.
     ``contour`` is the 2K vector [u_1, v_1, ..., u_K, v_K] (pixels; may lie
-    outside the image bounds if the object leaves the field of view).
+    outside the image bounds if the object leaves the field of view). ``status``
+    is an ``ExtractionStatus`` code: OK when every sample lies in the image,
+    CONTOUR_REJECTED when one does not (the contour is output all the same: this
+    sensor is the ground truth).
     ``grasp_point`` is the grasp point's pixel (closed outlines; the ideal marker
     tracker the vision pipeline uses to order its contour). ``end_points`` are the
     pixels of the outline's first and last points [u0, v0, u1, v1] (for a cable: the
@@ -123,6 +128,9 @@ class ProjectedContourSensor(LeafSystem):
             "body_poses", AbstractValue.Make([RigidTransform()]))
         self._contour_port = self.DeclareVectorOutputPort(
             "contour", 2 * model.num_samples, self._calc_contour,
+            prerequisites_of_calc={self._body_poses_port.ticket()})
+        self._status_port = self.DeclareVectorOutputPort(
+            "status", 1, self._calc_status,
             prerequisites_of_calc={self._body_poses_port.ticket()})
         self._grasp_port = self.DeclareVectorOutputPort(
             "grasp_point", 2, self._calc_grasp,
@@ -145,6 +153,9 @@ class ProjectedContourSensor(LeafSystem):
     def get_contour_output_port(self):
         return self._contour_port
 
+    def get_status_output_port(self):
+        return self._status_port
+
     def get_grasp_point_output_port(self):
         return self._grasp_port
 
@@ -154,6 +165,13 @@ class ProjectedContourSensor(LeafSystem):
     def _calc_contour(self, context, output):
         poses = self._body_poses_port.Eval(context)
         output.SetFromVector(project_contour(self._camera, self._model, poses))
+
+    def _calc_status(self, context, output):
+        uv = np.asarray(self._contour_port.Eval(context)).reshape(-1, 2)
+        inside = np.all((uv >= -0.5) & (uv <= [self._camera.width - 0.5,
+                                                  self._camera.height - 0.5]))
+        output.SetFromVector([float(ExtractionStatus.OK if inside
+                                    else ExtractionStatus.CONTOUR_REJECTED)])
 
     def _calc_grasp(self, context, output):
         if not self._model.closed:

@@ -35,7 +35,7 @@ class ContourWindow(LeafSystem):
     last sampled contour entered the window, 0 if it was skipped).
     """
 
-    def __init__(self, num_samples: int, window_size: int, period: float, offset: float):
+    def __init__(self, num_samples: int, window_size: int, period: float):
         super().__init__()
         if num_samples < 2 or window_size < 1:
             raise ValueError("a contour window needs K >= 2 samples and M >= 1")
@@ -47,7 +47,7 @@ class ContourWindow(LeafSystem):
         self._window_state = self.DeclareDiscreteState(n_coords * (window_size + 1))
         self._count_state = self.DeclareDiscreteState(1)
         self._valid_state = self.DeclareDiscreteState([0.0])
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
         self._window_tickets = {self.discrete_state_ticket(self._window_state),
                                 self.discrete_state_ticket(self._count_state)}
         self._latest_port = self.DeclareVectorOutputPort(

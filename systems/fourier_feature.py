@@ -29,6 +29,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector
 
 from systems.contour_window import ContourWindow
+from systems.servo_config import ServoConfig
 
 
 def fourier_parameters(num_samples: int, closed: bool) -> np.ndarray:
@@ -91,9 +92,11 @@ class FourierFeature(ContourWindow):
     sampled every ``period`` like ``PcaFeature``'s (NaN contours skipped).
     """
 
-    def __init__(self, num_samples: int = 50, window_size: int = 5, closed: bool = True,
-                 order: int = 1, period: float = 1.0 / 30.0, offset: float = 0.0):
-        super().__init__(num_samples, window_size, period, offset)
+    def __init__(self, config: ServoConfig, closed: bool):
+        config = config.validated_copy()
+        num_samples, window_size, order = (config.num_samples, config.window_size,
+                                           config.fourier_order)
+        super().__init__(num_samples, window_size, config.period)
         fourier_regressor(np.zeros(1), order)  # validates the order
         if 2 * order + 1 > num_samples:
             raise ValueError(f"order {order} needs at least {2 * order + 1} contour samples")

@@ -34,6 +34,7 @@ from pydrake.systems.framework import BasicVector
 from systems._framework import object_cache_producer
 from systems.camera_model import PinholeCamera
 from systems.contour_window import ContourWindow
+from systems.servo_config import ServoConfig
 
 _J = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -123,9 +124,10 @@ class ImageMomentsFeature(ContourWindow):
     before the first contour.
     """
 
-    def __init__(self, camera: PinholeCamera, plane_height: float, num_samples: int = 50,
-                 period: float = 1.0 / 30.0, offset: float = 0.0):
-        super().__init__(num_samples, 1, period, offset)
+    def __init__(self, config: ServoConfig, camera: PinholeCamera, plane_height: float):
+        config = config.validated_copy()
+        num_samples = config.num_samples
+        super().__init__(num_samples, 1, config.period)
         self._camera, self._height = camera, plane_height
         self._target_port = self.DeclareVectorInputPort("target_contour", 2 * num_samples)
         self._pose_port = self.DeclareVectorInputPort("pose", 3)

@@ -45,9 +45,11 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from systems._framework import object_cache_producer
+from systems.servo_config import ServoConfig, ServoMethod
 
 METHODS = ("receding_horizon", "broyden")
 ESTIMATES = ("direct", "inverse")
+NUM_DOF = 3  # planar motions: x, y, theta
 
 
 @dataclass(frozen=True)
@@ -120,32 +122,30 @@ class InteractionMatrixEstimator(LeafSystem):
     only). With fewer than two samples both are zero.
     """
 
-    def __init__(self, num_features: int = 3, num_dof: int = 3, window_size: int = 5,
-                 method: str = "receding_horizon", estimate: str = "inverse",
-                 tikhonov: float = 0.01, broyden_gain: float = 0.5,
-                 motion_scale=None, pseudo_inverse_rcond: float = 1e-6,
-                 num_contour_coordinates: int = 100,
-                 period: float = 1.0 / 30.0, offset: float = 0.0):
+    def __init__(self, config: ServoConfig, method: ServoMethod, num_features: int,
+                 object_length: float):
+        """``config``: M ``window_size``, lambda ``tikhonov``, beta ``broyden_gain``,
+        ``pseudo_inverse_rcond``, ``normalize_motions`` and the ``period``; ``method``:
+        receding horizon or Broyden, direct or inverse estimate; ``num_features``: k of
+        the feature stage; ``object_length`` scales the motions (the initial motion
+        amplitudes, ``ServoConfig.motion_amplitudes``) when ``normalize_motions``."""
         super().__init__()
-        if method not in METHODS:
-            raise ValueError(f"estimator method must be one of {METHODS}, got {method!r}")
-        if estimate not in ESTIMATES:
-            raise ValueError(f"estimate must be one of {ESTIMATES}, got {estimate!r}")
-        if tikhonov < 0:
-            raise ValueError(f"the Tikhonov factor lambda must be >= 0, got {tikhonov}")
-        if not 0.0 <= broyden_gain <= 1.0:
-            raise ValueError(f"the Broyden gain beta must be in [0, 1], got {broyden_gain}")
-        if window_size < 1 or num_features < 1 or num_dof < 1:
-            raise ValueError("the estimator needs M >= 1, k >= 1 and n >= 1")
-        scale = np.ones(num_dof) if motion_scale is None else np.asarray(motion_scale, float)
-        if scale.shape != (num_dof,) or not np.all(scale > 0):
-            raise ValueError(f"motion_scale must be {num_dof} positive numbers, got {scale}")
-        if not 0.0 <= pseudo_inverse_rcond < 1.0:
-            raise ValueError(f"pseudo_inverse_rcond must be in [0, 1), got {pseudo_inverse_rcond}")
-        self._scale, self._rcond = scale, pseudo_inverse_rcond
+        config = config.validated_copy()
+        if method.estimator not in METHODS:
+            raise ValueError(f"estimator method must be one of {METHODS}, got "
+                             f"{method.estimator!r}")
+        if method.estimate not in ESTIMATES:
+            raise ValueError(f"estimate must be one of {ESTIMATES}, got {method.estimate!r}")
+        if num_features < 1:
+            raise ValueError(f"the estimator needs k >= 1 features, got {num_features}")
+        num_dof, window_size = NUM_DOF, config.window_size
+        scale = config.motion_amplitudes(object_length) if config.normalize_motions \
+            else np.ones(num_dof)
+        self._scale, self._rcond = scale, config.pseudo_inverse_rcond
         self._k, self._n, self._M = num_features, num_dof, window_size
-        self._method, self._estimate = method, estimate
-        self._tikhonov, self._gain = tikhonov, broyden_gain
+        self._method, self._estimate = method.estimator, method.estimate
+        self._tikhonov, self._gain = config.tikhonov, config.broyden_gain
+        num_contour_coordinates, period = 2 * config.num_samples, config.period
         n_cols = window_size + 1
 
         self._projected_window_port = self.DeclareVectorInputPort(
@@ -159,7 +159,7 @@ class InteractionMatrixEstimator(LeafSystem):
         # whether it has been initialised.
         self._broyden_state = self.DeclareDiscreteState(num_features * num_dof)
         self._broyden_ready_state = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
 
         tickets = {self.discrete_state_ticket(s) for s in (
             self._poses_state, self._count_state, self._broyden_state,

@@ -15,12 +15,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from systems.contour_extractor import ExtractionStatus, ImageStage, segment_hsv
-
-#: The markers' colour (RGBA for the renderer) and the HSV range that finds it.
-MARKER_RGBA = (0.1, 0.8, 0.1, 1.0)
-MARKER_RADIUS = 0.012  # m, of the flat disc over the grasp point
-GREEN_HSV = ((45, 120, 60), (75, 255, 255))
+from systems.appearance import GREEN_HSV
+from systems.image_stage import ExtractionStatus, ImageStage, segment_hsv
 
 
 def locate_marker(rgb: np.ndarray, hsv_low=GREEN_HSV[0], hsv_high=GREEN_HSV[1],

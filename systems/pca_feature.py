@@ -32,6 +32,7 @@ from pydrake.systems.framework import BasicVector
 
 from systems._framework import object_cache_producer
 from systems.contour_window import ContourWindow
+from systems.servo_config import ServoConfig
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,10 @@ class PcaFeature(ContourWindow):
         - window_count
         - contour_valid
 
-    Every ``period`` seconds (offset ``offset``) the contour input is appended
+    Parameters (``ServoConfig``): K ``num_samples``, M ``window_size``, k
+    ``num_features`` and the servo ``period``.
+
+    Every ``period`` seconds (at t = i * period) the contour input is appended
     to the window of the M+1 latest contours, kept in the Context's discrete
     state. All outputs depend only on that state (no direct feedthrough), so
     they hold the PCA of ``Gamma_i`` for the whole servo period after sample i.
@@ -109,15 +113,11 @@ class PcaFeature(ContourWindow):
     sensor reports "no contour" with NaN coordinates; the window is then kept).
     """
 
-    def __init__(self, num_samples: int = 50, window_size: int = 5, num_features: int = 3,
-                 period: float = 1.0 / 30.0, offset: float = 0.0):
-        super().__init__(num_samples, window_size, period, offset)
-        if num_features < 1:
-            raise ValueError("PcaFeature needs k >= 1")
-        if num_features > 2 * num_samples:
-            raise ValueError(f"k = {num_features} features exceed the contour size 2K")
-        self._k = num_features
-        n_coords, n_cols = 2 * num_samples, window_size + 1
+    def __init__(self, config: ServoConfig):
+        config = config.validated_copy()
+        super().__init__(config.num_samples, config.window_size, config.period)
+        num_features = self._k = config.num_features
+        n_coords, n_cols = 2 * config.num_samples, config.window_size + 1
         state_tickets = self._window_tickets
         self._subspace_cache = self.DeclareCacheEntry(
             "window PCA", object_cache_producer(self._calc_subspace), state_tickets)

@@ -46,6 +46,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from systems._framework import object_cache_producer
+from systems.servo_config import PSI_NORMS, ServoConfig, ServoMethod
 
 
 class ServoStatus(enum.IntEnum):
@@ -60,6 +61,17 @@ class ServoStatus(enum.IntEnum):
     WORKSPACE_LIMITED = 4
     #: no usable contour this frame (object lost, contour rejected): holding the pose
     HOLDING = 5
+    #: the best ASE has not improved by ``stall_tolerance`` for ``stall_iterations``
+    #: iterations: holding the pose (the run ends)
+    STALLED = 6
+
+
+def stall_met(iteration: int, best_iteration: int, window_size: int,
+              stall_iterations: int) -> bool:
+    """No improvement for ``stall_iterations`` iterations since the best one (or since
+    the initialisation ended, whichever is later); 0 disables."""
+    return bool(stall_iterations and
+                iteration - max(best_iteration, window_size) >= stall_iterations)
 
 
 def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
@@ -77,9 +89,6 @@ class LocalTarget:
     feature: np.ndarray  # s*_i (k,)
     eta: int  # the eta of Algorithm 1 that was accepted
     psi: float  # Psi_eta of that eta
-
-
-PSI_NORMS = ("l1", "l2")
 
 
 def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
@@ -199,6 +208,8 @@ class ServoStep:
     ase: float
     local_target: np.ndarray
     eta: int
+    best_ase: float  # the stall detector's best ASE so far, and its iteration
+    best_iteration: int
 
 
 class ServoController(LeafSystem):
@@ -231,9 +242,9 @@ class ServoController(LeafSystem):
     ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
     first decision), ``local_target`` s*_i.
 
-    Baselines (``local_target=False``): the feature target s* is the
+    Baselines (a method whose feature is not PCA): the feature target s* is the
     ``target_feature`` input (Fourier coefficients or image moments of c*) instead
-    of Algorithm 1 on the PCA subspace; with ``normalized_step`` the motion is the
+    of Algorithm 1 on the PCA subspace; with normalised control the motion is the
     normalised direction of -G (s - s*) times that step, in units of the
     initialisation amplitudes (``normalized_control_motion``), as the paper's
     comparison does. Initialisation, ASE, termination, limits and holding are the
@@ -244,48 +255,33 @@ class ServoController(LeafSystem):
     loop; 0 < latency < period), from their freshly updated outputs, and stores
     the decision in its discrete state. All outputs read that state only, so
     they are constant between decisions and cheap to evaluate every plant step.
-    The Context holds r, the iteration count, ASE_i, the status and s*_i; the M
-    initialisation motions are a numeric parameter (seeded).
+    The Context holds r, the iteration and frame counts, ASE_i, the status, s*_i and
+    the run's bookkeeping (the stall detector's best ASE, the termination frame); the
+    M initialisation motions are a numeric parameter (seeded).
+
+    Stall (beyond the paper's rule, which cannot end a run that never gets below the
+    threshold): when the best ASE has not improved by ``stall_tolerance`` for
+    ``stall_iterations`` iterations, the status becomes STALLED and the pose is held.
     """
 
-    def __init__(self, num_samples: int = 50, num_features: int = 3, window_size: int = 5,
-                 gain: float = 0.01, epsilon: float = 0.8, eta_max: int = 1000,
-                 ase_threshold: float = 1.0, hold_on_convergence: bool = True,
-                 initial_pose=(0.0, 0.0, 0.0), translation_amplitude: float = 0.015,
-                 rotation_amplitude: float = np.radians(5.0), seed: int = 0,
-                 motion_limit_factor: float = 1.0, workspace=None, psi_norm: str = "l2",
-                 period: float = 1.0 / 30.0, latency: float = 1e-3,
-                 local_target: bool = True, normalized_step: float | None = None,
-                 excitation: float = 0.0):
+    def __init__(self, config: ServoConfig, method: ServoMethod, num_features: int,
+                 object_length: float, initial_pose, workspace, seed: int):
+        """``config``: the servo parameters (alpha, Algorithm 1's epsilon, eta_max and
+        norm, termination, stall, motion limit, excitation, period and latency);
+        ``method``: the local target of Algorithm 1 (PCA) or the feature stage's target
+        (baselines), plain or normalised control; ``num_features``: k; ``object_length``
+        scales the initial motions (``ServoConfig.motion_amplitudes``);
+        ``initial_pose``: r_0; ``workspace``: (lower, upper) box of planar poses, or
+        None (unbounded); ``seed``: of the initial motions and the excitation."""
         super().__init__()
-        if gain <= 0:
-            raise ValueError(f"control gain alpha must be > 0, got {gain}")
-        if ase_threshold <= 0:
-            raise ValueError(f"ASE threshold must be > 0 pixels, got {ase_threshold}")
-        if not 0.0 <= epsilon <= 1.0:
-            raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
-        if eta_max < 1:
-            raise ValueError(f"eta_max must be >= 1, got {eta_max}")
-        if psi_norm not in PSI_NORMS:
-            raise ValueError(f"psi_norm must be one of {PSI_NORMS}, got {psi_norm!r}")
-        self._psi_norm = psi_norm
-        if not 0.0 < latency < period:
-            raise ValueError(f"control latency must be in (0, period = {period}) s, got {latency}")
-        if not motion_limit_factor > 0:
-            raise ValueError(f"motion_limit_factor must be > 0 (inf disables), got "
-                             f"{motion_limit_factor}")
-        if not (translation_amplitude > 0 and rotation_amplitude > 0):
-            raise ValueError("initialisation motion amplitudes must be > 0: they also scale "
-                             "the per-iteration motion limit")
-        if normalized_step is not None and not normalized_step > 0:
-            raise ValueError(f"normalized_step must be > 0, got {normalized_step}")
-        self._amplitudes = np.array(
-            [translation_amplitude, translation_amplitude, rotation_amplitude])
-        self._motion_limit = motion_limit_factor * self._amplitudes
-        self._local_target, self._normalized_step = local_target, normalized_step
-        if not excitation >= 0:
-            raise ValueError(f"excitation must be >= 0, got {excitation}")
-        self._excitation, self._seed = excitation, seed
+        config = config.validated_copy()
+        self._config = config
+        self._psi_norm = config.local_target_norm
+        self._amplitudes = config.motion_amplitudes(object_length)
+        self._motion_limit = config.motion_limit_factor * self._amplitudes
+        self._local_target = method.feature == "pca"
+        self._normalized_step = config.normalized_step if method.normalized_control else None
+        self._excitation, self._seed = config.excitation, seed
         initial_pose = np.asarray(initial_pose, dtype=float)
         if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
             raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
@@ -296,9 +292,13 @@ class ServoController(LeafSystem):
         if np.any(initial_pose < lower) or np.any(initial_pose > upper):
             raise ValueError(f"initial pose {initial_pose} is outside the workspace box")
         self._lower, self._upper = lower, upper
+        num_samples, window_size = config.num_samples, config.window_size
         self._K, self._k, self._M = num_samples, num_features, window_size
-        self._gain, self._epsilon, self._eta_max = gain, epsilon, eta_max
-        self._threshold, self._hold = ase_threshold, hold_on_convergence
+        self._gain = config.gain
+        self._epsilon, self._eta_max = config.local_target_threshold, config.local_target_eta_max
+        self._threshold, self._hold = config.ase_threshold, config.hold_on_convergence
+        local_target = self._local_target
+        period, latency = config.period, config.latency
         n_coords = 2 * num_samples
 
         self._feature_port = self.DeclareVectorInputPort("feature", num_features)
@@ -322,8 +322,13 @@ class ServoController(LeafSystem):
         self._status_state = self.DeclareDiscreteState([float(ServoStatus.INITIALISING)])
         self._local_target_state = self.DeclareDiscreteState(num_features)
         self._holding_state = self.DeclareDiscreteState([0.0])
-        motions = initialization_motions(seed, window_size, translation_amplitude,
-                                         rotation_amplitude)
+        # Bookkeeping of the run, in the Context: frames decided (with or without a
+        # contour), the stall detector's best ASE and its iteration, and the frame at
+        # which the termination was first met (-1: not yet).
+        self._frame_state = self.DeclareDiscreteState(1)
+        self._best_state = self.DeclareDiscreteState([np.inf, 0.0])
+        self._termination_state = self.DeclareDiscreteState([-1.0])
+        motions = initialization_motions(seed, window_size, *self._amplitudes[1:])
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
         self.DeclarePeriodicDiscreteUpdateEvent(period, latency, self._decide)
 
@@ -331,7 +336,8 @@ class ServoController(LeafSystem):
             self._feature_port, *target_inputs, self._latest_port,
             self._target_port, self._inverse_port, self._valid_port)}
         tickets |= {self.discrete_state_ticket(s) for s in (
-            self._pose_state, self._iteration_state, self._ase_state, self._status_state)}
+            self._pose_state, self._iteration_state, self._ase_state, self._status_state,
+            self._best_state)}
         tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
         self._step_cache = self.DeclareCacheEntry(
             "servo step", object_cache_producer(self._calc_step), tickets)
@@ -391,6 +397,19 @@ class ServoController(LeafSystem):
         """Number of decisions taken so far."""
         return int(context.get_discrete_state(self._iteration_state).get_value()[0])
 
+    def frame(self, context) -> int:
+        """Number of decision instants so far (servo periods, with or without a contour)."""
+        return int(context.get_discrete_state(self._frame_state).get_value()[0])
+
+    def termination_frame(self, context) -> int | None:
+        """The frame at which the paper's termination was first met, or None."""
+        frame = context.get_discrete_state(self._termination_state).get_value()[0]
+        return None if frame < 0 else int(frame)
+
+    def phase(self, context) -> ServoStatus:
+        """The servo's phase (the last status decided with a contour)."""
+        return ServoStatus(int(context.get_discrete_state(self._status_state).get_value()[0]))
+
     def initialization_motions(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._motions_param).get_value().reshape(
             self._M, 3)
@@ -404,16 +423,25 @@ class ServoController(LeafSystem):
     def set_initial_pose(self, context, pose) -> None:
         context.SetDiscreteState(self._pose_state, np.asarray(pose, dtype=float))
 
+    def set_progress(self, context, iteration: int, phase: ServoStatus, ase: float) -> None:
+        """Put the servo at ``iteration`` in ``phase`` with ASE_{i-1} = ``ase`` (to start
+        a context mid-run, e.g. in tests or after a restart)."""
+        context.SetDiscreteState(self._iteration_state, [float(iteration)])
+        context.SetDiscreteState(self._status_state, [float(phase)])
+        context.SetDiscreteState(self._ase_state, [float(ase)])
+
     # Callbacks.
     def _calc_step(self, context, value):
         i = self.iteration(context)
         pose = context.get_discrete_state(self._pose_state).get_value().copy()
         zeros = np.zeros(self._k)
+        best_ase, best_iteration = context.get_discrete_state(self._best_state).get_value()
+        best_iteration = int(best_iteration)
         if self._valid_port.HasValue(context) and self._valid_port.Eval(context)[0] < 0.5:
             # No usable contour this frame: hold.
             previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
             value.set_value(ServoStep(pose, np.zeros(3), ServoStatus.HOLDING, previous_ase,
-                                      zeros, 0))
+                                      zeros, 0, best_ase, best_iteration))
             return
         contour = np.asarray(self._latest_port.Eval(context))
         target = np.asarray(self._target_port.Eval(context))
@@ -423,20 +451,25 @@ class ServoController(LeafSystem):
             raise RuntimeError("the servo controller decided before any contour was sampled: "
                                "its latency must be > 0 after the PCA feature's sampling")
         ase = average_sample_error(contour, target)
+        if ase < best_ase * (1.0 - self._config.stall_tolerance):
+            best_ase, best_iteration = ase, i
         if i < self._M:  # initialisation: the i-th random motion
             command = np.clip(pose + self.initialization_motions(context)[i], self._lower,
                               self._upper)
             value.set_value(ServoStep(command, command - pose, ServoStatus.INITIALISING, ase,
-                                      zeros, 0))
+                                      zeros, 0, best_ase, best_iteration))
             return
-        previous_status = ServoStatus(
-            int(context.get_discrete_state(self._status_state).get_value()[0]))
+        previous_status = self.phase(context)
         previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
         converged = previous_status == ServoStatus.CONVERGED or (
             i > self._M and termination_met(previous_ase, ase, self._threshold))
         status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
-        if converged and self._hold:
-            value.set_value(ServoStep(pose, np.zeros(3), status, ase, zeros, 0))
+        if not converged and (previous_status == ServoStatus.STALLED or stall_met(
+                i, best_iteration, self._M, self._config.stall_iterations)):
+            status = ServoStatus.STALLED
+        if status == ServoStatus.STALLED or (converged and self._hold):
+            value.set_value(ServoStep(pose, np.zeros(3), status, ase, zeros, 0, best_ase,
+                                      best_iteration))
             return
         feature = np.asarray(self._feature_port.Eval(context))
         if self._local_target:
@@ -464,7 +497,7 @@ class ServoController(LeafSystem):
             elif limited:
                 status = ServoStatus.MOTION_LIMITED
         value.set_value(ServoStep(command, command - pose, status, ase, target_i.feature,
-                                  target_i.eta))
+                                  target_i.eta, best_ase, best_iteration))
 
     def _calc_status(self, context, output):
         holding = context.get_discrete_state(self._holding_state).get_value()[0] > 0.5
@@ -473,10 +506,16 @@ class ServoController(LeafSystem):
 
     def _decide(self, context, discrete_state):
         step = self.step(context)
+        frame = self.frame(context)
+        discrete_state.get_mutable_vector(self._frame_state).SetFromVector([frame + 1])
         holding = step.status == ServoStatus.HOLDING
         discrete_state.get_mutable_vector(self._holding_state).SetFromVector([float(holding)])
         if holding:  # pose, iteration, ASE and phase resume as they were with contours
             return
+        if step.status == ServoStatus.CONVERGED and self.termination_frame(context) is None:
+            discrete_state.get_mutable_vector(self._termination_state).SetFromVector([frame])
+        discrete_state.get_mutable_vector(self._best_state).SetFromVector(
+            [step.best_ase, step.best_iteration])
         discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
         discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
         discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(

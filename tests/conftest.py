@@ -35,3 +35,17 @@ def linear_object():
     c0 = rng.uniform(100.0, 500.0, size=100)
     A = np.linalg.qr(rng.normal(size=(100, 3)))[0] * np.array([600.0, 500.0, 80.0])
     return c0, A
+
+
+def default_frame(scenario):
+    """The station of ``scenario`` at rest at its initial pose (an OpenLoop, nothing
+    simulated yet)."""
+    from diagrams.station import OpenLoop, make_station
+
+    return OpenLoop(make_station(scenario))
+
+
+def sensed_point_errors(loop) -> np.ndarray:
+    """Per-point pixel distance between the contour the sensor sees and the projection."""
+    return np.linalg.norm((loop.read("contour") - loop.read("true_contour")).reshape(-1, 2),
+                          axis=1)

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.analysis import Simulator
 
 from diagrams.arm_models import ARMS, arm_sdf, model_path
+from diagrams.run import run
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene
+from diagrams.station import OpenLoop, make_station
 from systems.gravity_compensation import GravityCompensation
 
 
@@ -48,15 +48,13 @@ def test_gravity_compensation_cancels_gravity_on_the_controller_model():
     assert abs(system.get_output_port().Eval(context)[1]) > 10.0  # shoulder load, N m
 
 
-def track(scene, poses, dwell):
+def track(station, poses, dwell):
     """Command each planar pose for ``dwell`` s; returns the measured pose at each end."""
-    simulator = Simulator(scene.diagram, scene.create_context())
-    port = scene.diagram.GetInputPort("pose_command")
+    loop = OpenLoop(station)
     reached = []
     for pose in poses:
-        port.FixValue(simulator.get_context(), pose)
-        simulator.AdvanceTo(simulator.get_context().get_time() + dwell)
-        reached.append(scene.measured_pose(simulator.get_context()))
+        loop.move_to(pose, dwell)
+        reached.append(loop.read("gripper_pose"))
     return np.array(reached)
 
 
@@ -66,21 +64,21 @@ def test_lwr_tracks_a_planar_pose_sequence():
     diff IK + interpolation + PD); larger moves (up to 11 cm, 0.8 rad) within 0.1 mm and
     0.1 mrad after 1 s (measured 0.05 mm; joint speeds are capped at half the limits)."""
     scenario = load_scenario("box", robot="lwr")
-    scene = build_scene(scenario)
+    station = make_station(scenario)
     r0 = scenario.initial_pose_array()
     steps = r0 + np.cumsum(np.tile([0.002, -0.002, 0.01], (10, 1)), axis=0)
-    error = track(scene, steps, 1.0 / 30.0) - steps
+    error = track(station, steps, 1.0 / 30.0) - steps
     assert np.abs(error[:, :2]).max() < 6e-4 and np.abs(error[:, 2]).max() < 1e-3
     moves = r0 + np.array([[0.05, 0.05, 0.3], [-0.1, -0.05, -0.3], [0.1, 0.15, 0.5]])
-    error = track(scene, moves, 1.0) - moves
+    error = track(station, moves, 1.0) - moves
     assert np.abs(error[:, :2]).max() < 1e-4 and np.abs(error[:, 2]).max() < 1e-4
 
 
 def test_unreachable_pose_is_a_clear_error_not_a_crash():
     scenario = load_scenario("box", robot="lwr")
-    scene = build_scene(scenario)
+    station = make_station(scenario)
     with pytest.raises(ValueError, match="cannot reach"):
-        scene.robot.solve_configuration([1.5, 0.0, 0.0])
+        station.robot.solve_configuration([1.5, 0.0, 0.0])
     scenario.initial_pose = [0.9, 0.0, 0.0]
     with pytest.raises(ValueError, match="outside the workspace"):
         scenario.validate()
@@ -107,12 +105,10 @@ def test_the_measured_pose_window_removes_the_arms_pca_direct_stall():
     """The LWR tracks commands with lag, so r_{i+1} = r_i + dr_i (the paper's pose
     window) is off; on this target (50-target sweep seed 2) pca-direct stalls at ASE
     1.8 with the commanded poses and converges in 91 iterations with the measured ones."""
-    from diagrams.simulate import run_servo
-
-    scenario = load_scenario("box", robot="lwr")
+    scenario = load_scenario("box", robot="lwr", method="pca-direct")
     scenario.estimator_pose = "measured"
     scenario.max_iterations = 300
-    result = run_servo(scenario, "pca-direct", 2, (0.0648, -0.0516, 0.1069))
+    result = run(scenario, 2, (0.0648, -0.0516, 0.1069))
     assert result["status"] == "converged" and result["final_ase"] < 1.0
     assert result["iterations"] < 150
     scenario.workspace.upper[2] = 4.0

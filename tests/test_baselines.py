@@ -6,10 +6,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from diagrams.run import run
 from diagrams.scenario import load_scenario
-from diagrams.scene import contour_plane_height, record_contour_at
 from diagrams.servo import ServoConfig, make_servo_diagram
-from diagrams.simulate import main, run_servo
+from diagrams.simulate import main
+from diagrams.station import record_contour_at
 from systems.fourier_feature import (
     FourierFeature,
     fourier_coefficients,
@@ -56,7 +57,7 @@ def test_fourier_parameterisations_of_closed_and_open_contours():
 
 
 def test_fourier_feature_system_fix_value_eval():
-    system = FourierFeature(num_samples=K, window_size=3, closed=False)
+    system = FourierFeature(ServoConfig(num_samples=K, window_size=3), closed=False)
     context = system.CreateDefaultContext()
     rho = fourier_parameters(K, False)
     contours = [np.column_stack([300 + j + 50 * np.cos(rho), 200 + 40 * np.sin(rho)]).ravel()
@@ -126,7 +127,7 @@ def test_moments_analytic_matrix_matches_finite_differences_of_the_projected_sen
         minus = moment_features(record_contour_at(scenario, r0 - dr))
         L_fd[:, j] = (plus - minus) / (2 * steps[j])
     camera = scenario.camera.make_camera()
-    grasp_world = np.array([*r0[:2], contour_plane_height(scenario)])
+    grasp_world = np.array([*r0[:2], scenario.object.contour_height()])
     centroid = moment_features(record_contour_at(scenario, r0))[:2]
     L = moments_interaction_matrix(camera.plane_jacobian(grasp_world), centroid,
                                    camera.project(grasp_world)[0])
@@ -136,8 +137,8 @@ def test_moments_analytic_matrix_matches_finite_differences_of_the_projected_sen
 
 def test_image_moments_system_fix_value_eval():
     scenario = load_scenario("box")
-    system = ImageMomentsFeature(scenario.camera.make_camera(), contour_plane_height(scenario),
-                                 K)
+    system = ImageMomentsFeature(scenario.servo, scenario.camera.make_camera(),
+                                 scenario.object.contour_height())
     context = system.CreateDefaultContext()
     contour = rectangle(200.0, 50.0, 0.3, [320.0, 240.0])
     system.get_target_contour_input_port().FixValue(
@@ -168,9 +169,9 @@ def test_normalized_control_is_a_fixed_step_in_amplitude_units():
 
 def test_moments_refuses_a_cable_with_a_clear_message(tmp_path, capsys):
     with pytest.raises(ValueError, match="closed contour"):
-        make_servo_diagram(ServoConfig().with_method("moments"), 0.5, closed_contour=False)
+        make_servo_diagram(ServoConfig(), "moments", 0.5, closed_contour=False)
     with pytest.raises(ValueError, match="calibrated camera"):
-        make_servo_diagram(ServoConfig().with_method("moments"), 0.3)
+        make_servo_diagram(ServoConfig(), "moments", 0.3)
     with pytest.raises(SystemExit) as exit_info:
         main(["--scenario", "cable", "--method", "moments", "--quiet", "--output",
               str(tmp_path)])
@@ -184,8 +185,8 @@ def test_moments_refuses_a_cable_with_a_clear_message(tmp_path, capsys):
     ("cable", "fourier", (-0.08, 0.04, 0.5)),
 ])
 def test_baselines_converge_in_the_same_scene(name, method, offset):
-    scenario = load_scenario(name, robot="gantry")
-    result = run_servo(scenario, method, seed=0, target_offset=offset)
+    scenario = load_scenario(name, robot="gantry", method=method)
+    result = run(scenario, seed=0, target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["method"] == method
     assert result["ase"][0] > 2.0 and result["iterations"] < 200
@@ -198,7 +199,7 @@ def test_baseline_servo_subdiagram_simulates_on_its_own(linear_object):
     c0 = np.column_stack([320 + 100 * np.cos(rho), 240 + 60 * np.sin(rho)]).ravel()
     builder = DiagramBuilder()
     plant = builder.AddSystem(LinearContourPlant(c0, A))
-    servo = builder.AddSystem(make_servo_diagram(ServoConfig().with_method("fourier"), 3.0))
+    servo = builder.AddSystem(make_servo_diagram(ServoConfig(), "fourier", 3.0))
     target = builder.AddSystem(ConstantVectorSource(c0 + A @ np.array([0.5, -0.4, 0.4])))
     builder.Connect(plant.get_output_port(), servo.GetInputPort("contour"))
     builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))

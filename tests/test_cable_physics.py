@@ -14,14 +14,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
-from diagrams.cable import Cable
+from diagrams.cable import Cable, CableBody
 from diagrams.cable_geometry import (
     arc_end_pose,
     arc_joint_angles,
     segment_poses,
 )
-from diagrams.scenario import CableConfig, load_scenario
-from diagrams.scene import build_scene
+from diagrams.scenario import load_scenario
+from diagrams.station import OpenLoop, make_station
 from systems.contour_sampling import resample_polyline
 
 
@@ -46,11 +46,11 @@ def test_discrete_arc_geometry():
     assert fit_circle_curvature(poses[1:, :2]) == pytest.approx(2.0, rel=2e-3)
 
 
-def settle_cable_under_end_moment(config: CableConfig, moment: float, duration: float = 1.5):
+def settle_cable_under_end_moment(config: Cable, moment: float, duration: float = 1.5):
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
         time_step=1e-3, discrete_contact_approximation="sap"), builder)
-    cable = Cable.add_to(plant, config, height=0.0)
+    cable = CableBody.add_to(plant, config, height=0.0)
     plant.Finalize()
     cable.connect_bending_springs(builder, plant)
     force = ExternallyAppliedSpatialForce()
@@ -76,7 +76,7 @@ def test_pure_end_moment_bends_the_cable_into_an_arc_of_curvature_M_over_EI(num_
     # chain is solved inaccurately by SAP (ill-conditioned; measured: the last joint of an
     # N = 80 chain turns 12x too far). Statics do not depend on density; the scene's light
     # cable, whose tip is welded to a heavy gripper, is checked in the clamped test below.
-    config = CableConfig(num_segments=num_segments, left_tip=[0.0, 0.0, 0.0],
+    config = Cable(num_segments=num_segments, left_tip=[0.0, 0.0, 0.0],
                          bending_stiffness=0.01, length=0.5, linear_density=5e-3,
                          tip_mass=0.0, relaxation_time=0.02)
     moment = 0.02  # N m -> kappa = M / EI = 2 1/m, about a quarter turn over 0.5 m
@@ -92,9 +92,9 @@ def test_pure_end_moment_bends_the_cable_into_an_arc_of_curvature_M_over_EI(num_
 def clamped_scenario():
     """The cable scene with a fixed layout (independent of the default scenario's)."""
     scenario = load_scenario("cable", robot="gantry")
-    scenario.cable.left_tip = [-0.35, -0.15, -0.7]
-    scenario.cable.initial_curvature = 4.0
-    scenario.cable.grasp_yaw = 0.0
+    scenario.object.left_tip = [-0.35, -0.15, -0.7]
+    scenario.object.initial_curvature = 4.0
+    scenario.object.grasp_yaw = 0.0
     return scenario
 
 
@@ -102,16 +102,12 @@ def clamped_centre_line(num_segments: int, offset, settle: float = 1.0) -> np.nd
     """World centre line (101 points) of the scene's cable, left tip clamped and right tip
     held by the gantry at initial pose + offset, after settling."""
     scenario = clamped_scenario()
-    scenario.cable.num_segments = num_segments
-    scene = build_scene(scenario)
-    context = scene.create_context()
-    scene.diagram.GetInputPort("pose_command").FixValue(
-        context, scenario.initial_pose_array() + np.asarray(offset))
-    simulator = Simulator(scene.diagram, context)
-    simulator.AdvanceTo(settle)
-    plant = scene.plant
-    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
-    model = scene.cable.contour_model(101)
+    scenario.object.num_segments = num_segments
+    loop = OpenLoop(make_station(scenario))
+    loop.move_to(scenario.initial_pose_array() + np.asarray(offset), settle)
+    plant = loop.station.plant
+    plant_context = plant.GetMyContextFromRoot(loop.context)
+    model = loop.station.held_object.contour_model
     vertices = np.array([plant.get_body(BodyIndex(int(b))).body_frame().CalcPoseInWorld(
         plant_context).multiply(p)[:2] for b, p in zip(model.body_indices, model.p_BQ,
                                                        strict=True)])

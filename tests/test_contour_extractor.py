@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene
 from systems.contour_extractor import (
     ContourExtractor,
     ExtractionStatus,
@@ -14,6 +13,7 @@ from systems.contour_extractor import (
     extract_open_contour,
 )
 from systems.contour_sampling import closed_contour_samples
+from tests.conftest import default_frame, sensed_point_errors
 
 K = 50
 BLUE = (25, 75, 230)
@@ -85,12 +85,9 @@ def test_partial_exit_and_loss_are_reported_not_guessed():
 def rendered_point_errors(scenario):
     """Per-point pixel errors of the extracted contour against the projection in the
     scenario's default frame (whose extraction must succeed)."""
-    scene = build_scene(scenario)
-    context = scene.create_context()
-    assert scene.diagram.GetOutputPort("extraction_status").Eval(context)[0] == \
-        ExtractionStatus.OK
-    return np.linalg.norm((scene.contour(context) - scene.true_contour(context))
-                          .reshape(-1, 2), axis=1)
+    loop = default_frame(scenario)
+    assert loop.read("contour_status")[0] == ExtractionStatus.OK
+    return sensed_point_errors(loop)
 
 
 def test_rendered_box_matches_the_projected_ground_truth():
@@ -194,10 +191,7 @@ def _apply_unrestricted_update(system, context):
 def test_rendered_cable_matches_the_projected_ground_truth():
     """Measured over 10 random gantry poses: mean 0.91 px, max 2.0 px (top-down camera)."""
     scenario = load_scenario("cable", robot="gantry", sensor="rendered")
-    scene = build_scene(scenario)
-    context = scene.create_context()
-    error = np.linalg.norm((scene.contour(context) - scene.true_contour(context))
-                           .reshape(-1, 2), axis=1)
+    error = rendered_point_errors(scenario)
     assert error.mean() < 1.5 and error.max() < 2.5
 
 

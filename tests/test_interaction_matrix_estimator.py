@@ -7,6 +7,7 @@ from systems.interaction_matrix_estimator import (
     estimate_interaction_matrix,
     estimate_inverse_interaction_matrix,
 )
+from systems.servo_config import ServoConfig, ServoMethod
 from tests.conftest import advance_periodic
 
 k, n, M = 3, 3, 5
@@ -64,6 +65,15 @@ def test_broyden_secant_condition_and_fixed_point():
     np.testing.assert_array_equal(broyden_update(J, np.zeros(n), dS[:, 0], 0.5), J)
 
 
+def make_estimator(estimator="receding_horizon", estimate="inverse", object_length=0.3,
+                   **config):
+    """An estimator of k features; motions scaled by the initial amplitudes of a 30 cm
+    object (+-15 mm, +-5 deg) unless ``normalize_motions=False``."""
+    return InteractionMatrixEstimator(
+        ServoConfig(pseudo_inverse_rcond=1e-6, **config),
+        ServoMethod("pca", estimator, estimate, False), k, object_length)
+
+
 def fill_windows(system, context, poses, S):
     """Feed M+1 (pose, S column) pairs the way the diagram does, one per period."""
     system.get_projected_window_input_port().FixValue(context, S.ravel(order="F"))
@@ -79,9 +89,10 @@ def poses_and_features(L=L_TRUE, seed=1):
 
 
 @pytest.mark.parametrize("estimate", ["direct", "inverse"])
-@pytest.mark.parametrize("scale", [None, [0.015, 0.015, 0.087]])
-def test_system_estimates_from_its_pose_window_and_the_current_projected_window(estimate, scale):
-    system = InteractionMatrixEstimator(estimate=estimate, tikhonov=0.0, motion_scale=scale)
+@pytest.mark.parametrize("normalize", [False, True])
+def test_system_estimates_from_its_pose_window_and_the_current_projected_window(estimate,
+                                                                                normalize):
+    system = make_estimator(estimate=estimate, tikhonov=0.0, normalize_motions=normalize)
     context = system.CreateDefaultContext()
     poses, S = poses_and_features()
     fill_windows(system, context, poses, S)
@@ -95,7 +106,7 @@ def test_system_estimates_from_its_pose_window_and_the_current_projected_window(
 
 def test_projected_window_is_used_as_given_each_period():
     """A new basis changes S_i: the estimate follows immediately (no memory of old bases)."""
-    system = InteractionMatrixEstimator(tikhonov=0.0)
+    system = make_estimator(tikhonov=0.0)
     context = system.CreateDefaultContext()
     poses, S = poses_and_features()
     fill_windows(system, context, poses, S)
@@ -106,8 +117,7 @@ def test_projected_window_is_used_as_given_each_period():
 
 
 def test_broyden_mode_initialises_from_the_window_then_updates():
-    system = InteractionMatrixEstimator(method="broyden", estimate="direct", tikhonov=0.0,
-                                        broyden_gain=1.0)
+    system = make_estimator("broyden", "direct", tikhonov=0.0, broyden_gain=1.0)
     context = system.CreateDefaultContext()
     poses, S = poses_and_features()
     fill_windows(system, context, poses, S)
@@ -127,14 +137,17 @@ def test_broyden_mode_initialises_from_the_window_then_updates():
 
 
 def test_too_few_samples_gives_zero_and_bad_config_is_refused():
-    system = InteractionMatrixEstimator()
+    system = make_estimator()
     context = system.CreateDefaultContext()
     system.get_projected_window_input_port().FixValue(context, np.zeros(k * (M + 1)))
     np.testing.assert_array_equal(system.get_interaction_matrix_output_port().Eval(context), 0)
-    for kwargs in ({"method": "kalman"}, {"estimate": "both"}, {"tikhonov": -1},
-                   {"broyden_gain": 2.0}, {"motion_scale": [1, 0, 1]}):
-        with pytest.raises(ValueError):
-            InteractionMatrixEstimator(**kwargs)
+    for kwargs, message in (({"estimator": "kalman"}, "estimator method"),
+                            ({"estimate": "both"}, "estimate must be"),
+                            ({"tikhonov": -1}, "tikhonov"), ({"broyden_gain": 2.0}, "beta"),
+                            ({"tikhonov": float("nan")}, "finite"),
+                            ({"object_length": 0.0}, "object length")):
+        with pytest.raises(ValueError, match=message):
+            make_estimator(**kwargs)
     system.get_pose_input_port().FixValue(context, [np.nan, 0, 0])
     with pytest.raises(ValueError, match="NaN"):
         advance_periodic(system, context)

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from diagrams.scenario import load_scenario
-from diagrams.scene import build_scene
-from systems.contour_extractor import ExtractionStatus
-from systems.marker_tracker import MARKER_RGBA, MarkerTracker, locate_marker
+from systems.appearance import MARKER_RGBA
+from systems.image_stage import ExtractionStatus
+from systems.marker_tracker import MarkerTracker, locate_marker
+from tests.conftest import default_frame, sensed_point_errors
 
 GREEN = tuple(int(255 * c) for c in MARKER_RGBA[:3])
 TABLE = (216, 216, 204)
@@ -57,15 +58,17 @@ def test_marker_tracker_system_fix_value_eval():
         MarkerTracker(min_area=0.0)
 
 
-def marker_error(scene, context) -> float:
+def marker_error(loop) -> float:
     """Pixels between the tracked marker and the projected grasp point (the cable's
     gripper end)."""
-    tracker = scene.diagram.GetSubsystemByName("marker_tracker")
+    station, context = loop.station.diagram, loop.context
+    tracker = station.GetSubsystemByName("marker_tracker")
     marker = tracker.get_marker_point_output_port().Eval(tracker.GetMyContextFromRoot(context))
-    sensor_context = scene.sensor.GetMyContextFromRoot(context)
-    truth = (scene.sensor.get_end_points_output_port().Eval(sensor_context)[2:]
-             if scene.cable is not None else
-             scene.sensor.get_grasp_point_output_port().Eval(sensor_context))
+    sensor = station.GetSubsystemByName("contour_sensor")
+    sensor_context = sensor.GetMyContextFromRoot(context)
+    truth = (sensor.get_grasp_point_output_port().Eval(sensor_context)
+             if loop.station.scenario.object.closed_contour else
+             sensor.get_end_points_output_port().Eval(sensor_context)[2:])
     return float(np.linalg.norm(marker - truth))
 
 
@@ -74,24 +77,22 @@ def test_rendered_marker_is_the_grasp_pixel_and_drives_the_extractor(name):
     """Measured on the default frames: 0.18 px (box top-down and tilted) and 0.67 px
     (cable: the marker sits 1 mm over the cable's top) from the projected grasp point."""
     scenario = load_scenario(name, robot="gantry", sensor="rendered")
-    scenario.end_effector_tracking = "marker"
-    scene = build_scene(scenario)
-    context = scene.create_context()
-    assert marker_error(scene, context) < 1.0
-    assert scene.diagram.GetOutputPort("marker_status").Eval(context)[0] == ExtractionStatus.OK
-    error = np.linalg.norm((scene.contour(context) - scene.true_contour(context))
-                           .reshape(-1, 2), axis=1)
+    scenario.sensor.tracking = "marker"
+    loop = default_frame(scenario)
+    assert marker_error(loop) < 1.0
+    assert loop.read("marker_status")[0] == ExtractionStatus.OK
+    error = sensed_point_errors(loop)
     assert error.mean() < 1.2 and error.max() < 2.5
 
 
 def test_marker_tracking_is_refused_where_the_marker_cannot_be_seen():
     scenario = load_scenario("cable", sensor="rendered")  # the LWR
-    scenario.end_effector_tracking = "marker"
+    scenario.sensor.tracking = "marker"
     with pytest.raises(ValueError, match="wrist hides the marker on a straight tool"):
         scenario.validate()
-    scenario = load_scenario("box")
-    scenario.end_effector_tracking = "laser"
-    with pytest.raises(ValueError, match="end_effector_tracking"):
+    scenario = load_scenario("box", sensor="rendered")
+    scenario.sensor.tracking = "laser"
+    with pytest.raises(ValueError, match="sensor tracking must be one of"):
         scenario.validate()
 
 
@@ -106,7 +107,7 @@ def test_closed_loop_with_the_marker_tracker_converges(tmp_path):
 
     result = json.loads((out / "result.json").read_text())
     assert result["converged"] and result["final_ase"] < 1.0
-    assert result["params"]["end_effector_tracking"] == "marker"
+    assert result["params"]["sensor"] == {"tracking": "marker", "_tag": "!Rendered"}
 
 
 @pytest.mark.parametrize("name", ["cable", "box_arm"])
@@ -115,13 +116,11 @@ def test_an_l_shaped_tool_lets_the_camera_track_the_arms_marker(name):
     marker disc, the tracker joins its two halves. Measured: 0.53 px (cable) and
     0.18 px (box) from the projected grasp pixel."""
     scenario = load_scenario(name, robot="lwr", sensor="rendered")
-    scenario.arm.tool_reach = -0.12
-    scenario.end_effector_tracking = "marker"
-    scene = build_scene(scenario)
-    context = scene.create_context()
-    assert marker_error(scene, context) < 1.0
-    error = np.linalg.norm((scene.contour(context) - scene.true_contour(context))
-                           .reshape(-1, 2), axis=1)
+    scenario.robot.tool_reach = -0.12
+    scenario.sensor.tracking = "marker"
+    loop = default_frame(scenario)
+    assert marker_error(loop) < 1.0
+    error = sensed_point_errors(loop)
     assert error.mean() < 0.8 and error.max() < 1.5
 
 

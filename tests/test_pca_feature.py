@@ -11,6 +11,7 @@ from systems.pca_feature import (
     pca_subspace,
     project,
 )
+from systems.servo_config import ServoConfig
 from tests.conftest import advance_periodic
 
 K, M, k = 50, 5, 3
@@ -72,7 +73,7 @@ def test_pca_rejects_bad_windows():
 
 
 def test_system_outputs_match_pure_pca_on_the_receding_window():
-    system = PcaFeature(num_samples=K, window_size=M, num_features=k)
+    system = PcaFeature(ServoConfig(num_samples=K, window_size=M, num_features=k))
     context = system.CreateDefaultContext()
     contours = random_window(4).T
     extra = random_window(5)[:, 0]
@@ -98,7 +99,7 @@ def test_system_outputs_match_pure_pca_on_the_receding_window():
 
 
 def test_outputs_while_the_window_fills():
-    system = PcaFeature(num_samples=K, window_size=M, num_features=k)
+    system = PcaFeature(ServoConfig(num_samples=K, window_size=M, num_features=k))
     context = system.CreateDefaultContext()
     assert np.all(np.isnan(system.get_latest_contour_output_port().Eval(context)))
     np.testing.assert_array_equal(system.get_feature_output_port().Eval(context), np.zeros(k))
@@ -112,7 +113,7 @@ def test_outputs_while_the_window_fills():
 
 
 def test_a_missing_contour_is_skipped_and_a_malformed_one_is_a_clear_error():
-    system = PcaFeature(num_samples=K, window_size=M)
+    system = PcaFeature(ServoConfig(num_samples=K, window_size=M))
     context = system.CreateDefaultContext()
     good = random_window(8)[:, 0]
     system.get_contour_input_port().FixValue(context, good)
@@ -131,7 +132,7 @@ def test_a_missing_contour_is_skipped_and_a_malformed_one_is_a_clear_error():
 def test_short_simulation_samples_at_the_servo_period():
     builder = DiagramBuilder()
     source = builder.AddSystem(ConstantVectorSource(np.arange(2.0 * K)))
-    pca = builder.AddSystem(PcaFeature(num_samples=K, window_size=M, period=0.1))
+    pca = builder.AddSystem(PcaFeature(ServoConfig(num_samples=K, window_size=M, period=0.1)))
     builder.Connect(source.get_output_port(), pca.get_contour_input_port())
     diagram = builder.Build()
     simulator = Simulator(diagram)

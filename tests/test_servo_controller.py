@@ -6,6 +6,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.servo import ServoConfig, make_servo_diagram
 from systems.pca_feature import pca_subspace, project
+from systems.servo_config import SERVO_METHODS
 from systems.servo_controller import (
     ServoController,
     ServoStatus,
@@ -20,6 +21,12 @@ from systems.servo_controller import (
 from tests.conftest import LinearContourPlant, advance_periodic
 
 K, k, M = 50, 3, 5
+
+
+def make_controller(initial_pose=(0.0, 0.0, 0.0), workspace=None, seed=0, **config):
+    """A PCA servo controller for a 30 cm object (initial motions +-15 mm, +-5 deg)."""
+    return ServoController(ServoConfig(num_samples=K, **config), SERVO_METHODS["pca-inverse"],
+                           k, 0.3, initial_pose, workspace, seed)
 
 
 def test_ase_is_the_paper_formula():
@@ -103,14 +110,12 @@ def fixed_controller_context(controller, contour, target, iteration, status, pre
     controller.get_target_contour_input_port().FixValue(context, target)
     controller.get_interaction_matrix_inverse_input_port().FixValue(
         context, np.full(3 * k, 1e-3))
-    context.SetDiscreteState(1, [iteration])
-    context.SetDiscreteState(2, [previous_ase])
-    context.SetDiscreteState(3, [float(status)])
+    controller.set_progress(context, iteration, status, previous_ase)
     return context
 
 
 def test_controller_phases_initialise_then_servo_then_hold():
-    controller = ServoController(num_samples=K, initial_pose=(0.1, 0.2, 0.3), seed=4)
+    controller = make_controller(initial_pose=(0.1, 0.2, 0.3), seed=4)
     contour = np.linspace(100, 200, 2 * K)
     context = fixed_controller_context(controller, contour, contour + 0.5, 0,
                                        ServoStatus.INITIALISING, np.nan)
@@ -126,7 +131,8 @@ def test_controller_phases_initialise_then_servo_then_hold():
     advance_periodic(controller, context)  # first servo decision
     assert controller.get_status_output_port().Eval(context)[0] == ServoStatus.SERVOING
     # ASE stopped decreasing below 1 px: terminated, and the pose is held from now on.
-    context.SetDiscreteState(2, [0.05 - 1e-6])
+    controller.set_progress(context, controller.iteration(context), ServoStatus.SERVOING,
+                            0.05 - 1e-6)
     held = controller.get_pose_command_output_port().Eval(context).copy()
     advance_periodic(controller, context, 3)
     assert controller.get_status_output_port().Eval(context)[0] == ServoStatus.CONVERGED
@@ -134,7 +140,7 @@ def test_controller_phases_initialise_then_servo_then_hold():
 
 
 def test_bad_target_is_a_clear_error():
-    controller = ServoController(num_samples=K)
+    controller = make_controller()
     contour = np.linspace(100, 200, 2 * K)
     target = contour.copy()
     target[0] = np.nan
@@ -143,13 +149,13 @@ def test_bad_target_is_a_clear_error():
     with pytest.raises(ValueError, match="target contour"):
         advance_periodic(controller, context)
     with pytest.raises(ValueError, match="latency"):
-        ServoController(latency=0.0)
+        make_controller(latency=0.0)
 
 
-def linear_loop(c0, A, target_pose, tikhonov, estimate="inverse"):
-    config = ServoConfig(tikhonov=tikhonov, estimate=estimate)
+def linear_loop(c0, A, target_pose, tikhonov, method="pca-inverse"):
+    config = ServoConfig(tikhonov=tikhonov)
     builder = DiagramBuilder()
-    servo = builder.AddSystem(make_servo_diagram(config, object_length=0.3, seed=3))
+    servo = builder.AddSystem(make_servo_diagram(config, method, object_length=0.3, seed=3))
     plant = builder.AddSystem(LinearContourPlant(c0, A))
     target = builder.AddSystem(ConstantVectorSource(c0 + A @ target_pose))
     builder.Connect(servo.GetOutputPort("pose_command"), plant.get_input_port())
@@ -158,13 +164,13 @@ def linear_loop(c0, A, target_pose, tikhonov, estimate="inverse"):
     return builder.Build(), servo, config.period
 
 
-@pytest.mark.parametrize("estimate", ["inverse", "direct"])
+@pytest.mark.parametrize("method", ["pca-inverse", "pca-direct"])
 def test_proposition_1_error_decays_by_one_minus_alpha_on_a_linear_plant(linear_object,
-                                                                          estimate):
+                                                                          method):
     """Known linear plant c = c0 + A r: after the M initial motions, every servo iteration
     gives e_{i+1} = (1 - alpha) e_i (here in contour space: ASE_{i+1} = 0.99 ASE_i)."""
     c0, A = linear_object
-    diagram, servo, period = linear_loop(c0, A, np.array([0.06, -0.04, 0.25]), 1e-9, estimate)
+    diagram, servo, period = linear_loop(c0, A, np.array([0.06, -0.04, 0.25]), 1e-9, method)
     simulator = Simulator(diagram)
     ase, status = [], []
     for i in range(M + 40):
@@ -199,7 +205,7 @@ def test_motion_limit_scales_down_keeping_direction():
 
 
 def test_controller_reports_a_limited_motion():
-    controller = ServoController(num_samples=K, translation_amplitude=0.015)
+    controller = make_controller()
     contour = np.linspace(100, 200, 2 * K)
     context = fixed_controller_context(controller, contour, contour + 50.0, M,
                                        ServoStatus.SERVOING, 10.0)
@@ -212,8 +218,7 @@ def test_controller_reports_a_limited_motion():
 
 
 def test_commands_are_clamped_into_the_workspace_and_flagged():
-    controller = ServoController(num_samples=K, initial_pose=(0.0, 0.0, 0.0),
-                                 workspace=([-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]))
+    controller = make_controller(workspace=([-0.01, -0.01, -0.01], [0.01, 0.01, 0.01]))
     contour = np.linspace(100, 200, 2 * K)
     context = fixed_controller_context(controller, contour, contour + 50.0, M,
                                        ServoStatus.SERVOING, 10.0)
@@ -224,7 +229,7 @@ def test_commands_are_clamped_into_the_workspace_and_flagged():
     assert controller.get_status_output_port().Eval(context)[0] == \
         ServoStatus.WORKSPACE_LIMITED
     with pytest.raises(ValueError, match="outside the workspace"):
-        ServoController(initial_pose=(0.5, 0, 0), workspace=([-0.1] * 3, [0.1] * 3))
+        make_controller(initial_pose=(0.5, 0, 0), workspace=([-0.1] * 3, [0.1] * 3))
 
 
 def test_servo_holds_while_contours_are_missing_and_resumes(linear_object):
@@ -233,7 +238,8 @@ def test_servo_holds_while_contours_are_missing_and_resumes(linear_object):
     c0, A = linear_object
     config = ServoConfig(tikhonov=1e-9)
     builder = DiagramBuilder()
-    servo = builder.AddSystem(make_servo_diagram(config, object_length=0.3, seed=3))
+    servo = builder.AddSystem(make_servo_diagram(config, "pca-inverse", object_length=0.3,
+                                                 seed=3))
     plant = builder.AddSystem(LinearContourPlant(c0, A))
     dropout = builder.AddSystem(_Dropout(2 * K, config.period, lost=range(M + 10, M + 15)))
     target = builder.AddSystem(ConstantVectorSource(c0 + A @ np.array([0.06, -0.04, 0.25])))
@@ -275,7 +281,7 @@ class _Dropout(LeafSystem):
 
 
 def test_initial_pose_and_initialisation_motions_are_per_context_parameters():
-    controller = ServoController(num_samples=K, seed=0)
+    controller = make_controller(seed=0)
     a, b = controller.CreateDefaultContext(), controller.CreateDefaultContext()
     motions = np.full((M, 3), 0.001)
     controller.set_initialization_motions(a, motions)
@@ -298,18 +304,18 @@ def test_persistent_excitation_is_seeded_bounded_and_off_by_default():
     assert np.all(np.abs(draws) <= 0.2 * amplitudes) and draws.std(axis=0).min() > 0
     assert ServoConfig().excitation == 0.0  # the paper's law unless asked
     with pytest.raises(ValueError, match="excitation"):
-        ServoController(excitation=-0.1)
+        make_controller(excitation=-0.1)
 
 
 def test_excitation_keeps_the_window_informative_under_contour_noise():
     """The cable with the paper's noise (sigma = 0.01 L = 2.77 px) and alpha = 0.01:
     without excitation pca-inverse stalls at ASE 4.4 (reproduce cable_methods); with
     0.2 x the initial amplitudes it terminates (measured: 171 iterations)."""
+    from diagrams.run import run
     from diagrams.scenario import load_scenario
-    from diagrams.simulate import run_servo
 
     scenario = load_scenario("cable", robot="gantry")
     scenario.contour_noise_px, scenario.servo.excitation = 2.77, 0.2
     scenario.max_iterations = 400
-    result = run_servo(scenario, "pca-inverse", 0, (-0.08, 0.04, 0.5))
+    result = run(scenario, 0, (-0.08, 0.04, 0.5))
     assert result["status"] == "converged" and result["iterations"] < 300

@@ -1,15 +1,17 @@
 # Rigid box (flat plate, 30 x 10 cm) held near one end by the planar gantry,
 # seen from 1 m above by a 640x480, 60 deg camera looking straight down
 # (the paper's numerical simulation, Sect. 5). Paper defaults for the servo.
+# The base of the other box scenarios.
 name: box
-robot: gantry
-object:
-  shape: box
+method: pca-inverse
+robot: !Gantry {}
+object: !Box
   length: 0.30
   width: 0.10
   thickness: 0.005
   mass: 0.5
   grasp_point: [-0.12, 0.0]
+sensor: !Projected {}
 camera:
   width: 640
   height: 480
@@ -23,6 +25,7 @@ servo:
   gain: 0.01
   local_target_threshold: 0.8
   tikhonov: 0.01
-  estimate: inverse
 initial_pose: [0.0, 0.0, 0.0]
-time_step: 0.001
+plant:
+  time_step: 0.001
+  discrete_contact_approximation: sap

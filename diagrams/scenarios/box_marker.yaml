@@ -4,24 +4,10 @@
 # from the flange axis, so the wrist hides neither the plate nor the green marker
 # over the grasp point; the rendered camera 1 m above, the contour extractor, and the
 # end-effector's pixel from the detected marker. alpha 0.1 (README "Noise and the gain").
+base: box_arm
 name: box_marker
-robot: lwr
-sensor: rendered
-end_effector_tracking: marker
-object:
-  shape: box
-  length: 0.30
-  width: 0.10
-  thickness: 0.005
-  mass: 0.5
-  grasp_point: [-0.23, 0.0]
-camera:
-  position: [0.1, 0.0, 1.0]
-  target: [0.1, 0.0, 0.0]
-arm:
-  model: lwr4
+sensor: !Rendered
+  tracking: marker
+robot: !Arm
   base_position: [-0.67, 0.0, 0.0]  # 12 cm further back: the wrist sits where it would with a straight tool
   tool_reach: -0.12
-servo:
-  gain: 0.1
-initial_pose: [0.0, 0.0, 0.0]

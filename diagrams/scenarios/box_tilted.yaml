@@ -4,20 +4,12 @@
 # the gain. alpha = 0.1 instead of the paper's 0.01: with alpha = 0.01 each
 # iteration moves the contour by ~0.2 px, below the extraction noise (~0.35 px), the
 # window carries no information and the servo stalls (measured, see README).
+base: box
 name: box_tilted
-robot: gantry
-sensor: rendered
-object_kind: rigid
-object:
-  shape: box
-  length: 0.30
-  width: 0.10
-  thickness: 0.005
-  grasp_point: [-0.12, 0.0]
+sensor: !Rendered {}
 camera:
   position: [0.6, -0.5, 0.9]
   target: [0.05, 0.0, 0.0]
   up: [0.5, 1.0, 0.0]
 servo:
   gain: 0.1
-initial_pose: [0.0, 0.0, 0.0]

@@ -3,10 +3,13 @@
 # seen from 1 m above by a 640x480, 60 deg camera. The cable lies beyond the gripper,
 # so the arm does not pass between the camera and the cable. Paper defaults for the
 # servo (with the rendered sensor, --gain 0.1: see README "Noise and the gain").
+# The base of the other cable scenarios.
 name: cable
-robot: lwr
-object_kind: cable
-cable:
+method: pca-inverse
+robot: !Arm
+  model: lwr4
+  base_position: [-0.55, 0.0, 0.0]
+object: !Cable
   length: 0.5
   radius: 0.006
   num_segments: 20
@@ -14,9 +17,7 @@ cable:
   left_tip: [0.25, -0.25, 1.22]
   initial_curvature: 4.0
   grasp_yaw: 3.141592653589793
+sensor: !Projected {}
 camera:
   position: [0.1, -0.05, 1.0]
   target: [0.1, -0.05, 0.0]
-arm:
-  model: lwr4
-  base_position: [-0.55, 0.0, 0.0]

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from diagrams.run import build_closed_loop, run
 from diagrams.scenario import Scenario, load_scenario
-from diagrams.scene import build_scene, record_contour_at
-from diagrams.simulate import main, run_servo
+from diagrams.simulate import main
+from diagrams.station import OpenLoop, make_station, record_contour_at
 from systems.servo_controller import ServoStatus
 
 
@@ -15,10 +16,11 @@ def box():
     return load_scenario("box")
 
 
-def test_box_scene_contour_is_in_the_image_and_follows_the_robot(box):
-    scene = build_scene(box)
-    context = scene.create_context()
-    contour = scene.contour(context).reshape(-1, 2)
+def test_box_station_contour_is_in_the_image_and_follows_the_robot(box):
+    loop = OpenLoop(make_station(box))
+    contour = loop.read("contour").reshape(-1, 2)
+    assert loop.read("contour_status")[0] == 0  # ExtractionStatus.OK
+    np.testing.assert_allclose(loop.read("gripper_pose"), box.initial_pose_array(), atol=1e-9)
     assert np.all((contour >= 0) & (contour < [640, 480]))
     moved = record_contour_at(box, box.initial_pose_array() + [0.05, 0.0, 0.0]).reshape(-1, 2)
     # 5 cm along world x is ~ fx * 0.05 / depth pixels to the right, same rows.
@@ -30,7 +32,7 @@ def test_box_scene_contour_is_in_the_image_and_follows_the_robot(box):
 
 
 def test_closed_loop_box_converges_with_paper_defaults(box):
-    result = run_servo(box, "pca-inverse", seed=0, target_offset=(0.05, 0.03, 0.2))
+    result = run(box, seed=0, target_offset=(0.05, 0.03, 0.2))
     assert result["converged"] and result["status"] == "converged"
     assert result["final_ase"] < 1.0
     assert result["ase"][0] > 2.0  # started far from the target
@@ -44,23 +46,28 @@ def test_closed_loop_box_converges_with_paper_defaults(box):
 
 def test_runs_are_deterministic_and_contexts_independent(box):
     box.max_iterations = 30
-    a = run_servo(box, "pca-inverse", seed=1, target_offset=(0.02, 0.0, 0.1))
-    b = run_servo(box, "pca-inverse", seed=1, target_offset=(0.02, 0.0, 0.1))
+    a = run(box, seed=1, target_offset=(0.02, 0.0, 0.1))
+    b = run(box, seed=1, target_offset=(0.02, 0.0, 0.1))
     assert a["ase"] == b["ase"]
-    c = run_servo(box, "pca-inverse", seed=2, target_offset=(0.02, 0.0, 0.1))
+    c = run(box, seed=2, target_offset=(0.02, 0.0, 0.1))
     assert c["ase"][1:] != a["ase"][1:]  # another seed, other initial motions
 
     target = record_contour_at(box, [0.02, 0.0, 0.1])
-    scene = build_scene(box, target, seed=1)
-    simulator = Simulator(scene.diagram, scene.create_context())
+    loop = build_closed_loop(box, target, seed=1)
+    simulator = Simulator(loop.diagram, loop.create_context())
     simulator.AdvanceTo(10.5 * box.servo.period)
     snapshot = simulator.get_context().Clone()
     simulator.AdvanceTo(20.5 * box.servo.period)
-    later = scene.diagram.GetOutputPort("ase").Eval(simulator.get_context())[0]
-    replay = Simulator(scene.diagram, snapshot)
+    later = loop.diagram.GetOutputPort("ase").Eval(simulator.get_context())[0]
+    replay = Simulator(loop.diagram, snapshot)
     replay.AdvanceTo(20.5 * box.servo.period)
-    assert scene.diagram.GetOutputPort("ase").Eval(replay.get_context())[0] == later
-    assert scene.diagram.GetOutputPort("status").Eval(snapshot)[0] == ServoStatus.SERVOING
+    assert loop.diagram.GetOutputPort("ase").Eval(replay.get_context())[0] == later
+    assert loop.diagram.GetOutputPort("status").Eval(snapshot)[0] == ServoStatus.SERVOING
+    # The run's bookkeeping is in the Context too: a reset context starts over.
+    controller = loop.controller
+    assert controller.frame(controller.GetMyContextFromRoot(simulator.get_context())) == 21
+    fresh = loop.create_context()
+    assert controller.frame(controller.GetMyContextFromRoot(fresh)) == 0
 
 
 def test_scenario_validation_messages():
@@ -68,9 +75,11 @@ def test_scenario_validation_messages():
     bad.servo.window_size = 0
     with pytest.raises(ValueError, match="window_size"):
         bad.validate()
-    worse = Scenario(robot="hexapod")
-    with pytest.raises(ValueError, match="robot"):
+    worse = Scenario(method="hexapod")
+    with pytest.raises(ValueError, match="method must be one of"):
         worse.validate()
+    with pytest.raises(ValueError, match="robot must be one of"):
+        load_scenario("box", robot="hexapod")
     with pytest.raises(FileNotFoundError, match="built-in scenarios"):
         load_scenario("no_such_scenario")
     floating = load_scenario("box")
@@ -121,8 +130,7 @@ def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message)
 @pytest.mark.parametrize("name, offset", [("box", (0.05, 0.03, 0.2)),
                                           ("cable", (-0.08, 0.04, 0.5))])
 def test_lwr_closed_loop_converges(name, offset):
-    result = run_servo(load_scenario(name, robot="lwr"), "pca-inverse", seed=0,
-                       target_offset=offset)
+    result = run(load_scenario(name, robot="lwr"), seed=0, target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["robot"] == "lwr"
     assert result["tracking_error"]["servoing"]["xy_mm_median"] < 2.0
@@ -135,8 +143,8 @@ def test_meshcat_recording_shows_the_scene_and_both_contours(tmp_path):
     scenario = load_scenario("cable")
     scenario.max_iterations = 12
     meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
-    result = run_servo(scenario, "pca-inverse", seed=0, target_offset=(-0.08, 0.04, 0.5),
-                       meshcat=meshcat, record=tmp_path / "replay.html")
+    result = run(scenario, seed=0, target_offset=(-0.08, 0.04, 0.5), meshcat=meshcat,
+                 record=tmp_path / "replay.html")
     html = (tmp_path / "replay.html").read_text()
     assert len(html) > 100_000
     for path in ("contours/target", "contours/current/0", "camera/axis_2",
@@ -147,8 +155,7 @@ def test_meshcat_recording_shows_the_scene_and_both_contours(tmp_path):
 
 
 def test_non_symmetric_l_shape_converges():
-    result = run_servo(load_scenario("l_shape"), "pca-inverse", seed=0,
-                       target_offset=(0.04, -0.03, 0.25))
+    result = run(load_scenario("l_shape"), seed=0, target_offset=(0.04, -0.03, 0.25))
     assert result["converged"] and result["final_ase"] < 1.0
     assert np.linalg.norm(result["final_pose_error"][:2]) < 0.01
 
@@ -158,13 +165,14 @@ def test_contour_noise_is_seeded_white_and_of_the_requested_size(box):
     target = record_contour_at(box, [0.02, 0.0, 0.1])
     differences = []
     for _ in range(2):
-        scene = build_scene(box, target, seed=3)
-        simulator = Simulator(scene.diagram, scene.create_context())
+        loop = build_closed_loop(box, target, seed=3)
+        simulator = Simulator(loop.diagram, loop.create_context())
         samples = []
         for i in range(40):
             simulator.AdvanceTo((i + 0.5) * box.servo.period)
             root = simulator.get_context()
-            samples.append(scene.contour(root) - scene.true_contour(root))
+            samples.append(loop.diagram.GetOutputPort("contour").Eval(root)
+                           - loop.diagram.GetOutputPort("true_contour").Eval(root))
         differences.append(np.array(samples))
     np.testing.assert_array_equal(differences[0], differences[1])  # same seed, same noise
     noise = differences[0][1:]
@@ -174,8 +182,8 @@ def test_contour_noise_is_seeded_white_and_of_the_requested_size(box):
 
 def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
     scenario = load_scenario("box_tilted")
-    assert scenario.sensor == "rendered" and scenario.servo.gain == 0.1
-    result = run_servo(scenario, "pca-inverse", seed=0, target_offset=(0.05, 0.03, 0.2))
+    assert scenario.sensor.kind == "rendered" and scenario.servo.gain == 0.1
+    result = run(scenario, seed=0, target_offset=(0.05, 0.03, 0.2))
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["sensor"] == "rendered"
     assert np.linalg.norm(result["final_pose_error"][:2]) < 0.015
@@ -184,7 +192,7 @@ def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
 def test_rendered_cable_closed_loop_converges_with_the_gantry():
     scenario = load_scenario("cable", robot="gantry", sensor="rendered")
     scenario.servo.gain = 0.1  # image noise: see README "Noise and the gain"
-    result = run_servo(scenario, "pca-inverse", seed=0, target_offset=(-0.08, 0.04, 0.5))
+    result = run(scenario, seed=0, target_offset=(-0.08, 0.04, 0.5))
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["ase"][0] > 1.0
 
@@ -209,3 +217,82 @@ def test_script_sensor_gain_noise_and_debug_frames_flags(tmp_path):
     assert result["holding_iterations"] == 0
     frames = sorted((out / "frames").glob("frame_*.png"))
     assert [f.name for f in frames] == ["frame_00000.png", "frame_00010.png"]
+
+
+@pytest.mark.parametrize("name, extra", [("box", set()), ("cable", set()),
+                                         ("box_marker", {"color_image", "marker_status"})])
+def test_the_station_has_the_same_ports_for_every_kind(name, extra):
+    station = make_station(load_scenario(name)).diagram
+    assert [station.get_input_port(i).get_name()
+            for i in range(station.num_input_ports())] == ["pose_command"]
+    outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+    assert outputs == {"gripper_pose", "contour", "contour_status", "true_contour"} | extra
+    assert station.GetOutputPort("contour").size() == 100
+
+
+def test_scenarios_are_tagged_kinds_and_overlays_of_a_base():
+    from diagrams.cable import Cable
+    from diagrams.lwr import Arm
+    from diagrams.objects import Box
+    from diagrams.sensors import Rendered
+
+    marker = load_scenario("box_marker")  # box -> box_arm -> box_marker
+    assert isinstance(marker.robot, Arm) and isinstance(marker.object, Box)
+    assert isinstance(marker.sensor, Rendered) and marker.sensor.tracking == "marker"
+    assert marker.robot.tool_reach == -0.12 and marker.robot.base_position[0] == -0.67
+    assert marker.object.grasp_point == [-0.23, 0.0]  # from box_arm
+    assert marker.object.length == 0.30 and marker.servo.gain == 0.1  # from box, box_arm
+    assert marker.base == "box_arm" and marker.plant.time_step == 1e-3
+    assert isinstance(load_scenario("cable_tilted").object, Cable)
+
+
+def test_a_yaml_method_is_honoured_and_old_files_name_the_new_form(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("base: box\nmethod: pca-direct\nservo: {broyden_gain: 0.25}\n")
+    mine = load_scenario(str(path))
+    assert mine.method == "pca-direct" and mine.name == "mine"
+    assert mine.servo.broyden_gain == 0.25 and mine.object.kind == "box"
+    assert load_scenario(str(path), method="pca-broyden").method == "pca-broyden"
+    old = tmp_path / "old.yaml"
+    old.write_text("name: old\nrobot: lwr\nobject_kind: cable\nservo: {estimate: direct}\n")
+    with pytest.raises(ValueError, match="old form.*object: !Box | !LPlate | !Cable"):
+        load_scenario(str(old))
+    old.write_text("name: old\nservo: {estimate: direct}\n")
+    with pytest.raises(ValueError, match="set by the method now"):
+        load_scenario(str(old))
+    old.write_text("name: old\nrobot: !Hexapod {}\n")
+    with pytest.raises(ValueError, match="Hexapod"):
+        load_scenario(str(old))
+
+
+def test_script_runs_the_broyden_method_and_a_scenario_method(tmp_path):
+    out = tmp_path / "broyden"
+    assert main(["--scenario", "box", "--method", "pca-broyden", "--seed", "0",
+                 "--target-offset", "0.02", "0", "0.05", "--max-iterations", "15",
+                 "--output", str(out), "--quiet"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["method"] == "pca-broyden" and result["params"]["method"] == "pca-broyden"
+    path = tmp_path / "direct.yaml"
+    path.write_text("base: box\nmethod: pca-direct\n")
+    assert main(["--scenario", str(path), "--seed", "0", "--target-offset", "0.02", "0", "0.05",
+                 "--max-iterations", "8", "--output", str(tmp_path / "d"), "--quiet"]) == 0
+    assert json.loads((tmp_path / "d" / "result.json").read_text())["method"] == "pca-direct"
+
+
+def test_the_servo_decides_the_stall_in_its_context_and_the_monitor_ends_the_run(box):
+    """An unreachable target (the contour of a box twice as large: no rigid motion
+    matches it) cannot be met: the best ASE stops improving, the controller says
+    STALLED, and the run ends exactly stall_iterations after the best iteration."""
+    larger = load_scenario("box")
+    larger.object.length, larger.object.width = 0.6, 0.2
+    target = record_contour_at(larger, larger.initial_pose_array())
+    box.servo.stall_iterations = 25
+    result = run(box, seed=0, target_offset=(0.0, 0.0, 0.0), target_contour=target)
+    assert result["status"] == "stalled" and not result["converged"]
+    assert result["termination_iteration"] is None
+    best_ase, best = np.inf, 0  # the rule, replayed on the logged ASE
+    for i, ase in enumerate(result["ase"]):
+        if ase < best_ase * (1.0 - box.servo.stall_tolerance):
+            best_ase, best = ase, i
+    assert len(result["ase"]) - 1 == max(best, box.servo.window_size) + 25
+    assert min(result["ase"]) > 1.0

@@ -1,0 +1,144 @@
+"""What a run reports: the ``result.json`` schema, the ASE plot and the debug frames.
+
+``summarize`` turns the signals Drake logged at every sampling instant (see
+``diagrams.run``) into the ``result.json`` dictionary; README "The script and its
+results" documents every field.
+"""
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from systems.servo_controller import ServoStatus
+
+
+def wrap_angle(angle):
+    """Angle difference(s) brought into [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations: int) -> dict:
+    """How well the robot reached each commanded pose by the next sampling instant
+    (mm for x-y, mrad for theta): max and median, initialisation and servo phases apart."""
+    error = reached - commanded
+    error[:, 2] = wrap_angle(error[:, 2])
+    xy_mm, theta_mrad = 1e3 * np.hypot(error[:, 0], error[:, 1]), 1e3 * np.abs(error[:, 2])
+    summary = {}
+    for phase, rows in (("initialisation", slice(0, init_iterations)),
+                        ("servoing", slice(init_iterations, None))):
+        if xy_mm[rows].size:
+            summary[phase] = {"xy_mm_max": float(xy_mm[rows].max()),
+                              "xy_mm_median": float(np.median(xy_mm[rows])),
+                              "theta_mrad_max": float(theta_mrad[rows].max()),
+                              "theta_mrad_median": float(np.median(theta_mrad[rows]))}
+    return summary
+
+
+def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor: str,
+              servo, target_offset: np.ndarray, target_pose: np.ndarray,
+              ase: np.ndarray, status: np.ndarray, commands: np.ndarray, poses: np.ndarray,
+              termination_iteration: int | None, params: dict) -> dict:
+    """The ``result.json`` dictionary of one run from its logs: ``ase``, ``status``
+    and ``commands`` at each iteration, ``poses`` at each sampling instant (one more
+    entry: the initial pose first)."""
+    statuses = [ServoStatus(int(code)) for code in status]
+    converged = termination_iteration is not None
+    iterations = termination_iteration + 1 if converged else len(ase)
+    final_pose = np.asarray(poses[iterations - 1])
+    pose_error = final_pose - target_pose
+    pose_error[2] = wrap_angle(pose_error[2])
+    num_coords = 2 * servo.num_samples
+    final_ase = float(ase[iterations - 1])
+    last = statuses[-1]
+    outcome = "converged" if converged else (
+        "stalled" if last == ServoStatus.STALLED else "max_iterations")
+    return {
+        "scenario": scenario_name,
+        "method": method,
+        "seed": seed,
+        "robot": robot,
+        "sensor": sensor,
+        "iterations": iterations,
+        "init_iterations": servo.window_size,
+        "termination_iteration": termination_iteration,
+        "ase": [float(a) for a in ase],
+        "final_ase": final_ase,
+        "final_rms_pixel_error": final_ase * num_coords / np.sqrt(num_coords),
+        "converged": converged,
+        "motion_limited_iterations": statuses.count(ServoStatus.MOTION_LIMITED),
+        "workspace_limited_iterations": statuses.count(ServoStatus.WORKSPACE_LIMITED),
+        "holding_iterations": statuses.count(ServoStatus.HOLDING),
+        "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
+                                          servo.window_size),
+        "status": outcome,
+        "target_offset": np.asarray(target_offset).tolist(),
+        "target_pose": np.asarray(target_pose).tolist(),
+        "final_pose": final_pose.tolist(),
+        "final_pose_error": pose_error.tolist(),
+        "pose": np.asarray(poses).tolist(),
+        "pose_command": np.asarray(commands).tolist(),
+        "params": params,
+    }
+
+
+def write_json_atomically(path: Path, data: dict) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}.",
+                                     delete=False) as file:
+        json.dump(data, file, indent=1)
+    os.replace(file.name, path)
+
+
+def plot_ase(result: dict, path: Path) -> None:
+    """ASE per iteration: blue until termination, red after, dashed threshold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ase = np.asarray(result["ase"])
+    threshold = result["params"]["servo"]["ase_threshold"]
+    end = result["iterations"]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(np.arange(end), ase[:end], color="tab:blue", label="before termination")
+    if end < len(ase):
+        ax.plot(np.arange(end - 1, len(ase)), ase[end - 1:], color="tab:red",
+                label="after termination")
+    ax.axhline(threshold, color="black", linestyle="--", linewidth=1,
+               label=f"ASE = {threshold:g} px")
+    ax.axvspan(0, result["init_iterations"], color="0.9", label="initialisation")
+    ax.set_xlabel("iteration i")
+    ax.set_ylabel("ASE (px)")
+    ax.set_title(f"{result['scenario']} / {result['method']} / seed {result['seed']}: "
+                 f"{result['status']} after {result['iterations']} iterations")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def save_debug_frame(image: np.ndarray | None, size: tuple[int, int], closed: bool,
+                     target_contour: np.ndarray, contour: np.ndarray, iteration: int,
+                     status: ServoStatus, ase: float, path: Path) -> None:
+    """The camera's view (``image``, RGB(A); a blank table when None, of ``size`` =
+    (width, height)) with the current (blue) and target (red) contours drawn."""
+    if image is not None:
+        image = cv2.cvtColor(np.ascontiguousarray(image[:, :, :3]), cv2.COLOR_RGB2BGR)
+    else:
+        image = np.full((size[1], size[0], 3), (204, 216, 216), np.uint8)
+    for points, color in ((target_contour, (0, 0, 230)), (contour, (230, 60, 0))):
+        if np.all(np.isfinite(points)):
+            points = np.round(points.reshape(-1, 2)).astype(np.int32)
+            cv2.polylines(image, [points], closed, color, 1, cv2.LINE_AA)
+            for p in points:
+                cv2.circle(image, tuple(int(x) for x in p), 2, color, -1, cv2.LINE_AA)
+    cv2.putText(image, f"i={iteration} {status.name.lower()} ASE={ase:.3f} px", (10, 24),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), image)

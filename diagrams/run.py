@@ -1,0 +1,220 @@
+"""The closed loop and the one run loop.
+
+    closed loop = station (robot + object + camera) + servo subdiagram + target contour
+
+``build_closed_loop`` wires it; Drake logs the ASE, the status, the commands and
+the measured poses at every sampling instant (``LogVectorOutput``); the servo
+decides termination and stall in its own Context, and ``run`` ends the simulation
+through ``Simulator.set_monitor`` (``EventStatus.ReachedTermination``). ``run``
+serves the script, the benchmarks, the reproduction, the notebooks and the tests.
+
+Timing: the servo samples at t_i = i * period and decides at t_i + latency; the
+loggers publish at t_i, before that instant's samples, so the entry logged at
+t_{i+1} is iteration i's decision (and the pose the robot reached for it).
+"""
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
+from tqdm import tqdm
+
+from diagrams.results import save_debug_frame, summarize
+from diagrams.scenario import Scenario, scenario_as_dict
+from diagrams.servo import make_servo_diagram
+from diagrams.station import Station, make_station, record_contour_at
+from diagrams.visualization import show_target_contour
+from systems.servo_controller import ServoController, ServoStatus
+
+#: The servo's outputs the closed loop exports.
+SERVO_OUTPUTS = ("pose_command", "status", "ase", "feature", "local_target")
+#: What the loggers record at every sampling instant: (source, port).
+LOGGED = {"ase": "servo", "status": "servo", "pose_command": "servo",
+          "gripper_pose": "station"}
+
+
+@dataclass
+class ClosedLoop:
+    scenario: Scenario
+    station: Station
+    servo: Diagram
+    diagram: Diagram
+    target_contour: np.ndarray
+    loggers: dict[str, VectorLogSink]
+    seed: int
+
+    @property
+    def controller(self) -> ServoController:
+        return self.servo.GetSubsystemByName("servo_controller")
+
+    def create_context(self):
+        """Robot at rest at the initial pose, object as it starts, random sources
+        (contour noise) seeded with the loop's seed."""
+        context = self.diagram.CreateDefaultContext()
+        if self.scenario.contour_noise_px > 0:
+            self.diagram.SetRandomContext(context, RandomGenerator(self.seed))
+        self.station.initialize(context)
+        return context
+
+    def log(self, name: str, root_context) -> np.ndarray:
+        """Everything logged of ``name`` so far, one row per sampling instant from t = 0."""
+        logger = self.loggers[name]
+        return logger.FindLog(root_context).data().T.copy()
+
+
+def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int = 0,
+                      meshcat: Meshcat | None = None, log=tuple(LOGGED)) -> ClosedLoop:
+    """Station + servo + constant target contour; exports the station's outputs and the
+    servo's ``SERVO_OUTPUTS``; logs ``log`` (names of ``LOGGED``, or ``contour``) every
+    servo period."""
+    K = scenario.servo.num_samples
+    target_contour = np.asarray(target_contour, dtype=float)
+    if target_contour.shape != (2 * K,) or not np.all(np.isfinite(target_contour)):
+        raise ValueError(f"target contour must be {2 * K} finite pixel coordinates")
+    builder = DiagramBuilder()
+    station = make_station(scenario, meshcat)
+    station_system = builder.AddNamedSystem("station", station.diagram)
+    measured = scenario.estimator_pose == "measured"
+    thing = scenario.object
+    servo = builder.AddNamedSystem("servo", make_servo_diagram(
+        scenario.servo, scenario.method, scenario.object_length,
+        scenario.initial_pose_array(), seed, measured_pose_input=measured,
+        workspace=(scenario.workspace.lower, scenario.workspace.upper),
+        closed_contour=thing.closed_contour, camera=station.camera,
+        plane_height=thing.contour_height()))
+    target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))
+    builder.Connect(station_system.GetOutputPort("contour"), servo.GetInputPort("contour"))
+    builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))
+    builder.Connect(servo.GetOutputPort("pose_command"),
+                    station_system.GetInputPort("pose_command"))
+    if measured:
+        builder.Connect(station_system.GetOutputPort("gripper_pose"), servo.GetInputPort("pose"))
+    for j in range(station_system.num_output_ports()):
+        port = station_system.get_output_port(j)
+        builder.ExportOutput(port, port.get_name())
+    for name in SERVO_OUTPUTS:
+        builder.ExportOutput(servo.GetOutputPort(name), name)
+    sources = {"servo": servo, "station": station_system}
+    period = scenario.servo.period
+    loggers = {}
+    for name in log:
+        source = sources[LOGGED.get(name, "station")]
+        loggers[name] = LogVectorOutput(source.GetOutputPort(name), builder, period)
+        loggers[name].set_name(f"log_{name}")
+    if meshcat is not None:
+        show_target_contour(meshcat, station.camera, target_contour, thing.contour_height())
+    diagram = builder.Build()
+    diagram.set_name(f"closed_loop_{scenario.name}")
+    return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed)
+
+
+def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int):
+    """The run's monitor: at each sampling instant, end the run when the servo's Context
+    says so (stalled, terminated + the post-termination iterations, or the cap)."""
+    scenario, controller = loop.scenario, loop.controller
+    period, cap = scenario.servo.period, scenario.max_iterations
+    after = scenario.post_termination_iterations
+    ase_port = loop.diagram.GetOutputPort("ase")
+
+    def monitor(root):
+        context = controller.GetMyContextFromRoot(root)
+        frame = controller.frame(context)  # decisions so far: iteration `frame - 1` is logged
+        if frame == 0 or abs(root.get_time() - frame * period) > 1e-9:
+            return EventStatus.DidNothing()
+        phase = controller.phase(context)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(ase=f"{ase_port.Eval(root)[0]:.3f}", status=phase.name.lower())
+        if debug_frames is not None and (frame - 1) % debug_every == 0:
+            _debug_frame(loop, root, frame - 1, debug_frames)
+        terminated = controller.termination_frame(context)
+        if phase == ServoStatus.STALLED or frame >= cap or (
+                terminated is not None and frame > terminated + after):
+            return EventStatus.ReachedTermination(controller, phase.name.lower())
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
+def _debug_frame(loop: ClosedLoop, root, iteration: int, directory: Path) -> None:
+    diagram, camera = loop.diagram, loop.station.camera
+    image = None
+    if diagram.HasOutputPort("color_image"):
+        image = np.asarray(diagram.GetOutputPort("color_image").Eval(root).data)
+    status = ServoStatus(int(diagram.GetOutputPort("status").Eval(root)[0]))
+    save_debug_frame(image, (camera.width, camera.height), loop.scenario.object.closed_contour,
+                     loop.target_contour, diagram.GetOutputPort("contour").Eval(root),
+                     iteration, status, float(diagram.GetOutputPort("ase").Eval(root)[0]),
+                     Path(directory) / f"frame_{iteration:05d}.png")
+
+
+def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
+        target_contour: np.ndarray | None = None, progress: bool = False,
+        meshcat: Meshcat | None = None, record: Path | None = None,
+        realtime_rate: float = 0.0, debug_frames: Path | None = None,
+        debug_every: int = 10, log_contours: bool = False) -> dict:
+    """Simulate one servo run of ``scenario`` (its ``method``); returns the
+    ``result.json`` dictionary.
+
+    The target is recorded as in the paper's experiments (move by ``target_offset``,
+    settle, record, come back); ``target_contour`` replaces it (e.g. an unreachable
+    shape; the offset then only serves the reported pose error). With ``meshcat`` the
+    run is drawn there, with ``record`` also saved as a self-contained replay (HTML);
+    ``realtime_rate`` > 0 paces the simulation. ``debug_frames``: every
+    ``debug_every``-th iteration's camera view with the contours, as PNG.
+    ``log_contours`` adds ``contour``, the contour the servo saw at each sampling
+    instant (from t = 0), to the result.
+
+    The run stops at termination (plus ``post_termination_iterations``), when the
+    servo stalls, or at ``max_iterations``. It is a pure function of its arguments
+    (the plant, sensor and servo are deterministic, the initial motions seeded).
+    """
+    start = time.perf_counter()
+    scenario.validate()
+    target_offset = np.asarray(target_offset, dtype=float)
+    if target_offset.shape != (3,) or not np.all(np.isfinite(target_offset)):
+        raise ValueError("target offset must be three finite numbers: dx dy dtheta")
+    target_pose = scenario.initial_pose_array() + target_offset
+    if target_contour is None:
+        target_contour = record_contour_at(scenario, target_pose)
+    log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
+    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log)
+    simulator = Simulator(loop.diagram, loop.create_context())
+    simulator.set_target_realtime_rate(realtime_rate)
+    bar = tqdm(total=scenario.max_iterations, unit="it", desc=f"{scenario.name}/"
+               f"{scenario.method}") if progress else None
+    simulator.set_monitor(_monitor(loop, bar, debug_frames, debug_every))
+    if meshcat is not None and record is not None:
+        meshcat.StartRecording(frames_per_second=1.0 / scenario.servo.period)
+    servo_start = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo((scenario.max_iterations + 1) * scenario.servo.period)
+    servo_wall = time.perf_counter() - servo_start
+    if bar is not None:
+        bar.close()
+    if meshcat is not None and record is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        Path(record).parent.mkdir(parents=True, exist_ok=True)
+        Path(record).write_text(meshcat.StaticHtml())
+    root = simulator.get_context()
+    controller_context = loop.controller.GetMyContextFromRoot(root)
+    result = summarize(
+        scenario_name=scenario.name, method=scenario.method, seed=seed,
+        robot=scenario.robot.kind, sensor=scenario.sensor.kind, servo=scenario.servo,
+        target_offset=target_offset, target_pose=target_pose,
+        ase=loop.log("ase", root)[1:, 0], status=loop.log("status", root)[1:, 0],
+        commands=loop.log("pose_command", root)[1:], poses=loop.log("gripper_pose", root),
+        termination_iteration=loop.controller.termination_frame(controller_context),
+        params=scenario_as_dict(scenario))
+    if log_contours:
+        result["contour"] = loop.log("contour", root).tolist()
+    result.update(wall_time_s=time.perf_counter() - start, servo_wall_time_s=servo_wall,
+                  simulated_time_s=root.get_time())
+    return result

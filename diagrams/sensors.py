@@ -1,0 +1,100 @@
+"""Contour sensors: the scenario kinds ``sensor: !Projected {}`` and
+``sensor: !Rendered {tracking: ideal | marker}``.
+
+Both start from the exact projection (``ProjectedContourSensor``, always in the
+station: it is the ground truth and gives the known pixels the vision needs) and
+add themselves to the station through ``add_to``, which returns the ports the
+station exports.
+"""
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from pydrake.geometry import SceneGraph
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import Demultiplexer, Multiplexer
+
+from diagrams.rendering import add_rendered_camera
+from systems.camera_model import PinholeCamera
+from systems.contour_extractor import ContourExtractor, OpenContourExtractor
+from systems.contour_sensor import ProjectedContourSensor
+from systems.marker_tracker import MarkerTracker
+
+TRACKINGS = ("ideal", "marker")
+
+
+@dataclass
+class SensorPorts:
+    """What a sensor kind gives the station to export."""
+
+    contour: OutputPort
+    status: OutputPort
+    extra: dict[str, OutputPort]  # e.g. color_image, marker_status
+
+
+@dataclass
+class Projected:
+    """The paper's numerical-simulation sensor: the exact pinhole projection of the
+    object's outline, sampled by Algorithm 2."""
+
+    kind: ClassVar[str] = "projected"
+
+    def problems(self) -> list[str]:
+        return []
+
+    def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
+               camera: PinholeCamera, projected: ProjectedContourSensor,
+               period: float) -> SensorPorts:
+        del builder, scene_graph, camera, period
+        return SensorPorts(projected.get_contour_output_port(),
+                           projected.get_status_output_port(), {})
+
+
+@dataclass
+class Rendered:
+    """Drake's ``RgbdSensor`` + ``RenderEngineVtk`` image, then the contour extractor
+    (closed or open contours). ``tracking``: where the end-effector's pixel comes
+    from, ``ideal`` (the projection of the grasp point, a perfect tracker) or
+    ``marker`` (the green marker found in the image)."""
+
+    kind: ClassVar[str] = "rendered"
+    tracking: str = "ideal"
+
+    def problems(self) -> list[str]:
+        if self.tracking not in TRACKINGS:
+            return [f"sensor tracking must be one of {TRACKINGS}, got {self.tracking!r}"]
+        return []
+
+    def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
+               camera: PinholeCamera, projected: ProjectedContourSensor,
+               period: float) -> SensorPorts:
+        K = projected.contour_model.num_samples
+        rgbd = add_rendered_camera(builder, scene_graph, camera)
+        image = rgbd.color_image_output_port()
+        extra = {"color_image": image}
+        grasp_pixel = projected.get_grasp_point_output_port()
+        if self.tracking == "marker":
+            tracker = builder.AddNamedSystem("marker_tracker", MarkerTracker())
+            builder.Connect(image, tracker.get_color_image_input_port())
+            grasp_pixel = tracker.get_marker_point_output_port()
+            extra["marker_status"] = tracker.get_status_output_port()
+        if projected.contour_model.closed:
+            extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
+            builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
+        else:
+            extractor = builder.AddNamedSystem("contour_extractor",
+                                               OpenContourExtractor(K, period))
+            # The two known ends: the clamp (fixed, where it was installed) and the
+            # gripper (tracked).
+            ends_port = projected.get_end_points_output_port()
+            if self.tracking == "marker":
+                ends = builder.AddNamedSystem("end_points", Multiplexer([2, 2]))
+                clamp = builder.AddNamedSystem("clamp_pixel", Demultiplexer([2, 2]))
+                builder.Connect(ends_port, clamp.get_input_port())
+                builder.Connect(clamp.get_output_port(0), ends.get_input_port(0))
+                builder.Connect(grasp_pixel, ends.get_input_port(1))
+                ends_port = ends.get_output_port()
+            builder.Connect(ends_port, extractor.get_end_points_input_port())
+        builder.Connect(image, extractor.get_color_image_input_port())
+        return SensorPorts(extractor.get_contour_output_port(),
+                           extractor.get_status_output_port(), extra)

@@ -1,0 +1,151 @@
+"""The servo's parameters: one object, the one place their defaults are written.
+
+Every servo stage (``PcaFeature``, the baselines' feature stages,
+``InteractionMatrixEstimator``, ``ServoController``) takes a ``ServoConfig`` and
+nothing with a default of its own, the way Drake's systems take their parameter
+objects (``DifferentialInverseKinematicsParameters``). A stage keeps its own copy,
+validated when it is made, so later edits of the caller's object change nothing.
+Scenarios load it from YAML (``servo:``) and validate it at load.
+
+The method (``pca-inverse``, ``pca-direct``, ``pca-broyden``, ``fourier``,
+``moments``) is not a servo parameter but the choice of stages: ``SERVO_METHODS``.
+"""
+
+import copy
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+PSI_NORMS = ("l1", "l2")
+MOMENTS_NEED_A_CLOSED_CONTOUR = (
+    "the image-moments baseline needs a closed contour (a rigid object's outline); a "
+    "cable's contour is open: use pca-inverse, pca-direct, pca-broyden or fourier")
+
+
+@dataclass(frozen=True)
+class ServoMethod:
+    """Which stages a ``--method`` name wires: the feature stage, how the interaction
+    matrix is found, which matrix is estimated, and the control law."""
+
+    feature: str  # "pca" (ours) | "fourier" | "moments" (the paper's baselines)
+    estimator: str  # "receding_horizon" | "broyden" | "analytic" (moments)
+    estimate: str  # "inverse": eq. intMatInvEst; "direct": eq. intMatEst
+    normalized_control: bool  # the baselines: dr = step x unit direction
+
+
+SERVO_METHODS = {
+    "pca-inverse": ServoMethod("pca", "receding_horizon", "inverse", False),  # eq. ctrl-inv
+    "pca-direct": ServoMethod("pca", "receding_horizon", "direct", False),  # eq. one-step-ctrl
+    # The paper's Broyden update law (Sect. 5) of the direct matrix, with PCA features.
+    "pca-broyden": ServoMethod("pca", "broyden", "direct", False),
+    # Baselines (paper Sect. 5): first-order Fourier coefficients with an online
+    # (receding-horizon, direct) Jacobian; image moments with the analytic matrix.
+    "fourier": ServoMethod("fourier", "receding_horizon", "direct", True),
+    "moments": ServoMethod("moments", "analytic", "direct", True),
+}
+
+
+def servo_method(name: str) -> ServoMethod:
+    if name not in SERVO_METHODS:
+        raise ValueError(f"unknown method {name!r}; choose from {sorted(SERVO_METHODS)}")
+    return SERVO_METHODS[name]
+
+
+@dataclass
+class ServoConfig:
+    """Parameters of the servo (paper defaults, Sect. 6 'Experiments')."""
+
+    num_samples: int = 50  # K, contour samples
+    window_size: int = 5  # M, receding window (and number of initial motions)
+    num_features: int = 3  # k = n
+    gain: float = 0.01  # alpha
+    local_target_threshold: float = 0.8  # epsilon of Algorithm 1
+    local_target_eta_max: int = 1000  # cap on eta in Algorithm 1 (not in the paper)
+    local_target_norm: str = "l2"  # Psi of Algorithm 1: "l2" (energy) or "l1" (paper)
+    tikhonov: float = 0.01  # lambda
+    fourier_order: int = 1  # N of the Fourier baseline (paper: first order, 6 features)
+    broyden_gain: float = 0.5  # beta, pca-broyden only
+    period: float = 1.0 / 30.0  # servo period, seconds (one camera frame at 30 fps)
+    latency: float = 1e-3  # s from contour sampling to the new pose command
+    init_translation_fraction: float = 0.05  # initial motions: +- this x object length
+    init_rotation_deg: float = 5.0  # initial motions: +- this, degrees
+    pseudo_inverse_rcond: float = 0.01  # pinv(L_hat) drops singular values < this x largest
+    normalize_motions: bool = True  # estimate in units of the initial motion amplitudes
+    motion_limit_factor: float = 1.0  # per-iteration motion <= this x init amplitudes
+    # Persistent excitation (not in the paper): each servo motion gets a seeded random
+    # component uniform in +- this x the init amplitudes (0: off, the paper).
+    excitation: float = 0.0
+    ase_threshold: float = 1.0  # pixels, termination
+    hold_on_convergence: bool = True  # hold the pose once the termination is met
+    # STALLED (and hold) when the best ASE has not improved by stall_tolerance (relative)
+    # for stall_iterations servo iterations after the initialisation (0 disables).
+    stall_iterations: int = 300
+    stall_tolerance: float = 0.01
+
+    def problems(self) -> list[str]:
+        """What is wrong with these values (empty when they are valid)."""
+        floats = {f.name: getattr(self, f.name) for f in fields(self)
+                  if f.type is float and f.name != "motion_limit_factor"}
+        problems = [f"{name} must be finite, got {value}" for name, value in floats.items()
+                    if not np.isfinite(value)]
+        if problems:
+            return problems
+        checks = [
+            (self.num_samples >= 3, f"num_samples K must be >= 3, got {self.num_samples}"),
+            (self.window_size >= 1, f"window_size M must be >= 1, got {self.window_size}"),
+            (1 <= self.num_features <= 2 * self.num_samples,
+             f"num_features k must be in [1, 2K], got {self.num_features}"),
+            (self.gain > 0, f"gain alpha must be > 0, got {self.gain}"),
+            (0 <= self.local_target_threshold <= 1,
+             f"local_target_threshold epsilon must be in [0, 1], got "
+             f"{self.local_target_threshold}"),
+            (self.local_target_eta_max >= 1,
+             f"local_target_eta_max must be >= 1, got {self.local_target_eta_max}"),
+            (self.tikhonov >= 0, f"tikhonov lambda must be >= 0, got {self.tikhonov}"),
+            (self.local_target_norm in PSI_NORMS,
+             f"local_target_norm must be one of {PSI_NORMS}, got {self.local_target_norm!r}"),
+            (self.fourier_order >= 1, f"fourier_order must be >= 1, got {self.fourier_order}"),
+            (0 <= self.broyden_gain <= 1, f"broyden_gain beta must be in [0, 1], got "
+                                          f"{self.broyden_gain}"),
+            (self.period > 0, f"period must be > 0 s, got {self.period}"),
+            (0 < self.latency < self.period, f"latency must be in (0, period) s, got "
+                                             f"{self.latency}"),
+            (self.init_translation_fraction > 0 and self.init_rotation_deg > 0,
+             "initial motion amplitudes must be > 0"),
+            (0 <= self.pseudo_inverse_rcond < 1,
+             f"pseudo_inverse_rcond must be in [0, 1), got {self.pseudo_inverse_rcond}"),
+            (self.ase_threshold > 0, "ase_threshold must be > 0 pixels"),
+            (self.motion_limit_factor > 0, "motion_limit_factor must be > 0 (.inf disables)"),
+            (self.excitation >= 0, f"excitation must be >= 0, got {self.excitation}"),
+            (self.stall_iterations >= 0, "stall_iterations must be >= 0 (0 disables)"),
+            (0 < self.stall_tolerance < 1, "stall_tolerance must be in (0, 1)"),
+        ]
+        return [message for ok, message in checks if not ok]
+
+    def validate(self) -> None:
+        """Raise ValueError with a readable one-line message for an impossible configuration."""
+        problems = self.problems()
+        if problems:
+            raise ValueError("invalid servo configuration: " + "; ".join(problems))
+
+    def validated_copy(self) -> "ServoConfig":
+        """A copy a stage keeps (validated now, unaffected by later edits of this one)."""
+        self.validate()
+        return copy.copy(self)
+
+    def motion_amplitudes(self, object_length: float) -> np.ndarray:
+        """The initial random motions' amplitudes (a_t, a_t, a_theta): m, m, rad. They
+        also scale the estimator's motions, the motion limit and the baselines' step."""
+        if not (np.isfinite(object_length) and object_length > 0):
+            raise ValueError(f"object length must be finite and > 0 m, got {object_length}")
+        translation = self.init_translation_fraction * object_length
+        return np.array([translation, translation, np.radians(self.init_rotation_deg)])
+
+    @property
+    def normalized_step(self) -> float:
+        """The baselines' step, in units of the initial motion amplitudes: alpha x the
+        object length (the paper's comparisons normalise the control and multiply by
+        alpha = 0.01 on a unit-length cable), i.e. alpha / init_translation_fraction;
+        a rotation of init_rotation_deg counts like a translation of
+        init_translation_fraction x length."""
+        return self.gain / self.init_translation_fraction
