@@ -197,6 +197,16 @@ class LwrArm:
     def connect_pose_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:
         """Add differential IK, interpolation and gravity compensation; returns the
         input port that takes the planar pose command r = (x, y, theta)."""
+        pose_input, joint_positions = self.add_differential_ik(builder)
+        builder.Connect(plant.get_state_output_port(self.model_instance),
+                        self.diff_ik.GetInputPort("robot_state"))
+        builder.Connect(joint_positions, self.connect_joint_command(builder, plant))
+        return pose_input
+
+    def add_differential_ik(self, builder: DiagramBuilder) -> tuple[InputPort, OutputPort]:
+        """Differential IK on a controller model of the arm alone: returns the input that
+        takes the planar pose command and the output of joint position commands (one
+        every ``diff_ik_time_step``). Also what a real arm is commanded with."""
         controller = MultibodyPlant(0.0)
         _, _, gripper = _add_arm_model(controller, self.config, "arm")
         controller.Finalize()
@@ -211,28 +221,42 @@ class LwrArm:
         # A command far away asks for a velocity far beyond the limits; let diff IK go
         # there at the limited speed instead of declaring itself stuck.
         params.set_maximum_scaling_to_report_stuck(1e-6)
-        step = self.config.diff_ik_time_step
         diff_ik = builder.AddNamedSystem("arm_diff_ik", DifferentialInverseKinematicsIntegrator(
-            controller, gripper, step, params, log_only_when_result_state_changes=True))
+            controller, gripper, self.config.diff_ik_time_step, params,
+            log_only_when_result_state_changes=True))
         to_transform = builder.AddNamedSystem("arm_planar_pose", PlanarPoseToTransform(
             self.height))
-        interpolator = builder.AddNamedSystem(
-            "arm_desired_state", StateInterpolatorWithDiscreteDerivative(nq, step, True))
-        gravity = builder.AddNamedSystem("arm_gravity_compensation",
-                                         GravityCompensation(controller))
         builder.Connect(to_transform.get_output_port(), diff_ik.GetInputPort("X_AE_desired"))
-        builder.Connect(plant.get_state_output_port(self.model_instance),
-                        diff_ik.GetInputPort("robot_state"))
-        builder.Connect(diff_ik.get_output_port(), interpolator.get_input_port())
+        self.controller_plant, self.diff_ik, self.controller_gripper = controller, diff_ik, gripper
+        return to_transform.get_input_port(), diff_ik.get_output_port()
+
+    def connect_joint_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:
+        """The plant side of a joint position command: interpolated into a desired state
+        for the joints' PD, with gravity compensation as feed-forward; returns the input
+        that takes the joint positions (7)."""
+        nq = plant.num_positions(self.model_instance)
+        interpolator = builder.AddNamedSystem("arm_desired_state",
+                                              StateInterpolatorWithDiscreteDerivative(
+            nq, self.config.diff_ik_time_step, True))
+        gravity = builder.AddNamedSystem("arm_gravity_compensation",
+                                         GravityCompensation(self.gravity_model()))
         builder.Connect(interpolator.get_output_port(),
                         plant.get_desired_state_input_port(self.model_instance))
         builder.Connect(plant.get_state_output_port(self.model_instance),
                         gravity.get_input_port())
         builder.Connect(gravity.get_output_port(),
                         plant.get_actuation_input_port(self.model_instance))
-        self.controller_plant, self.diff_ik, self.interpolator = controller, diff_ik, interpolator
-        self.controller_gripper = gripper
-        return to_transform.get_input_port()
+        self.interpolator = interpolator
+        return interpolator.get_input_port()
+
+    def gravity_model(self) -> MultibodyPlant:
+        """The arm alone (with its tool), for gravity compensation and kinematics."""
+        if self.controller_plant is None:
+            controller = MultibodyPlant(0.0)
+            _, _, self.controller_gripper = _add_arm_model(controller, self.config, "arm")
+            controller.Finalize()
+            self.controller_plant = controller
+        return self.controller_plant
 
     def connect_gripper_pose(self, builder: DiagramBuilder, plant: MultibodyPlant) -> OutputPort:
         """The measured planar pose of the gripper frame (yaw in (-pi, pi])."""
@@ -244,7 +268,7 @@ class LwrArm:
 
     def solve_configuration(self, pose) -> np.ndarray:
         """Joint positions putting the gripper at planar pose r (global IK near the seed)."""
-        controller = self.controller_plant
+        controller = self.gravity_model()
         ik = InverseKinematics(controller)
         X_WG = planar_to_transform(pose, self.height)
         world = controller.world_frame()
@@ -262,11 +286,16 @@ class LwrArm:
                 f"(x, y, theta) with the tool pointing down: move the object or the arm base")
         return result.GetSolution(ik.q())
 
-    def initialize(self, plant: MultibodyPlant, root_context, pose) -> None:
-        """Put the arm at rest with the gripper at planar pose r, controllers in agreement."""
+    def initialize(self, plant: MultibodyPlant | None, root_context, pose) -> None:
+        """Put the arm at rest with the gripper at planar pose r, controllers in agreement
+        (``plant`` None: a real arm, only the controllers are set; the arm must be
+        there)."""
         q0 = self.solve_configuration(pose)
-        plant.SetPositions(plant.GetMyMutableContextFromRoot(root_context), self.model_instance,
-                           q0)
-        self.diff_ik.SetPositions(self.diff_ik.GetMyMutableContextFromRoot(root_context), q0)
-        self.interpolator.set_initial_position(
-            self.interpolator.GetMyMutableContextFromRoot(root_context), q0)
+        if plant is not None:
+            plant.SetPositions(plant.GetMyMutableContextFromRoot(root_context),
+                               self.model_instance, q0)
+        if self.diff_ik is not None:
+            self.diff_ik.SetPositions(self.diff_ik.GetMyMutableContextFromRoot(root_context), q0)
+        if self.interpolator is not None:
+            self.interpolator.set_initial_position(
+                self.interpolator.GetMyMutableContextFromRoot(root_context), q0)

@@ -48,6 +48,7 @@ class ClosedLoop:
     target_contour: np.ndarray
     loggers: dict[str, VectorLogSink]
     seed: int
+    companions: tuple = ()
 
     @property
     def controller(self) -> ServoController:
@@ -59,7 +60,8 @@ class ClosedLoop:
         context = self.diagram.CreateDefaultContext()
         if self.scenario.contour_noise_px > 0:
             self.diagram.SetRandomContext(context, RandomGenerator(self.seed))
-        self.station.initialize(context)
+        for part in (self.station, *self.companions):
+            part.initialize(context)
         return context
 
     def log(self, name: str, root_context) -> np.ndarray:
@@ -69,10 +71,13 @@ class ClosedLoop:
 
 
 def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int = 0,
-                      meshcat: Meshcat | None = None, log=tuple(LOGGED)) -> ClosedLoop:
+                      meshcat: Meshcat | None = None, log=tuple(LOGGED),
+                      companions=()) -> ClosedLoop:
     """Station + servo + constant target contour; exports the station's outputs and the
     servo's ``SERVO_OUTPUTS``; logs ``log`` (names of ``LOGGED``, or ``contour``) every
-    servo period."""
+    servo period. ``companions``: parts simulated in the same diagram, each with a
+    ``diagram`` and ``initialize(root_context)`` (e.g. the simulated arm behind an LCM
+    driver, ``diagrams.hardware.make_simulated_arm``)."""
     K = scenario.servo.num_samples
     target_contour = np.asarray(target_contour, dtype=float)
     if target_contour.shape != (2 * K,) or not np.all(np.isfinite(target_contour)):
@@ -107,11 +112,14 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
         source = sources[LOGGED.get(name, "station")]
         loggers[name] = LogVectorOutput(source.GetOutputPort(name), builder, period)
         loggers[name].set_name(f"log_{name}")
+    for j, part in enumerate(companions):
+        builder.AddNamedSystem(f"companion_{j}", part.diagram)
     if meshcat is not None:
         show_target_contour(meshcat, station.camera, target_contour, thing.contour_height())
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{scenario.name}")
-    return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed)
+    return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,
+                      tuple(companions))
 
 
 def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int):
@@ -158,7 +166,7 @@ def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
         target_contour: np.ndarray | None = None, progress: bool = False,
         meshcat: Meshcat | None = None, record: Path | None = None,
         realtime_rate: float = 0.0, debug_frames: Path | None = None,
-        debug_every: int = 10, log_contours: bool = False) -> dict:
+        debug_every: int = 10, log_contours: bool = False, companions=()) -> dict:
     """Simulate one servo run of ``scenario`` (its ``method``); returns the
     ``result.json`` dictionary.
 
@@ -169,7 +177,7 @@ def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
     ``realtime_rate`` > 0 paces the simulation. ``debug_frames``: every
     ``debug_every``-th iteration's camera view with the contours, as PNG.
     ``log_contours`` adds ``contour``, the contour the servo saw at each sampling
-    instant (from t = 0), to the result.
+    instant (from t = 0), to the result. ``companions``: see ``build_closed_loop``.
 
     The run stops at termination (plus ``post_termination_iterations``), when the
     servo stalls, or at ``max_iterations``. It is a pure function of its arguments
@@ -182,9 +190,12 @@ def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
         raise ValueError("target offset must be three finite numbers: dx dy dtheta")
     target_pose = scenario.initial_pose_array() + target_offset
     if target_contour is None:
+        if scenario.driver.kind != "simulated":
+            raise ValueError("with a real arm the target contour is given (record it with "
+                             "the arm at the target pose); it is not simulated")
         target_contour = record_contour_at(scenario, target_pose)
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
-    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log)
+    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions)
     simulator = Simulator(loop.diagram, loop.create_context())
     simulator.set_target_realtime_rate(realtime_rate)
     bar = tqdm(total=scenario.max_iterations, unit="it", desc=f"{scenario.name}/"

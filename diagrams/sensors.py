@@ -68,17 +68,28 @@ class Rendered:
     def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
                camera: PinholeCamera, projected: ProjectedContourSensor,
                period: float) -> SensorPorts:
-        K = projected.contour_model.num_samples
         rgbd = add_rendered_camera(builder, scene_graph, camera)
-        image = rgbd.color_image_output_port()
+        return self.add_extraction(builder, rgbd.color_image_output_port(),
+                                   projected.get_grasp_point_output_port(),
+                                   projected.get_end_points_output_port(),
+                                   projected.contour_model.closed,
+                                   projected.contour_model.num_samples, period)
+
+    def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
+                       grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
+                       num_samples: int, period: float) -> SensorPorts:
+        """The vision on ``image`` (any image source: a render, a real camera): the
+        contour extractor (closed or open), the marker tracker when ``tracking`` is
+        ``marker``. ``grasp_pixel`` (closed) and ``end_points`` (open: clamp, gripper)
+        are the ideal tracker's known pixels; the marker replaces the gripper's."""
+        K = num_samples
         extra = {"color_image": image}
-        grasp_pixel = projected.get_grasp_point_output_port()
         if self.tracking == "marker":
             tracker = builder.AddNamedSystem("marker_tracker", MarkerTracker())
             builder.Connect(image, tracker.get_color_image_input_port())
             grasp_pixel = tracker.get_marker_point_output_port()
             extra["marker_status"] = tracker.get_status_output_port()
-        if projected.contour_model.closed:
+        if closed:
             extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
@@ -86,15 +97,14 @@ class Rendered:
                                                OpenContourExtractor(K, period))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
-            ends_port = projected.get_end_points_output_port()
             if self.tracking == "marker":
                 ends = builder.AddNamedSystem("end_points", Multiplexer([2, 2]))
                 clamp = builder.AddNamedSystem("clamp_pixel", Demultiplexer([2, 2]))
-                builder.Connect(ends_port, clamp.get_input_port())
+                builder.Connect(end_points, clamp.get_input_port())
                 builder.Connect(clamp.get_output_port(0), ends.get_input_port(0))
                 builder.Connect(grasp_pixel, ends.get_input_port(1))
-                ends_port = ends.get_output_port()
-            builder.Connect(ends_port, extractor.get_end_points_input_port())
+                end_points = ends.get_output_port()
+            builder.Connect(end_points, extractor.get_end_points_input_port())
         builder.Connect(image, extractor.get_color_image_input_port())
         return SensorPorts(extractor.get_contour_output_port(),
                            extractor.get_status_output_port(), extra)

@@ -13,6 +13,7 @@ termination, red after, dashed line at the threshold, as the paper's figures).
 """
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -25,6 +26,17 @@ from diagrams.run import run
 from diagrams.scenario import ROBOTS, SENSORS, builtin_scenarios, load_scenario, with_kind
 from diagrams.sensors import TRACKINGS
 from systems.servo_config import SERVO_METHODS
+
+
+def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
+    try:
+        contour = np.asarray(json.loads(path.read_text()), dtype=float)
+    except (OSError, ValueError, TypeError) as error:
+        raise ValueError(f"--target-contour {path}: {' '.join(str(error).split())}") from None
+    if contour.shape != (2 * num_samples,) or not np.all(np.isfinite(contour)):
+        raise ValueError(f"--target-contour {path} must hold a list of 2K = {2 * num_samples} "
+                         "finite pixel coordinates")
+    return contour
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -73,6 +85,11 @@ def _parser() -> argparse.ArgumentParser:
                         metavar=("DX", "DY", "DTHETA"),
                         help="target = initial pose + offset: metres, metres, radians "
                              "(default: -0.08 0.04 0.5)")
+    parser.add_argument("--target-contour", type=Path, default=None, metavar="FILE.json",
+                        help="the target contour, a JSON list of 2K pixel coordinates "
+                             "[u1, v1, ..., uK, vK], instead of recording it at the target "
+                             "offset (needed with a real arm, driver: !Lcm; the offset then "
+                             "only serves the reported pose error)")
     parser.add_argument("--max-iterations", type=int, default=None,
                         help="cap on servo iterations (default: the scenario's)")
     parser.add_argument("--output", type=Path, required=True,
@@ -110,6 +127,8 @@ def main(argv=None) -> int:
             scenario.sensor.tracking = args.tracking
         if not np.all(np.isfinite(args.target_offset)):
             raise ValueError("--target-offset values must be finite")
+        target_contour = None if args.target_contour is None else \
+            _read_target_contour(args.target_contour, scenario.servo.num_samples)
         scenario.validate()
     except (FileNotFoundError, ValueError, RuntimeError) as error:
         parser.error(str(error).splitlines()[0])
@@ -119,10 +138,11 @@ def main(argv=None) -> int:
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
     try:
-        result = run(scenario, args.seed, args.target_offset, progress=not args.quiet,
-                     meshcat=meshcat, record=args.record,
-                     realtime_rate=1.0 if args.meshcat else 0.0,
-                     debug_frames=args.debug_frames)
+        # Live: watched in Meshcat, or a real arm (its time is the wall clock's).
+        live = args.meshcat or scenario.driver.kind != "simulated"
+        result = run(scenario, args.seed, args.target_offset, target_contour=target_contour,
+                     progress=not args.quiet, meshcat=meshcat, record=args.record,
+                     realtime_rate=1.0 if live else 0.0, debug_frames=args.debug_frames)
     except ValueError as error:  # an unreachable or invisible target, an impossible pose
         parser.error(str(error).splitlines()[0])
     args.output.mkdir(parents=True, exist_ok=True)

@@ -71,21 +71,9 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
 
         return make_hardware_station(scenario, meshcat)
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
-    plant.RegisterVisualGeometry(
-        plant.world_body(), RigidTransform([0, 0, -0.5 * TABLE_SIZE[2]]), Box(*TABLE_SIZE),
-        "table_visual", TABLE_RGBA)
+    plant, scene_graph, robot, held = add_world(builder, scenario)
     thing = scenario.object
-    height = thing.rest_height()
-    marker_height = thing.contour_height() - height + 0.001
-    robot = scenario.robot.add_to(plant, height, *thing.payload(), marker_height)
-    K = scenario.servo.num_samples
-    held = thing.add_to(plant, robot.gripper_frame, K)
-    plant.Finalize()
-
-    pose_input = robot.connect_pose_command(builder, plant)
-    held.connect(builder, plant)
-    builder.ExportInput(pose_input, "pose_command")
+    builder.ExportInput(robot.connect_pose_command(builder, plant), "pose_command")
     builder.ExportOutput(robot.connect_gripper_pose(builder, plant), "gripper_pose")
     camera = scenario.camera.make_camera()
     contour_port = export_sensor(builder, scenario, scene_graph, camera, held,
@@ -96,6 +84,24 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     diagram = builder.Build()
     diagram.set_name(f"station_{scenario.name}")
     return Station(scenario, diagram, plant, scene_graph, robot, held, camera)
+
+
+def add_world(builder: DiagramBuilder, scenario: Scenario):
+    """The simulated world: one MultibodyPlant (the scenario's ``plant`` config) with the
+    table, the robot and the held object; returns (plant, scene_graph, robot, held
+    object), the plant finalized and the object's own systems connected."""
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
+    plant.RegisterVisualGeometry(
+        plant.world_body(), RigidTransform([0, 0, -0.5 * TABLE_SIZE[2]]), Box(*TABLE_SIZE),
+        "table_visual", TABLE_RGBA)
+    thing = scenario.object
+    height = thing.rest_height()
+    marker_height = thing.contour_height() - height + 0.001
+    robot = scenario.robot.add_to(plant, height, *thing.payload(), marker_height)
+    held = thing.add_to(plant, robot.gripper_frame, scenario.servo.num_samples)
+    plant.Finalize()
+    held.connect(builder, plant)
+    return plant, scene_graph, robot, held
 
 
 def export_sensor(builder: DiagramBuilder, scenario: Scenario, scene_graph: SceneGraph,

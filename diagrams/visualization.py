@@ -101,6 +101,13 @@ def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat:
     servo sees), drawn at ``contour_height``, the height of the observed outline."""
     MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
                                    MeshcatVisualizerParams(publish_period=period))
+    add_contour_visualizer(builder, meshcat, camera, contour_port, period, contour_height)
+
+
+def add_contour_visualizer(builder: DiagramBuilder, meshcat: Meshcat, camera: PinholeCamera,
+                           contour_port: OutputPort, period: float,
+                           contour_height: float) -> None:
+    """The camera frame and the contour ``contour_port`` (without the plant: a real arm)."""
     add_camera_frame(meshcat, camera)
     # A viewpoint in front of and above the part of the table the camera looks at.
     look = camera.X_WC.translation() * [1.0, 1.0, 0.0]

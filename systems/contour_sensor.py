@@ -185,3 +185,52 @@ class ProjectedContourSensor(LeafSystem):
         m = self._model
         ends = _to_world(m.body_indices[[0, -1]], m.p_BQ[[0, -1]], poses)
         output.SetFromVector(self._camera.project(ends).ravel())
+
+
+class KinematicPixels(LeafSystem):
+    """The ideal tracker from the measured gripper pose and the calibrated camera (a
+    real arm: no simulated bodies to project): the grasp point's pixel and the known
+    ends of an open contour (a fixed clamp point, then the gripper).
+
+    .. pydrake_system::
+
+        name: KinematicPixels
+        input_ports:
+        - gripper_pose
+        output_ports:
+        - grasp_point
+        - end_points
+
+    The grasp point is the gripper's (x, y) at ``height`` (the object's contour plane);
+    ``clamp_point`` the world point of the clamped end (None: a closed contour, and the
+    first end is NaN).
+    """
+
+    def __init__(self, camera: PinholeCamera, height: float, clamp_point):
+        super().__init__()
+        self._camera, self._height = camera, float(height)
+        self._clamp = None if clamp_point is None else np.asarray(clamp_point, dtype=float)
+        self._pose_port = self.DeclareVectorInputPort("gripper_pose", 3)
+        self._grasp_port = self.DeclareVectorOutputPort(
+            "grasp_point", 2, lambda context, output: output.SetFromVector(
+                self._gripper_pixel(context)), {self._pose_port.ticket()})
+        self._ends_port = self.DeclareVectorOutputPort(
+            "end_points", 4, self._calc_ends, {self._pose_port.ticket()})
+
+    def get_gripper_pose_input_port(self):
+        return self._pose_port
+
+    def get_grasp_point_output_port(self):
+        return self._grasp_port
+
+    def get_end_points_output_port(self):
+        return self._ends_port
+
+    def _gripper_pixel(self, context) -> np.ndarray:
+        x, y, _ = self._pose_port.Eval(context)
+        return self._camera.project(np.array([[x, y, self._height]]))[0]
+
+    def _calc_ends(self, context, output):
+        clamp = np.full(2, np.nan) if self._clamp is None else \
+            self._camera.project(self._clamp[None, :])[0]
+        output.SetFromVector(np.concatenate([clamp, self._gripper_pixel(context)]))

@@ -79,3 +79,37 @@ class FramePlanarPose(LeafSystem):
     def _calc_pose(self, context, output):
         X_WB = self._poses_port.Eval(context)[self._body]
         output.SetFromVector(transform_to_planar(X_WB.multiply(self._X_BF)))
+
+
+class JointsPlanarPose(LeafSystem):
+    """Planar pose r = (x, y, yaw) of a frame of a robot model from its joint positions
+    (forward kinematics; e.g. a real arm's measured joints).
+
+    .. pydrake_system::
+
+        name: JointsPlanarPose
+        input_ports:
+        - positions
+        output_ports:
+        - pose
+    """
+
+    def __init__(self, plant, frame):
+        super().__init__()
+        self._plant, self._frame = plant, frame
+        # Scratch space for the kinematics (no state: every output sets all positions).
+        self._plant_context = plant.CreateDefaultContext()
+        self._positions_port = self.DeclareVectorInputPort("positions", plant.num_positions())
+        self._pose_port = self.DeclareVectorOutputPort(
+            "pose", 3, self._calc_pose, {self._positions_port.ticket()})
+
+    def get_positions_input_port(self):
+        return self._positions_port
+
+    def get_pose_output_port(self):
+        return self._pose_port
+
+    def _calc_pose(self, context, output):
+        self._plant.SetPositions(self._plant_context, self._positions_port.Eval(context))
+        output.SetFromVector(transform_to_planar(self._frame.CalcPoseInWorld(
+            self._plant_context)))

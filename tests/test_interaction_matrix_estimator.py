@@ -11,8 +11,8 @@ from systems.servo_config import ServoConfig, ServoMethod
 from tests.conftest import advance_periodic
 
 k, n, M = 3, 3, 5
-rng = np.random.default_rng(11)
-L_TRUE = rng.normal(scale=50.0, size=(k, n)) + np.diag([300.0, 250.0, 40.0])
+L_TRUE = np.random.default_rng(11).normal(scale=50.0, size=(k, n)) + np.diag([300.0, 250.0,
+                                                                               40.0])
 
 
 def linear_data(L=L_TRUE, columns=M, seed=0):
@@ -58,7 +58,7 @@ def test_rank_deficient_motions_degrade_gracefully():
 
 def test_broyden_secant_condition_and_fixed_point():
     dS, dR = linear_data()
-    J = rng.normal(size=(k, n))
+    J = np.random.default_rng(3).normal(size=(k, n))
     updated = broyden_update(J, dR[:, 0], dS[:, 0], 1.0)
     np.testing.assert_allclose(updated @ dR[:, 0], dS[:, 0])  # beta = 1: secant holds
     np.testing.assert_allclose(broyden_update(L_TRUE, dR[:, 1], dS[:, 1], 0.3), L_TRUE)
@@ -110,7 +110,7 @@ def test_projected_window_is_used_as_given_each_period():
     context = system.CreateDefaultContext()
     poses, S = poses_and_features()
     fill_windows(system, context, poses, S)
-    Q = np.linalg.qr(rng.normal(size=(k, k)))[0]  # another orthonormal basis of the subspace
+    Q = np.linalg.qr(np.random.default_rng(2).normal(size=(k, k)))[0]  # another basis
     system.get_projected_window_input_port().FixValue(context, (Q @ S).ravel(order="F"))
     L = system.get_interaction_matrix_output_port().Eval(context).reshape(k, n, order="F")
     np.testing.assert_allclose(L, Q @ L_TRUE, rtol=1e-6)

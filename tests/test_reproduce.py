@@ -55,34 +55,63 @@ def test_rigid_features_are_each_tied_to_one_pose_parameter_when_held_at_the_cen
     assert sorted(np.argmax(centre, axis=1)) == [0, 1, 2]  # one parameter per feature
 
 
-def test_receding_horizon_vs_broyden_predictions(tmp_path):
-    assert main(["receding_horizon_vs_broyden", "--output", str(tmp_path), "--quick",
-                 "--quiet"]) == 0
+@pytest.mark.slow
+def test_receding_horizon_predicts_better_than_broyden_over_a_run(tmp_path):
+    """The paper (Fig. RH_Brod): over a long run the receding horizon outperforms all
+    three Broyden gains, since Broyden accumulates estimates made in old bases. Measured
+    on the full 300-iteration cable run (total RMS of s1..s3): receding horizon 1.42 px,
+    Broyden beta = 0.1 / 0.5 / 1: 2.08 / 3.13 / 5.27 (worse the more it trusts the latest
+    step). Over the first 40 iterations alone it does not hold (3.7 vs 1.8-2.4): the claim
+    is about the long term."""
+    assert main(["receding_horizon_vs_broyden", "--output", str(tmp_path), "--quiet"]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["receding_horizon_vs_broyden"]
-    rms = numbers["rms_prediction_error_px"]
-    assert set(rms) == {"receding horizon", "Broyden beta=0.1", "Broyden beta=0.5",
-                        "Broyden beta=1.0"}
-    assert all(np.all(np.isfinite(v)) and len(v) == 3 for v in rms.values())
+    total = {name: sum(v) for name, v in numbers["rms_prediction_error_px"].items()}
+    assert set(total) == {"receding horizon", "Broyden beta=0.1", "Broyden beta=0.5",
+                          "Broyden beta=1.0"}
+    broyden = [total[f"Broyden beta={b}"] for b in ("0.1", "0.5", "1.0")]
+    assert total["receding horizon"] < min(broyden)
+    assert broyden == sorted(broyden)
     assert (tmp_path / "receding_horizon_vs_broyden.png").stat().st_size > 10_000
 
 
-def test_method_comparisons_run_and_report_every_case(tmp_path):
+@pytest.mark.slow
+def test_method_comparisons_keep_the_measured_ordering(tmp_path):
+    """Quick version (60 iterations): the measured ordering of the full runs (iterations
+    to termination: cable fourier 59 < pca-direct 149 < pca-inverse 378; box moments
+    27 / 39 < pca-direct 115 / 152 < pca-inverse 410 / 437) shows as the first to
+    terminate and the lower ASE at the cap. With the paper's noise, alpha 0.1 gets far
+    lower than alpha 0.01 (which stalls at 4.4 px in the full run)."""
     assert main(["cable_methods", "box_methods", "--output", str(tmp_path), "--quick",
                  "--quiet"]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())
-    assert len(numbers["cable_methods"]) == 7 and len(numbers["box_methods"]) == 6
-    assert {"fourier", "fourier, noise 0.01 L"} <= set(numbers["cable_methods"])
-    assert "target A, moments" in numbers["box_methods"]
+    cable, box = numbers["cable_methods"], numbers["box_methods"]
+    assert len(cable) == 7 and len(box) == 6
+
+    def final(runs, label):
+        return runs[label]["final_ase"]
+
+    assert cable["fourier"]["status"] == "converged"
+    assert final(cable, "fourier") < final(cable, "pca-direct") < final(cable, "pca-inverse")
+    assert cable["fourier, noise 0.01 L"]["status"] == "converged"
+    assert final(cable, "pca-inverse, noise 0.01 L, alpha 0.1") < \
+        0.5 * final(cable, "pca-inverse, noise 0.01 L")
+    for target in ("target A", "target B"):
+        assert box[f"{target}, moments"]["status"] == "converged"
+        assert final(box, f"{target}, moments") < final(box, f"{target}, pca-direct") < \
+            final(box, f"{target}, pca-inverse")
     report = (tmp_path / "report.md").read_text()
     assert "| fourier |" in report and "| target B, moments |" in report
 
 
+@pytest.mark.slow
 def test_target_sweeps_report_success_rate_and_percentiles(tmp_path):
     assert main(["target_sweeps", "--output", str(tmp_path), "--quick", "--quiet"]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["target_sweeps"]
     (cell,) = numbers.values()
     assert cell["runs"] == 1 and len(cell["rows"]) == 1
-    assert {"success_rate", "median_iterations", "p90_iterations", "median_wall_s"} <= set(cell)
+    # The 50-target sweep's box / projected / pca-inverse: 50/50, median 396, p90 470.
+    assert cell["successes"] == 1 and cell["success_rate"] == 1.0
+    assert 300 < cell["median_iterations"] == cell["p90_iterations"] < 500
     assert "| box | projected | pca-inverse |" in (tmp_path / "report.md").read_text()
 
 

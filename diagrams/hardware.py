@@ -1,0 +1,211 @@
+"""A real KUKA arm through Drake's LCM iiwa interface (``driver: !Lcm {...}``).
+
+The hardware station has the same ports as the simulated one (input
+``pose_command``; outputs ``contour``, ``contour_status``, ``gripper_pose``,
+``color_image``, and ``marker_status`` with marker tracking) and the same
+differential IK::
+
+    pose_command --> [diff IK on the arm model] --q--> IiwaCommandSender --> IIWA_COMMAND
+    IIWA_STATUS --> IiwaStatusReceiver --q_measured--> [forward kinematics] --> gripper_pose
+    camera images (lcmt_image_array) --> LcmImageArrayToImages --> [contour extractor]
+                                                                    --> contour
+
+``make_simulated_arm`` is the other side for tests and dry runs: the simulated world
+(arm + object + rendered camera) commanded by joint positions over LCM, publishing the
+arm's status and the camera's images, as Drake's iiwa driver and a camera process do.
+Both sides of an in-process test share one ``DrakeLcm`` per URL (``shared_lcm``), so
+``memq://`` connects them.
+
+The arm must be at the scenario's initial pose when the station starts: differential
+IK starts from that configuration (the measured joints only feed ``gripper_pose``).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_image_array
+from pydrake.geometry import Meshcat
+from pydrake.lcm import DrakeLcm
+from pydrake.manipulation import (
+    IiwaCommandReceiver,
+    IiwaCommandSender,
+    IiwaControlMode,
+    IiwaStatusReceiver,
+    IiwaStatusSender,
+    kIiwaLcmStatusPeriod,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
+from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages, PixelType
+
+from diagrams.lwr import LwrArm
+from diagrams.rendering import add_rendered_camera
+from diagrams.scenario import Scenario
+from diagrams.station import add_world
+from diagrams.visualization import add_contour_visualizer
+from systems.camera_model import PinholeCamera
+from systems.contour_sensor import KinematicPixels, ProjectedContourSensor
+from systems.planar_pose import JointsPlanarPose
+
+#: How long before the servo's sampling instant a camera frame is taken and sent
+#: (transport latency); the servo then samples the newest frame.
+IMAGE_LEAD = 0.002  # s
+
+_BUSES: dict[str, DrakeLcm] = {}
+
+
+def shared_lcm(url: str) -> DrakeLcm:
+    """One DrakeLcm per URL in this process (``memq://`` is in-process: both ends of a
+    loopback must publish and subscribe on the same instance)."""
+    if url not in _BUSES:
+        _BUSES[url] = DrakeLcm(url)
+    return _BUSES[url]
+
+
+@dataclass
+class HardwareStation:
+    """The station diagram for a real arm; ``initialize`` starts its differential IK at
+    the scenario's initial pose."""
+
+    scenario: Scenario
+    diagram: Diagram
+    robot: LwrArm
+    camera: PinholeCamera
+
+    def initialize(self, root_context) -> None:
+        self.robot.initialize(None, root_context, self.scenario.initial_pose_array())
+
+    def create_context(self):
+        context = self.diagram.CreateDefaultContext()
+        self.initialize(context)
+        return context
+
+
+def make_hardware_station(scenario: Scenario, meshcat: Meshcat | None = None) -> HardwareStation:
+    """The station of ``scenario`` (``driver: !Lcm``, ``robot: !Arm``, ``sensor:
+    !Rendered``: the images come from a camera on LCM)."""
+    driver, thing = scenario.driver, scenario.object
+    if scenario.sensor.kind != "rendered":
+        raise ValueError("a real arm's contour comes from camera images: use sensor: "
+                         "!Rendered {tracking: ideal | marker} with driver: !Lcm")
+    lcm = shared_lcm(driver.lcm_url)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
+    arm = LwrArm(scenario.robot, None, None, None, thing.rest_height())
+    pose_input, joint_positions = arm.add_differential_ik(builder)
+    builder.ExportInput(pose_input, "pose_command")
+    sender = builder.AddNamedSystem("iiwa_command_sender", IiwaCommandSender(
+        7, IiwaControlMode.kPositionOnly))
+    builder.Connect(joint_positions, sender.get_position_input_port())
+    command = builder.AddNamedSystem("iiwa_command_publisher", LcmPublisherSystem.Make(
+        driver.command_channel, lcmt_iiwa_command, lcm, publish_period=driver.command_period,
+        use_cpp_serializer=True))
+    builder.Connect(sender.get_output_port(), command.get_input_port())
+
+    status = builder.AddNamedSystem("iiwa_status_subscriber", LcmSubscriberSystem.Make(
+        driver.status_channel, lcmt_iiwa_status, lcm, use_cpp_serializer=True))
+    receiver = builder.AddNamedSystem("iiwa_status_receiver", IiwaStatusReceiver(7))
+    builder.Connect(status.get_output_port(), receiver.get_input_port())
+    kinematics = builder.AddNamedSystem("gripper_pose", JointsPlanarPose(
+        arm.gravity_model(), arm.controller_gripper))
+    builder.Connect(receiver.get_position_measured_output_port(),
+                    kinematics.get_positions_input_port())
+    builder.ExportOutput(kinematics.get_pose_output_port(), "gripper_pose")
+
+    images = builder.AddNamedSystem("image_subscriber", LcmSubscriberSystem.Make(
+        driver.image_channel, lcmt_image_array, lcm, use_cpp_serializer=True))
+    decoder = builder.AddNamedSystem("image_decoder", LcmImageArrayToImages())
+    builder.Connect(images.get_output_port(), decoder.image_array_t_input_port())
+    camera = scenario.camera.make_camera()
+    # The ideal tracker, from the measured pose and the calibrated camera; the clamp of
+    # an open contour is where it was installed.
+    height = thing.contour_height() if thing.closed_contour else thing.rest_height()
+    clamp = None if thing.closed_contour else [*thing.left_tip[:2], height]
+    pixels = builder.AddNamedSystem("known_pixels", KinematicPixels(camera, height, clamp))
+    builder.Connect(kinematics.get_pose_output_port(), pixels.get_gripper_pose_input_port())
+    ports = scenario.sensor.add_extraction(
+        builder, decoder.color_image_output_port(), pixels.get_grasp_point_output_port(),
+        pixels.get_end_points_output_port(), thing.closed_contour,
+        scenario.servo.num_samples, scenario.servo.period)
+    builder.ExportOutput(ports.contour, "contour")
+    builder.ExportOutput(ports.status, "contour_status")
+    for name, port in ports.extra.items():
+        builder.ExportOutput(port, name)
+    if meshcat is not None:
+        add_contour_visualizer(builder, meshcat, camera, ports.contour, scenario.servo.period,
+                               thing.contour_height())
+    diagram = builder.Build()
+    diagram.set_name(f"hardware_station_{scenario.name}")
+    return HardwareStation(scenario, diagram, arm, camera)
+
+
+@dataclass
+class SimulatedArm:
+    """The simulated world behind the LCM interface (see ``make_simulated_arm``)."""
+
+    scenario: Scenario
+    diagram: Diagram
+    plant: object
+    robot: LwrArm
+    held_object: object
+
+    def initialize(self, root_context) -> None:
+        """The arm at rest at the scenario's initial pose, the object as it starts."""
+        self.robot.initialize(self.plant, root_context, self.scenario.initial_pose_array())
+        self.held_object.initialize(self.plant, root_context)
+
+
+def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
+    """The scenario's world (arm, object, rendered camera) as a real cell would be seen
+    from the station: it takes ``lcmt_iiwa_command`` joint positions, publishes
+    ``lcmt_iiwa_status`` every 5 ms and the camera's images (``lcmt_image_array``) every
+    servo period, ``IMAGE_LEAD`` before the servo samples. Its LCM traffic is handled by
+    the station's ``LcmInterfaceSystem``: simulate both in one diagram (``run(...,
+    companions=[arm])``). Exports ``true_contour`` (the exact projection) for checks."""
+    driver = scenario.driver
+    lcm = shared_lcm(driver.lcm_url)
+    builder = DiagramBuilder()
+    plant, scene_graph, robot, held = add_world(builder, scenario)
+    joint_command = robot.connect_joint_command(builder, plant)
+    commands = builder.AddNamedSystem("iiwa_command_subscriber", LcmSubscriberSystem.Make(
+        driver.command_channel, lcmt_iiwa_command, lcm, use_cpp_serializer=True))
+    receiver = builder.AddNamedSystem("iiwa_command_receiver", IiwaCommandReceiver(
+        7, IiwaControlMode.kPositionOnly))
+    state = builder.AddNamedSystem("arm_state", Demultiplexer([7, 7]))
+    builder.Connect(plant.get_state_output_port(robot.model_instance), state.get_input_port())
+    builder.Connect(commands.get_output_port(), receiver.get_message_input_port())
+    builder.Connect(state.get_output_port(0), receiver.get_position_measured_input_port())
+    builder.Connect(receiver.get_commanded_position_output_port(), joint_command)
+
+    sender = builder.AddNamedSystem("iiwa_status_sender", IiwaStatusSender(7))
+    zeros = builder.AddNamedSystem("zero_torques", ConstantVectorSource(np.zeros(7)))
+    builder.Connect(receiver.get_commanded_position_output_port(),
+                    sender.get_position_commanded_input_port())
+    builder.Connect(state.get_output_port(0), sender.get_position_measured_input_port())
+    builder.Connect(state.get_output_port(1), sender.get_velocity_estimated_input_port())
+    builder.Connect(zeros.get_output_port(), sender.get_torque_commanded_input_port())
+    builder.Connect(zeros.get_output_port(), sender.get_torque_measured_input_port())
+    builder.Connect(zeros.get_output_port(), sender.get_torque_external_input_port())
+    status = builder.AddNamedSystem("iiwa_status_publisher", LcmPublisherSystem.Make(
+        driver.status_channel, lcmt_iiwa_status, lcm, publish_period=kIiwaLcmStatusPeriod,
+        use_cpp_serializer=True))
+    builder.Connect(sender.get_output_port(), status.get_input_port())
+
+    camera = scenario.camera.make_camera()
+    rgbd = add_rendered_camera(builder, scene_graph, camera)
+    encoder = builder.AddNamedSystem("image_encoder", ImageToLcmImageArrayT())
+    color = encoder.DeclareImageInputPort[PixelType.kRgba8U]("color")
+    builder.Connect(rgbd.color_image_output_port(), color)
+    period = scenario.servo.period
+    images = builder.AddNamedSystem("image_publisher", LcmPublisherSystem.Make(
+        driver.image_channel, lcmt_image_array, lcm, publish_period=period,
+        publish_offset=period - IMAGE_LEAD, use_cpp_serializer=True))
+    builder.Connect(encoder.image_array_t_msg_output_port(), images.get_input_port())
+    projected = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
+        camera, held.contour_model))
+    builder.Connect(plant.get_body_poses_output_port(), projected.get_body_poses_input_port())
+    builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
+    diagram = builder.Build()
+    diagram.set_name(f"simulated_arm_{scenario.name}")
+    return SimulatedArm(scenario, diagram, plant, robot, held)

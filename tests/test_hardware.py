@@ -1,0 +1,93 @@
+"""A real arm through Drake's LCM iiwa interface: the hardware station, proven against a
+simulated arm behind the same channels (memq:// LCM, in-process)."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from diagrams.drivers import Lcm
+from diagrams.hardware import make_simulated_arm, shared_lcm
+from diagrams.run import run
+from diagrams.scenario import load_scenario
+from diagrams.station import make_station, record_contour_at
+from systems.contour_sensor import KinematicPixels
+from systems.planar_pose import JointsPlanarPose
+
+
+def lcm_twin(scenario, url="memq://"):
+    hardware = copy.deepcopy(scenario)
+    hardware.driver = Lcm(lcm_url=url)
+    hardware.validate()
+    return hardware
+
+
+def test_the_servo_converges_through_lcm_as_it_does_directly():
+    """box_arm (LWR, rendered camera, alpha 0.1) with the arm's measured pose in the
+    estimator (what a real arm reports): measured, direct 37 iterations to ASE 0.39 px,
+    through LCM 45 iterations to 0.28 px."""
+    direct = load_scenario("box_arm")
+    direct.estimator_pose = "measured"
+    direct.max_iterations = 200
+    offset = np.array([0.05, 0.03, 0.2])
+    target = record_contour_at(direct, direct.initial_pose_array() + offset)
+    reference = run(direct, 0, offset, target_contour=target)
+    hardware = lcm_twin(direct)
+    arm = make_simulated_arm(hardware)
+    result = run(hardware, 0, offset, target_contour=target, companions=[arm])
+    assert reference["converged"] and result["converged"]
+    assert result["final_ase"] < 1.0
+    assert abs(result["final_ase"] - reference["final_ase"]) < 1.0
+    assert result["holding_iterations"] == 1  # the first frame: no image had arrived yet
+    # The status channel closed the loop: the measured pose is where the servo ended.
+    assert np.linalg.norm(np.subtract(result["final_pose"], reference["final_pose"])[:2]) < 0.01
+
+
+def test_the_hardware_station_has_the_simulated_stations_ports():
+    hardware = make_station(lcm_twin(load_scenario("box_marker"))).diagram
+    simulated = make_station(load_scenario("box_marker")).diagram
+    names = {simulated.get_output_port(i).get_name() for i in range(simulated.num_output_ports())}
+    assert {hardware.get_output_port(i).get_name()
+            for i in range(hardware.num_output_ports())} == names - {"true_contour"}
+    assert hardware.get_input_port(0).get_name() == "pose_command"
+    assert shared_lcm("memq://") is shared_lcm("memq://")
+
+
+def test_an_lcm_driver_needs_an_arm_and_camera_images():
+    gantry = load_scenario("box")
+    gantry.driver = Lcm()
+    with pytest.raises(ValueError, match="needs robot: !Arm"):
+        gantry.validate()
+    projected = lcm_twin(load_scenario("box", robot="lwr"))
+    with pytest.raises(ValueError, match="camera images"):
+        make_station(projected)
+    with pytest.raises(ValueError, match="target contour is given"):
+        run(lcm_twin(load_scenario("box_arm")), 0, (0.01, 0.0, 0.0))
+
+
+def test_kinematic_pixels_project_the_gripper_and_the_clamp():
+    scenario = load_scenario("cable")
+    camera = scenario.camera.make_camera()
+    clamp = [0.25, -0.25, 0.008]
+    system = KinematicPixels(camera, 0.008, clamp)
+    context = system.CreateDefaultContext()
+    system.get_gripper_pose_input_port().FixValue(context, [0.05, -0.1, 1.0])
+    gripper = camera.project(np.array([[0.05, -0.1, 0.008]]))[0]
+    np.testing.assert_allclose(system.get_grasp_point_output_port().Eval(context), gripper)
+    np.testing.assert_allclose(system.get_end_points_output_port().Eval(context),
+                               [*camera.project(np.array([clamp]))[0], *gripper])
+    closed = KinematicPixels(camera, 0.008, None)
+    closed_context = closed.CreateDefaultContext()
+    closed.get_gripper_pose_input_port().FixValue(closed_context, [0.0, 0.0, 0.0])
+    assert np.all(np.isnan(closed.get_end_points_output_port().Eval(closed_context)[:2]))
+
+
+def test_joints_planar_pose_is_the_arms_forward_kinematics():
+    station = make_station(load_scenario("box", robot="lwr"))
+    arm = station.robot
+    pose = np.array([0.03, -0.05, 0.4])
+    q = arm.solve_configuration(pose)
+    system = JointsPlanarPose(arm.gravity_model(), arm.controller_gripper)
+    context = system.CreateDefaultContext()
+    system.get_positions_input_port().FixValue(context, q)
+    np.testing.assert_allclose(system.get_pose_output_port().Eval(context), pose, atol=1e-5)
