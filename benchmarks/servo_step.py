@@ -6,8 +6,8 @@
   (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data
   (pure numpy functions, as the LeafSystems call them);
 * servo diagram step: the same through the Drake servo subdiagram, ports included
-  (one forced discrete update of the PCA feature, the estimator and the controller
-  on a new contour);
+  (each stage's periodic update in the order of a servo period, PCA feature,
+  estimator, controller, on a new contour);
 * full iteration: one servo period of the box scene (plant at 1 ms, projected
   sensor, servo) in ``diagrams.run.run`` (wall time of the run / iterations: a
   mean, since the run loop is Drake's); and the same with the rendered camera
@@ -62,14 +62,16 @@ def servo_diagram_step_times(repeats: int) -> np.ndarray:
     rng = np.random.default_rng(1)
     base = rng.uniform(100, 500, size=2 * config.num_samples)
     servo.GetInputPort("target_contour").FixValue(context, base + 50.0)
-    update = servo.AllocateDiscreteVariables()
+    stages = [servo.GetSubsystemByName(name) for name in (
+        "pca_feature", "interaction_matrix_estimator", "servo_controller")]
+    stage_contexts = [stage.GetMyMutableContextFromRoot(context) for stage in stages]
     times = np.empty(repeats)
     for j in range(repeats):
         servo.GetInputPort("contour").FixValue(context,
                                                base + rng.normal(scale=2.0, size=base.size))
         start = time.perf_counter()
-        servo.CalcForcedDiscreteVariableUpdate(context, update)
-        context.SetDiscreteState(update)
+        for stage, stage_context in zip(stages, stage_contexts, strict=True):
+            stage_context.SetDiscreteState(stage.EvalUniquePeriodicDiscreteUpdate(stage_context))
         times[j] = time.perf_counter() - start
     return times[config.window_size + 1:]
 
