@@ -91,6 +91,7 @@ def write_json_atomically(path: Path, data: dict) -> None:
     with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}.",
                                      delete=False) as file:
         json.dump(data, file, indent=1)
+    os.chmod(file.name, 0o644)  # a temporary file is private; a result is not
     os.replace(file.name, path)
 
 

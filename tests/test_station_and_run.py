@@ -118,6 +118,8 @@ def test_script_writes_result_contract(tmp_path, capsys):
     (["--target-offset", "nan", "0", "0"], "finite"),
     (["--method", "magic"], "invalid choice"),
     (["--max-iterations", "2"], "max_iterations"),
+    (["--target-contour", "/no/such/target.json"], "--target-contour"),
+    (["--scenario", "box", "--tracking", "marker"], "needs the rendered sensor"),
 ])
 def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
