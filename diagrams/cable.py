@@ -109,8 +109,11 @@ class Cable:
             problems.append("cable initial_curvature and grasp_yaw must be finite")
         return problems
 
-    def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int) -> HeldObject:
-        """The cable in ``plant``, its right tip welded to ``gripper``."""
+    def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int,
+               initial_pose) -> HeldObject:
+        """The cable in ``plant``, its right tip welded to ``gripper`` (the initial arc
+        is set in each new context, so ``initial_pose`` is not needed)."""
+        del initial_pose
         cable = CableBody.add_to(plant, self, self.rest_height())
         cable.hold_right_tip(plant, gripper.body(), gripper.GetFixedPoseInBodyFrame())
         return HeldObject(

@@ -42,10 +42,10 @@ from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages
 from diagrams.lwr import LwrArm
 from diagrams.rendering import add_rendered_camera
 from diagrams.scenario import Scenario
-from diagrams.station import add_world
+from diagrams.station import add_projected_sensor, add_world
 from diagrams.visualization import add_contour_visualizer
 from systems.camera_model import PinholeCamera
-from systems.contour_sensor import KinematicPixels, ProjectedContourSensor
+from systems.contour_sensor import KinematicPixels
 from systems.planar_pose import JointsPlanarPose
 
 #: How long before the servo's sampling instant a camera frame is taken and sent
@@ -202,9 +202,7 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
         driver.image_channel, lcmt_image_array, lcm, publish_period=period,
         publish_offset=period - IMAGE_LEAD, use_cpp_serializer=True))
     builder.Connect(encoder.image_array_t_msg_output_port(), images.get_input_port())
-    projected = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
-        camera, held.contour_model))
-    builder.Connect(plant.get_body_poses_output_port(), projected.get_body_poses_input_port())
+    projected = add_projected_sensor(builder, plant, camera, held)
     builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
     diagram = builder.Build()
     diagram.set_name(f"simulated_arm_{scenario.name}")

@@ -125,8 +125,10 @@ class _Plate:
             total += piece.Shift([-centre[0], -centre[1], 0.0])
         return total
 
-    def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int) -> HeldObject:
-        """Weld the plate to ``gripper`` so that ``grasp_point`` is at the gripper origin.
+    def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int,
+               initial_pose) -> HeldObject:
+        """Weld the plate to ``gripper`` so that ``grasp_point`` is at the gripper origin
+        (wherever the robot starts: ``initial_pose`` is not needed).
 
         The contour model is the outline of the plate's top face (its corners) and the
         grasp point; sensors sample it with ``num_samples`` points.
@@ -143,6 +145,7 @@ class _Plate:
             plant.RegisterVisualGeometry(body, RigidTransform([cx, cy, 0.0]),
                                          BoxShape(sx, sy, self.thickness),
                                          "object_handle_visual", TOOL_RGBA)
+        del initial_pose
         grasp = np.asarray(self.grasp_point, dtype=float)
         plant.WeldFrames(gripper, body.body_frame(), RigidTransform([-grasp[0], -grasp[1], 0.0]))
         return HeldObject(body, planar_outline_model(

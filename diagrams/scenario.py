@@ -8,7 +8,7 @@ Robot, object, sensor and driver are tagged unions (Drake YAML's ``!Tag``), each
 kind a dataclass in its own module that adds itself to the station::
 
     robot: !Gantry {}                     # or !Arm {model: lwr4, base_position: [...]}
-    object: !Box {length: 0.3}            # or !LPlate {...}, !Cable {...}
+    object: !Box {length: 0.3}            # or !LPlate, !Cable, !Sponge {...}
     sensor: !Rendered {tracking: marker}  # or !Projected {}
     driver: !Simulated {}                 # or !Lcm {...} (a real arm)
 
@@ -30,6 +30,7 @@ from diagrams.gantry import Gantry
 from diagrams.lwr import Arm
 from diagrams.objects import Box, LPlate
 from diagrams.sensors import Projected, Rendered
+from diagrams.sponge import Sponge
 from systems.camera_model import PinholeCamera, look_at
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
 
@@ -95,7 +96,7 @@ class Scenario:
     # pca-inverse | pca-direct | pca-broyden | fourier | moments (the CLI may override)
     method: str = "pca-inverse"
     robot: Gantry | Arm = field(default_factory=Gantry)
-    object: Box | LPlate | Cable = field(default_factory=Box)
+    object: Box | LPlate | Cable | Sponge = field(default_factory=Box)
     sensor: Projected | Rendered = field(default_factory=Projected)
     driver: Simulated | Lcm = field(default_factory=Simulated)
     # The poses the interaction-matrix estimator pairs with the contours: "commanded"

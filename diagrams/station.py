@@ -76,8 +76,7 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     builder.ExportInput(robot.connect_pose_command(builder, plant), "pose_command")
     builder.ExportOutput(robot.connect_gripper_pose(builder, plant), "gripper_pose")
     camera = scenario.camera.make_camera()
-    contour_port = export_sensor(builder, scenario, scene_graph, camera, held,
-                                 plant.get_body_poses_output_port())
+    contour_port = export_sensor(builder, scenario, scene_graph, camera, held, plant)
     if meshcat is not None:
         add_visualization(builder, scene_graph, meshcat, camera, contour_port,
                           scenario.servo.period, thing.contour_height())
@@ -98,20 +97,31 @@ def add_world(builder: DiagramBuilder, scenario: Scenario):
     height = thing.rest_height()
     marker_height = thing.contour_height() - height + 0.001
     robot = scenario.robot.add_to(plant, height, *thing.payload(), marker_height)
-    held = thing.add_to(plant, robot.gripper_frame, scenario.servo.num_samples)
+    held = thing.add_to(plant, robot.gripper_frame, scenario.servo.num_samples,
+                        scenario.initial_pose_array())
     plant.Finalize()
     held.connect(builder, plant)
     return plant, scene_graph, robot, held
 
 
+def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,
+                         camera: PinholeCamera, held: HeldObject) -> ProjectedContourSensor:
+    """The exact projection of the held object's outline, wired to the plant."""
+    projected = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
+        camera, held.contour_model))
+    builder.Connect(plant.get_body_poses_output_port(), projected.get_body_poses_input_port())
+    if projected.get_deformable_configuration_input_port() is not None:
+        builder.Connect(plant.get_deformable_body_configuration_output_port(),
+                        projected.get_deformable_configuration_input_port())
+    return projected
+
+
 def export_sensor(builder: DiagramBuilder, scenario: Scenario, scene_graph: SceneGraph,
-                  camera: PinholeCamera, held: HeldObject, body_poses: OutputPort) -> OutputPort:
+                  camera: PinholeCamera, held: HeldObject, plant: MultibodyPlant) -> OutputPort:
     """The exact projection (``true_contour``) and the scenario's sensor (``contour``,
     ``contour_status`` and its extras), with the scenario's contour noise; returns the
     contour port."""
-    projected = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
-        camera, held.contour_model))
-    builder.Connect(body_poses, projected.get_body_poses_input_port())
+    projected = add_projected_sensor(builder, plant, camera, held)
     ports = scenario.sensor.add_to(builder, scene_graph, camera, projected,
                                    scenario.servo.period)
     contour = ports.contour

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import GeometryConfigurationVector
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
@@ -29,7 +30,12 @@ from systems.image_stage import ExtractionStatus
 @dataclass(frozen=True)
 class ContourModel:
     """Outline points (point j fixed at ``p_BQ[j]`` in body ``body_indices[j]``), in
-    order along the outline, and the grasp point (for closed outlines)."""
+    order along the outline, and the grasp point (for closed outlines).
+
+    A deformable object's outline follows its mesh instead: ``deformable_id`` is the
+    GeometryId of the deformable body and ``deformable_vertices`` the indices of its
+    outline vertices, in order (``body_indices`` and ``p_BQ`` then hold the reference
+    mesh's outline, for the checks below)."""
 
     body_indices: np.ndarray  # (N,) int: plant BodyIndex of each outline point
     p_BQ: np.ndarray  # (N, 3) outline points in their body frames, metres
@@ -37,6 +43,8 @@ class ContourModel:
     num_samples: int  # K
     grasp_body: int = 0
     p_BG: np.ndarray = None  # (3,) grasp point in grasp_body's frame (closed outlines)
+    deformable_id: object = None  # GeometryId of a deformable body's outline
+    deformable_vertices: np.ndarray = None  # (N,) its outline vertices, in order
 
     def __post_init__(self):
         if self.p_BQ.ndim != 2 or self.p_BQ.shape[1] != 3:
@@ -78,10 +86,20 @@ def _to_world(body_indices, p_BQ, body_poses) -> np.ndarray:
     return p_WQ
 
 
+def outline_points(model: ContourModel, body_poses: list[RigidTransform],
+                   vertex_positions: np.ndarray | None = None) -> np.ndarray:
+    """World points (N, 3) of the outline: rigid points through their bodies' poses, or
+    the deformable outline's vertices (``vertex_positions``, 3 x V or 3V)."""
+    if model.deformable_id is None:
+        return _to_world(model.body_indices, model.p_BQ, body_poses)
+    return np.asarray(vertex_positions).reshape(-1, 3)[model.deformable_vertices]
+
+
 def project_contour(camera: PinholeCamera, model: ContourModel,
-                    body_poses: list[RigidTransform]) -> np.ndarray:
+                    body_poses: list[RigidTransform],
+                    vertex_positions: np.ndarray | None = None) -> np.ndarray:
     """The contour vector c (2K,) = [u_1, v_1, ..., u_K, v_K] in pixels."""
-    outline = camera.project(_to_world(model.body_indices, model.p_BQ, body_poses))
+    outline = camera.project(outline_points(model, body_poses, vertex_positions))
     if not model.closed:
         return open_contour_samples(outline, model.num_samples)
     grasp = camera.project(body_poses[model.grasp_body].multiply(model.p_BG))[0]
@@ -102,13 +120,16 @@ class ProjectedContourSensor(LeafSystem):
         name: ProjectedContourSensor
         input_ports:
         - body_poses
+        - deformable_configuration (deformable outlines only)
         output_ports:
         - contour
         - status
         - grasp_point
         - end_points
 
-    ``body_poses`` takes ``MultibodyPlant.get_body_poses_output_port()``.
+    ``body_poses`` takes ``MultibodyPlant.get_body_poses_output_port()``; a deformable
+    outline also needs ``deformable_configuration``
+    (``MultibodyPlant.get_deformable_body_configuration_output_port()``).
     ``contour`` is the 2K vector [u_1, v_1, ..., u_K, v_K] (pixels; may lie
     outside the image bounds if the object leaves the field of view). ``status``
     is an ``ExtractionStatus`` code: OK when every sample lies in the image,
@@ -126,18 +147,22 @@ class ProjectedContourSensor(LeafSystem):
         self._model = model
         self._body_poses_port = self.DeclareAbstractInputPort(
             "body_poses", AbstractValue.Make([RigidTransform()]))
+        outline_tickets = {self._body_poses_port.ticket()}
+        self._deformable_port = None
+        if model.deformable_id is not None:
+            self._deformable_port = self.DeclareAbstractInputPort(
+                "deformable_configuration", AbstractValue.Make(GeometryConfigurationVector()))
+            outline_tickets.add(self._deformable_port.ticket())
         self._contour_port = self.DeclareVectorOutputPort(
             "contour", 2 * model.num_samples, self._calc_contour,
-            prerequisites_of_calc={self._body_poses_port.ticket()})
+            prerequisites_of_calc=outline_tickets)
         self._status_port = self.DeclareVectorOutputPort(
-            "status", 1, self._calc_status,
-            prerequisites_of_calc={self._body_poses_port.ticket()})
+            "status", 1, self._calc_status, prerequisites_of_calc=outline_tickets)
         self._grasp_port = self.DeclareVectorOutputPort(
             "grasp_point", 2, self._calc_grasp,
             prerequisites_of_calc={self._body_poses_port.ticket()})
         self._ends_port = self.DeclareVectorOutputPort(
-            "end_points", 4, self._calc_ends,
-            prerequisites_of_calc={self._body_poses_port.ticket()})
+            "end_points", 4, self._calc_ends, prerequisites_of_calc=outline_tickets)
 
     @property
     def camera(self) -> PinholeCamera:
@@ -149,6 +174,9 @@ class ProjectedContourSensor(LeafSystem):
 
     def get_body_poses_input_port(self):
         return self._body_poses_port
+
+    def get_deformable_configuration_input_port(self):
+        return self._deformable_port
 
     def get_contour_output_port(self):
         return self._contour_port
@@ -162,9 +190,15 @@ class ProjectedContourSensor(LeafSystem):
     def get_end_points_output_port(self):
         return self._ends_port
 
+    def _vertex_positions(self, context) -> np.ndarray | None:
+        if self._deformable_port is None:
+            return None
+        return self._deformable_port.Eval(context).value(self._model.deformable_id)
+
     def _calc_contour(self, context, output):
         poses = self._body_poses_port.Eval(context)
-        output.SetFromVector(project_contour(self._camera, self._model, poses))
+        output.SetFromVector(project_contour(self._camera, self._model, poses,
+                                             self._vertex_positions(context)))
 
     def _calc_status(self, context, output):
         uv = np.asarray(self._contour_port.Eval(context)).reshape(-1, 2)
@@ -181,10 +215,9 @@ class ProjectedContourSensor(LeafSystem):
         output.SetFromVector(project_grasp_point(self._camera, self._model, poses))
 
     def _calc_ends(self, context, output):
-        poses = self._body_poses_port.Eval(context)
-        m = self._model
-        ends = _to_world(m.body_indices[[0, -1]], m.p_BQ[[0, -1]], poses)
-        output.SetFromVector(self._camera.project(ends).ravel())
+        points = outline_points(self._model, self._body_poses_port.Eval(context),
+                                self._vertex_positions(context))
+        output.SetFromVector(self._camera.project(points[[0, -1]]).ravel())
 
 
 class KinematicPixels(LeafSystem):

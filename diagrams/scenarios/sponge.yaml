@@ -1,0 +1,27 @@
+# Shape servoing of a deformable sponge (Drake FEM, paper Sect. 6 "sponge"): a 12 x 8 x
+# 3 cm kitchen sponge lying on the table, its far end clamped to the table, the near end
+# held by the planar gantry (--robot lwr for the arm); moving the gripper bends,
+# compresses and shears it. The camera 1 m above sees the outline of its top face
+# (closed contour). Paper defaults for the servo (--sensor rendered --gain 0.1 for the
+# rendered camera, README "Noise and the gain"). The FEM step is 2 ms (README "The sponge").
+name: sponge
+method: pca-inverse
+robot: !Gantry {}
+object: !Sponge
+  length: 0.12
+  width: 0.08
+  thickness: 0.03
+  youngs_modulus: 3.0e4
+  poissons_ratio: 0.3
+  mass_density: 50.0
+  cells: [6, 4, 2]
+  grasp_point: [-0.05, 0.0]
+  clamp_point: [0.05, 0.0]
+sensor: !Projected {}
+camera:
+  position: [0.05, 0.0, 0.6]
+  target: [0.05, 0.0, 0.0]
+initial_pose: [0.0, 0.0, 0.0]
+plant:
+  time_step: 0.002
+  discrete_contact_approximation: sap

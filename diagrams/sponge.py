@@ -1,0 +1,218 @@
+"""The sponge: the scenario kind ``object: !Sponge {...}``, a deformable FEM body.
+
+A kitchen sponge, length x width x thickness (default 12 x 8 x 3 cm), simulated by
+Drake's ``DeformableModel`` (linear elements, SAP): its tetrahedral mesh is generated
+here (``diagrams.sponge_mesh``, ``cells`` per side) or read from a VTK file. It rests
+on the table (the kind adds the table's collision box: a rigid ``HalfSpace`` does not
+touch deformables) with friction; the gripper holds one end, a fixed constraint on
+the vertices between its jaws (``DeformableModel.AddFixedConstraint``); a clamp can
+hold the other end to the table (``clamp_point``; empty: the far end is free).
+
+Material (defaults): polyurethane kitchen-sponge foam. Young's modulus E = 30 kPa:
+open-cell flexible PU foams of 20-60 kg/m^3 have E of about 10-100 kPa in compression
+(Gibson & Ashby, Cellular Solids, 2nd ed., 1997: E ~ E_s (rho / rho_s)^2, with solid
+PU E_s ~ 45 MPa and rho_s ~ 1200 kg/m^3, gives 30 kPa at 50 kg/m^3); Poisson's ratio
+0.3 (Gibson & Ashby: ~1/3 for open cells); density 50 kg/m^3 (a sponge of 12 x 8 x
+3 cm weighs ~14 g). Rayleigh damping makes the sponge settle within a servo period
+(quasi-static, as the cable's springs do).
+
+The contour is the outline of the deformed top face: its boundary vertices, projected
+by the camera model and sampled by Algorithm 2 like every other object (closed contour,
+ordered from the ray grasp point -> centroid).
+"""
+
+import hashlib
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+from pydrake.geometry import (
+    AddContactMaterial,
+    Box,
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+    Mesh,
+    ProximityProperties,
+)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.fem import DeformableBodyConfig, MaterialModel
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import Frame
+
+from diagrams.objects import HeldObject
+from diagrams.sponge_mesh import box_tetrahedra, check_mesh, read_vtk, top_outline, write_vtk
+from systems.appearance import OBJECT_RGBA
+from systems.contour_sensor import ContourModel
+
+MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
+             "linear_corotated": MaterialModel.kLinearCorotated,
+             "neo_hookean": MaterialModel.kNeoHookean}
+#: The sponge's bottom rests this far above the table at the start (it settles on it).
+SPONGE_CLEARANCE = 2e-4  # m
+TABLE_COLLISION_SIZE = (2.0, 2.0, 0.05)
+
+
+@dataclass
+class Sponge:
+    """A deformable sponge (see the module's docstring for the material's sources)."""
+
+    kind: ClassVar[str] = "sponge"
+    closed_contour: ClassVar[bool] = True
+    length: float = 0.12  # m, along the object's x axis
+    width: float = 0.08  # m
+    thickness: float = 0.03  # m
+    youngs_modulus: float = 3.0e4  # Pa
+    poissons_ratio: float = 0.3
+    mass_density: float = 50.0  # kg/m^3
+    material: str = "corotated"  # corotated | linear | linear_corotated | neo_hookean
+    mass_damping: float = 30.0  # 1/s, Rayleigh alpha
+    stiffness_damping: float = 0.005  # s, Rayleigh beta
+    friction: float = 0.8  # with the table (and whatever it touches)
+    cells: list[int] = field(default_factory=lambda: [6, 4, 2])  # mesh cells along x, y, z
+    mesh_file: str = ""  # an ASCII VTK tetrahedral mesh instead (object frame, metres)
+    grasp_point: list[float] = field(default_factory=lambda: [-0.05, 0.0])  # object frame
+    grasp_length: float = 0.02  # m along x between the jaws (the whole width and height)
+    # The far end clamped to the table: a box of clamp_length along x centred here
+    # (object frame, m); empty: the far end is free.
+    clamp_point: list[float] = field(default_factory=lambda: [0.05, 0.0])
+    clamp_length: float = 0.02
+
+    @property
+    def characteristic_length(self) -> float:
+        return float(self.length)
+
+    def rest_height(self) -> float:
+        """Height of the object frame (mid-thickness) and of the gripper plane."""
+        return SPONGE_CLEARANCE + 0.5 * self.thickness
+
+    def contour_height(self) -> float:
+        """The top face, whose outline is the contour."""
+        return self.rest_height() + 0.5 * self.thickness
+
+    def initial_gripper_pose(self, given) -> np.ndarray:
+        return np.asarray(given, dtype=float)
+
+    def payload(self) -> tuple[float, float]:
+        """A 14 g sponge: negligible against the robot's gains."""
+        return 0.0, 0.0
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices (object frame: centred, z from -thickness/2) and tetrahedra."""
+        if self.mesh_file:
+            vertices, tets = read_vtk(Path(self.mesh_file))
+        else:
+            vertices, tets = box_tetrahedra([self.length, self.width, self.thickness],
+                                            self.cells)
+        check_mesh(vertices, tets, self.mesh_file or "the generated sponge mesh")
+        return vertices, tets
+
+    def _box_vertices(self, vertices: np.ndarray, centre, length: float) -> np.ndarray:
+        """Indices of the vertices in the box ``length`` long along x around ``centre``
+        (x, y), through the whole width and thickness."""
+        inside = np.abs(vertices[:, 0] - centre[0]) <= 0.5 * length + 1e-9
+        return np.flatnonzero(inside)
+
+    def problems(self) -> list[str]:
+        values = (self.length, self.width, self.thickness, self.youngs_modulus,
+                  self.mass_density, self.grasp_length)
+        if not all(np.isfinite(v) and v > 0 for v in values):
+            return ["sponge sizes, youngs_modulus, mass_density and grasp_length must be "
+                    "finite and > 0"]
+        if not 0 < self.poissons_ratio < 0.5:
+            return [f"sponge poissons_ratio must be in (0, 0.5), got {self.poissons_ratio}"]
+        if self.material not in MATERIALS:
+            return [f"sponge material must be one of {sorted(MATERIALS)}, got "
+                    f"{self.material!r}"]
+        if not (self.mass_damping >= 0 and self.stiffness_damping >= 0 and self.friction >= 0):
+            return ["sponge damping coefficients and friction must be >= 0"]
+        if len(self.cells) != 3 or min(self.cells) < 1:
+            return [f"sponge cells needs 3 counts >= 1 (x, y, z), got {self.cells}"]
+        if len(self.grasp_point) != 2 or len(self.clamp_point) not in (0, 2):
+            return ["sponge grasp_point needs 2 values, clamp_point 2 or none (free end)"]
+        try:
+            vertices, tets = self.mesh()
+            top_outline(vertices, tets)
+        except ValueError as error:
+            return [str(error).splitlines()[0]]
+        if len(self._box_vertices(vertices, self.grasp_point, self.grasp_length)) == 0:
+            return [f"the sponge's grasp box ({self.grasp_length} m around "
+                    f"{self.grasp_point}) captures no mesh vertex: move it onto the sponge"]
+        if self.clamp_point and len(self._box_vertices(
+                vertices, self.clamp_point, self.clamp_length)) == 0:
+            return [f"the sponge's clamp box ({self.clamp_length} m around "
+                    f"{self.clamp_point}) captures no mesh vertex"]
+        return []
+
+    def mesh_path(self) -> Path:
+        """The mesh as a VTK file Drake reads (generated meshes: cached by content)."""
+        if self.mesh_file:
+            return Path(self.mesh_file)
+        vertices, tets = self.mesh()
+        key = hashlib.sha1(vertices.tobytes() + tets.tobytes()).hexdigest()[:16]
+        path = Path(tempfile.gettempdir()) / "contour_servo_meshes" / f"sponge_{key}.vtk"
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            staging = path.with_suffix(f".{id(self)}.tmp")
+            write_vtk(staging, vertices, tets)
+            staging.replace(path)
+        return path
+
+    def config(self) -> DeformableBodyConfig:
+        config = DeformableBodyConfig()
+        config.set_youngs_modulus(self.youngs_modulus)
+        config.set_poissons_ratio(self.poissons_ratio)
+        config.set_mass_density(self.mass_density)
+        config.set_material_model(MATERIALS[self.material])
+        config.set_mass_damping_coefficient(self.mass_damping)
+        config.set_stiffness_damping_coefficient(self.stiffness_damping)
+        return config
+
+    def register(self, plant: MultibodyPlant, X_WS: RigidTransform):
+        """The sponge's deformable body in ``plant``, its reference mesh at ``X_WS``
+        (object frame in the world), blue, with friction; returns its DeformableBodyId."""
+        geometry = GeometryInstance(X_WS, Mesh(str(self.mesh_path())), "sponge")
+        proximity = ProximityProperties()
+        AddContactMaterial(friction=CoulombFriction(self.friction, self.friction),
+                           properties=proximity)
+        geometry.set_proximity_properties(proximity)
+        geometry.set_illustration_properties(MakePhongIllustrationProperties(OBJECT_RGBA))
+        return plant.mutable_deformable_model().RegisterDeformableBody(geometry, self.config(),
+                                                                       1.0)
+
+    def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int,
+               initial_pose) -> HeldObject:
+        """The sponge in ``plant`` where the gripper at ``initial_pose`` holds it, the
+        table's collision box, the jaws' and the clamp's fixed constraints."""
+        friction = CoulombFriction(self.friction, self.friction)
+        table = ProximityProperties()
+        AddContactMaterial(friction=friction, properties=table)
+        plant.RegisterCollisionGeometry(
+            plant.world_body(), RigidTransform([0, 0, -0.5 * TABLE_COLLISION_SIZE[2]]),
+            Box(*TABLE_COLLISION_SIZE), "table_collision", table)
+        x, y, theta = np.asarray(initial_pose, dtype=float)
+        grasp = np.asarray(self.grasp_point, dtype=float)
+        # Object frame S from the gripper frame G: the grasp point at G's origin.
+        X_GS = RigidTransform([-grasp[0], -grasp[1], 0.0])
+        X_WG = RigidTransform(RotationMatrix.MakeZRotation(theta), [x, y, self.rest_height()])
+        X_WS = X_WG.multiply(X_GS)
+        model = plant.mutable_deformable_model()
+        body = self.register(plant, X_WS)
+        jaws = Box(self.grasp_length, 2.0 * self.width, 2.0 * self.thickness)
+        X_BG = gripper.GetFixedPoseInBodyFrame()
+        model.AddFixedConstraint(body, gripper.body(), X_BG.multiply(X_GS), jaws, X_BG)
+        if self.clamp_point:
+            clamp = Box(self.clamp_length, 2.0 * self.width, 2.0 * self.thickness)
+            model.AddFixedConstraint(body, plant.world_body(), X_WS, clamp, X_WS.multiply(
+                RigidTransform([self.clamp_point[0], self.clamp_point[1], 0.0])))
+        vertices, tets = self.mesh()
+        outline = top_outline(vertices, tets)
+        p_WQ = (vertices[outline] @ X_WS.rotation().matrix().T) + X_WS.translation()
+        # The grasp point on the top face, in the gripper's body.
+        p_BG = X_BG.multiply(np.array([0.0, 0.0, 0.5 * self.thickness]))
+        model_id = model.GetGeometryId(body)
+        return HeldObject(None, ContourModel(
+            np.zeros(len(outline), dtype=int), p_WQ, True, num_samples,
+            int(gripper.body().index()), p_BG, deformable_id=model_id,
+            deformable_vertices=outline))
