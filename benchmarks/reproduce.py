@@ -15,6 +15,7 @@ Writes ``DIR/report.md`` (tables and figures), ``DIR/*.png`` and
 ``--quick`` runs a reduced version (for the test suite): fewer shapes and motions.
 """
 
+import copy
 import json
 import sys
 from dataclasses import dataclass
@@ -463,6 +464,125 @@ def target_sweeps(output: Path, quick: bool, progress: bool,
     return ExperimentOutput(markdown, numbers)
 
 
+SPONGE_SENSORS = (("projected", None), ("rendered", 0.1))  # (sensor, gain override)
+
+
+def sponge_targets(output: Path, quick: bool, progress: bool,
+                   targets: int = 10) -> ExperimentOutput:
+    """The sponge (paper Sect. 6, shape servoing of a deformable closed contour): seeded
+    random targets (+-2 cm, +-0.2 rad) per sensor, gantry; success = the paper's
+    termination with final ASE < 1 px; the cost of an iteration against the rigid box."""
+    from benchmarks.target_sweep import run_sweep, summarize, sweep_offsets
+
+    count = 1 if quick else targets
+    offsets = sweep_offsets(count, 2026, 0.02, 0.2)
+    rows_md, numbers = [], {}
+    box = load_scenario("box")
+    box.max_iterations = 60
+    box_run = run(box, 0, (0.05, 0.03, 0.2))
+    box_ms = 1e3 * box_run["servo_wall_time_s"] / len(box_run["ase"])
+    for sensor, gain in tqdm(SPONGE_SENSORS[:1] if quick else SPONGE_SENSORS,
+                             desc="sponge_targets", disable=not progress):
+        options = {"max_iterations": 40} if quick else {}
+        rows = run_sweep([("sponge", "gantry", sensor, gain, "pca-inverse", j, offset, options)
+                          for j, offset in enumerate(offsets)])
+        summary = summarize(rows)
+        iteration_ms = float(np.median([1e3 * row["servo_wall_time_s"] / max(row["frames"], 1)
+                                        for row in rows]))
+        numbers[sensor] = {**summary, "rows": rows, "iteration_ms": iteration_ms}
+        shape = [np.hypot(*row["final_pose_error"][:2]) * 1e3 for row in rows
+                 if row["converged"]]
+        rows_md.append(
+            f"| {sensor} | {summary['successes']}/{summary['runs']} | "
+            f"{summary['median_iterations']:.0f} | {summary['p90_iterations']:.0f} | "
+            f"{np.median([row['final_ase'] for row in rows]):.2f} | "
+            f"{np.median(shape) if shape else float('nan'):.1f} | {iteration_ms:.0f} |")
+    numbers["box_iteration_ms"] = box_ms
+    markdown = "\n".join([
+        "## The sponge: shape servoing (paper Sect. 6)", "",
+        f"{count} seeded targets per sensor (+-2 cm, +-0.2 rad), gantry, the far end clamped; "
+        "alpha 0.01 projected, 0.1 rendered. Success: the paper's termination with final ASE "
+        "< 1 px. Final shape error: the gripper's distance from the target pose (the clamp "
+        f"fixes the rest). One servo iteration of the rigid box costs {box_ms:.1f} ms here.",
+        "", "| sensor | success | median its | p90 its | median final ASE px | "
+        "median pose error mm | ms / iteration |", "|---|---|---|---|---|---|---|",
+        *rows_md, ""])
+    return ExperimentOutput(markdown, numbers)
+
+
+def contact_deformation(scenario, final_pose, contour) -> float:
+    """Max distance (px) between ``contour`` and the contour the sponge would have at
+    ``final_pose`` in free space (the contact arm removed): > 2 px means the contact
+    shaped it."""
+    free = copy.deepcopy(scenario)
+    free.contact_arm = None
+    loop = OpenLoop(make_station(free))
+    loop.move_to(final_pose, scenario.settle_time)
+    return float(np.max(np.linalg.norm((loop.read("contour") - contour).reshape(-1, 2),
+                                       axis=1)))
+
+
+def move_and_shape(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+    """The paper's "move and shape" (its two rows): the sponge, free but for the gripper,
+    moved into contact with a second, fixed arm and shaped against it; both sensors."""
+    runs, lines = {}, []
+    cases = [(f"move_and_shape_{n}", sensor, gain) for n in (1, 2)
+             for sensor, gain in SPONGE_SENSORS]
+    for name, sensor, gain in tqdm(cases[:1] if quick else cases, desc="move_and_shape",
+                                   disable=not progress):
+        scenario = load_scenario(name, sensor=sensor)
+        if gain is not None:
+            scenario.servo.gain = gain
+        if quick:
+            scenario.max_iterations = 20
+        result = run(scenario, 0, log_contours=True)
+        end = result["iterations"]
+        contact = contact_deformation(scenario, np.asarray(result["pose"][end]),
+                                      np.asarray(result["contour"][end]))
+        runs[f"{name}, {sensor}"] = result
+        lines.append(f"| {name} | {sensor} | {result['status']} | {result['iterations']} | "
+                     f"{result['ase'][0]:.2f} | {result['final_ase']:.3f} | {contact:.1f} "
+                     f"({'contact' if contact > 2.0 else 'no contact'}) |")
+        result["contact_deformation_px"] = contact
+        result.pop("contour")
+    figure = output / "move_and_shape.png"
+    _plot_terminated(runs, figure)
+    markdown = "\n".join([
+        "## Move and shape (paper Sect. 6, two rows)", "",
+        "The sponge held at one end by the gantry, otherwise free; a second KUKA LWR IV fixed "
+        "in the workspace (joints locked), its tool a post on the table. The target contour is "
+        "recorded after pressing the sponge into the post; the servo starts in free space. "
+        "Contact: the final contour's largest distance from the contour of the sponge at the "
+        "same gripper pose without the post.", "",
+        "| scenario | sensor | status | iterations | ASE_0 | final ASE | contact deformation "
+        "px |", "|---|---|---|---|---|---|---|", *lines, "", f"![ASE]({figure.name})", ""])
+    numbers = {label: {key: result[key] for key in (
+        "status", "iterations", "final_ase", "final_pose_error", "contact_deformation_px",
+        "ase")} for label, result in runs.items()}
+    return ExperimentOutput(markdown, numbers)
+
+
+def _plot_terminated(runs: dict, path: Path) -> None:
+    """ASE per run as the paper's figures: blue before termination, red after."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(runs), figsize=(4 * len(runs), 3), squeeze=False)
+    for ax, (label, result) in zip(axes[0], runs.items(), strict=True):
+        ase, end = np.asarray(result["ase"]), result["iterations"]
+        ax.plot(np.arange(end), ase[:end], color="tab:blue")
+        ax.plot(np.arange(end - 1, len(ase)), ase[end - 1:], color="tab:red")
+        ax.axhline(1.0, ls="--", c="k", lw=0.8)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("iteration")
+    axes[0][0].set_ylabel("ASE (px)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 EXPERIMENTS = {"explained_variance_small": explained_variance_small,
                "explained_variance_large": explained_variance_large,
                "rigid_feature_correlation": rigid_feature_correlation,
@@ -470,7 +590,9 @@ EXPERIMENTS = {"explained_variance_small": explained_variance_small,
                "cable_methods": cable_methods,
                "box_methods": box_methods,
                "cable_unreachable": cable_unreachable,
-               "target_sweeps": target_sweeps}
+               "target_sweeps": target_sweeps,
+               "sponge_targets": sponge_targets,
+               "move_and_shape": move_and_shape}
 
 
 def main(argv=None) -> int:

@@ -23,8 +23,8 @@ from tqdm import tqdm
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station
 
-RESOLUTIONS = ([4, 3, 1], [6, 4, 1], [8, 5, 1], [10, 7, 1], [12, 8, 1], [6, 4, 2], [12, 8, 2],
-               [12, 8, 3])
+RESOLUTIONS = ([4, 3, 1], [6, 4, 1], [6, 4, 2], [8, 5, 2], [8, 6, 1], [10, 7, 1], [12, 8, 1],
+               [12, 8, 2], [12, 8, 3])
 
 
 def contours_at(cells, poses: np.ndarray, settle: float = 0.6) -> tuple[np.ndarray, float]:

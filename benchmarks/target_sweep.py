@@ -47,13 +47,14 @@ def _run(job):
                 "status": "invalid", "iterations": 0, "final_ase": float("nan"),
                 "final_pose_error": [float("nan")] * 3, "motion_limited_iterations": 0,
                 "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
-                "initial_ase": float("nan"),
+                "initial_ase": float("nan"), "servo_wall_time_s": 0.0, "frames": 0,
                 "error": str(error)}
     keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s", "simulated_time_s")
     row = {key: result[key] for key in keys}
     row["max_ase"] = float(np.max(result["ase"]))
     row["initial_ase"] = float(result["ase"][0])
+    row["servo_wall_time_s"], row["frames"] = result["servo_wall_time_s"], len(result["ase"])
     return row
 
 

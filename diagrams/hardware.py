@@ -149,11 +149,13 @@ class SimulatedArm:
     plant: object
     robot: LwrArm
     held_object: object
+    fixtures: tuple
 
     def initialize(self, root_context) -> None:
         """The arm at rest at the scenario's initial pose, the object as it starts."""
         self.robot.initialize(self.plant, root_context, self.scenario.initial_pose_array())
-        self.held_object.initialize(self.plant, root_context)
+        for part in (self.held_object, *self.fixtures):
+            part.initialize(self.plant, root_context)
 
 
 def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
@@ -166,7 +168,7 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
     driver = scenario.driver
     lcm = shared_lcm(driver.lcm_url)
     builder = DiagramBuilder()
-    plant, scene_graph, robot, held = add_world(builder, scenario)
+    plant, scene_graph, robot, held, fixtures = add_world(builder, scenario)
     joint_command = robot.connect_joint_command(builder, plant)
     commands = builder.AddNamedSystem("iiwa_command_subscriber", LcmSubscriberSystem.Make(
         driver.command_channel, lcmt_iiwa_command, lcm, use_cpp_serializer=True))
@@ -206,4 +208,4 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
     builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
     diagram = builder.Build()
     diagram.set_name(f"simulated_arm_{scenario.name}")
-    return SimulatedArm(scenario, diagram, plant, robot, held)
+    return SimulatedArm(scenario, diagram, plant, robot, held, fixtures)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
-from pydrake.geometry import Box, Cylinder
+from pydrake.geometry import AddContactMaterial, Box, Cylinder, ProximityProperties
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsIntegrator,
@@ -20,7 +20,7 @@ from pydrake.multibody.inverse_kinematics import (
     InverseKinematics,
 )
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
     Frame,
@@ -57,6 +57,7 @@ class Arm:
     kind: ClassVar[str] = "lwr"
     model: str = "lwr4"  # lwr4 (KUKA LWR IV, as in the paper) | iiwa14
     base_position: list[float] = field(default_factory=lambda: [-0.55, 0.0, 0.0])
+    base_yaw: float = 0.0  # rad about the table normal (0: the arm faces +x)
     tool_length: float = 0.10  # flange to gripper point, m
     # Horizontal offset of the gripper point from the flange axis along the flange's x
     # (an L-shaped tool), m; the wrist is then |tool_reach| from the gripper along the
@@ -87,8 +88,8 @@ class Arm:
             problems.append("arm base_position needs 3 finite values (x, y, z)")
         if not (np.isfinite(self.tool_length) and self.tool_length > 0):
             problems.append("arm tool_length must be finite and > 0")
-        if not np.isfinite(self.tool_reach):
-            problems.append("arm tool_reach must be finite")
+        if not (np.isfinite(self.tool_reach) and np.isfinite(self.base_yaw)):
+            problems.append("arm tool_reach and base_yaw must be finite")
         if not (self.diff_ik_time_step > 0 and 0 < self.velocity_limit_fraction <= 1
                 and self.joint_centering_gain >= 0 and self.damping_ratio > 0):
             problems.append("arm diff_ik_time_step and damping_ratio must be > 0, "
@@ -128,7 +129,8 @@ def _add_arm_model(plant: MultibodyPlant, config: Arm, name: str,
     (instance,) = parser.AddModels(str(model_path(config.model)))
     plant.RenameModelInstance(instance, name)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0", instance),
-                     RigidTransform(np.asarray(config.base_position, dtype=float)))
+                     RigidTransform(RotationMatrix.MakeZRotation(config.base_yaw),
+                                    np.asarray(config.base_position, dtype=float)))
     tool = plant.AddRigidBody(f"{name}_tool", instance, SpatialInertia.SolidBoxWithMass(
         TOOL_MASS, 0.06, 0.06, config.tool_length).Shift([0, 0, -0.5 * config.tool_length]))
     plant.WeldFrames(plant.GetFrameByName("flange", instance), tool.body_frame())
@@ -299,3 +301,58 @@ class LwrArm:
         if self.interpolator is not None:
             self.interpolator.set_initial_position(
                 self.interpolator.GetMyMutableContextFromRoot(root_context), q0)
+
+
+@dataclass
+class ContactArm:
+    """A second KUKA arm fixed in the workspace, joints locked, as the contact of the
+    paper's "move and shape" experiments (``contact_arm: {...}`` in a scenario): its
+    straight tool is a post standing on the table at ``post_xy``, ``post_gap`` above it,
+    with collision geometry (the arm's links have theirs from the model)."""
+
+    model: str = "lwr4"
+    base_position: list[float] = field(default_factory=lambda: [0.75, 0.0, 0.0])
+    base_yaw: float = np.pi  # facing the robot across the table
+    post_xy: list[float] = field(default_factory=lambda: [0.16, 0.0])
+    post_gap: float = 0.005  # m between the post's end and the table
+    tool_length: float = 0.15  # m, flange to the post's end
+    friction: float = 0.5
+
+    def problems(self) -> list[str]:
+        if self.model not in ARMS or len(self.base_position) != 3 or len(self.post_xy) != 2:
+            return [f"contact_arm needs a model in {sorted(ARMS)}, a base_position (3) and "
+                    "a post_xy (2)"]
+        if not (self.tool_length > 0 and self.post_gap >= 0 and self.friction >= 0):
+            return ["contact_arm tool_length must be > 0, post_gap and friction >= 0"]
+        return []
+
+    def add_to(self, plant: MultibodyPlant) -> "LockedArm":
+        config = Arm(model=self.model, base_position=list(self.base_position),
+                     base_yaw=self.base_yaw, tool_length=self.tool_length)
+        instance, tool, gripper = _add_arm_model(plant, config, "contact_arm")
+        proximity = ProximityProperties()
+        AddContactMaterial(friction=CoulombFriction(self.friction, self.friction),
+                           properties=proximity)
+        L = self.tool_length
+        plant.RegisterCollisionGeometry(tool, RigidTransform([0, 0, 0.5 * L]),
+                                        Box(0.05, 0.05, L), "contact_arm_post", proximity)
+        return LockedArm(LwrArm(config, instance, tool, gripper, self.post_gap),
+                         np.array([*self.post_xy, self.base_yaw]))
+
+
+@dataclass
+class LockedArm:
+    """The contact arm in a plant: posed by IK (tool down at the post) and locked in
+    each new context."""
+
+    arm: LwrArm
+    pose: np.ndarray  # planar pose of the post's end
+
+    def initialize(self, plant: MultibodyPlant, root_context) -> None:
+        plant_context = plant.GetMyMutableContextFromRoot(root_context)
+        plant.SetPositions(plant_context, self.arm.model_instance,
+                           self.arm.solve_configuration(self.pose))
+        for index in plant.GetJointIndices(self.arm.model_instance):
+            joint = plant.get_joint(index)
+            if joint.num_velocities() > 0:
+                joint.Lock(plant_context)

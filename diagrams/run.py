@@ -162,7 +162,7 @@ def _debug_frame(loop: ClosedLoop, root, iteration: int, directory: Path) -> Non
                      Path(directory) / f"frame_{iteration:05d}.png")
 
 
-def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
+def run(scenario: Scenario, seed: int = 0, target_offset=None,
         target_contour: np.ndarray | None = None, progress: bool = False,
         meshcat: Meshcat | None = None, record: Path | None = None,
         realtime_rate: float = 0.0, debug_frames: Path | None = None,
@@ -171,8 +171,9 @@ def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
     ``result.json`` dictionary.
 
     The target is recorded as in the paper's experiments (move by ``target_offset``,
-    settle, record, come back); ``target_contour`` replaces it (e.g. an unreachable
-    shape; the offset then only serves the reported pose error). With ``meshcat`` the
+    the scenario's unless given, settle, record, come back); ``target_contour``
+    replaces it (e.g. an unreachable shape; the offset then only serves the reported
+    pose error). With ``meshcat`` the
     run is drawn there, with ``record`` also saved as a self-contained replay (HTML);
     ``realtime_rate`` > 0 paces the simulation. ``debug_frames``: every
     ``debug_every``-th iteration's camera view with the contours, as PNG.
@@ -185,7 +186,8 @@ def run(scenario: Scenario, seed: int = 0, target_offset=(-0.08, 0.04, 0.5),
     """
     start = time.perf_counter()
     scenario.validate()
-    target_offset = np.asarray(target_offset, dtype=float)
+    target_offset = np.asarray(scenario.target_offset if target_offset is None
+                               else target_offset, dtype=float)
     if target_offset.shape != (3,) or not np.all(np.isfinite(target_offset)):
         raise ValueError("target offset must be three finite numbers: dx dy dtheta")
     target_pose = scenario.initial_pose_array() + target_offset

@@ -27,7 +27,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from diagrams.cable import Cable
 from diagrams.drivers import Lcm, Simulated
 from diagrams.gantry import Gantry
-from diagrams.lwr import Arm
+from diagrams.lwr import Arm, ContactArm
 from diagrams.objects import Box, LPlate
 from diagrams.sensors import Projected, Rendered
 from diagrams.sponge import Sponge
@@ -108,6 +108,10 @@ class Scenario:
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     plant: MultibodyPlantConfig = field(default_factory=_default_plant_config)
     initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rigid only
+    # The target: initial pose + this offset (m, m, rad), unless the script is given one.
+    target_offset: list[float] = field(default_factory=lambda: [-0.08, 0.04, 0.5])
+    # A second arm fixed in the workspace, the contact of "move and shape" (None: none).
+    contact_arm: ContactArm | None = None
     settle_time: float = 1.0  # s, to reach the target pose when recording the target contour
     max_iterations: int = 3000  # servo iterations before giving up
     post_termination_iterations: int = 20  # iterations recorded after termination
@@ -138,6 +142,10 @@ class Scenario:
                 "0.07 m): from above, the LWR's wrist hides the marker on a straight tool")
         if len(self.initial_pose) != 3 or not np.all(np.isfinite(self.initial_pose)):
             problems.append("initial_pose needs 3 finite values (x, y, theta)")
+        if len(self.target_offset) != 3 or not np.all(np.isfinite(self.target_offset)):
+            problems.append("target_offset needs 3 finite values (dx, dy, dtheta)")
+        if self.contact_arm is not None:
+            problems += self.contact_arm.problems()
         step = self.plant.time_step
         if not (np.isfinite(step) and 0 < step <= self.servo.period):
             problems.append("plant time_step must be > 0 and no longer than the servo period")

@@ -81,10 +81,11 @@ def _parser() -> argparse.ArgumentParser:
                              "moments (image moments, analytic matrix; closed contours only)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the initial random motions (default: 0)")
-    parser.add_argument("--target-offset", type=float, nargs=3, default=[-0.08, 0.04, 0.5],
+    parser.add_argument("--target-offset", type=float, nargs=3, default=None,
                         metavar=("DX", "DY", "DTHETA"),
                         help="target = initial pose + offset: metres, metres, radians "
-                             "(default: -0.08 0.04 0.5)")
+                             "(default: the scenario's target_offset, -0.08 0.04 0.5 unless "
+                             "it says otherwise)")
     parser.add_argument("--target-contour", type=Path, default=None, metavar="FILE.json",
                         help="the target contour, a JSON list of 2K pixel coordinates "
                              "[u1, v1, ..., uK, vK], instead of recording it at the target "
@@ -125,8 +126,10 @@ def main(argv=None) -> int:
                 raise ValueError("--tracking needs the rendered sensor (--sensor rendered)")
             scenario.sensor = with_kind(scenario.sensor, SENSORS, "rendered", "sensor")
             scenario.sensor.tracking = args.tracking
-        if not np.all(np.isfinite(args.target_offset)):
-            raise ValueError("--target-offset values must be finite")
+        if args.target_offset is not None:
+            if not np.all(np.isfinite(args.target_offset)):
+                raise ValueError("--target-offset values must be finite")
+            scenario.target_offset = list(args.target_offset)
         target_contour = None if args.target_contour is None else \
             _read_target_contour(args.target_contour, scenario.servo.num_samples)
         scenario.validate()
@@ -140,7 +143,7 @@ def main(argv=None) -> int:
     try:
         # Live: watched in Meshcat, or a real arm (its time is the wall clock's).
         live = args.meshcat or scenario.driver.kind != "simulated"
-        result = run(scenario, args.seed, args.target_offset, target_contour=target_contour,
+        result = run(scenario, args.seed, scenario.target_offset, target_contour=target_contour,
                      progress=not args.quiet, meshcat=meshcat, record=args.record,
                      realtime_rate=1.0 if live else 0.0, debug_frames=args.debug_frames)
     except ValueError as error:  # an unreachable or invisible target, an impossible pose

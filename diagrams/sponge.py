@@ -34,7 +34,9 @@ from pydrake.geometry import (
     GeometryInstance,
     MakePhongIllustrationProperties,
     Mesh,
+    PerceptionProperties,
     ProximityProperties,
+    Rgba,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.fem import DeformableBodyConfig, MaterialModel
@@ -70,13 +72,13 @@ class Sponge:
     mass_damping: float = 30.0  # 1/s, Rayleigh alpha
     stiffness_damping: float = 0.005  # s, Rayleigh beta
     friction: float = 0.8  # with the table (and whatever it touches)
-    cells: list[int] = field(default_factory=lambda: [6, 4, 2])  # mesh cells along x, y, z
+    cells: list[int] = field(default_factory=lambda: [4, 3, 1])  # mesh cells along x, y, z
     mesh_file: str = ""  # an ASCII VTK tetrahedral mesh instead (object frame, metres)
-    grasp_point: list[float] = field(default_factory=lambda: [-0.05, 0.0])  # object frame
+    grasp_point: list[float] = field(default_factory=lambda: [-0.04, 0.0])  # object frame
     grasp_length: float = 0.02  # m along x between the jaws (the whole width and height)
     # The far end clamped to the table: a box of clamp_length along x centred here
     # (object frame, m); empty: the far end is free.
-    clamp_point: list[float] = field(default_factory=lambda: [0.05, 0.0])
+    clamp_point: list[float] = field(default_factory=lambda: [0.04, 0.0])
     clamp_length: float = 0.02
 
     @property
@@ -177,7 +179,11 @@ class Sponge:
         AddContactMaterial(friction=CoulombFriction(self.friction, self.friction),
                            properties=proximity)
         geometry.set_proximity_properties(proximity)
+        # Illustration: Meshcat; perception: the rendered camera (RenderEngineVtk).
         geometry.set_illustration_properties(MakePhongIllustrationProperties(OBJECT_RGBA))
+        perception = PerceptionProperties()
+        perception.AddProperty("phong", "diffuse", Rgba(*OBJECT_RGBA))
+        geometry.set_perception_properties(perception)
         return plant.mutable_deformable_model().RegisterDeformableBody(geometry, self.config(),
                                                                        1.0)
 

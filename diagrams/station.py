@@ -48,13 +48,15 @@ class Station:
     robot: object  # GantryRobot | LwrArm: gripper_frame, initialize, connect_* methods
     held_object: HeldObject
     camera: PinholeCamera
+    fixtures: tuple = ()  # the rest of the world that sets itself up (a contact arm)
 
     def initialize(self, root_context) -> None:
         """Robot at rest at the scenario's initial pose, the object as it starts (a
-        cable on its initial arc), in ``root_context`` (a context of any diagram that
-        contains this station)."""
+        cable on its initial arc), fixtures in place, in ``root_context`` (a context of
+        any diagram that contains this station)."""
         self.robot.initialize(self.plant, root_context, self.scenario.initial_pose_array())
-        self.held_object.initialize(self.plant, root_context)
+        for part in (self.held_object, *self.fixtures):
+            part.initialize(self.plant, root_context)
 
     def create_context(self):
         context = self.diagram.CreateDefaultContext()
@@ -71,7 +73,7 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
 
         return make_hardware_station(scenario, meshcat)
     builder = DiagramBuilder()
-    plant, scene_graph, robot, held = add_world(builder, scenario)
+    plant, scene_graph, robot, held, fixtures = add_world(builder, scenario)
     thing = scenario.object
     builder.ExportInput(robot.connect_pose_command(builder, plant), "pose_command")
     builder.ExportOutput(robot.connect_gripper_pose(builder, plant), "gripper_pose")
@@ -82,13 +84,14 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
                           scenario.servo.period, thing.contour_height())
     diagram = builder.Build()
     diagram.set_name(f"station_{scenario.name}")
-    return Station(scenario, diagram, plant, scene_graph, robot, held, camera)
+    return Station(scenario, diagram, plant, scene_graph, robot, held, camera, fixtures)
 
 
 def add_world(builder: DiagramBuilder, scenario: Scenario):
     """The simulated world: one MultibodyPlant (the scenario's ``plant`` config) with the
-    table, the robot and the held object; returns (plant, scene_graph, robot, held
-    object), the plant finalized and the object's own systems connected."""
+    table, the robot, the held object and the fixtures (a contact arm); returns (plant,
+    scene_graph, robot, held object, fixtures), the plant finalized and the object's own
+    systems connected."""
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     plant.RegisterVisualGeometry(
         plant.world_body(), RigidTransform([0, 0, -0.5 * TABLE_SIZE[2]]), Box(*TABLE_SIZE),
@@ -99,9 +102,10 @@ def add_world(builder: DiagramBuilder, scenario: Scenario):
     robot = scenario.robot.add_to(plant, height, *thing.payload(), marker_height)
     held = thing.add_to(plant, robot.gripper_frame, scenario.servo.num_samples,
                         scenario.initial_pose_array())
+    fixtures = () if scenario.contact_arm is None else (scenario.contact_arm.add_to(plant),)
     plant.Finalize()
     held.connect(builder, plant)
-    return plant, scene_graph, robot, held
+    return plant, scene_graph, robot, held, fixtures
 
 
 def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,

@@ -109,9 +109,9 @@ def cantilever_tip_sag(cells) -> float:
 def timoshenko_sag(sponge: Sponge, length: float) -> float:
     """Sag of a cantilever under its own weight: q L^4 / (8 E I) + q L^2 / (2 k G A)."""
     E, G = sponge.youngs_modulus, sponge.youngs_modulus / (2 * (1 + sponge.poissons_ratio))
-    A, I = sponge.width * sponge.thickness, sponge.width * sponge.thickness ** 3 / 12
-    q = sponge.mass_density * 9.81 * A
-    return q * length**4 / (8 * E * I) + q * length**2 / (2 * (5 / 6) * G * A)
+    area, inertia = sponge.width * sponge.thickness, sponge.width * sponge.thickness ** 3 / 12
+    q = sponge.mass_density * 9.81 * area
+    return q * length**4 / (8 * E * inertia) + q * length**2 / (2 * (5 / 6) * G * area)
 
 
 def test_a_cantilevered_sponge_sags_as_a_beam_and_converges_with_the_mesh():
@@ -194,3 +194,52 @@ def test_an_inverted_mesh_file_is_refused(tmp_path):
     with pytest.raises(ValueError, match="not an ASCII VTK"):
         scenario.validate()
     assert json.dumps(scenario.object.cells)  # the scenario itself stays serializable
+
+
+def test_the_rendered_sponge_is_extracted_like_the_projected_outline():
+    """The FEM sponge rendered by RenderEngineVtk (blue, on the table) and extracted by
+    the closed-contour pipeline, against the projection of its top-face rim."""
+    from tests.conftest import default_frame, sensed_point_errors
+
+    loop = default_frame(load_scenario("sponge", sensor="rendered"))
+    assert loop.read("contour_status")[0] == 0
+    error = sensed_point_errors(loop)
+    assert error.mean() < 1.0 and error.max() < 2.5
+
+
+def test_the_servo_shapes_the_sponge_unchanged():
+    """The servo of the other objects, parameters unchanged, on the clamped sponge (its
+    default mesh, 4 x 3 x 1 cells): the ASE falls at every servo iteration."""
+    from diagrams.run import run
+
+    scenario = load_scenario("sponge")
+    scenario.max_iterations = 40
+    result = run(scenario, 0, (0.02, 0.015, 0.2))
+    ase = np.asarray(result["ase"])
+    assert ase[0] > 1.0 and result["holding_iterations"] == 0
+    servo = ase[scenario.servo.window_size + 2:]
+    assert np.all(np.diff(servo) < 0)  # every servo iteration brings it closer
+    assert servo[-1] < 0.9 * servo[0]
+
+
+@pytest.mark.slow
+def test_move_and_shape_scenarios_carry_their_targets_and_press_into_the_contact(tmp_path):
+    """Each move-and-shape file carries its target offset (the script's default); the
+    target contour differs from the free-space one where the sponge meets the post."""
+    from diagrams.station import record_contour_at
+
+    for name, offset in (("move_and_shape_1", [0.045, 0.0, 0.0]),
+                         ("move_and_shape_2", [0.04, -0.01, 0.15])):
+        scenario = load_scenario(name)
+        assert scenario.target_offset == offset and scenario.object.clamp_point == []
+        assert scenario.contact_arm is not None
+        target_pose = scenario.initial_pose_array() + offset
+        pressed = record_contour_at(scenario, target_pose)
+        scenario.contact_arm = None
+        free = record_contour_at(scenario, target_pose)
+        assert np.linalg.norm((pressed - free).reshape(-1, 2), axis=1).max() > 5.0
+    path = tmp_path / "mas.yaml"
+    path.write_text("base: move_and_shape_1\nmax_iterations: 8\n")
+    assert main(["--scenario", str(path), "--quiet", "--output", str(tmp_path / "out")]) == 0
+    result = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert result["target_offset"] == [0.045, 0.0, 0.0]

@@ -14,9 +14,9 @@ object: !Sponge
   youngs_modulus: 3.0e4
   poissons_ratio: 0.3
   mass_density: 50.0
-  cells: [6, 4, 2]
-  grasp_point: [-0.05, 0.0]
-  clamp_point: [0.05, 0.0]
+  cells: [4, 3, 1]  # the coarsest within 0.5 px of the finest (README "The sponge")
+  grasp_point: [-0.04, 0.0]
+  clamp_point: [0.04, 0.0]
 sensor: !Projected {}
 camera:
   position: [0.05, 0.0, 0.6]
