@@ -35,7 +35,8 @@ class SensorPorts:
 @dataclass
 class Projected:
     """The paper's numerical-simulation sensor: the exact pinhole projection of the
-    object's outline, sampled by Algorithm 2."""
+    object's outline, sampled by Algorithm 2; like a camera, it sees no contour (NaN,
+    status contour_rejected) once part of the outline leaves the image."""
 
     kind: ClassVar[str] = "projected"
 
@@ -46,7 +47,7 @@ class Projected:
                camera: PinholeCamera, projected: ProjectedContourSensor,
                period: float) -> SensorPorts:
         del builder, scene_graph, camera, period
-        return SensorPorts(projected.get_contour_output_port(),
+        return SensorPorts(projected.get_visible_contour_output_port(),
                            projected.get_status_output_port(), {})
 
 

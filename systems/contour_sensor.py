@@ -124,6 +124,7 @@ class ProjectedContourSensor(LeafSystem):
         output_ports:
         - contour
         - status
+        - visible_contour
         - grasp_point
         - end_points
 
@@ -134,7 +135,8 @@ class ProjectedContourSensor(LeafSystem):
     outside the image bounds if the object leaves the field of view). ``status``
     is an ``ExtractionStatus`` code: OK when every sample lies in the image,
     CONTOUR_REJECTED when one does not (the contour is output all the same: this
-    sensor is the ground truth).
+    sensor is the ground truth). ``visible_contour`` is what a camera delivers: the
+    contour while every sample is in the image, NaN otherwise (the servo holds).
     ``grasp_point`` is the grasp point's pixel (closed outlines; the ideal marker
     tracker the vision pipeline uses to order its contour). ``end_points`` are the
     pixels of the outline's first and last points [u0, v0, u1, v1] (for a cable: the
@@ -158,6 +160,9 @@ class ProjectedContourSensor(LeafSystem):
             prerequisites_of_calc=outline_tickets)
         self._status_port = self.DeclareVectorOutputPort(
             "status", 1, self._calc_status, prerequisites_of_calc=outline_tickets)
+        self._visible_port = self.DeclareVectorOutputPort(
+            "visible_contour", 2 * model.num_samples, self._calc_visible,
+            prerequisites_of_calc=outline_tickets)
         self._grasp_port = self.DeclareVectorOutputPort(
             "grasp_point", 2, self._calc_grasp,
             prerequisites_of_calc={self._body_poses_port.ticket()})
@@ -184,6 +189,9 @@ class ProjectedContourSensor(LeafSystem):
     def get_status_output_port(self):
         return self._status_port
 
+    def get_visible_contour_output_port(self):
+        return self._visible_port
+
     def get_grasp_point_output_port(self):
         return self._grasp_port
 
@@ -206,6 +214,11 @@ class ProjectedContourSensor(LeafSystem):
                                                   self._camera.height - 0.5]))
         output.SetFromVector([float(ExtractionStatus.OK if inside
                                     else ExtractionStatus.CONTOUR_REJECTED)])
+
+    def _calc_visible(self, context, output):
+        contour = self._contour_port.Eval(context)
+        visible = self._status_port.Eval(context)[0] == ExtractionStatus.OK
+        output.SetFromVector(contour if visible else np.full(contour.size, np.nan))
 
     def _calc_grasp(self, context, output):
         if not self._model.closed:

@@ -18,6 +18,7 @@ from systems.contour_sensor import (
     project_contour,
     rectangle_vertices,
 )
+from systems.image_stage import ExtractionStatus
 
 K = 50
 
@@ -112,3 +113,19 @@ def test_sensor_projects_and_samples_each_body():
         ContourModel(np.array([0]), np.zeros((2, 3)), False, 3)
     with pytest.raises(ValueError, match="grasp point"):
         ContourModel(np.zeros(3, int), np.zeros((3, 3)), True, 3)
+
+
+def test_the_projected_sensor_sees_no_contour_once_it_leaves_the_image():
+    """A camera delivers nothing of an object partly out of view: the station's
+    projected contour is NaN (the servo holds), the ground truth stays."""
+    from diagrams.scenario import load_scenario
+    from diagrams.station import OpenLoop, make_station
+
+    scenario = load_scenario("box")
+    scenario.workspace.upper[0] = 1.0
+    loop = OpenLoop(make_station(scenario))
+    assert np.all(np.isfinite(loop.read("contour")))
+    loop.move_to(scenario.initial_pose_array() + [0.6, 0.0, 0.0], 0.2)  # out to the right
+    assert loop.read("contour_status")[0] == ExtractionStatus.CONTOUR_REJECTED
+    assert np.all(np.isnan(loop.read("contour")))
+    assert np.all(np.isfinite(loop.read("true_contour")))

@@ -13,6 +13,6 @@ contact_arm:
   base_position: [0.75, 0.0, 0.0]
   post_xy: [0.16, 0.0]
 camera:
-  position: [0.08, 0.0, 0.6]
+  position: [0.08, 0.0, 0.4]
   target: [0.08, 0.0, 0.0]
 target_offset: [0.045, 0.0, 0.0]

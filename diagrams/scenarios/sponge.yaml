@@ -19,7 +19,7 @@ object: !Sponge
   clamp_point: [0.04, 0.0]
 sensor: !Projected {}
 camera:
-  position: [0.05, 0.0, 0.6]
+  position: [0.05, 0.0, 0.4]
   target: [0.05, 0.0, 0.0]
 initial_pose: [0.0, 0.0, 0.0]
 plant:
