@@ -465,6 +465,10 @@ def target_sweeps(output: Path, quick: bool, progress: bool,
 
 
 SPONGE_SENSORS = (("projected", None), ("rendered", 0.1))  # (sensor, gain override)
+#: (label, scenario, robot, sensor, gain override) of the sponge sweeps.
+SPONGE_CELLS = (("gantry, projected", "sponge", "gantry", "projected", None),
+                ("gantry, rendered", "sponge", "gantry", "rendered", 0.1),
+                ("LWR by a handle, rendered", "sponge_arm", "lwr", "rendered", None))
 
 
 def sponge_targets(output: Path, quick: bool, progress: bool,
@@ -481,30 +485,33 @@ def sponge_targets(output: Path, quick: bool, progress: bool,
     box.max_iterations = 60
     box_run = run(box, 0, (0.05, 0.03, 0.2))
     box_ms = 1e3 * box_run["servo_wall_time_s"] / len(box_run["ase"])
-    for sensor, gain in tqdm(SPONGE_SENSORS[:1] if quick else SPONGE_SENSORS,
-                             desc="sponge_targets", disable=not progress):
+    for label, name, robot, sensor, gain in tqdm(SPONGE_CELLS[:1] if quick else SPONGE_CELLS,
+                                                 desc="sponge_targets", disable=not progress):
         options = {"max_iterations": 40} if quick else {}
-        rows = run_sweep([("sponge", "gantry", sensor, gain, "pca-inverse", j, offset, options)
+        rows = run_sweep([(name, robot, sensor, gain, "pca-inverse", j, offset, options)
                           for j, offset in enumerate(offsets)])
         summary = summarize(rows)
         iteration_ms = float(np.median([1e3 * row["servo_wall_time_s"] / max(row["frames"], 1)
                                         for row in rows]))
-        numbers[sensor] = {**summary, "rows": rows, "iteration_ms": iteration_ms}
+        numbers[label] = {**summary, "rows": rows, "iteration_ms": iteration_ms}
         shape = [np.hypot(*row["final_pose_error"][:2]) * 1e3 for row in rows
                  if row["converged"]]
+        stalled = sum(row["status"] == "stalled" and row["final_ase"] < 1.0 for row in rows)
         rows_md.append(
-            f"| {sensor} | {summary['successes']}/{summary['runs']} | "
+            f"| {label} | {summary['successes']}/{summary['runs']} ({stalled} stalled below "
+            f"1 px) | "
             f"{summary['median_iterations']:.0f} | {summary['p90_iterations']:.0f} | "
             f"{np.median([row['final_ase'] for row in rows]):.2f} | "
             f"{np.median(shape) if shape else float('nan'):.1f} | {iteration_ms:.0f} |")
     numbers["box_iteration_ms"] = box_ms
     markdown = "\n".join([
         "## The sponge: shape servoing (paper Sect. 6)", "",
-        f"{count} seeded targets per sensor (+-2 cm, +-0.2 rad), gantry, the far end clamped; "
-        "alpha 0.01 projected, 0.1 rendered. Success: the paper's termination with final ASE "
-        "< 1 px. Final shape error: the gripper's distance from the target pose (the clamp "
-        f"fixes the rest). One servo iteration of the rigid box costs {box_ms:.1f} ms here.",
-        "", "| sensor | success | median its | p90 its | median final ASE px | "
+        f"{count} seeded targets per cell (+-2 cm, +-0.2 rad), the far end clamped; alpha "
+        "0.01 projected, 0.1 rendered; the LWR holds the sponge by a handle (`sponge_arm`). "
+        "Success: the paper's termination with final ASE < 1 px. Final shape error: the "
+        "gripper's distance from the target pose (the clamp fixes the rest). One servo "
+        f"iteration of the rigid box (gantry, projected) costs {box_ms:.1f} ms here.",
+        "", "| robot, sensor | success | median its | p90 its | median final ASE px | "
         "median pose error mm | ms / iteration |", "|---|---|---|---|---|---|---|",
         *rows_md, ""])
     return ExperimentOutput(markdown, numbers)

@@ -45,7 +45,7 @@ from pydrake.multibody.tree import Frame
 
 from diagrams.objects import HeldObject
 from diagrams.sponge_mesh import box_tetrahedra, check_mesh, read_vtk, top_outline, write_vtk
-from systems.appearance import OBJECT_RGBA
+from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel
 
 MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
@@ -54,6 +54,7 @@ MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLin
 #: The sponge's bottom rests this far above the table at the start (it settles on it).
 SPONGE_CLEARANCE = 2e-4  # m
 TABLE_COLLISION_SIZE = (2.0, 2.0, 0.05)
+BOX_MARGIN = 1e-6  # m
 
 
 @dataclass
@@ -76,6 +77,11 @@ class Sponge:
     mesh_file: str = ""  # an ASCII VTK tetrahedral mesh instead (object frame, metres)
     grasp_point: list[float] = field(default_factory=lambda: [-0.04, 0.0])  # object frame
     grasp_length: float = 0.02  # m along x between the jaws (the whole width and height)
+    # Where the jaws hold the sponge (object frame, m); empty: at the grasp point. Else
+    # the gripper holds a handle (drawn in the tool's colour) from the grasp point to the
+    # jaws, as a plate's handle: an arm holding the sponge inside its outline would hide
+    # it from a camera above.
+    jaws_point: list[float] = field(default_factory=list)
     # The far end clamped to the table: a box of clamp_length along x centred here
     # (object frame, m); empty: the far end is free.
     clamp_point: list[float] = field(default_factory=lambda: [0.04, 0.0])
@@ -110,10 +116,15 @@ class Sponge:
         check_mesh(vertices, tets, self.mesh_file or "the generated sponge mesh")
         return vertices, tets
 
+    @property
+    def jaws(self) -> list[float]:
+        """Where the jaws hold the sponge (object frame)."""
+        return list(self.jaws_point or self.grasp_point)
+
     def _box_vertices(self, vertices: np.ndarray, centre, length: float) -> np.ndarray:
         """Indices of the vertices in the box ``length`` long along x around ``centre``
         (x, y), through the whole width and thickness."""
-        inside = np.abs(vertices[:, 0] - centre[0]) <= 0.5 * length + 1e-9
+        inside = np.abs(vertices[:, 0] - centre[0]) <= 0.5 * length + 0.25 * BOX_MARGIN
         return np.flatnonzero(inside)
 
     def problems(self) -> list[str]:
@@ -131,16 +142,17 @@ class Sponge:
             return ["sponge damping coefficients and friction must be >= 0"]
         if len(self.cells) != 3 or min(self.cells) < 1:
             return [f"sponge cells needs 3 counts >= 1 (x, y, z), got {self.cells}"]
-        if len(self.grasp_point) != 2 or len(self.clamp_point) not in (0, 2):
-            return ["sponge grasp_point needs 2 values, clamp_point 2 or none (free end)"]
+        if len(self.grasp_point) != 2 or len(self.clamp_point) not in (0, 2) or \
+                len(self.jaws_point) not in (0, 2):
+            return ["sponge grasp_point needs 2 values, clamp_point and jaws_point 2 or none"]
         try:
             vertices, tets = self.mesh()
             top_outline(vertices, tets)
         except ValueError as error:
             return [str(error).splitlines()[0]]
-        if len(self._box_vertices(vertices, self.grasp_point, self.grasp_length)) == 0:
+        if len(self._box_vertices(vertices, self.jaws, self.grasp_length)) == 0:
             return [f"the sponge's grasp box ({self.grasp_length} m around "
-                    f"{self.grasp_point}) captures no mesh vertex: move it onto the sponge"]
+                    f"{self.jaws}) captures no mesh vertex: move it onto the sponge"]
         if self.clamp_point and len(self._box_vertices(
                 vertices, self.clamp_point, self.clamp_length)) == 0:
             return [f"the sponge's clamp box ({self.clamp_length} m around "
@@ -205,11 +217,25 @@ class Sponge:
         X_WS = X_WG.multiply(X_GS)
         model = plant.mutable_deformable_model()
         body = self.register(plant, X_WS)
-        jaws = Box(self.grasp_length, 2.0 * self.width, 2.0 * self.thickness)
+        # The boxes a hair longer than their nominal length, so that vertices on their
+        # faces count as inside, as ``problems`` counts them.
+        jaws = Box(self.grasp_length + BOX_MARGIN, 2.0 * self.width, 2.0 * self.thickness)
         X_BG = gripper.GetFixedPoseInBodyFrame()
-        model.AddFixedConstraint(body, gripper.body(), X_BG.multiply(X_GS), jaws, X_BG)
+        X_GJ = X_GS.multiply(RigidTransform([self.jaws[0], self.jaws[1], 0.0]))  # the jaws
+        model.AddFixedConstraint(body, gripper.body(), X_BG.multiply(X_GS), jaws,
+                                 X_BG.multiply(X_GJ))
+        reach = X_GJ.translation()[:2]
+        if np.linalg.norm(reach) > 1e-9 and plant.geometry_source_is_registered():
+            # The handle: from the grasp point to the jaws' far side, 1 cm thick.
+            length = np.linalg.norm(reach) - 0.5 * self.grasp_length
+            direction = reach / np.linalg.norm(reach)
+            plant.RegisterVisualGeometry(
+                gripper.body(), X_BG.multiply(RigidTransform(
+                    RotationMatrix.MakeZRotation(np.arctan2(direction[1], direction[0])),
+                    [*(0.5 * length * direction), 0.0])),
+                Box(length, 0.02, 0.01), "sponge_handle_visual", TOOL_RGBA)
         if self.clamp_point:
-            clamp = Box(self.clamp_length, 2.0 * self.width, 2.0 * self.thickness)
+            clamp = Box(self.clamp_length + BOX_MARGIN, 2.0 * self.width, 2.0 * self.thickness)
             model.AddFixedConstraint(body, plant.world_body(), X_WS, clamp, X_WS.multiply(
                 RigidTransform([self.clamp_point[0], self.clamp_point[1], 0.0])))
         vertices, tets = self.mesh()

@@ -120,3 +120,18 @@ def test_unreachable_target_is_reported_as_stalled(tmp_path):
     numbers = json.loads((tmp_path / "results.json").read_text())["cable_unreachable"]
     assert numbers["pca-inverse"]["status"] == "stalled"
     assert numbers["lowest_ase"] > 1.0
+
+
+@pytest.mark.slow
+def test_sponge_experiments_run_and_report(tmp_path):
+    assert main(["sponge_targets", "move_and_shape", "--output", str(tmp_path), "--quick",
+                 "--quiet"]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())
+    cell = numbers["sponge_targets"]["gantry, projected"]
+    (row,) = cell["rows"]
+    assert row["frames"] == 40 or row["converged"]
+    # A servo iteration of the FEM sponge costs more than the rigid box's.
+    assert cell["iteration_ms"] > numbers["sponge_targets"]["box_iteration_ms"]
+    (case,) = numbers["move_and_shape"].values()
+    assert case["ase"][-1] < case["ase"][0] and case["contact_deformation_px"] >= 0.0
+    assert (tmp_path / "move_and_shape.png").stat().st_size > 5_000

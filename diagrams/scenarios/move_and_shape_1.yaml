@@ -11,7 +11,7 @@ object: !Sponge
 contact_arm:
   model: lwr4
   base_position: [0.75, 0.0, 0.0]
-  post_xy: [0.16, 0.0]
+  post_xy: [0.15, 0.0]
 camera:
   position: [0.08, 0.0, 0.4]
   target: [0.08, 0.0, 0.0]

@@ -4,5 +4,5 @@
 base: move_and_shape_1
 name: move_and_shape_2
 contact_arm:
-  post_xy: [0.16, 0.03]
+  post_xy: [0.15, 0.03]
 target_offset: [0.04, -0.01, 0.15]
