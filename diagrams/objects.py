@@ -30,12 +30,15 @@ OBJECT_CLEARANCE = 0.002  # m between the table top and the object's underside
 @dataclass
 class HeldObject:
     """An object kind in a plant: its contour model for the sensors, and the hooks the
-    station calls (``connect`` after Finalize, ``initialize`` on a new context)."""
+    station calls (``connect`` after Finalize, ``initialize`` on a new context,
+    ``visualize`` with Meshcat)."""
 
     body: RigidBody | None  # None for a cable (many bodies)
     contour_model: ContourModel
     connect: Callable[[DiagramBuilder, MultibodyPlant], None] = lambda builder, plant: None
     initialize: Callable[[MultibodyPlant, object], None] = lambda plant, context: None
+    # What Meshcat's plant visualizer does not draw: (builder, plant, meshcat, period).
+    visualize: Callable = lambda builder, plant, meshcat, period: None
 
 
 @dataclass

@@ -44,7 +44,15 @@ from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame
 
 from diagrams.objects import HeldObject
-from diagrams.sponge_mesh import box_tetrahedra, check_mesh, read_vtk, top_outline, write_vtk
+from diagrams.sponge_mesh import (
+    boundary_faces,
+    box_tetrahedra,
+    check_mesh,
+    read_vtk,
+    top_outline,
+    write_vtk,
+)
+from diagrams.visualization import DeformableMeshVisualizer
 from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel
 
@@ -243,8 +251,15 @@ class Sponge:
         p_WQ = (vertices[outline] @ X_WS.rotation().matrix().T) + X_WS.translation()
         # The grasp point on the top face, in the gripper's body.
         p_BG = X_BG.multiply(np.array([0.0, 0.0, 0.5 * self.thickness]))
-        model_id = model.GetGeometryId(body)
+        geometry_id = model.GetGeometryId(body)
+
+        def visualize(builder, plant, meshcat, period):
+            drawn = builder.AddNamedSystem("sponge_visualizer", DeformableMeshVisualizer(
+                meshcat, geometry_id, boundary_faces(tets), period, Rgba(*OBJECT_RGBA)))
+            builder.Connect(plant.get_deformable_body_configuration_output_port(),
+                            drawn.get_deformable_configuration_input_port())
+
         return HeldObject(None, ContourModel(
             np.zeros(len(outline), dtype=int), p_WQ, True, num_samples,
-            int(gripper.body().index()), p_BG, deformable_id=model_id,
-            deformable_vertices=outline))
+            int(gripper.body().index()), p_BG, deformable_id=geometry_id,
+            deformable_vertices=outline), visualize=visualize)

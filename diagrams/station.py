@@ -82,6 +82,7 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     if meshcat is not None:
         add_visualization(builder, scene_graph, meshcat, camera, contour_port,
                           scenario.servo.period, thing.contour_height())
+        held.visualize(builder, plant, meshcat, scenario.servo.period)
     diagram = builder.Build()
     diagram.set_name(f"station_{scenario.name}")
     return Station(scenario, diagram, plant, scene_graph, robot, held, camera, fixtures)

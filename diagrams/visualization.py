@@ -8,8 +8,10 @@ are back-projected through the simulated camera onto the plane of the object.
 """
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     Cylinder,
+    GeometryConfigurationVector,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
@@ -116,3 +118,37 @@ def add_contour_visualizer(builder: DiagramBuilder, meshcat: Meshcat, camera: Pi
     viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
         meshcat, camera, contour_port.size() // 2, contour_height, period))
     builder.Connect(contour_port, viz.get_input_port())
+
+
+class DeformableMeshVisualizer(LeafSystem):
+    """Publishes a deformable body's surface to Meshcat as a triangle mesh every
+    ``period`` (this Drake's ``MeshcatVisualizer`` skips deformable geometry).
+
+    .. pydrake_system::
+
+        name: DeformableMeshVisualizer
+        input_ports:
+        - deformable_configuration
+
+    ``faces`` (F, 3) index the body's vertices. Live viewers see the mesh deform; a
+    recording keeps the last mesh (Meshcat animates transforms, not geometry), the
+    animated contour shows the deformation there.
+    """
+
+    def __init__(self, meshcat: Meshcat, geometry_id, faces: np.ndarray, period: float,
+                 rgba: Rgba, path: str = "deformable/sponge"):
+        super().__init__()
+        self._meshcat, self._id, self._path, self._rgba = meshcat, geometry_id, path, rgba
+        self._faces = np.asfortranarray(np.asarray(faces, dtype=np.int32).T)
+        self._configuration_port = self.DeclareAbstractInputPort(
+            "deformable_configuration", AbstractValue.Make(GeometryConfigurationVector()))
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        self.DeclareInitializationPublishEvent(self._publish)
+
+    def get_deformable_configuration_input_port(self):
+        return self._configuration_port
+
+    def _publish(self, context):
+        positions = np.asarray(self._configuration_port.Eval(context).value(self._id))
+        vertices = np.asfortranarray(positions.reshape(-1, 3).T)
+        self._meshcat.SetTriangleMesh(self._path, vertices, self._faces, self._rgba)

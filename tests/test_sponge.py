@@ -245,3 +245,14 @@ def test_move_and_shape_scenarios_carry_their_targets_and_press_into_the_contact
     assert main(["--scenario", str(path), "--quiet", "--output", str(tmp_path / "out")]) == 0
     result = json.loads((tmp_path / "out" / "result.json").read_text())
     assert result["target_offset"] == [0.045, 0.0, 0.0]
+
+
+def test_meshcat_draws_the_deforming_sponge():
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+    scenario = load_scenario("sponge")
+    loop = OpenLoop(make_station(scenario, meshcat))
+    loop.move_to(scenario.initial_pose_array() + [0.01, 0.0, 0.0], 0.1)
+    assert meshcat.HasPath("/drake/deformable/sponge")
+    assert meshcat.HasPath("/drake/contours/current/0")
