@@ -41,17 +41,13 @@ class HeldObject:
     visualize: Callable = lambda builder, plant, meshcat, period: None
 
 
-@dataclass
-class _Plate:
-    """What the flat plates share (not a scenario kind by itself)."""
+class LyingFlat:
+    """What objects lying flat on the table share (plates, the sponge): held in the
+    table plane at mid-thickness, seen by the outline of their top face, starting where
+    the scenario puts the gripper. Needs ``length``, ``thickness`` and ``clearance``."""
 
     closed_contour: ClassVar[bool] = True
-    length: float = 0.30  # along the object's x axis, m
-    width: float = 0.10  # along its y axis, m
-    thickness: float = 0.005  # m (thin: a tilted camera sees little of the sides)
-    mass: float = 0.5  # kg
-    grasp_point: list[float] = field(default_factory=lambda: [-0.12, 0.0])  # object frame, m
-    handle_width: float = 0.02  # m, when the grasp point is off the plate
+    clearance: ClassVar[float] = OBJECT_CLEARANCE  # m between the table and the underside
 
     @property
     def characteristic_length(self) -> float:
@@ -60,14 +56,26 @@ class _Plate:
 
     def rest_height(self) -> float:
         """Height of the object frame (and the gripper plane) above the table."""
-        return OBJECT_CLEARANCE + 0.5 * self.thickness
+        return self.clearance + 0.5 * self.thickness
 
     def contour_height(self) -> float:
-        """Height of the plane the contour lies in: the plate's top face."""
+        """Height of the plane the contour lies in: the top face."""
         return self.rest_height() + 0.5 * self.thickness
 
     def initial_gripper_pose(self, given) -> np.ndarray:
         return np.asarray(given, dtype=float)
+
+
+@dataclass
+class _Plate(LyingFlat):
+    """What the flat plates share (not a scenario kind by itself)."""
+
+    length: float = 0.30  # along the object's x axis, m
+    width: float = 0.10  # along its y axis, m
+    thickness: float = 0.005  # m (thin: a tilted camera sees little of the sides)
+    mass: float = 0.5  # kg
+    grasp_point: list[float] = field(default_factory=lambda: [-0.12, 0.0])  # object frame, m
+    handle_width: float = 0.02  # m, when the grasp point is off the plate
 
     def pieces(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The plate as axis-aligned rectangles: (centre xy, size xy) each."""

@@ -43,7 +43,7 @@ from pydrake.multibody.fem import DeformableBodyConfig, MaterialModel
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame
 
-from diagrams.objects import HeldObject
+from diagrams.objects import HeldObject, LyingFlat
 from diagrams.sponge_mesh import (
     boundary_faces,
     box_tetrahedra,
@@ -66,11 +66,11 @@ BOX_MARGIN = 1e-6  # m
 
 
 @dataclass
-class Sponge:
+class Sponge(LyingFlat):
     """A deformable sponge (see the module's docstring for the material's sources)."""
 
     kind: ClassVar[str] = "sponge"
-    closed_contour: ClassVar[bool] = True
+    clearance: ClassVar[float] = SPONGE_CLEARANCE
     length: float = 0.12  # m, along the object's x axis
     width: float = 0.08  # m
     thickness: float = 0.03  # m
@@ -94,21 +94,6 @@ class Sponge:
     # (object frame, m); empty: the far end is free.
     clamp_point: list[float] = field(default_factory=lambda: [0.04, 0.0])
     clamp_length: float = 0.02
-
-    @property
-    def characteristic_length(self) -> float:
-        return float(self.length)
-
-    def rest_height(self) -> float:
-        """Height of the object frame (mid-thickness) and of the gripper plane."""
-        return SPONGE_CLEARANCE + 0.5 * self.thickness
-
-    def contour_height(self) -> float:
-        """The top face, whose outline is the contour."""
-        return self.rest_height() + 0.5 * self.thickness
-
-    def initial_gripper_pose(self, given) -> np.ndarray:
-        return np.asarray(given, dtype=float)
 
     def payload(self) -> tuple[float, float]:
         """A 14 g sponge: negligible against the robot's gains."""
