@@ -48,6 +48,12 @@ class Gantry:
     min_translational_stiffness: float = 2e4  # N/m, floor of the x, y position gains
     min_rotational_stiffness: float = 500.0  # N m / rad, floor of the theta position gain
 
+    @property
+    def occlusion_radius(self) -> float:
+        """How far (m) from the grasp point the robot may hide the object from a camera
+        above: the marker disc."""
+        return MARKER_RADIUS
+
     def problems(self) -> list[str]:
         values = (self.natural_frequency, self.damping_ratio, self.carriage_mass,
                   self.min_translational_stiffness, self.min_rotational_stiffness)

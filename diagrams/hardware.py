@@ -42,7 +42,7 @@ from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages
 from diagrams.lwr import LwrArm
 from diagrams.rendering import add_rendered_camera
 from diagrams.scenario import Scenario
-from diagrams.station import add_projected_sensor, add_world
+from diagrams.station import add_projected_sensor, add_world, gripper_occlusion_px
 from diagrams.visualization import add_contour_visualizer
 from systems.camera_model import PinholeCamera
 from systems.contour_sensor import KinematicPixels
@@ -127,7 +127,7 @@ def make_hardware_station(scenario: Scenario, meshcat: Meshcat | None = None) ->
     ports = scenario.sensor.add_extraction(
         builder, decoder.color_image_output_port(), pixels.get_grasp_point_output_port(),
         pixels.get_end_points_output_port(), thing.closed_contour,
-        scenario.servo.num_samples, scenario.servo.period)
+        scenario.servo.num_samples, scenario.servo.period, gripper_occlusion_px(scenario, camera))
     builder.ExportOutput(ports.contour, "contour")
     builder.ExportOutput(ports.status, "contour_status")
     for name, port in ports.extra.items():

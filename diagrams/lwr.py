@@ -76,6 +76,12 @@ class Arm:
         default_factory=lambda: [0.0, 1.02, 0.0, -1.555, 0.0, 0.566, 0.0])
 
     @property
+    def occlusion_radius(self) -> float:
+        """How far (m) from the grasp point the arm may hide the object from a camera
+        above: the wrist over a straight tool, the marker and finger of an L-shaped one."""
+        return MARKER_RADIUS + 0.01 if self.marker_visible else 0.06
+
+    @property
     def marker_visible(self) -> bool:
         """Whether a camera above sees the marker (an L-shaped tool)."""
         return abs(self.tool_reach) >= MARKER_CLEAR_REACH

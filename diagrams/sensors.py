@@ -16,7 +16,7 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from diagrams.rendering import add_rendered_camera
 from systems.camera_model import PinholeCamera
-from systems.contour_extractor import ContourExtractor, OpenContourExtractor
+from systems.contour_extractor import END_TOLERANCE, ContourExtractor, OpenContourExtractor
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
 
@@ -45,8 +45,8 @@ class Projected:
 
     def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
                camera: PinholeCamera, projected: ProjectedContourSensor,
-               period: float) -> SensorPorts:
-        del builder, scene_graph, camera, period
+               period: float, gripper_occlusion_px: float) -> SensorPorts:
+        del builder, scene_graph, camera, period, gripper_occlusion_px
         return SensorPorts(projected.get_visible_contour_output_port(),
                            projected.get_status_output_port(), {})
 
@@ -68,21 +68,24 @@ class Rendered:
 
     def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
                camera: PinholeCamera, projected: ProjectedContourSensor,
-               period: float) -> SensorPorts:
+               period: float, gripper_occlusion_px: float) -> SensorPorts:
         rgbd = add_rendered_camera(builder, scene_graph, camera)
         return self.add_extraction(builder, rgbd.color_image_output_port(),
                                    projected.get_grasp_point_output_port(),
                                    projected.get_end_points_output_port(),
                                    projected.contour_model.closed,
-                                   projected.contour_model.num_samples, period)
+                                   projected.contour_model.num_samples, period,
+                                   gripper_occlusion_px)
 
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
-                       num_samples: int, period: float) -> SensorPorts:
+                       num_samples: int, period: float,
+                       gripper_occlusion_px: float) -> SensorPorts:
         """The vision on ``image`` (any image source: a render, a real camera): the
         contour extractor (closed or open), the marker tracker when ``tracking`` is
         ``marker``. ``grasp_pixel`` (closed) and ``end_points`` (open: clamp, gripper)
-        are the ideal tracker's known pixels; the marker replaces the gripper's."""
+        are the ideal tracker's known pixels; the marker replaces the gripper's.
+        ``gripper_occlusion_px``: how much of the held end the robot may hide."""
         K = num_samples
         extra = {"color_image": image}
         if self.tracking == "marker":
@@ -94,8 +97,9 @@ class Rendered:
             extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
-            extractor = builder.AddNamedSystem("contour_extractor",
-                                               OpenContourExtractor(K, period))
+            extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
+                K, period, end_tolerance=(END_TOLERANCE,
+                                          max(END_TOLERANCE, gripper_occlusion_px))))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
             if self.tracking == "marker":

@@ -128,7 +128,7 @@ def export_sensor(builder: DiagramBuilder, scenario: Scenario, scene_graph: Scen
     contour port."""
     projected = add_projected_sensor(builder, plant, camera, held)
     ports = scenario.sensor.add_to(builder, scene_graph, camera, projected,
-                                   scenario.servo.period)
+                                   scenario.servo.period, gripper_occlusion_px(scenario, camera))
     contour = ports.contour
     if scenario.contour_noise_px > 0:
         contour = _add_contour_noise(builder, contour, scenario.contour_noise_px,
@@ -139,6 +139,14 @@ def export_sensor(builder: DiagramBuilder, scenario: Scenario, scene_graph: Scen
     for name, port in ports.extra.items():
         builder.ExportOutput(port, name)
     return contour
+
+
+def gripper_occlusion_px(scenario: Scenario, camera: PinholeCamera) -> float:
+    """The robot's occlusion radius around the grasp point, in pixels at the start."""
+    x, y, _ = scenario.initial_pose_array()
+    grasp = np.array([x, y, scenario.object.contour_height()])
+    depth = float(np.linalg.norm(grasp - camera.X_WC.translation()))
+    return camera.fx * scenario.robot.occlusion_radius / depth
 
 
 def _add_contour_noise(builder: DiagramBuilder, contour_port, sigma: float, period: float):

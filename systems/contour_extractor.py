@@ -23,9 +23,12 @@ import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 
-from systems.appearance import BLUE_HSV, DARK_MAX_VALUE
+from systems.appearance import BLUE_HSV
 from systems.contour_sampling import closed_contour_samples, resample_polyline, signed_area
 from systems.image_stage import ExtractionStatus, ImageStage, segment_hsv
+from systems.segmentation import Segmentation, component_through, segment
+
+DARK = Segmentation("dark")
 
 
 def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | None,
@@ -61,19 +64,6 @@ def offset_outline(points: np.ndarray, distance: float) -> np.ndarray:
     return points + sign * distance * normal
 
 
-def segment_dark(rgb: np.ndarray, max_value: int, roi: np.ndarray | None,
-                 max_saturation: int = 80) -> np.ndarray:
-    """Binary mask of the dark, colourless pixels (HSV value <= max_value, saturation
-    <= max_saturation: shaded coloured parts such as the arm's are excluded) inside
-    the ROI mask, after a 3x3 morphological opening (removes speckle)."""
-    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)
-    dark = (hsv[:, :, 2] <= max_value) & (hsv[:, :, 1] <= max_saturation)
-    mask = np.where(dark, 255, 0).astype(np.uint8)
-    if roi is not None:
-        mask &= roi
-    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-
-
 def split_at_ends(boundary: np.ndarray, first_end: np.ndarray,
                   last_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The two sides of a closed boundary around a thin object, each from the boundary
@@ -103,42 +93,70 @@ def trim_to_ends(centre_line: np.ndarray, first_end: np.ndarray,
     return np.vstack([first_end, centre_line[i + 1:j], last_end])
 
 
+#: How far (px) a known end may lie from the segmented object, by default (the
+#: gantry's marker disc covers the cable's tip: ~7 px from 1 m). An arm's wrist hides
+#: more of the held end: the sensor passes a tolerance per end.
+END_TOLERANCE = 10.0
+
+
+def _rejected(num_samples: int, roi):
+    return np.full(2 * num_samples, np.nan), ExtractionStatus.CONTOUR_REJECTED, roi
+
+
 def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
-                         roi: np.ndarray | None = None, max_value: int = DARK_MAX_VALUE,
-                         min_area: float = 100.0, roi_dilation: int = 15
+                         roi: np.ndarray | None = None,
+                         segmentation: Segmentation = DARK, min_area: float = 100.0,
+                         roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE)
                          ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
-    """The centre line c (2K,) of a thin dark object from ``ends`` = [u0, v0, u1, v1]
-    (first sample first), a status, and the region of interest for the next frame."""
-    mask = segment_dark(rgb, max_value, roi)
+    """The centre line c (2K,) of a thin object from ``ends`` = [u0, v0, u1, v1] (first
+    sample first), a status, and the region of interest for the next frame.
+
+    Honest status: OBJECT_LOST when nothing of the object is segmented near the ends;
+    CONTOUR_REJECTED when no one segmented part reaches both known ends (a crossing
+    cable cut it, or the ends are elsewhere), when the part touches the image border,
+    when its two sides part far more than the object is wide (something else joined
+    it), or when the centre line leaves a gap (to an end: beyond ``end_tolerance`` px,
+    one per end). (``OpenContourExtractor`` also rejects a frame whose contour jumped
+    implausibly from the previous frame's.)"""
+    lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
+    if not np.all(np.isfinite(ends)):
+        return lost
+    ends = np.asarray(ends, dtype=float).reshape(2, 2)
+    mask = segment(rgb, segmentation, ends, roi)
     if roi is not None and (np.count_nonzero(mask) < min_area or np.any(
             mask & (roi - cv2.erode(roi, np.ones((3, 3), np.uint8))))):
         # Nothing in the ROI, or the object reaches its border: it moved further than
         # the ROI margin since the last frame. Search the whole image, do not cut it.
-        mask = segment_dark(rgb, max_value, None)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
-    if not contours or not np.all(np.isfinite(ends)):
+        mask = segment(rgb, segmentation, ends, None)
+    blob, reached = component_through(mask, ends, end_tolerance)
+    if blob is None:
+        return lost if not any(reached) else _rejected(num_samples, roi)
+    contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    outline = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(outline) < min_area:
         return lost
-    largest = max(contours, key=cv2.contourArea)
-    if cv2.contourArea(largest) < min_area:
-        return lost
-    boundary = largest[:, 0, :].astype(float)
+    boundary = outline[:, 0, :].astype(float)
     h, w = mask.shape
     if (boundary[:, 0].min() <= 0 or boundary[:, 1].min() <= 0
             or boundary[:, 0].max() >= w - 1 or boundary[:, 1].max() >= h - 1):
-        return np.full(2 * num_samples, np.nan), ExtractionStatus.CONTOUR_REJECTED, roi
-    ends = np.asarray(ends, dtype=float).reshape(2, 2)
+        return _rejected(num_samples, roi)
     try:
         side_a, side_b = split_at_ends(boundary, ends[0], ends[1])
         dense = 4 * num_samples
-        centre = 0.5 * (resample_polyline(side_a, dense, closed=False)
-                        + resample_polyline(side_b, dense, closed=False))
-        centre = resample_polyline(trim_to_ends(centre, ends[0], ends[1]), num_samples,
-                                   closed=False)
+        side_a = resample_polyline(side_a, dense, closed=False)
+        side_b = resample_polyline(side_b, dense, closed=False)
+        width = np.linalg.norm(side_a - side_b, axis=1)[dense // 10:-(dense // 10)]
+        if width.size and width.max() > max(3.0 * np.median(width), np.median(width) + 12.0):
+            return _rejected(num_samples, roi)
+        trimmed = trim_to_ends(0.5 * (side_a + side_b), ends[0], ends[1])
+        steps = np.linalg.norm(np.diff(trimmed, axis=0), axis=1)
+        gap = max(4.0 * np.median(steps), 2.0 * END_TOLERANCE)
+        if steps[1:-1].max(initial=0.0) > gap or steps[0] > gap + end_tolerance[0] or \
+                steps[-1] > gap + end_tolerance[1]:
+            return _rejected(num_samples, roi)
+        centre = resample_polyline(trimmed, num_samples, closed=False)
     except ValueError:
-        return np.full(2 * num_samples, np.nan), ExtractionStatus.CONTOUR_REJECTED, roi
-    blob = np.zeros_like(mask)
-    cv2.drawContours(blob, [largest], -1, 255, thickness=-1)
+        return _rejected(num_samples, roi)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * roi_dilation + 1,) * 2)
     return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
 
@@ -222,19 +240,30 @@ class OpenContourExtractor(_Extractor):
 
     ``end_points`` = [u0, v0, u1, v1]: the two known ends (the clamped tip, first
     sample, and the gripper). The region of interest (the previous frame's dilated
-    cable mask; the whole image at first) is abstract state, updated every
+    cable mask; the whole image at first) and the previous frame's contour (for the
+    jump check: a contour more than ``max_jump`` px (mean) from the previous frame's is
+    rejected once; the next frame compares with it) are abstract state, updated every
     ``period`` at the instants the servo samples, so contexts stay independent.
+    ``segmentation``: see ``systems.segmentation`` (``dark`` for our renders, ``auto``
+    for real light).
     """
 
     def __init__(self, num_samples: int = 50, period: float = 1.0 / 30.0,
-                 max_value: int = DARK_MAX_VALUE, min_area: float = 100.0, roi_dilation: int = 15):
+                 segmentation: Segmentation = DARK, min_area: float = 100.0,
+                 roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
+                 max_jump: float = 30.0):
         super().__init__(num_samples)
-        self._max_value, self._min_area, self._dilation = max_value, min_area, roi_dilation
+        self._max_jump = float(max_jump)
+        self._segmentation, self._min_area, self._dilation = segmentation, min_area, roi_dilation
+        self._end_tolerance = tuple(float(t) for t in end_tolerance)
         self._ends_port = self.DeclareVectorInputPort("end_points", 4)
         self._roi_state = self.DeclareAbstractState(AbstractValue.Make(_NoRoi()))
+        self._previous_state = self.DeclareAbstractState(AbstractValue.Make(
+            np.full(2 * num_samples, np.nan)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._track_roi)
         self._declare_contour_outputs({self._ends_port.ticket(),
-                               self.abstract_state_ticket(self._roi_state)})
+                                       self.abstract_state_ticket(self._roi_state),
+                                       self.abstract_state_ticket(self._previous_state)})
 
     def get_end_points_input_port(self):
         return self._ends_port
@@ -245,18 +274,30 @@ class OpenContourExtractor(_Extractor):
 
     def _calc_extraction(self, context, value):
         rgb = self._rgb(context)
+        nothing = np.full(2 * self._K, np.nan)
         if rgb.size == 0:
-            value.set_value((np.full(2 * self._K, np.nan), ExtractionStatus.OBJECT_LOST, None))
+            value.set_value((nothing, ExtractionStatus.OBJECT_LOST, None, None))
             return
-        value.set_value(extract_open_contour(
+        contour, status, roi = extract_open_contour(
             rgb, np.asarray(self._ends_port.Eval(context)), self._K,
-            self.region_of_interest(context), self._max_value, self._min_area,
-            self._dilation))
+            self.region_of_interest(context), self._segmentation, self._min_area,
+            self._dilation, end_tolerance=self._end_tolerance)
+        if status != ExtractionStatus.OK:
+            value.set_value((contour, status, roi, None))
+            return
+        previous = context.get_abstract_state(self._previous_state).get_value()
+        jump = np.mean(np.linalg.norm((contour - previous).reshape(-1, 2), axis=1))
+        if np.all(np.isfinite(previous)) and jump > self._max_jump:
+            value.set_value((nothing, ExtractionStatus.CONTOUR_REJECTED, roi, contour))
+            return
+        value.set_value((contour, status, roi, contour))
 
     def _track_roi(self, context, state):
-        _, status, roi = self._cache.Eval(context)
-        if status == ExtractionStatus.OK:
+        _, _, roi, candidate = self._cache.Eval(context)
+        if candidate is not None:  # extracted (even if rejected as a jump)
             state.get_mutable_abstract_state(int(self._roi_state)).set_value(roi)
+            state.get_mutable_abstract_state(int(self._previous_state)).set_value(
+                np.array(candidate, copy=True))
 
 
 class _NoRoi:
