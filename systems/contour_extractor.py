@@ -118,9 +118,8 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
     it), or when the centre line leaves a gap (to an end: beyond ``end_tolerance`` px,
     one per end). (``OpenContourExtractor`` also rejects a frame whose contour jumped
     implausibly from the previous frame's.)"""
-    lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
     if not np.all(np.isfinite(ends)):
-        return lost
+        return np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi
     ends = np.asarray(ends, dtype=float).reshape(2, 2)
     mask = segment(rgb, segmentation, ends, roi)
     if roi is not None and (np.count_nonzero(mask) < min_area or np.any(
@@ -128,6 +127,18 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
         # Nothing in the ROI, or the object reaches its border: it moved further than
         # the ROI margin since the last frame. Search the whole image, do not cut it.
         mask = segment(rgb, segmentation, ends, None)
+    return centre_line_of(mask, ends, num_samples, roi, min_area, roi_dilation,
+                          end_tolerance)
+
+
+def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
+                   roi: np.ndarray | None = None, min_area: float = 100.0,
+                   roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE)
+                   ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
+    """The shape stages of ``extract_open_contour`` on a segmented ``mask``: the blob
+    through both ends, its sides, their mean, the checks, Algorithm 2."""
+    lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
+    ends = np.asarray(ends, dtype=float).reshape(2, 2)
     blob, reached = component_through(mask, ends, end_tolerance)
     if blob is None:
         return lost if not any(reached) else _rejected(num_samples, roi)
@@ -159,6 +170,7 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
         return _rejected(num_samples, roi)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * roi_dilation + 1,) * 2)
     return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
+
 
 
 def extract_closed_contour(rgb: np.ndarray, grasp_point: np.ndarray, num_samples: int,

@@ -1,0 +1,195 @@
+"""The cable extraction on real photographs: the Ariadne cables dataset format.
+
+    python -m benchmarks.real_images --dataset DIR [--output OUT] [--segmentation auto]
+
+``DIR`` is a folder the user downloaded (e.g. a clone of ``m4nh/cables_dataset``: it
+carries no licence, so nothing of it is in this repository and the benchmark downloads
+nothing). Every folder below it with ``NNNNN.jpg``, ``NNNNN.txt`` (one row per cable:
+``K x0 y0 ... xK yK``, ordered spline control points) and ``NNNNN_mask_N.png`` (one
+mask per cable) is read. Each cable at least 10 px from the image border is extracted
+from its two annotated ends (the known ends), twice: the first frame (the whole image
+searched) and a tracked frame (the region of interest the tracker would have: the true
+mask dilated by 15 px). Each record says the status, the mean and max distance (px)
+from the K samples to the annotated centre line (the interpolating spline through the
+control points), whether another cable crosses it, and its colour (``dark`` or a hue
+class). ``OUT/results.json`` holds the records and a summary; ``OUT/overlays/`` one PNG
+per image (green: ok, red: rejected or lost; the annotated centre line in yellow).
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.interpolate import splev, splprep
+from tqdm import tqdm
+
+from diagrams.results import write_json_atomically
+from systems.contour_extractor import centre_line_of, extract_open_contour
+from systems.image_stage import ExtractionStatus
+from systems.segmentation import Segmentation
+
+K = 50
+BORDER = 10  # px
+HUES = (("red", 0, 8), ("orange", 8, 20), ("yellow", 20, 35), ("green", 35, 85),
+        ("blue", 85, 130), ("purple", 130, 165), ("red", 165, 181))
+
+
+def read_cables(text: str) -> list[np.ndarray]:
+    """Control points (K, 2) per cable from an Ariadne ``NNNNN.txt``."""
+    cables = []
+    for line in text.splitlines():
+        values = [float(v) for v in line.split()]
+        if values:
+            count = int(values[0])
+            cables.append(np.array(values[1:1 + 2 * count]).reshape(count, 2))
+    return cables
+
+
+def centre_line(points: np.ndarray, samples: int = 2000) -> np.ndarray:
+    """The interpolating spline through the control points (a polyline if fewer than 4)."""
+    if len(points) < 4:
+        t = np.linspace(0, 1, samples)
+        s = np.linspace(0, 1, len(points))
+        return np.column_stack([np.interp(t, s, points[:, 0]), np.interp(t, s, points[:, 1])])
+    tck, _ = splprep(points.T, s=0, k=3)
+    return np.column_stack(splev(np.linspace(0, 1, samples), tck))
+
+
+def distances_to(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each point to a dense polyline (to its nearest vertex)."""
+    return np.min(np.linalg.norm(points[:, None, :] - polyline[None, :, :], axis=2), axis=1)
+
+
+def colour_class(rgb: np.ndarray, mask: np.ndarray) -> str:
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)[mask > 0]
+    h, s, v = np.median(hsv, axis=0)
+    if v < 100 and s < 110:
+        return "dark"
+    if s < 50:
+        return "white" if v > 170 else "grey"
+    return next(name for name, low, high in HUES if low <= h < high)
+
+
+def crossed(masks: list[np.ndarray], index: int) -> bool:
+    """Whether another cable's mask touches this one's (a crossing), beyond 20 px."""
+    others = np.zeros_like(masks[index])
+    for j, other in enumerate(masks):
+        if j != index:
+            others |= other
+    touching = cv2.dilate(others, np.ones((5, 5), np.uint8)) & masks[index]
+    return int(np.count_nonzero(touching)) > 20
+
+
+def evaluate(contour: np.ndarray, status: ExtractionStatus, reference: np.ndarray) -> dict:
+    if status != ExtractionStatus.OK:
+        return {"status": status.name.lower(), "mean_px": None, "max_px": None}
+    d = distances_to(contour.reshape(-1, 2), reference)
+    return {"status": "ok", "mean_px": float(d.mean()), "max_px": float(d.max())}
+
+
+def images_in(dataset: Path) -> list[Path]:
+    return sorted(p for p in dataset.rglob("*.jpg")
+                  if p.with_suffix(".txt").is_file() and p.stem.isdigit())
+
+
+def run(dataset: Path, segmentation: Segmentation, output: Path | None,
+        progress: bool) -> tuple[list[dict], dict]:
+    records = []
+    for path in tqdm(images_in(dataset), desc="images", disable=not progress):
+        bgr = cv2.imread(str(path))
+        if bgr is None:
+            raise ValueError(f"unreadable image {path}")
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        cables = read_cables(path.with_suffix(".txt").read_text())
+        masks = [cv2.imread(str(path.with_name(f"{path.stem}_mask_{n}.png")), 0)
+                 for n in range(len(cables))]
+        masks = [np.zeros(rgb.shape[:2], np.uint8) if m is None else
+                 np.where(m > 127, 255, 0).astype(np.uint8) for m in masks]
+        overlay = bgr.copy()
+        h, w = rgb.shape[:2]
+        for n, points in enumerate(cables):
+            if (points.min() < BORDER or points[:, 0].max() > w - 1 - BORDER
+                    or points[:, 1].max() > h - 1 - BORDER):
+                continue
+            reference, ends = centre_line(points), points[[0, -1]].ravel()
+            kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (31, 31))
+            roi = cv2.dilate(masks[n], kernel)
+            first = extract_open_contour(rgb, ends, K, None, segmentation)
+            tracked = extract_open_contour(rgb, ends, K, roi, segmentation)
+            on_mask = centre_line_of(masks[n], ends, K)
+            record = {"image": str(path.relative_to(dataset)), "cable": n,
+                      **evaluate(first[0], first[1], reference),
+                      "crossed": crossed(masks, n), "color": colour_class(rgb, masks[n]),
+                      "tracked": evaluate(tracked[0], tracked[1], reference),
+                      "true_mask": evaluate(on_mask[0], on_mask[1], reference)}
+            records.append(record)
+            cv2.polylines(overlay, [np.round(reference).astype(np.int32)], False,
+                          (0, 220, 255), 1)
+            if record["status"] == "ok":
+                for u, v in first[0].reshape(-1, 2):
+                    cv2.circle(overlay, (int(round(u)), int(round(v))), 2, (0, 200, 0), -1)
+            for u, v in points[[0, -1]]:
+                cv2.circle(overlay, (int(u), int(v)), 5,
+                           (0, 200, 0) if record["status"] == "ok" else (0, 0, 230), 1)
+        if output is not None:
+            target = output / "overlays" / f"{path.parent.name}_{path.stem}.png"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(target), overlay)
+    return records, summarize(records)
+
+
+def _rates(rows: list[dict], key: str | None) -> dict:
+    results = [row if key is None else row[key] for row in rows]
+    ok = [r for r in results if r["status"] == "ok"]
+    return {"cables": len(rows), "ok": len(ok),
+            "ok_within_10px": sum(r["max_px"] < 10.0 for r in ok),
+            "ok_beyond_10px": sum(r["max_px"] >= 10.0 for r in ok),
+            "rejected": sum(r["status"] == "contour_rejected" for r in results),
+            "lost": sum(r["status"] == "object_lost" for r in results),
+            "median_mean_px": float(np.median([r["mean_px"] for r in ok])) if ok else None}
+
+
+def summarize(records: list[dict]) -> dict:
+    groups = {"uncrossed_dark": [r for r in records if r["color"] == "dark" and not r["crossed"]],
+              "crossed_dark": [r for r in records if r["color"] == "dark" and r["crossed"]],
+              "uncrossed_coloured": [r for r in records
+                                     if r["color"] != "dark" and not r["crossed"]],
+              "crossed_coloured": [r for r in records if r["color"] != "dark" and r["crossed"]]}
+    return {name: {"first_frame": _rates(rows, None), "tracked_roi": _rates(rows, "tracked"),
+                   "true_mask": _rates(rows, "true_mask")} for name, rows in groups.items()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.real_images",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--dataset", type=Path, required=True,
+                        help="folder with the Ariadne-format images (downloaded by you)")
+    parser.add_argument("--output", type=Path, default=None)
+    parser.add_argument("--segmentation", default="auto",
+                        help="dark | bright | auto | hsv:H1,S1,V1,H2,S2,V2 (default auto)")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        segmentation = Segmentation.parse(args.segmentation)
+        if not args.dataset.is_dir() or not images_in(args.dataset):
+            raise ValueError(f"--dataset {args.dataset}: no NNNNN.jpg with its NNNNN.txt "
+                             "below it (the Ariadne format)")
+        if args.output is not None:
+            args.output.mkdir(parents=True, exist_ok=True)
+        records, summary = run(args.dataset, segmentation, args.output, not args.quiet)
+    except (ValueError, OSError) as error:
+        parser.exit(2, f"{parser.prog}: error: {' '.join(str(error).split())}\n")
+    for name, modes in summary.items():
+        for mode, rates in modes.items():
+            print(f"{name:20} {mode:12} " + " ".join(f"{k}={v}" for k, v in rates.items()))
+    if args.output is not None:
+        write_json_atomically(args.output / "results.json",
+                              {"segmentation": args.segmentation, "records": records,
+                               "summary": summary})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

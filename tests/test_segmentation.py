@@ -1,0 +1,142 @@
+"""Segmentation modes, the blob through the known ends, and the honest status, on
+generated photo-like images (a lighting gradient, a wood-like texture, highlights, a
+crossing cable, a dark table edge): offline and licence-clean."""
+
+import cv2
+import numpy as np
+import pytest
+
+from systems.contour_extractor import OpenContourExtractor, extract_open_contour
+from systems.image_stage import ExtractionStatus
+from systems.segmentation import Segmentation, component_through
+
+K = 50
+PATH = np.array([[120, 300], [200, 220], [300, 200], [400, 230], [500, 320]])
+
+
+def cable_points(path=PATH, samples=400) -> np.ndarray:
+    t = np.linspace(0, 1, samples)
+    s = np.linspace(0, 1, len(path))
+    return np.column_stack([np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])])
+
+
+def photo(dark_edge=False, crossing=False, seed=0) -> np.ndarray:
+    """A light, wood-textured table under a lighting gradient with a highlight, a dark
+    (not black) cable, and optionally a dark table edge or a red cable crossing it."""
+    rng = np.random.default_rng(seed)
+    v, u = np.mgrid[0:480, 0:640]
+    grain = 12 * np.sin(u / 9.0 + 3 * np.sin(v / 40.0)) + rng.normal(0, 4, (480, 640))
+    image = np.stack([205 + grain, 180 + grain, 140 + grain], axis=-1)
+    if dark_edge:
+        image[:, :40] = (30, 25, 20)  # the table's dark edge, larger than the cable
+    image = np.ascontiguousarray(np.clip(image, 0, 255).astype(np.uint8))
+    cv2.polylines(image, [np.round(cable_points()).astype(np.int32)], False, (62, 62, 68), 9)
+    cv2.polylines(image, [np.round(cable_points()[150:190]).astype(np.int32) + [0, -2]],
+                  False, (140, 140, 145), 2)  # a highlight along the insulation
+    if crossing:
+        cv2.line(image, (300, 80), (310, 330), (200, 30, 30), 10)
+    light = 0.75 + 0.4 * u / 640  # a lighting gradient over everything: brighter right
+    return np.clip(image * light[..., None], 0, 255).astype(np.uint8)
+
+
+ENDS = PATH[[0, -1]].ravel().astype(float)
+
+
+def distance_to_truth(contour: np.ndarray) -> np.ndarray:
+    truth = cable_points()
+    return np.min(np.linalg.norm(contour.reshape(-1, 2)[:, None] - truth[None], axis=2), axis=1)
+
+
+@pytest.mark.parametrize("mode", ["auto", "hsv:0,0,0,180,120,90"])
+def test_a_dark_cable_under_real_light_is_found_from_its_ends(mode):
+    contour, status, _ = extract_open_contour(photo(), ENDS, K,
+                                              segmentation=Segmentation.parse(mode))
+    assert status == ExtractionStatus.OK
+    assert distance_to_truth(contour).max() < 3.0
+
+
+def test_the_fixed_dark_threshold_misses_it_and_says_so():
+    """The paper-like fixed threshold (V <= 60) sees a lit dark-grey cable only in
+    pieces: no single piece reaches both ends, so the status is rejected (not ok)."""
+    _, status, _ = extract_open_contour(photo(), ENDS, K, segmentation=Segmentation("dark"))
+    assert status in (ExtractionStatus.CONTOUR_REJECTED, ExtractionStatus.OBJECT_LOST)
+
+
+def test_the_blob_through_the_ends_is_chosen_not_the_largest():
+    image = photo(dark_edge=True)
+    dark_grey = Segmentation.parse("hsv:0,0,0,180,120,90")
+    contour, status, _ = extract_open_contour(image, ENDS, K, segmentation=dark_grey)
+    assert status == ExtractionStatus.OK and distance_to_truth(contour).max() < 3.0
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.circle(mask, (100, 100), 30, 255, -1)
+    blob, reached = component_through(mask, ENDS.reshape(2, 2), (10, 10))
+    assert blob is None and reached == [0, 0]
+
+
+def test_a_crossing_cable_is_rejected_never_bridged():
+    contour, status, _ = extract_open_contour(photo(crossing=True), ENDS, K,
+                                              segmentation=Segmentation("auto"))
+    assert status == ExtractionStatus.CONTOUR_REJECTED and np.all(np.isnan(contour))
+
+
+def test_the_extractor_rejects_a_jump_once_then_follows():
+    """A contour 60 px from the previous frame's is implausible: rejected once; the
+    next frame compares with it, so an object that really moved is followed."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.sensors import ImageRgba8U
+
+    period = 0.1
+    system = OpenContourExtractor(K, period, segmentation=Segmentation("auto"), max_jump=20.0)
+    context = system.CreateDefaultContext()
+
+    def frame(image, ends):
+        rgba = ImageRgba8U(640, 480)
+        rgba.mutable_data[:, :, :3] = image
+        rgba.mutable_data[:, :, 3] = 255
+        system.get_color_image_input_port().FixValue(context, rgba)
+        system.get_end_points_input_port().FixValue(context, ends)
+        status = ExtractionStatus(int(system.get_status_output_port().Eval(context)[0]))
+        Simulator(system, context).AdvanceTo(context.get_time() + period)  # the tracker
+        return status
+
+    assert frame(photo(), ENDS) == ExtractionStatus.OK
+    moved, shifted = np.roll(photo(), 60, axis=0), ENDS + [0, 60, 0, 60]
+    assert frame(moved, shifted) == ExtractionStatus.CONTOUR_REJECTED
+    assert frame(moved, shifted) == ExtractionStatus.OK
+
+
+def test_segmentation_specs_parse_or_fail_in_one_line():
+    assert Segmentation.parse("hsv:170,100,50,10,255,255").low == (170, 100, 50)
+    for bad in ("magic", "hsv:1,2,3", "hsv:0,0,0,200,255,255"):
+        with pytest.raises(ValueError, match="segmentation must be"):
+            Segmentation.parse(bad)
+
+
+def test_the_real_image_benchmark_reads_the_ariadne_format(tmp_path, capsys):
+    """A generated image in the dataset's format (NNNNN.jpg, NNNNN.txt of control points,
+    NNNNN_mask_N.png): one record per cable, with its status, distances, crossing, colour."""
+    import json
+
+    from benchmarks.real_images import main
+
+    folder = tmp_path / "dataset" / "part"
+    folder.mkdir(parents=True)
+    cv2.imwrite(str(folder / "00000.jpg"), cv2.cvtColor(photo(), cv2.COLOR_RGB2BGR),
+                [cv2.IMWRITE_JPEG_QUALITY, 95])
+    control = cable_points(samples=40)  # dense: the spline through them is the polyline
+    (folder / "00000.txt").write_text(f"{len(control)} " + " ".join(
+        f"{u:.2f} {v:.2f}" for u, v in control) + "\n")
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.polylines(mask, [np.round(cable_points()).astype(np.int32)], False, 255, 9)
+    cv2.imwrite(str(folder / "00000_mask_0.png"), mask)
+    assert main(["--dataset", str(tmp_path / "dataset"), "--output", str(tmp_path / "out"),
+                 "--quiet"]) == 0
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    (record,) = results["records"]
+    assert record["status"] == "ok" and record["max_px"] < 5.0 and not record["crossed"]
+    assert record["color"] == "dark" and record["tracked"]["status"] == "ok"
+    assert results["summary"]["uncrossed_dark"]["first_frame"]["ok_within_10px"] == 1
+    assert (tmp_path / "out" / "overlays" / "part_00000.png").is_file()
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--dataset", str(tmp_path / "nothing"), "--quiet"])
+    assert exit_info.value.code == 2 and "Ariadne" in capsys.readouterr().err
