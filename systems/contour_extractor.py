@@ -93,6 +93,9 @@ def trim_to_ends(centre_line: np.ndarray, first_end: np.ndarray,
     return np.vstack([first_end, centre_line[i + 1:j], last_end])
 
 
+#: The widest (px) a thin object may be: a blob wider than this (median of its sides'
+#: distance) has merged with something else, e.g. a textured background.
+MAX_WIDTH = 30.0
 #: How far (px) a known end may lie from the segmented object, by default (the
 #: gantry's marker disc covers the cable's tip: ~7 px from 1 m). An arm's wrist hides
 #: more of the held end: the sensor passes a tolerance per end.
@@ -114,10 +117,10 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
     Honest status: OBJECT_LOST when nothing of the object is segmented near the ends;
     CONTOUR_REJECTED when no one segmented part reaches both known ends (a crossing
     cable cut it, or the ends are elsewhere), when the part touches the image border,
-    when its two sides part far more than the object is wide (something else joined
-    it), or when the centre line leaves a gap (to an end: beyond ``end_tolerance`` px,
-    one per end). (``OpenContourExtractor`` also rejects a frame whose contour jumped
-    implausibly from the previous frame's.)"""
+    when it is wider than ``MAX_WIDTH`` or its two sides part far more than it is wide
+    (something else joined it), or when the centre line leaves a gap (to an end: beyond
+    ``end_tolerance`` px, one per end). (``OpenContourExtractor`` also rejects a frame
+    whose contour jumped implausibly from the previous frame's.)"""
     if not np.all(np.isfinite(ends)):
         return np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi
     ends = np.asarray(ends, dtype=float).reshape(2, 2)
@@ -157,7 +160,8 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
         side_a = resample_polyline(side_a, dense, closed=False)
         side_b = resample_polyline(side_b, dense, closed=False)
         width = np.linalg.norm(side_a - side_b, axis=1)[dense // 10:-(dense // 10)]
-        if width.size and width.max() > max(3.0 * np.median(width), np.median(width) + 12.0):
+        if width.size and (np.median(width) > MAX_WIDTH or width.max() > max(
+                2.5 * np.median(width), np.median(width) + 8.0)):
             return _rejected(num_samples, roi)
         trimmed = trim_to_ends(0.5 * (side_a + side_b), ends[0], ends[1])
         steps = np.linalg.norm(np.diff(trimmed, axis=0), axis=1)
