@@ -21,6 +21,9 @@ from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
 
 TRACKINGS = ("ideal", "marker")
+#: px beyond the robot's occlusion radius a held end may lie from the segmented object
+#: (the occluder's anti-aliased edge, the mask's opening).
+OCCLUSION_MARGIN = 5.0
 
 
 @dataclass
@@ -98,8 +101,8 @@ class Rendered:
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
             extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
-                K, period, end_tolerance=(END_TOLERANCE,
-                                          max(END_TOLERANCE, gripper_occlusion_px))))
+                K, period, end_tolerance=(END_TOLERANCE, max(
+                    END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN))))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
             if self.tracking == "marker":
