@@ -18,6 +18,7 @@ import numpy as np
 
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station
+from systems.contour_sampling import START_RULES
 
 TILTED = {  # camera position, target, up: looking from the front-right, rolled
     "box": ([0.6, -0.5, 0.9], [0.05, 0.0, 0.0], [0.5, 1.0, 0.0]),
@@ -31,8 +32,10 @@ DEFAULT_OBJECTS = ("box", "l_shape", "cable")
 
 
 def point_errors(name: str, tilted: bool, poses: int, seed: int = 0,
-                 robot: str | None = "gantry", tracking: str | None = None) -> np.ndarray:
+                 robot: str | None = "gantry", tracking: str | None = None,
+                 contour_start: str = "ray") -> np.ndarray:
     scenario = load_scenario(name, robot=robot, sensor="rendered")
+    scenario.contour_start = contour_start
     if tracking is not None:
         scenario.sensor.tracking = tracking
     if tilted:
@@ -62,12 +65,16 @@ def main(argv=None) -> int:
     parser.add_argument("--tracking", choices=("ideal", "marker"), default=None,
                         help="end-effector pixel: projected (ideal) or the detected marker "
                              "(default: the scenario's)")
+    parser.add_argument("--contour-start", choices=START_RULES, default="ray",
+                        help="where closed contours start: the paper's ray (default) or the "
+                             "smooth harmonic start")
     args = parser.parse_args(argv)
     print(f"{'object':8} {'camera':16} {'mean px':>8} {'median':>8} {'max':>8} {'lost':>5}")
     for name in args.objects:
         for tilted in (False, True):
             robot = args.robot or (None if name.endswith("_marker") else "gantry")
-            e = point_errors(name, tilted, args.poses, robot=robot, tracking=args.tracking)
+            e = point_errors(name, tilted, args.poses, robot=robot, tracking=args.tracking,
+                             contour_start=args.contour_start)
             lost = int(np.isnan(e).sum() / 50)
             e = e[np.isfinite(e)]
             print(f"{name:8} {'tilted + rolled' if tilted else 'top-down':16} "

@@ -127,7 +127,8 @@ def make_hardware_station(scenario: Scenario, meshcat: Meshcat | None = None) ->
     ports = scenario.sensor.add_extraction(
         builder, decoder.color_image_output_port(), pixels.get_grasp_point_output_port(),
         pixels.get_end_points_output_port(), thing.closed_contour,
-        scenario.servo.num_samples, scenario.servo.period, gripper_occlusion_px(scenario, camera))
+        scenario.servo.num_samples, scenario.servo.period, gripper_occlusion_px(scenario, camera),
+        scenario.contour_start)
     builder.ExportOutput(ports.contour, "contour")
     builder.ExportOutput(ports.status, "contour_status")
     for name, port in ports.extra.items():
@@ -204,7 +205,7 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
         driver.image_channel, lcmt_image_array, lcm, publish_period=period,
         publish_offset=period - IMAGE_LEAD, use_cpp_serializer=True))
     builder.Connect(encoder.image_array_t_msg_output_port(), images.get_input_port())
-    projected = add_projected_sensor(builder, plant, camera, held)
+    projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
     builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
     diagram = builder.Build()
     diagram.set_name(f"simulated_arm_{scenario.name}")

@@ -32,6 +32,7 @@ from diagrams.objects import Box, LPlate
 from diagrams.sensors import Projected, Rendered
 from diagrams.sponge import Sponge
 from systems.camera_model import PinholeCamera, look_at
+from systems.contour_sampling import START_RULES
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -40,10 +41,19 @@ ROBOTS = {"gantry": Gantry, "lwr": Arm}
 SENSORS = {"projected": Projected, "rendered": Rendered}
 
 
+#: Camera intrinsics by name: (width, height, horizontal field of view in degrees).
+CAMERA_PRESETS = {
+    # The paper's Kinect V2 colour camera: 1920 x 1080, 84.1 x 53.8 deg.
+    "kinect_v2": (1920, 1080, 84.1),
+}
+
+
 @dataclass
 class CameraConfig:
-    """Eye-to-hand pinhole camera: intrinsics and a look-at pose (world frame, metres)."""
+    """Eye-to-hand pinhole camera: intrinsics and a look-at pose (world frame, metres).
+    ``preset`` (e.g. ``kinect_v2``) sets width, height and field of view by name."""
 
+    preset: str = ""
     width: int = 640
     height: int = 480
     horizontal_fov_deg: float = 60.0
@@ -51,11 +61,20 @@ class CameraConfig:
     target: list[float] = field(default_factory=lambda: [0.1, 0.0, 0.0])
     up: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0])
 
+    def intrinsics(self) -> tuple[int, int, float]:
+        """(width, height, horizontal field of view in degrees)."""
+        if self.preset:
+            return CAMERA_PRESETS[self.preset]
+        return self.width, self.height, self.horizontal_fov_deg
+
     def make_camera(self) -> PinholeCamera:
-        return PinholeCamera.from_fov(self.width, self.height, self.horizontal_fov_deg,
+        return PinholeCamera.from_fov(*self.intrinsics(),
                                       look_at(self.position, self.target, self.up))
 
     def problems(self) -> list[str]:
+        if self.preset and self.preset not in CAMERA_PRESETS:
+            return [f"camera preset must be one of {sorted(CAMERA_PRESETS)}, got "
+                    f"{self.preset!r}"]
         vectors = (self.position, self.target, self.up)
         if any(len(v) != 3 or not np.all(np.isfinite(v)) for v in vectors):
             return ["camera position, target and up need 3 finite values each"]
@@ -103,6 +122,9 @@ class Scenario:
     # (the paper: r_{i+1} = r_i + dr_i) or "measured" (the gripper's actual pose).
     estimator_pose: str = "commanded"
     contour_noise_px: float = 0.0  # std of white Gaussian noise on each contour coordinate
+    # Where a closed contour's ordering starts: "ray" (the paper: the ray grasp point ->
+    # centroid leaves the outline) or "harmonic" (smooth: systems/contour_sampling.py).
+    contour_start: str = "ray"
     camera: CameraConfig = field(default_factory=CameraConfig)
     servo: ServoConfig = field(default_factory=ServoConfig)
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
@@ -126,6 +148,9 @@ class Scenario:
         elif SERVO_METHODS[self.method].feature == "moments" and \
                 not self.object.closed_contour:
             problems.append(MOMENTS_NEED_A_CLOSED_CONTOUR)
+        if self.contour_start not in START_RULES:
+            problems.append(f"contour_start must be one of {START_RULES}, got "
+                            f"{self.contour_start!r}")
         if not (np.isfinite(self.contour_noise_px) and self.contour_noise_px >= 0):
             problems.append("contour_noise_px must be finite and >= 0")
         if self.estimator_pose not in ESTIMATOR_POSES:

@@ -78,17 +78,18 @@ class Rendered:
                                    projected.get_end_points_output_port(),
                                    projected.contour_model.closed,
                                    projected.contour_model.num_samples, period,
-                                   gripper_occlusion_px)
+                                   gripper_occlusion_px, projected.contour_model.start_rule)
 
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
                        num_samples: int, period: float,
-                       gripper_occlusion_px: float) -> SensorPorts:
+                       gripper_occlusion_px: float, start_rule: str) -> SensorPorts:
         """The vision on ``image`` (any image source: a render, a real camera): the
         contour extractor (closed or open), the marker tracker when ``tracking`` is
         ``marker``. ``grasp_pixel`` (closed) and ``end_points`` (open: clamp, gripper)
         are the ideal tracker's known pixels; the marker replaces the gripper's.
-        ``gripper_occlusion_px``: how much of the held end the robot may hide."""
+        ``gripper_occlusion_px``: how much of the held end the robot may hide;
+        ``start_rule``: where a closed contour's ordering starts."""
         K = num_samples
         extra = {"color_image": image}
         if self.tracking == "marker":
@@ -97,7 +98,8 @@ class Rendered:
             grasp_pixel = tracker.get_marker_point_output_port()
             extra["marker_status"] = tracker.get_status_output_port()
         if closed:
-            extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(K))
+            extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(
+                K, start_rule=start_rule))
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
             extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(

@@ -15,6 +15,7 @@ the servo subdiagram (``diagrams.run``); ``OpenLoop`` moves the station alone
 (targets, experiments that move and settle).
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,10 +111,12 @@ def add_world(builder: DiagramBuilder, scenario: Scenario):
 
 
 def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,
-                         camera: PinholeCamera, held: HeldObject) -> ProjectedContourSensor:
-    """The exact projection of the held object's outline, wired to the plant."""
+                         camera: PinholeCamera, held: HeldObject,
+                         start_rule: str) -> ProjectedContourSensor:
+    """The exact projection of the held object's outline, wired to the plant; closed
+    contours start by ``start_rule``."""
     projected = builder.AddNamedSystem("contour_sensor", ProjectedContourSensor(
-        camera, held.contour_model))
+        camera, dataclasses.replace(held.contour_model, start_rule=start_rule)))
     builder.Connect(plant.get_body_poses_output_port(), projected.get_body_poses_input_port())
     if projected.get_deformable_configuration_input_port() is not None:
         builder.Connect(plant.get_deformable_body_configuration_output_port(),
@@ -126,7 +129,7 @@ def export_sensor(builder: DiagramBuilder, scenario: Scenario, scene_graph: Scen
     """The exact projection (``true_contour``) and the scenario's sensor (``contour``,
     ``contour_status`` and its extras), with the scenario's contour noise; returns the
     contour port."""
-    projected = add_projected_sensor(builder, plant, camera, held)
+    projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
     ports = scenario.sensor.add_to(builder, scene_graph, camera, projected,
                                    scenario.servo.period, gripper_occlusion_px(scenario, camera))
     contour = ports.contour

@@ -179,13 +179,14 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
 
 def extract_closed_contour(rgb: np.ndarray, grasp_point: np.ndarray, num_samples: int,
                            hsv_low=BLUE_HSV[0], hsv_high=BLUE_HSV[1],
-                           min_area: float = 200.0) -> tuple[np.ndarray, ExtractionStatus]:
+                           min_area: float = 200.0, start_rule: str = "ray"
+                           ) -> tuple[np.ndarray, ExtractionStatus]:
     """The contour vector c (2K,) of the object in an RGB(A) image, and a status."""
     outline, status = largest_outline(segment_hsv(rgb, hsv_low, hsv_high), min_area)
     if status != ExtractionStatus.OK or not np.all(np.isfinite(grasp_point)):
         lost = ExtractionStatus.OBJECT_LOST if status == ExtractionStatus.OK else status
         return np.full(2 * num_samples, np.nan), lost
-    return closed_contour_samples(outline, grasp_point, num_samples), status
+    return closed_contour_samples(outline, grasp_point, num_samples, start_rule), status
 
 
 class _Extractor(ImageStage):
@@ -222,9 +223,10 @@ class ContourExtractor(_Extractor):
     """
 
     def __init__(self, num_samples: int = 50, hsv_low=BLUE_HSV[0], hsv_high=BLUE_HSV[1],
-                 min_area: float = 200.0):
+                 min_area: float = 200.0, start_rule: str = "ray"):
         super().__init__(num_samples)
         self._low, self._high, self._min_area = hsv_low, hsv_high, min_area
+        self._start_rule = start_rule
         self._grasp_port = self.DeclareVectorInputPort("grasp_point", 2)
         self._declare_contour_outputs({self._grasp_port.ticket()})
 
@@ -238,7 +240,7 @@ class ContourExtractor(_Extractor):
             return
         value.set_value(extract_closed_contour(rgb, np.asarray(self._grasp_port.Eval(context)),
                                                self._K, self._low, self._high,
-                                               self._min_area))
+                                               self._min_area, self._start_rule))
 
 
 class OpenContourExtractor(_Extractor):

@@ -101,11 +101,53 @@ def order_closed_contour(polygon: np.ndarray, grasp_point: np.ndarray) -> np.nda
     return np.vstack([start, polygon[edge + 1:], polygon[:edge + 1]])
 
 
+START_RULES = ("ray", "harmonic")
+
+
+def _start_at(polygon: np.ndarray, arc_length: float) -> np.ndarray:
+    """The closed polygon re-ordered to start at ``arc_length`` along it."""
+    edges = np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1)
+    cumulative = np.concatenate([[0.0], np.cumsum(edges)])
+    s = arc_length % cumulative[-1]
+    edge = min(int(np.searchsorted(cumulative, s, side="right")) - 1, len(polygon) - 1)
+    fraction = (s - cumulative[edge]) / max(edges[edge], 1e-12)
+    start = polygon[edge] + fraction * (polygon[(edge + 1) % len(polygon)] - polygon[edge])
+    return np.vstack([start, polygon[edge + 1:], polygon[:edge + 1]])
+
+
+def harmonic_start(polygon: np.ndarray, grasp_point: np.ndarray,
+                   dense: int = 2048) -> np.ndarray:
+    """The outline ordered as ``order_closed_contour`` (clockwise on screen), but starting
+    where its first Fourier harmonic points along grasp point -> centroid: for a circle
+    exactly the paper's start (the ray's exit), for any outline a start that moves
+    smoothly with the outline and the grasp point (the paper's ray exit jumps along an
+    edge when the ray passes near a corner), attached to the object (rotating both
+    rotates the start with them)."""
+    ordered = order_closed_contour(polygon, grasp_point)
+    points = resample_polyline(ordered, dense, closed=True)
+    centroid = polygon_centroid(ordered)
+    z = (points[:, 0] - centroid[0]) + 1j * (points[:, 1] - centroid[1])
+    phase = np.exp(2j * np.pi * np.arange(dense) / dense)
+    harmonics = {m: np.mean(z * phase ** (-m)) for m in (1, -1)}
+    m = max(harmonics, key=lambda key: abs(harmonics[key]))
+    direction = centroid - np.asarray(grasp_point, dtype=float)
+    if not (abs(harmonics[m]) > 1e-9 and np.linalg.norm(direction) > 1e-9):
+        return ordered
+    # Starting Delta samples later multiplies the m-th harmonic by e^{2 pi i m Delta / N}.
+    turn = (np.arctan2(direction[1], direction[0]) - np.angle(harmonics[m])) / m
+    perimeter = float(np.sum(np.linalg.norm(np.roll(ordered, -1, axis=0) - ordered, axis=1)))
+    return _start_at(ordered, (turn / (2 * np.pi)) % 1.0 * perimeter)
+
+
 def closed_contour_samples(polygon: np.ndarray, grasp_point: np.ndarray,
-                           num_samples: int) -> np.ndarray:
-    """The contour vector c (2K,) of a closed outline: ordered, then Algorithm 2."""
-    return resample_polyline(order_closed_contour(polygon, grasp_point), num_samples,
-                             closed=True).ravel()
+                           num_samples: int, start_rule: str = "ray") -> np.ndarray:
+    """The contour vector c (2K,) of a closed outline: ordered (``start_rule``: the
+    paper's ``ray`` or the smooth ``harmonic`` start), then Algorithm 2."""
+    if start_rule not in START_RULES:
+        raise ValueError(f"start rule must be one of {START_RULES}, got {start_rule!r}")
+    ordered = order_closed_contour(polygon, grasp_point) if start_rule == "ray" else \
+        harmonic_start(polygon, grasp_point)
+    return resample_polyline(ordered, num_samples, closed=True).ravel()
 
 
 def open_contour_samples(polyline: np.ndarray, num_samples: int) -> np.ndarray:

@@ -45,6 +45,7 @@ class ContourModel:
     p_BG: np.ndarray = None  # (3,) grasp point in grasp_body's frame (closed outlines)
     deformable_id: object = None  # GeometryId of a deformable body's outline
     deformable_vertices: np.ndarray = None  # (N,) its outline vertices, in order
+    start_rule: str = "ray"  # closed outlines: where the ordering starts (contour_sampling)
 
     def __post_init__(self):
         if self.p_BQ.ndim != 2 or self.p_BQ.shape[1] != 3:
@@ -103,7 +104,7 @@ def project_contour(camera: PinholeCamera, model: ContourModel,
     if not model.closed:
         return open_contour_samples(outline, model.num_samples)
     grasp = camera.project(body_poses[model.grasp_body].multiply(model.p_BG))[0]
-    return closed_contour_samples(outline, grasp, model.num_samples)
+    return closed_contour_samples(outline, grasp, model.num_samples, model.start_rule)
 
 
 def project_grasp_point(camera: PinholeCamera, model: ContourModel,

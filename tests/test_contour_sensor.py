@@ -129,3 +129,34 @@ def test_the_projected_sensor_sees_no_contour_once_it_leaves_the_image():
     assert loop.read("contour_status")[0] == ExtractionStatus.CONTOUR_REJECTED
     assert np.all(np.isnan(loop.read("contour")))
     assert np.all(np.isfinite(loop.read("true_contour")))
+
+
+def test_the_harmonic_start_is_the_papers_on_a_circle_and_smooth_on_an_l():
+    from systems.contour_sampling import closed_contour_samples
+
+    t = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+    circle = np.column_stack([300 + 50 * np.cos(t), 200 + 50 * np.sin(t)])
+    grasp = np.array([280.0, 190.0])
+    np.testing.assert_allclose(closed_contour_samples(circle, grasp, K, "harmonic"),
+                               closed_contour_samples(circle, grasp, K, "ray"), atol=1e-3)
+    # An L whose ray grasp -> centroid sweeps past its inner corner as the grasp moves:
+    # the paper's start jumps (by ~60 px however fine the grasp's steps), the harmonic
+    # start moves continuously (its steps halve with the grasp's).
+    L = np.array([[0, 0], [200, 0], [200, 60], [60, 60], [60, 160], [0, 160]], float) + 100
+
+    def largest_step(rule, count):
+        firsts = np.array([closed_contour_samples(L, [gx, 140.0], K, rule)[:2]
+                           for gx in np.linspace(100, 300, count)])
+        return np.linalg.norm(np.diff(firsts, axis=0), axis=1).max()
+
+    assert largest_step("ray", 321) > 50.0 and largest_step("ray", 81) > 50.0
+    assert largest_step("harmonic", 321) < 0.35 * largest_step("harmonic", 81)
+    # Attached to the object: rotating the outline and the grasp rotates the contour.
+    c, s = np.cos(0.7), np.sin(0.7)
+    R = np.array([[c, -s], [s, c]])
+    turned = closed_contour_samples(L @ R.T, np.array([125.0, 125.0]) @ R.T, K, "harmonic")
+    np.testing.assert_allclose(turned.reshape(-1, 2),
+                               closed_contour_samples(L, [125.0, 125.0], K, "harmonic")
+                               .reshape(-1, 2) @ R.T, atol=0.05)
+    with pytest.raises(ValueError, match="start rule"):
+        closed_contour_samples(L, [125.0, 125.0], K, "corner")
