@@ -96,6 +96,7 @@ def test_marker_tracking_is_refused_where_the_marker_cannot_be_seen():
         scenario.validate()
 
 
+@pytest.mark.slow
 def test_closed_loop_with_the_marker_tracker_converges(tmp_path):
     from diagrams.simulate import main
 

@@ -307,6 +307,7 @@ def test_persistent_excitation_is_seeded_bounded_and_off_by_default():
         make_controller(excitation=-0.1)
 
 
+@pytest.mark.slow
 def test_excitation_keeps_the_window_informative_under_contour_noise():
     """The cable with the paper's noise (sigma = 0.01 L = 2.77 px) and alpha = 0.01:
     without excitation pca-inverse stalls at ASE 4.4 (reproduce cable_methods); with

@@ -129,9 +129,9 @@ def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message)
     assert len(err.splitlines()) == 1 and message in err
 
 
-@pytest.mark.parametrize("name, offset", [
-    ("box", (0.05, 0.03, 0.2)),
-    pytest.param("cable", (-0.08, 0.04, 0.5), marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("name, offset", [("box", (0.05, 0.03, 0.2)),
+                                          ("cable", (-0.08, 0.04, 0.5))])
 def test_lwr_closed_loop_converges(name, offset):
     result = run(load_scenario(name, robot="lwr"), seed=0, target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
