@@ -160,6 +160,10 @@ class Scenario:
                 -np.pi < self.workspace.lower[2] and self.workspace.upper[2] < np.pi):
             problems.append("estimator_pose 'measured' reads the gripper's yaw in (-pi, pi]: "
                             "keep the workspace's theta range inside it")
+        segmentation = getattr(self.sensor, "segmentation", "")
+        if segmentation and self.object.closed_contour and not segmentation.startswith("hsv:"):
+            problems.append("a closed contour is segmented by colour: sensor segmentation "
+                            "hsv:H1,S1,V1,H2,S2,V2")
         if getattr(self.sensor, "tracking", "ideal") == "marker" and \
                 not getattr(self.robot, "marker_visible", True):
             problems.append(

@@ -15,10 +15,12 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from diagrams.rendering import add_rendered_camera
+from systems.appearance import BLUE_HSV
 from systems.camera_model import PinholeCamera
 from systems.contour_extractor import END_TOLERANCE, ContourExtractor, OpenContourExtractor
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
+from systems.segmentation import Segmentation
 
 TRACKINGS = ("ideal", "marker")
 #: px beyond the robot's occlusion radius a held end may lie from the segmented object
@@ -63,10 +65,19 @@ class Rendered:
 
     kind: ClassVar[str] = "rendered"
     tracking: str = "ideal"
+    # How the object is segmented (systems/segmentation.py): "" = the renders' defaults
+    # (a dark cable; a blue plate or sponge), or dark | bright | auto |
+    # hsv:H1,S1,V1,H2,S2,V2 (closed contours: hsv only).
+    segmentation: str = ""
 
     def problems(self) -> list[str]:
         if self.tracking not in TRACKINGS:
             return [f"sensor tracking must be one of {TRACKINGS}, got {self.tracking!r}"]
+        if self.segmentation:
+            try:
+                Segmentation.parse(self.segmentation)
+            except ValueError as error:
+                return [f"sensor {error}"]
         return []
 
     def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
@@ -97,14 +108,20 @@ class Rendered:
             builder.Connect(image, tracker.get_color_image_input_port())
             grasp_pixel = tracker.get_marker_point_output_port()
             extra["marker_status"] = tracker.get_status_output_port()
+        segmentation = Segmentation.parse(self.segmentation) if self.segmentation else None
         if closed:
+            if segmentation is not None and segmentation.mode != "hsv":
+                raise ValueError("a closed contour is segmented by colour: sensor segmentation "
+                                 "hsv:H1,S1,V1,H2,S2,V2")
+            low, high = (segmentation.low, segmentation.high) if segmentation else BLUE_HSV
             extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(
-                K, start_rule=start_rule))
+                K, low, high, start_rule=start_rule))
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
+            held_end = max(END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN)
             extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
-                K, period, end_tolerance=(END_TOLERANCE, max(
-                    END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN))))
+                K, period, segmentation or Segmentation("dark"),
+                end_tolerance=(END_TOLERANCE, held_end)))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
             if self.tracking == "marker":

@@ -140,3 +140,24 @@ def test_the_real_image_benchmark_reads_the_ariadne_format(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--dataset", str(tmp_path / "nothing"), "--quiet"])
     assert exit_info.value.code == 2 and "Ariadne" in capsys.readouterr().err
+
+
+def test_the_scenario_chooses_the_segmentation(tmp_path):
+    """sensor: !Rendered {segmentation: auto} reaches the cable's extractor; a bad one,
+    or a non-colour one for a closed contour, is a one-line error."""
+    from diagrams.scenario import load_scenario
+    from diagrams.station import OpenLoop, make_station
+
+    path = tmp_path / "auto.yaml"
+    path.write_text("base: cable\nrobot: !Gantry {}\nsensor: !Rendered {segmentation: auto}\n")
+    loop = OpenLoop(make_station(load_scenario(str(path))))
+    assert loop.read("contour_status")[0] == ExtractionStatus.OK
+    error = np.linalg.norm((loop.read("contour") - loop.read("true_contour")).reshape(-1, 2),
+                           axis=1)
+    assert error.mean() < 1.0
+    path.write_text("base: cable\nsensor: !Rendered {segmentation: magic}\n")
+    with pytest.raises(ValueError, match="segmentation must be"):
+        load_scenario(str(path))
+    path.write_text("base: box\nsensor: !Rendered {segmentation: auto}\n")
+    with pytest.raises(ValueError, match="closed contour is segmented by colour"):
+        load_scenario(str(path))
