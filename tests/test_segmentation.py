@@ -119,15 +119,13 @@ def test_the_scenario_chooses_the_segmentation(tmp_path):
     """sensor: !Rendered {segmentation: auto} reaches the cable's extractor; a bad one,
     or a non-colour one for a closed contour, is a one-line error."""
     from diagrams.scenario import load_scenario
-    from diagrams.station import OpenLoop, make_station
+    from tests.conftest import default_frame, sensed_point_errors
 
     path = tmp_path / "auto.yaml"
     path.write_text("base: cable\nrobot: !Gantry {}\nsensor: !Rendered {segmentation: auto}\n")
-    loop = OpenLoop(make_station(load_scenario(str(path))))
+    loop = default_frame(load_scenario(str(path)))
     assert loop.read("contour_status")[0] == ExtractionStatus.OK
-    error = np.linalg.norm((loop.read("contour") - loop.read("true_contour")).reshape(-1, 2),
-                           axis=1)
-    assert error.mean() < 1.0
+    assert sensed_point_errors(loop).mean() < 1.0
     path.write_text("base: cable\nsensor: !Rendered {segmentation: magic}\n")
     with pytest.raises(ValueError, match="segmentation must be"):
         load_scenario(str(path))
