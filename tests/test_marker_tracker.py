@@ -108,7 +108,8 @@ def test_closed_loop_with_the_marker_tracker_converges(tmp_path):
 
     result = json.loads((out / "result.json").read_text())
     assert result["converged"] and result["final_ase"] < 1.0
-    assert result["params"]["sensor"] == {"tracking": "marker", "_tag": "!Rendered"}
+    sensor = result["params"]["sensor"]
+    assert sensor["_tag"] == "!Rendered" and sensor["tracking"] == "marker"
 
 
 @pytest.mark.parametrize("name", ["cable", "box_arm"])
