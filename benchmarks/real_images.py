@@ -6,7 +6,8 @@
 carries no licence, so nothing of it is in this repository and the benchmark downloads
 nothing). Every folder below it with ``NNNNN.jpg``, ``NNNNN.txt`` (one row per cable:
 ``K x0 y0 ... xK yK``, ordered spline control points) and ``NNNNN_mask_N.png`` (one
-mask per cable) is read. Each cable at least 10 px from the image border is extracted
+mask per cable) is read. Each cable whose mask stays 10 px from the image border (fully
+visible) is extracted
 from its two annotated ends (the known ends), twice: the first frame (the whole image
 searched) and a tracked frame (the region of interest the tracker would have: the true
 mask dilated by 15 px). Each record says the status, the mean and max distance (px)
@@ -110,9 +111,10 @@ def run(dataset: Path, segmentation: Segmentation, output: Path | None,
         overlay = bgr.copy()
         h, w = rgb.shape[:2]
         for n, points in enumerate(cables):
-            if (points.min() < BORDER or points[:, 0].max() > w - 1 - BORDER
-                    or points[:, 1].max() > h - 1 - BORDER):
-                continue
+            v, u = np.nonzero(masks[n])
+            if len(u) == 0 or (u.min() < BORDER or v.min() < BORDER or u.max() > w - 1 - BORDER
+                               or v.max() > h - 1 - BORDER):
+                continue  # only fully visible cables: mask and all, 10 px inside
             reference, ends = centre_line(points), points[[0, -1]].ravel()
             kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (31, 31))
             roi = cv2.dilate(masks[n], kernel)
