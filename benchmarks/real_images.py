@@ -7,7 +7,8 @@ carries no licence, so nothing of it is in this repository and the benchmark dow
 nothing). Every folder below it with ``NNNNN.jpg``, ``NNNNN.txt`` (one row per cable:
 ``K x0 y0 ... xK yK``, ordered spline control points) and ``NNNNN_mask_N.png`` (one
 mask per cable) is read. Each cable whose mask stays 10 px from the image border (fully
-visible) is extracted
+visible) is extracted (``--method geodesic``: the cheapest path between the ends,
+``systems.geodesic``; ``mask``: the segmented blob's sides)
 from its two annotated ends (the known ends), twice: the first frame (the whole image
 searched) and a tracked frame (the region of interest the tracker would have: the true
 mask dilated by 15 px). Each record says the status, the mean and max distance (px)
@@ -28,6 +29,7 @@ from tqdm import tqdm
 
 from diagrams.results import write_json_atomically
 from systems.contour_extractor import centre_line_of, extract_open_contour
+from systems.geodesic import geodesic_centre_line
 from systems.image_stage import ExtractionStatus
 from systems.segmentation import Segmentation
 
@@ -95,9 +97,16 @@ def images_in(dataset: Path) -> list[Path]:
                   if p.with_suffix(".txt").is_file() and p.stem.isdigit())
 
 
+def extractor(method: str, segmentation: Segmentation):
+    """(rgb, ends, roi) -> (contour, status, roi) of the chosen method."""
+    if method == "geodesic":
+        return lambda rgb, ends, roi: geodesic_centre_line(rgb, ends, K, roi)
+    return lambda rgb, ends, roi: extract_open_contour(rgb, ends, K, roi, segmentation)
+
+
 def run(dataset: Path, segmentation: Segmentation, output: Path | None,
-        progress: bool) -> tuple[list[dict], dict]:
-    records = []
+        progress: bool, method: str = "geodesic") -> tuple[list[dict], dict]:
+    records, extract = [], extractor(method, segmentation)
     for path in tqdm(images_in(dataset), desc="images", disable=not progress):
         bgr = cv2.imread(str(path))
         if bgr is None:
@@ -118,8 +127,8 @@ def run(dataset: Path, segmentation: Segmentation, output: Path | None,
             reference, ends = centre_line(points), points[[0, -1]].ravel()
             kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (31, 31))
             roi = cv2.dilate(masks[n], kernel)
-            first = extract_open_contour(rgb, ends, K, None, segmentation)
-            tracked = extract_open_contour(rgb, ends, K, roi, segmentation)
+            first = extract(rgb, ends, None)
+            tracked = extract(rgb, ends, roi)
             on_mask = centre_line_of(masks[n], ends, K)
             record = {"image": str(path.relative_to(dataset)), "cable": n,
                       **evaluate(first[0], first[1], reference),
@@ -169,8 +178,12 @@ def main(argv=None) -> int:
     parser.add_argument("--dataset", type=Path, required=True,
                         help="folder with the Ariadne-format images (downloaded by you)")
     parser.add_argument("--output", type=Path, default=None)
+    parser.add_argument("--method", choices=("geodesic", "mask"), default="geodesic",
+                        help="geodesic: the cheapest path between the ends on the colour "
+                             "model (default); mask: segmentation, the blob, its sides")
     parser.add_argument("--segmentation", default="auto",
-                        help="dark | bright | auto | hsv:H1,S1,V1,H2,S2,V2 (default auto)")
+                        help="mask method: dark | bright | auto | hsv:H1,S1,V1,H2,S2,V2 "
+                             "(default auto)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -180,7 +193,8 @@ def main(argv=None) -> int:
                              "below it (the Ariadne format)")
         if args.output is not None:
             args.output.mkdir(parents=True, exist_ok=True)
-        records, summary = run(args.dataset, segmentation, args.output, not args.quiet)
+        records, summary = run(args.dataset, segmentation, args.output, not args.quiet,
+                               args.method)
     except (ValueError, OSError) as error:
         parser.exit(2, f"{parser.prog}: error: {' '.join(str(error).split())}\n")
     for name, modes in summary.items():
@@ -188,7 +202,8 @@ def main(argv=None) -> int:
             print(f"{name:20} {mode:12} " + " ".join(f"{k}={v}" for k, v in rates.items()))
     if args.output is not None:
         write_json_atomically(args.output / "results.json",
-                              {"segmentation": args.segmentation, "records": records,
+                              {"method": args.method, "segmentation": args.segmentation,
+                               "records": records,
                                "summary": summary})
     return 0
 

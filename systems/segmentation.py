@@ -71,23 +71,33 @@ def _disc_samples(image: np.ndarray, points: np.ndarray, inner: float, outer: fl
     return image[near]
 
 
-def auto_mask(rgb: np.ndarray, known_points: np.ndarray, region: np.ndarray | None,
-              object_radius: float = 2.5, background: tuple = (14.0, 24.0)) -> np.ndarray:
-    """The object's pixels from a colour model learnt at its known points (see the
-    module's docstring); ``region`` (uint8 mask) limits the threshold's statistics."""
+def colour_distances(rgb: np.ndarray, known_points: np.ndarray, object_radius: float = 2.5,
+                     background: tuple = (14.0, 24.0)) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per pixel, the CIE Lab distances to the object's colour (sampled at its known
+    points) and to the local background's (an annulus around them), or None when
+    nothing could be sampled."""
     lab = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2LAB).astype(float)
     points = np.asarray(known_points, dtype=float).reshape(-1, 2)
     inside = _disc_samples(lab, points, 0.0, object_radius)
     around = _disc_samples(lab, points, *background)
     if len(inside) == 0 or len(around) == 0:
-        return np.zeros(rgb.shape[:2], np.uint8)
+        return None
     colour = np.median(inside, axis=0)
     # The background around the ends: the samples less like the object (the annulus may
     # cross the object itself).
     distance_around = np.linalg.norm(around - colour, axis=1)
     backdrop = np.median(around[distance_around >= np.median(distance_around)], axis=0)
-    to_object = np.linalg.norm(lab - colour, axis=2)
-    to_backdrop = np.linalg.norm(lab - backdrop, axis=2)
+    return np.linalg.norm(lab - colour, axis=2), np.linalg.norm(lab - backdrop, axis=2)
+
+
+def auto_mask(rgb: np.ndarray, known_points: np.ndarray, region: np.ndarray | None
+              ) -> np.ndarray:
+    """The object's pixels from a colour model learnt at its known points (see the
+    module's docstring); ``region`` (uint8 mask) limits the threshold's statistics."""
+    distances = colour_distances(rgb, known_points)
+    if distances is None:
+        return np.zeros(rgb.shape[:2], np.uint8)
+    to_object, to_backdrop = distances
     score = to_object - to_backdrop  # < 0: more like the object
     statistics = score if region is None else score[region > 0]
     if statistics.size == 0:

@@ -132,3 +132,20 @@ def test_the_scenario_chooses_the_segmentation(tmp_path):
     path.write_text("base: box\nsensor: !Rendered {segmentation: auto}\n")
     with pytest.raises(ValueError, match="closed contour is segmented by colour"):
         load_scenario(str(path))
+
+
+def test_the_geodesic_centre_line_follows_the_cable_through_a_crossing():
+    """The cheapest path between the ends on the colour model: ok on the plain photo,
+    beside a dark table edge and across a crossing cable (where a mask is cut), within
+    the cable's width of its centre line; rejected when a stretch of the cable is hidden
+    (the path must cross the table)."""
+    from systems.geodesic import geodesic_centre_line
+
+    for image in (photo(), photo(dark_edge=True), photo(crossing=True)):
+        contour, status, roi = geodesic_centre_line(image, ENDS, K)
+        assert status == ExtractionStatus.OK and distance_to_truth(contour).max() < 8.0
+        assert roi[int(PATH[2, 1]), int(PATH[2, 0])] == 255
+    hidden = photo()
+    hidden[150:260, 230:370] = hidden[20:130, 230:370]  # table pasted over the middle
+    contour, status, _ = geodesic_centre_line(hidden, ENDS, K)
+    assert status == ExtractionStatus.CONTOUR_REJECTED and np.all(np.isnan(contour))
