@@ -17,7 +17,12 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer
 from diagrams.rendering import add_rendered_camera
 from systems.appearance import BLUE_HSV
 from systems.camera_model import PinholeCamera
-from systems.contour_extractor import END_TOLERANCE, ContourExtractor, OpenContourExtractor
+from systems.contour_extractor import (
+    END_TOLERANCE,
+    EXTRACTION_METHODS,
+    ContourExtractor,
+    OpenContourExtractor,
+)
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
 from systems.segmentation import Segmentation
@@ -69,8 +74,14 @@ class Rendered:
     # (a dark cable; a blue plate or sponge), or dark | bright | auto |
     # hsv:H1,S1,V1,H2,S2,V2 (closed contours: hsv only).
     segmentation: str = ""
+    # Open contours: "mask" (the segmented blob's sides) or "geodesic" (the cheapest path
+    # between the known ends; slower, for real light: README "Vision").
+    extraction: str = "mask"
 
     def problems(self) -> list[str]:
+        if self.extraction not in EXTRACTION_METHODS:
+            return [f"sensor extraction must be one of {EXTRACTION_METHODS}, got "
+                    f"{self.extraction!r}"]
         if self.tracking not in TRACKINGS:
             return [f"sensor tracking must be one of {TRACKINGS}, got {self.tracking!r}"]
         if self.segmentation:
@@ -121,7 +132,7 @@ class Rendered:
             held_end = max(END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN)
             extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
                 K, period, segmentation or Segmentation("dark"),
-                end_tolerance=(END_TOLERANCE, held_end)))
+                end_tolerance=(END_TOLERANCE, held_end), method=self.extraction))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
             if self.tracking == "marker":

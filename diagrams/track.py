@@ -25,14 +25,18 @@ from diagrams.cli import OneLineErrorParser
 from diagrams.results import write_json_atomically
 from diagrams.scenario import load_scenario
 from systems.appearance import BLUE_HSV
-from systems.contour_extractor import ContourExtractor, OpenContourExtractor
+from systems.contour_extractor import (
+    EXTRACTION_METHODS,
+    ContourExtractor,
+    OpenContourExtractor,
+)
 from systems.image_stage import ExtractionStatus
 from systems.segmentation import Segmentation
 from systems.video_source import VideoImageSource
 
 
 def track(video: Path, scenario, ends: np.ndarray, segmentation: Segmentation | None,
-          end_tolerance: float) -> list[dict]:
+          end_tolerance: float, method: str = "mask") -> list[dict]:
     """Per-frame records of the extraction on ``video``."""
     K, period = scenario.servo.num_samples, scenario.servo.period
     builder = DiagramBuilder()
@@ -50,7 +54,7 @@ def track(video: Path, scenario, ends: np.ndarray, segmentation: Segmentation | 
     else:
         extractor = builder.AddNamedSystem("extractor", OpenContourExtractor(
             K, period, segmentation or Segmentation("dark"),
-            end_tolerance=(end_tolerance, end_tolerance)))
+            end_tolerance=(end_tolerance, end_tolerance), method=method))
         builder.Connect(known.get_output_port(), extractor.get_end_points_input_port())
     builder.Connect(source.get_color_image_output_port(), extractor.get_color_image_input_port())
     contours = LogVectorOutput(extractor.get_contour_output_port(), builder, period)
@@ -112,6 +116,9 @@ def main(argv=None) -> int:
     parser.add_argument("--segmentation", default=None,
                         help="dark | bright | auto | hsv:H1,S1,V1,H2,S2,V2 (default: the "
                              "renders' dark cable or blue plate)")
+    parser.add_argument("--extraction", choices=EXTRACTION_METHODS, default="mask",
+                        help="a cable's centre line from the segmented blob (mask) or as the "
+                             "cheapest path between its ends (geodesic)")
     parser.add_argument("--end-tolerance", type=float, default=15.0, metavar="PX",
                         help="how far a known end may lie from the segmented cable (a "
                              "gripper or a connector hides it; default 15)")
@@ -131,7 +138,8 @@ def main(argv=None) -> int:
         args.output.mkdir(parents=True, exist_ok=True)
         if not args.end_tolerance > 0:
             raise ValueError("--end-tolerance must be > 0 px")
-        records = track(args.video, scenario, ends, segmentation, args.end_tolerance)
+        records = track(args.video, scenario, ends, segmentation, args.end_tolerance,
+                        args.extraction)
     except (ValueError, FileNotFoundError, OSError) as error:
         parser.error(" ".join(str(error).split()))
     write_json_atomically(args.output / "frames.json", {"video": str(args.video),

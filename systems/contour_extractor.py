@@ -25,10 +25,12 @@ from pydrake.common.value import AbstractValue
 
 from systems.appearance import BLUE_HSV
 from systems.contour_sampling import closed_contour_samples, resample_polyline, signed_area
+from systems.geodesic import geodesic_centre_line
 from systems.image_stage import ExtractionStatus, ImageStage, segment_hsv
 from systems.segmentation import Segmentation, component_through, segment
 
 DARK = Segmentation("dark")
+EXTRACTION_METHODS = ("mask", "geodesic")
 
 
 def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | None,
@@ -263,15 +265,18 @@ class OpenContourExtractor(_Extractor):
     rejected once; the next frame compares with it) are abstract state, updated every
     ``period`` at the instants the servo samples, so contexts stay independent.
     ``segmentation``: see ``systems.segmentation`` (``dark`` for our renders, ``auto``
-    for real light).
+    for real light). ``method``: ``mask`` (segmentation, the blob, its sides) or
+    ``geodesic`` (the cheapest path between the ends, ``systems.geodesic``).
     """
 
     def __init__(self, num_samples: int = 50, period: float = 1.0 / 30.0,
                  segmentation: Segmentation = DARK, min_area: float = 100.0,
                  roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
-                 max_jump: float = 30.0):
+                 max_jump: float = 30.0, method: str = "mask"):
         super().__init__(num_samples)
-        self._max_jump = float(max_jump)
+        if method not in EXTRACTION_METHODS:
+            raise ValueError(f"extraction must be one of {EXTRACTION_METHODS}, got {method!r}")
+        self._max_jump, self._method = float(max_jump), method
         self._segmentation, self._min_area, self._dilation = segmentation, min_area, roi_dilation
         self._end_tolerance = tuple(float(t) for t in end_tolerance)
         self._ends_port = self.DeclareVectorInputPort("end_points", 4)
@@ -296,10 +301,14 @@ class OpenContourExtractor(_Extractor):
         if rgb.size == 0:
             value.set_value((nothing, ExtractionStatus.OBJECT_LOST, None, None))
             return
-        contour, status, roi = extract_open_contour(
-            rgb, np.asarray(self._ends_port.Eval(context)), self._K,
-            self.region_of_interest(context), self._segmentation, self._min_area,
-            self._dilation, end_tolerance=self._end_tolerance)
+        ends, roi = np.asarray(self._ends_port.Eval(context)), self.region_of_interest(context)
+        if self._method == "geodesic":
+            contour, status, roi = geodesic_centre_line(rgb, ends, self._K, roi,
+                                                        roi_dilation=self._dilation)
+        else:
+            contour, status, roi = extract_open_contour(
+                rgb, ends, self._K, roi, self._segmentation, self._min_area, self._dilation,
+                end_tolerance=self._end_tolerance)
         if status != ExtractionStatus.OK:
             value.set_value((contour, status, roi, None))
             return

@@ -84,3 +84,15 @@ def test_bad_input_is_one_line(tmp_path, capsys, argv, message):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
+
+
+def test_the_geodesic_extraction_tracks_the_recording_too(cable_video, tmp_path):
+    path, truths, ends = cable_video
+    out = tmp_path / "geodesic"
+    assert main(["--video", str(path), "--scenario", "cable", "--ends", *map(str, ends),
+                 "--extraction", "geodesic", "--output", str(out)]) == 0
+    frames = json.loads((out / "frames.json").read_text())["frames"]
+    assert all(f["status"] == "ok" for f in frames)
+    error = np.linalg.norm((np.array([f["contour"] for f in frames]) - truths)
+                           .reshape(12, -1, 2), axis=2)
+    assert error.max() < 6.0  # the path may hug the inside of a bend, within the cable
