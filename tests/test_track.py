@@ -37,20 +37,24 @@ def cable_video(tmp_path_factory):
     return path, np.array(truths), ends
 
 
-def test_the_track_script_extracts_every_frame_of_a_recording(cable_video, tmp_path):
+def tracked_errors(cable_video, out, *options) -> np.ndarray:
+    """Run the track script on the video; every frame must be ok; per-sample errors."""
     path, truths, ends = cable_video
-    out = tmp_path / "track"
+    assert main(["--video", str(path), "--scenario", "cable", "--ends", *map(str, ends),
+                 *options, "--output", str(out)]) == 0
+    frames = json.loads((out / "frames.json").read_text())["frames"]
+    assert [f["frame"] for f in frames] == list(range(len(truths)))
+    assert all(f["status"] == "ok" for f in frames)
+    return np.linalg.norm((np.array([f["contour"] for f in frames]) - truths)
+                          .reshape(len(truths), -1, 2), axis=2)
+
+
+def test_the_track_script_extracts_every_frame_of_a_recording(cable_video, tmp_path):
     # MJPG blurs the 7 px cable: the fixed dark threshold breaks it on some frames (as
     # on photographs); the colour model learnt at the ends does not.
-    assert main(["--video", str(path), "--scenario", "cable", "--ends", *map(str, ends),
-                 "--segmentation", "auto", "--output", str(out)]) == 0
-    frames = json.loads((out / "frames.json").read_text())["frames"]
-    assert [f["frame"] for f in frames] == list(range(12))
-    assert all(f["status"] == "ok" for f in frames)
-    error = np.linalg.norm((np.array([f["contour"] for f in frames]) - truths)
-                           .reshape(12, -1, 2), axis=2)
+    error = tracked_errors(cable_video, tmp_path / "track", "--segmentation", "auto")
     assert error.mean() < 1.5  # the rendered sensor's own accuracy, through MJPG
-    assert len(list((out / "frames").glob("frame_*.png"))) == 12
+    assert len(list((tmp_path / "track" / "frames").glob("frame_*.png"))) == 12
 
 
 def test_the_video_source_drops_frames_and_reports_the_end(cable_video):
@@ -87,12 +91,5 @@ def test_bad_input_is_one_line(tmp_path, capsys, argv, message):
 
 
 def test_the_geodesic_extraction_tracks_the_recording_too(cable_video, tmp_path):
-    path, truths, ends = cable_video
-    out = tmp_path / "geodesic"
-    assert main(["--video", str(path), "--scenario", "cable", "--ends", *map(str, ends),
-                 "--extraction", "geodesic", "--output", str(out)]) == 0
-    frames = json.loads((out / "frames.json").read_text())["frames"]
-    assert all(f["status"] == "ok" for f in frames)
-    error = np.linalg.norm((np.array([f["contour"] for f in frames]) - truths)
-                           .reshape(12, -1, 2), axis=2)
+    error = tracked_errors(cable_video, tmp_path / "geodesic", "--extraction", "geodesic")
     assert error.max() < 6.0  # the path may hug the inside of a bend, within the cable
