@@ -22,6 +22,7 @@ def lcm_twin(scenario, url="memq://"):
     return hardware
 
 
+@pytest.mark.slow
 def test_the_servo_converges_through_lcm_as_it_does_directly():
     """box_arm (LWR, rendered camera, alpha 0.1) with the arm's measured pose in the
     estimator (what a real arm reports): measured, direct 37 iterations to ASE 0.39 px,
