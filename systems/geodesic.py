@@ -9,6 +9,13 @@ and across other cables, where a mask would be cut. It is the centre line: resam
 Algorithm 2 to K points. Honest status: ``contour_rejected`` when more than
 ``background_limit`` of the path runs through background-like pixels (p > 0.5): the
 path had to leave the cable (it is hidden, or the ends are not its ends).
+
+The cheapest path hugs the inside of bends (a shortcut within the cable's width); each
+sample is then moved, along the path's normal, to the middle of the cable's cross-section
+there (the run of cable-like pixels through it), where that cross-section is no wider than
+``CROSS_SECTION_SPREAD`` times the median one (a crossing or a cable-coloured background
+widens it: those samples stay), and the result is resampled (Algorithm 2) again. On the
+Ariadne photographs this halves the median error (1.77 -> 0.95 px, ``benchmarks.real_images``).
 """
 
 import cv2
@@ -22,6 +29,8 @@ from systems.segmentation import colour_distances
 
 FLOOR = 0.02  # cost of a perfect cable pixel: keeps the path short
 STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))
+REACH = 20.0  # px either side of a sample searched for the cable's cross-section
+CROSS_SECTION_SPREAD = 1.5
 
 
 def unlikeness(rgb: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
@@ -62,6 +71,44 @@ def cheapest_path(cost: np.ndarray, start, goal) -> np.ndarray:
     return np.column_stack([path % w, path // w]).astype(float)
 
 
+def cross_sections(p: np.ndarray, points: np.ndarray, reach: float = REACH,
+                   step: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per point of a polyline (N, 2): the offset of the middle of its cross-section (the
+    run of cable-like pixels, p < 0.5, along the normal through it), that run's width
+    (0 where the point itself is not cable-like, inf where the run reaches ``reach``),
+    and the unit normals (N, 2)."""
+    tangent = np.gradient(points, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    t = np.arange(-reach, reach + step / 2, step)
+    xy = (points[:, None, :] + t[None, :, None] * normal[:, None, :]).astype(np.float32)
+    inside = cv2.remap(p.astype(np.float32), xy[..., 0], xy[..., 1], cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_CONSTANT, borderValue=1.0) < 0.5
+    mid, last = len(t) // 2, len(t) - 1
+    # The run through the middle: the first outside sample on either side of it.
+    below = mid - np.argmax(~inside[:, mid::-1], axis=1)
+    above = mid + np.argmax(~inside[:, mid:], axis=1)
+    below = np.where(inside[:, :mid + 1].all(axis=1), -1, below)
+    above = np.where(inside[:, mid:].all(axis=1), last + 1, above)
+    start, stop = t[np.clip(below + 1, 0, last)], t[np.clip(above - 1, 0, last)]
+    width = np.where(inside[:, mid], stop - start + step, 0.0)
+    width = np.where(inside[:, mid] & ((below < 0) | (above > last)), np.inf, width)
+    return np.where(inside[:, mid], 0.5 * (start + stop), 0.0), width, normal
+
+
+def centred(p: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The polyline moved to the middle of the cable where its cross-section is plain
+    (ends kept: they are the known ends), resampled to as many points again."""
+    offset, width, normal = cross_sections(p, points)
+    plain = np.isfinite(width) & (width > 0)
+    if not plain.any():
+        return points
+    plain &= width <= CROSS_SECTION_SPREAD * np.median(width[plain])
+    plain[[0, -1]] = False
+    moved = points + np.where(plain, offset, 0.0)[:, None] * normal
+    return resample_polyline(moved, len(points), closed=False)
+
+
 def geodesic_centre_line(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
                          roi: np.ndarray | None = None, margin: int = 60,
                          background_limit: float = 0.05, roi_dilation: int = 15
@@ -97,8 +144,8 @@ def geodesic_centre_line(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
     along = p[path[:, 1].astype(int), path[:, 0].astype(int)]
     if np.mean(along > 0.5) > background_limit:
         return nothing, ExtractionStatus.CONTOUR_REJECTED, roi
+    centre = centred(p, resample_polyline(path, num_samples, closed=False)) + [u0, v0]
     path += [u0, v0]
-    centre = resample_polyline(path, num_samples, closed=False)
     mask = np.zeros((h, w), np.uint8)
     cv2.polylines(mask, [np.round(path).astype(np.int32)], False, 255, 2 * roi_dilation + 1)
     return centre.ravel(), ExtractionStatus.OK, mask

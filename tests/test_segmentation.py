@@ -149,3 +149,30 @@ def test_the_geodesic_centre_line_follows_the_cable_through_a_crossing():
     hidden[150:260, 230:370] = hidden[20:130, 230:370]  # table pasted over the middle
     contour, status, _ = geodesic_centre_line(hidden, ENDS, K)
     assert status == ExtractionStatus.CONTOUR_REJECTED and np.all(np.isnan(contour))
+
+
+def test_a_cross_section_puts_a_sample_back_in_the_middle_of_the_cable():
+    """A band of cable-like pixels, rows 24..35 (edges at 23.5 and 35.5): a point on row 27
+    is 2.5 px off its middle (29.5) and the band is 12 px wide (to the 0.5 px sampling);
+    a point outside the band has no cross-section; a band wider than the reach is inf."""
+    from systems.geodesic import cross_sections
+
+    p = np.ones((60, 100))
+    p[24:36, :] = 0.0
+    points = np.column_stack([np.arange(10.0, 90.0, 10.0), np.full(8, 27.0)])
+    offset, width, normal = cross_sections(p, points)
+    assert np.allclose(offset * normal[:, 1], 2.5, atol=0.26)
+    assert np.allclose(width, 12.0, atol=0.6)
+    assert np.all(cross_sections(p, points + [0, 20])[1] == 0.0)
+    p[:, :] = 0.0
+    assert np.all(np.isinf(cross_sections(p, points)[1]))
+
+
+def test_the_geodesic_centre_line_lies_in_the_middle_of_the_cable():
+    """Centred along its normals, the path is within a pixel of the true centre line on
+    average (the raw cheapest path hugs the inside of bends)."""
+    from systems.geodesic import geodesic_centre_line
+
+    for image in (photo(), photo(crossing=True)):
+        contour, status, _ = geodesic_centre_line(image, ENDS, K)
+        assert status == ExtractionStatus.OK and distance_to_truth(contour).mean() < 1.0
