@@ -40,6 +40,19 @@ PAPER_SMALL_MOTION = {  # Table "Explained variance for the 6 trials with small 
 }
 
 
+#: The paper's loop: its termination rule on every frame, no recovery after a stall
+#: (the defaults, ``termination: robust`` and ``recoveries``, are beyond the paper).
+PAPER_LOOP = {"termination": "paper", "recoveries": 0}
+
+
+def paper_scenario(*args, **kwargs):
+    """``load_scenario`` with the paper's loop (``PAPER_LOOP``)."""
+    scenario = load_scenario(*args, **kwargs)
+    for name, value in PAPER_LOOP.items():
+        setattr(scenario.servo, name, value)
+    return scenario
+
+
 @dataclass
 class ExperimentOutput:
     markdown: str
@@ -54,7 +67,7 @@ def cable_contours_around(heading: float, curvature: float, motions: np.ndarray,
     With ``ramp_steps`` > 1 the gripper goes to each pose through that many equally
     spaced commands, ``settle`` / 2 apart in total, then settles for ``settle``, so that
     large motions stay quasi-static."""
-    scenario = load_scenario("cable", robot="gantry")
+    scenario = paper_scenario("cable", robot="gantry")
     scenario.object.left_tip[2] = heading
     scenario.object.initial_curvature = curvature
     # The gantry reaches further than the arm's default workspace box.
@@ -72,7 +85,7 @@ def cable_contours_around(heading: float, curvature: float, motions: np.ndarray,
 def explained_variance_small(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     shapes = CABLE_SHAPES[:2] if quick else CABLE_SHAPES
     num_motions = 4 if quick else 10
-    amplitude = load_scenario("cable").motion_amplitudes()  # +-5 % of the length, +-5 deg
+    amplitude = paper_scenario("cable").motion_amplitudes()  # +-5 % of the length, +-5 deg
     rng = np.random.default_rng(2020)
     table, windows = {k: [] for k in (1, 2, 3)}, []
     for heading, curvature in tqdm(shapes, desc="explained_variance_small", disable=not progress):
@@ -123,7 +136,7 @@ def large_motions(rng: np.random.Generator, count: int, start: np.ndarray, clamp
 def explained_variance_large(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Table "Explained variance ... large motion" and Fig. large_movement: PCA of
     M = 10 cable shapes after large motions, Upsilon(k) for k = 0..5; three draws."""
-    scenario = load_scenario("cable", robot="gantry")
+    scenario = paper_scenario("cable", robot="gantry")
     length, (heading, curvature) = scenario.object_length, CABLE_SHAPES[0]
     start, clamp = scenario.initial_pose_array(), np.array(scenario.object.left_tip[:2])
     draws = (1,) if quick else (1, 2, 3)
@@ -180,7 +193,7 @@ def feature_pose_correlation(grasp_point, seed: int = 7, num_motions: int = 10) 
     """rho[i, j]: correlation of PCA feature s_i with pose parameter j (x, y, theta) over
     random motions of the box (rotation in [-0.11, 0.09] rad, translation up to 15 % of
     its width), the box held at ``grasp_point`` (object frame)."""
-    scenario = load_scenario("box")
+    scenario = paper_scenario("box")
     scenario.object.grasp_point = list(grasp_point)
     width = scenario.object.width
     rng = np.random.default_rng(seed)
@@ -266,7 +279,7 @@ def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
 
 def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. RH_Brod: one-step prediction of (s1, s2, s3) along a cable servo run."""
-    scenario = load_scenario("cable", robot="gantry")
+    scenario = paper_scenario("cable", robot="gantry")
     config = scenario.servo
     iterations = 40 if quick else 300
     with tqdm(total=1, desc="receding_horizon_vs_broyden", disable=not progress) as bar:
@@ -359,7 +372,7 @@ def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput
              ("fourier, noise 0.01 L", 2.77, 0.01, 0.0)]
     for label, noise, gain, excitation in tqdm(cases, desc="cable_methods",
                                                disable=not progress):
-        scenario = load_scenario("cable", robot="gantry", method=label.split(",")[0])
+        scenario = paper_scenario("cable", robot="gantry", method=label.split(",")[0])
         scenario.contour_noise_px, scenario.servo.gain = noise, gain
         scenario.servo.excitation = excitation
         scenario.max_iterations = 60 if quick else 1500
@@ -383,7 +396,7 @@ def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     targets = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
     cases = [(t, m) for t in targets for m in ("pca-inverse", "pca-direct", "moments")]
     for target, method in tqdm(cases, desc="box_methods", disable=not progress):
-        scenario = load_scenario("box", method=method)
+        scenario = paper_scenario("box", method=method)
         scenario.max_iterations = 60 if quick else 3000
         runs[f"{target}, {method}"] = run(scenario, 0, targets[target])
     markdown, numbers = _compare_methods(
@@ -398,8 +411,8 @@ def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
 def cable_unreachable(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. cable_sim2: an unreachable target. The target is the contour of the
     same cable clamped 8 cm further along x: no motion of the held tip can give it."""
-    scenario = load_scenario("cable", robot="gantry")
-    other = load_scenario("cable", robot="gantry")
+    scenario = paper_scenario("cable", robot="gantry")
+    other = paper_scenario("cable", robot="gantry")
     other.object.left_tip[0] += 0.08
     other.workspace.lower, other.workspace.upper = [-1.0, -1.0, -7.0], [1.0, 1.0, 7.0]
     target = record_contour_at(other, other.initial_pose_array())
@@ -447,8 +460,8 @@ def target_sweeps(output: Path, quick: bool, progress: bool,
         bounds = (0.07, 0.5) if name == "cable" else (0.08, 0.35)
         offsets = sweep_offsets(count, 2026, *bounds)
         for method in methods[:1] if quick else methods:
-            rows = run_sweep([(name, "lwr", sensor, gain, method, j, offset)
-                              for j, offset in enumerate(offsets)])
+            rows = run_sweep([(name, "lwr", sensor, gain, method, j, offset,
+                               {"servo": PAPER_LOOP}) for j, offset in enumerate(offsets)])
             summary = summarize(rows)
             numbers[f"{label}/{sensor}/{method}"] = {**summary, "rows": rows}
             rows_md.append(
@@ -481,13 +494,13 @@ def sponge_targets(output: Path, quick: bool, progress: bool,
     count = 1 if quick else targets
     offsets = sweep_offsets(count, 2026, 0.02, 0.2)
     rows_md, numbers = [], {}
-    box = load_scenario("box")
+    box = paper_scenario("box")
     box.max_iterations = 60
     box_run = run(box, 0, (0.05, 0.03, 0.2))
     box_ms = 1e3 * box_run["servo_wall_time_s"] / len(box_run["ase"])
     for label, name, robot, sensor, gain in tqdm(SPONGE_CELLS[:1] if quick else SPONGE_CELLS,
                                                  desc="sponge_targets", disable=not progress):
-        options = {"max_iterations": 40} if quick else {}
+        options = {"servo": PAPER_LOOP, **({"max_iterations": 40} if quick else {})}
         rows = run_sweep([(name, robot, sensor, gain, "pca-inverse", j, offset, options)
                           for j, offset in enumerate(offsets)])
         summary = summarize(rows)
@@ -537,7 +550,7 @@ def move_and_shape(output: Path, quick: bool, progress: bool) -> ExperimentOutpu
              for sensor, gain in SPONGE_SENSORS]
     for name, sensor, gain in tqdm(cases[:1] if quick else cases, desc="move_and_shape",
                                    disable=not progress):
-        scenario = load_scenario(name, sensor=sensor)
+        scenario = paper_scenario(name, sensor=sensor)
         if gain is not None:
             scenario.servo.gain = gain
         if quick:

@@ -36,6 +36,10 @@ def _run(job):
     try:
         scenario = load_scenario(scenario_name, robot=robot, sensor=sensor, method=method)
         for name, value in (options[0] if options else {}).items():
+            if name == "servo":  # servo parameters: {"termination": "paper", ...}
+                for key, item in value.items():
+                    setattr(scenario.servo, key, item)
+                continue
             if name == "tracking" and scenario.sensor.kind != "rendered":
                 raise ValueError("tracking needs the rendered sensor")
             setattr(scenario.sensor if name == "tracking" else scenario, name, value)
@@ -52,8 +56,9 @@ def _run(job):
     keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s", "simulated_time_s")
     row = {key: result[key] for key in keys}
-    row["max_ase"] = float(np.max(result["ase"]))
-    row["initial_ase"] = float(result["ase"][0])
+    ase = np.array([np.nan if a is None else a for a in result["ase"]], dtype=float)
+    row["max_ase"] = float(np.nanmax(ase)) if np.isfinite(ase).any() else None
+    row["initial_ase"] = float(ase[0])
     row["servo_wall_time_s"], row["frames"] = result["servo_wall_time_s"], len(result["ase"])
     return row
 

@@ -41,21 +41,29 @@ def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations:
 def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor: str,
               servo, target_offset: np.ndarray, target_pose: np.ndarray,
               ase: np.ndarray, status: np.ndarray, commands: np.ndarray, poses: np.ndarray,
-              termination_iteration: int | None, params: dict) -> dict:
+              termination_iteration: int | None, params: dict,
+              frames: dict | None = None, recoveries: int = 0) -> dict:
     """The ``result.json`` dictionary of one run from its logs: ``ase``, ``status``
     and ``commands`` at each iteration, ``poses`` at each sampling instant (one more
-    entry: the initial pose first)."""
+    entry: the initial pose first). ``frames``: the frame gate's counts per verdict;
+    ``recoveries``: re-excitations after a stall. ``final_ase`` is the ASE of the last
+    frame the servo used (the termination frame when converged), ``final_ase_iteration``
+    that frame; both None when no frame was usable."""
     statuses = [ServoStatus(int(code)) for code in status]
     converged = termination_iteration is not None
     iterations = termination_iteration + 1 if converged else len(ase)
-    final_pose = np.asarray(poses[iterations - 1])
+    final_pose = np.asarray(poses[iterations - 1]) if iterations else np.asarray(poses[0])
     pose_error = final_pose - target_pose
     pose_error[2] = wrap_angle(pose_error[2])
     num_coords = 2 * servo.num_samples
-    final_ase = float(ase[iterations - 1])
-    last = statuses[-1]
-    outcome = "converged" if converged else (
-        "stalled" if last == ServoStatus.STALLED else "max_iterations")
+    used = [i for i, (a, code) in enumerate(zip(ase, statuses, strict=True))
+            if np.isfinite(a) and code not in (ServoStatus.HOLDING, ServoStatus.LOST)]
+    final_iteration = termination_iteration if converged else (used[-1] if used else None)
+    final_ase = None if final_iteration is None else float(ase[final_iteration])
+    last = statuses[-1] if statuses else ServoStatus.INITIALISING
+    outcome = "converged" if converged else {ServoStatus.STALLED: "stalled",
+                                             ServoStatus.LOST: "lost"}.get(
+                                                 last, "max_iterations")
     return {
         "scenario": scenario_name,
         "method": method,
@@ -65,13 +73,20 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "iterations": iterations,
         "init_iterations": servo.window_size,
         "termination_iteration": termination_iteration,
-        "ase": [float(a) for a in ase],
+        "ase": [float(a) if np.isfinite(a) else None for a in ase],
+        "servo_status": [code.name.lower() for code in statuses],
         "final_ase": final_ase,
-        "final_rms_pixel_error": final_ase * num_coords / np.sqrt(num_coords),
+        "final_ase_iteration": final_iteration,
+        "final_rms_pixel_error": None if final_ase is None else
+        final_ase * num_coords / np.sqrt(num_coords),
         "converged": converged,
+        "termination": servo.termination,
         "motion_limited_iterations": statuses.count(ServoStatus.MOTION_LIMITED),
         "workspace_limited_iterations": statuses.count(ServoStatus.WORKSPACE_LIMITED),
         "holding_iterations": statuses.count(ServoStatus.HOLDING),
+        "recovering_iterations": statuses.count(ServoStatus.RECOVERING),
+        "recoveries": recoveries,
+        "frames": frames or {},
         "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
                                           servo.window_size),
         "status": outcome,
@@ -85,24 +100,51 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     }
 
 
-def write_json_atomically(path: Path, data: dict) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
+def strict_json(value):
+    """``value`` with every NaN or infinite float replaced by None (JSON has neither)."""
+    if isinstance(value, dict):
+        return {key: strict_json(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(item) for item in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def write_atomically(path: Path, write) -> None:
+    """Call ``write(temporary_path)``, then rename the file to ``path`` (readers see the
+    old file or the new one, never a part); the temporary file is removed on failure."""
     path = Path(path)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}.",
-                                     delete=False) as file:
-        json.dump(data, file, indent=1)
-    os.chmod(file.name, 0o644)  # a temporary file is private; a result is not
-    os.replace(file.name, path)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                         suffix=path.suffix)
+    os.close(handle)
+    try:
+        write(Path(temporary))
+        os.chmod(temporary, 0o644)  # a temporary file is private; a result is not
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def write_json_atomically(path: Path, data: dict) -> None:
+    """Write ``data`` to ``path`` as strict JSON (NaN and infinities as null) through a
+    temporary file and a rename."""
+    text = json.dumps(strict_json(data), indent=1, allow_nan=False)
+    write_atomically(path, lambda temporary: temporary.write_text(text))
 
 
 def plot_ase(result: dict, path: Path) -> None:
-    """ASE per iteration: blue until termination, red after, dashed threshold."""
+    """ASE per iteration: blue until termination, red after, dashed threshold (written
+    atomically)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ase = np.asarray(result["ase"])
+    ase = np.array([np.nan if a is None else a for a in result["ase"]], dtype=float)
     threshold = result["params"]["servo"]["ase_threshold"]
     end = result["iterations"]
     fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -120,8 +162,11 @@ def plot_ase(result: dict, path: Path) -> None:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        write_atomically(path, lambda temporary: fig.savefig(temporary, dpi=120,
+                                                             format="png"))
+    finally:
+        plt.close(fig)
 
 
 def save_debug_frame(image: np.ndarray | None, size: tuple[int, int], closed: bool,

@@ -25,18 +25,29 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 from tqdm import tqdm
 
-from diagrams.results import save_debug_frame, summarize
+from diagrams.results import save_debug_frame, summarize, write_atomically
 from diagrams.scenario import Scenario, scenario_as_dict
 from diagrams.servo import make_servo_diagram
 from diagrams.station import Station, make_station, record_contour_at
 from diagrams.visualization import show_target_contour
+from systems.fault_injector import FaultInjector
+from systems.frame_gate import FrameVerdict
 from systems.servo_controller import ServoController, ServoStatus
 
 #: The servo's outputs the closed loop exports.
-SERVO_OUTPUTS = ("pose_command", "status", "ase", "feature", "local_target")
+SERVO_OUTPUTS = ("pose_command", "status", "ase", "feature", "local_target", "frame_counts")
 #: What the loggers record at every sampling instant: (source, port).
 LOGGED = {"ase": "servo", "status": "servo", "pose_command": "servo",
           "gripper_pose": "station"}
+
+
+class RunInterrupted(Exception):
+    """The run stopped before its end (Ctrl-C or an error inside the simulation);
+    ``result`` is the result so far, with status ``interrupted`` or ``error``."""
+
+    def __init__(self, result: dict, cause: BaseException):
+        super().__init__(result["error"])
+        self.result, self.cause = result, cause
 
 
 @dataclass
@@ -72,12 +83,14 @@ class ClosedLoop:
 
 def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int = 0,
                       meshcat: Meshcat | None = None, log=tuple(LOGGED),
-                      companions=()) -> ClosedLoop:
+                      companions=(), faults=()) -> ClosedLoop:
     """Station + servo + constant target contour; exports the station's outputs and the
     servo's ``SERVO_OUTPUTS``; logs ``log`` (names of ``LOGGED``, or ``contour``) every
     servo period. ``companions``: parts simulated in the same diagram, each with a
     ``diagram`` and ``initialize(root_context)`` (e.g. the simulated arm behind an LCM
-    driver, ``diagrams.hardware.make_simulated_arm``)."""
+    driver, ``diagrams.hardware.make_simulated_arm``). ``faults``: ``Fault``s injected
+    between the station's contour and the servo's (``systems.fault_injector``, seeded by
+    ``seed``)."""
     K = scenario.servo.num_samples
     target_contour = np.asarray(target_contour, dtype=float)
     if target_contour.shape != (2 * K,) or not np.all(np.isfinite(target_contour)):
@@ -94,7 +107,14 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
         closed_contour=thing.closed_contour, camera=station.camera,
         plane_height=thing.contour_height()))
     target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))
-    builder.Connect(station_system.GetOutputPort("contour"), servo.GetInputPort("contour"))
+    contour = station_system.GetOutputPort("contour")
+    if faults:
+        injector = builder.AddNamedSystem("fault_injector", FaultInjector(
+            faults, K, (station.camera.width, station.camera.height), scenario.servo.period,
+            seed))
+        builder.Connect(contour, injector.get_contour_input_port())
+        contour = injector.get_contour_output_port()
+    builder.Connect(contour, servo.GetInputPort("contour"))
     builder.Connect(target.get_output_port(), servo.GetInputPort("target_contour"))
     builder.Connect(servo.GetOutputPort("pose_command"),
                     station_system.GetInputPort("pose_command"))
@@ -142,7 +162,7 @@ def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int)
         if debug_frames is not None and (frame - 1) % debug_every == 0:
             _debug_frame(loop, root, frame - 1, debug_frames)
         terminated = controller.termination_frame(context)
-        if phase == ServoStatus.STALLED or frame >= cap or (
+        if phase in (ServoStatus.STALLED, ServoStatus.LOST) or frame >= cap or (
                 terminated is not None and frame > terminated + after):
             return EventStatus.ReachedTermination(controller, phase.name.lower())
         return EventStatus.Succeeded()
@@ -166,7 +186,8 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         target_contour: np.ndarray | None = None, progress: bool = False,
         meshcat: Meshcat | None = None, record: Path | None = None,
         realtime_rate: float = 0.0, debug_frames: Path | None = None,
-        debug_every: int = 10, log_contours: bool = False, companions=()) -> dict:
+        debug_every: int = 10, log_contours: bool = False, companions=(),
+        faults=()) -> dict:
     """Simulate one servo run of ``scenario`` (its ``method``); returns the
     ``result.json`` dictionary.
 
@@ -178,7 +199,11 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     ``realtime_rate`` > 0 paces the simulation. ``debug_frames``: every
     ``debug_every``-th iteration's camera view with the contours, as PNG.
     ``log_contours`` adds ``contour``, the contour the servo saw at each sampling
-    instant (from t = 0), to the result. ``companions``: see ``build_closed_loop``.
+    instant (from t = 0), to the result. ``companions``, ``faults``: see
+    ``build_closed_loop``.
+
+    Ctrl-C or an error during the simulation raises ``RunInterrupted`` carrying the
+    result so far (status ``interrupted`` or ``error``); nothing is lost.
 
     The run stops at termination (plus ``post_termination_iterations``), when the
     servo stalls, or at ``max_iterations``. It is a pure function of its arguments
@@ -197,7 +222,7 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
                              "the arm at the target pose); it is not simulated")
         target_contour = record_contour_at(scenario, target_pose)
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
-    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions)
+    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults)
     simulator = Simulator(loop.diagram, loop.create_context())
     simulator.set_target_realtime_rate(realtime_rate)
     bar = tqdm(total=scenario.max_iterations, unit="it", desc=f"{scenario.name}/"
@@ -206,18 +231,24 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     if meshcat is not None and record is not None:
         meshcat.StartRecording(frames_per_second=1.0 / scenario.servo.period)
     servo_start = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo((scenario.max_iterations + 1) * scenario.servo.period)
+    failure = None
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo((scenario.max_iterations + 1) * scenario.servo.period)
+    except (KeyboardInterrupt, Exception) as error:  # the result so far is kept
+        failure = error
+    finally:
+        if bar is not None:
+            bar.close()
     servo_wall = time.perf_counter() - servo_start
-    if bar is not None:
-        bar.close()
-    if meshcat is not None and record is not None:
+    if failure is None and meshcat is not None and record is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-        Path(record).parent.mkdir(parents=True, exist_ok=True)
-        Path(record).write_text(meshcat.StaticHtml())
+        html = meshcat.StaticHtml()
+        write_atomically(Path(record), lambda temporary: temporary.write_text(html))
     root = simulator.get_context()
     controller_context = loop.controller.GetMyContextFromRoot(root)
+    counts = loop.diagram.GetOutputPort("frame_counts").Eval(root)
     result = summarize(
         scenario_name=scenario.name, method=scenario.method, seed=seed,
         robot=scenario.robot.kind, sensor=scenario.sensor.kind, servo=scenario.servo,
@@ -225,9 +256,18 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         ase=loop.log("ase", root)[1:, 0], status=loop.log("status", root)[1:, 0],
         commands=loop.log("pose_command", root)[1:], poses=loop.log("gripper_pose", root),
         termination_iteration=loop.controller.termination_frame(controller_context),
-        params=scenario_as_dict(scenario))
+        params=scenario_as_dict(scenario),
+        frames={v.name.lower(): int(counts[v]) for v in FrameVerdict},
+        recoveries=loop.controller.recoveries(controller_context))
+    result["faults"] = [str(fault) for fault in faults]
     if log_contours:
         result["contour"] = loop.log("contour", root).tolist()
     result.update(wall_time_s=time.perf_counter() - start, servo_wall_time_s=servo_wall,
                   simulated_time_s=root.get_time())
+    if failure is not None:
+        interrupted = isinstance(failure, KeyboardInterrupt)
+        result["status"] = "interrupted" if interrupted else "error"
+        result["error"] = "interrupted (Ctrl-C)" if interrupted else \
+            f"{type(failure).__name__}: {' '.join(str(failure).split())}"
+        raise RunInterrupted(result, failure) from failure
     return result

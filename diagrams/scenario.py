@@ -184,6 +184,15 @@ class Scenario:
                 self.post_termination_iterations < 0:
             problems.append("settle_time must be finite and > 0, "
                             "post_termination_iterations >= 0")
+        if not self.camera.problems() and not self.object.problems():
+            height = self.object.contour_height()
+            position, target = np.asarray(self.camera.position), np.asarray(self.camera.target)
+            if not position[2] > height:  # the table (z = 0) would hide the object
+                problems.append(f"the camera (z = {position[2]:g} m) must be above the "
+                                f"object's plane (z = {height:g} m), not under the table")
+            elif not target[2] < position[2]:
+                problems.append("the camera must look down at the table (camera target "
+                                "below its position)")
         return problems
 
     def validate(self) -> None:
@@ -283,8 +292,11 @@ def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> Scenario:
                                                        (*chain, path.resolve()))
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path), defaults=defaults)
-    except (RuntimeError, TypeError, ValueError) as error:
-        raise ValueError(f"scenario {path}: {' '.join(str(error).split())}") from None
+    except (AssertionError, RuntimeError, TypeError, ValueError) as error:
+        # Drake's YAML reader asserts on some shapes (a number where a mapping belongs).
+        detail = " ".join(str(error).split()) or "an entry has the wrong shape"
+        raise ValueError(f"scenario {path}: {detail} (is every section a mapping, "
+                         "e.g. servo: {gain: 0.1}?)") from None
     scenario.base = str(base)
     if "name" not in raw:
         scenario.name = path.stem

@@ -2,12 +2,14 @@
 
 Any plant or sensor, simulated or real, plugs into the same three ports. A sensor
 that has no usable contour in a frame sends NaN coordinates: the windows skip that
-frame and the controller holds the pose (status HOLDING) until contours return::
+frame and the controller holds the pose (status HOLDING) until contours return. The
+frame gate (``systems.frame_gate``) withholds repeated and outlier frames the same
+way (with ``termination: robust``)::
 
-    contour ------------> [PcaFeature] --s, S, U, c_bar, c_i--> [ServoController] --> pose_command
-    target_contour ------------------------------------------->        ^
-                          [InteractionMatrixEstimator] --G_i-----------'
-              pose_command (or measured pose) --> pose
+    contour -> [FrameGate] -> [PcaFeature] --s, S, U, c_bar, c_i--> [ServoController] -->
+    target_contour --'------------------------------------------->        ^  pose_command
+                             [InteractionMatrixEstimator] --G_i-----------'
+                 pose_command (or measured pose) --> pose
 
 All stages sample at the same servo period (default one 30 fps camera frame),
 at the same instants, so the contour window and the pose window stay paired.
@@ -30,6 +32,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from systems.camera_model import PinholeCamera
 from systems.fourier_feature import FourierFeature
+from systems.frame_gate import FrameGate
 from systems.image_moments import ImageMomentsFeature
 from systems.interaction_matrix_estimator import InteractionMatrixEstimator
 from systems.pca_feature import PcaFeature
@@ -66,6 +69,7 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         - local_target
         - explained_variance (pca only)
         - interaction_matrix
+        - frame_counts
 
     Args:
         config: the servo parameters (validated here).
@@ -109,6 +113,7 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         feature = builder.AddNamedSystem("image_moments_feature", ImageMomentsFeature(
             config, camera, plane_height))
         num_features = 3
+    gate = builder.AddNamedSystem("frame_gate", FrameGate(config))
     controller = builder.AddNamedSystem("servo_controller", ServoController(
         config, spec, num_features, object_length, initial_pose, workspace, seed))
 
@@ -117,9 +122,11 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                     controller.get_latest_contour_input_port())
     builder.Connect(feature.get_contour_valid_output_port(),
                     controller.get_contour_valid_input_port())
-    contour_input = builder.ExportInput(feature.get_contour_input_port(), "contour")
+    builder.ExportInput(gate.get_contour_input_port(), "contour")
+    builder.Connect(gate.get_contour_output_port(), feature.get_contour_input_port())
     target_input = builder.ExportInput(controller.get_target_contour_input_port(),
                                        "target_contour")
+    builder.ConnectInput(target_input, gate.get_target_contour_input_port())
     if spec.feature == "pca":
         builder.Connect(feature.get_basis_output_port(), controller.get_basis_input_port())
         builder.Connect(feature.get_mean_contour_output_port(),
@@ -143,7 +150,7 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         window = (feature.get_projected_window_output_port() if spec.feature == "pca"
                   else feature.get_feature_window_output_port())
         builder.Connect(window, matrix.get_projected_window_input_port())
-        builder.ConnectInput(contour_input, matrix.get_contour_input_port())
+        builder.Connect(gate.get_contour_output_port(), matrix.get_contour_input_port())
         if measured_pose_input:
             builder.ExportInput(matrix.get_pose_input_port(), "pose")
         else:
@@ -158,6 +165,7 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     builder.ExportOutput(feature.get_feature_output_port(), "feature")
     builder.ExportOutput(controller.get_local_target_output_port(), "local_target")
     builder.ExportOutput(matrix.get_interaction_matrix_output_port(), "interaction_matrix")
+    builder.ExportOutput(gate.get_counts_output_port(), "frame_counts")
     diagram = builder.Build()
     diagram.set_name("contour_servo")
     return diagram

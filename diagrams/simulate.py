@@ -20,12 +20,20 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 
-from diagrams.cli import OneLineErrorParser
+from diagrams.cli import (
+    OneLineErrorParser,
+    count,
+    finite,
+    path_text,
+    writable_directory,
+    writable_file,
+)
 from diagrams.results import plot_ase, write_json_atomically
-from diagrams.run import run
+from diagrams.run import RunInterrupted, run
 from diagrams.scenario import ROBOTS, SENSORS, builtin_scenarios, load_scenario, with_kind
 from diagrams.sensors import TRACKINGS
-from systems.servo_config import SERVO_METHODS
+from systems.fault_injector import FAULT_HELP, Fault
+from systems.servo_config import SERVO_METHODS, TERMINATIONS
 
 
 def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
@@ -37,6 +45,14 @@ def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
         raise ValueError(f"--target-contour {path} must hold a list of 2K = {2 * num_samples} "
                          "finite pixel coordinates")
     return contour
+
+
+def _fault(text: str) -> Fault:
+    try:
+        return Fault.parse(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix(f"--fault {text!r}: ")) \
+            from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,14 +68,14 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sensor", choices=sorted(SENSORS), default=None,
                         help="contour source: exact projection, or rendered image + contour "
                              "extraction (default: the scenario's)")
-    parser.add_argument("--gain", type=float, default=None, metavar="ALPHA",
+    parser.add_argument("--gain", type=finite, default=None, metavar="ALPHA",
                         help="control gain alpha (default: the scenario's, paper 0.01; with "
                              "image noise 0.05-0.1 is needed, see README)")
-    parser.add_argument("--contour-noise", type=float, default=None, metavar="PX",
+    parser.add_argument("--contour-noise", type=finite, default=None, metavar="PX",
                         help="std (pixels) of white Gaussian noise added to every contour "
                              "coordinate each frame, seeded by --seed (default: the "
                              "scenario's, 0)")
-    parser.add_argument("--excitation", type=float, default=None, metavar="FRACTION",
+    parser.add_argument("--excitation", type=finite, default=None, metavar="FRACTION",
                         help="persistent excitation (not in the paper): a seeded random "
                              "motion of up to FRACTION x the initial amplitudes added to "
                              "every servo motion (default: the scenario's, 0)")
@@ -79,9 +95,9 @@ def _parser() -> argparse.ArgumentParser:
                              "update of the direct matrix, beta = servo.broyden_gain), and the "
                              "paper's baselines fourier (first-order Fourier coefficients) and "
                              "moments (image moments, analytic matrix; closed contours only)")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=count(0), default=0,
                         help="seed of the initial random motions (default: 0)")
-    parser.add_argument("--target-offset", type=float, nargs=3, default=None,
+    parser.add_argument("--target-offset", type=finite, nargs=3, default=None,
                         metavar=("DX", "DY", "DTHETA"),
                         help="target = initial pose + offset: metres, metres, radians "
                              "(default: the scenario's target_offset, -0.08 0.04 0.5 unless "
@@ -91,18 +107,28 @@ def _parser() -> argparse.ArgumentParser:
                              "[u1, v1, ..., uK, vK], instead of recording it at the target "
                              "offset (needed with a real arm, driver: !Lcm; the offset then "
                              "only serves the reported pose error)")
-    parser.add_argument("--max-iterations", type=int, default=None,
+    parser.add_argument("--max-iterations", type=count(1), default=None,
                         help="cap on servo iterations (default: the scenario's)")
-    parser.add_argument("--output", type=Path, required=True,
+    parser.add_argument("--output", type=path_text, required=True,
                         help="directory for result.json and ase.png")
     parser.add_argument("--meshcat", action="store_true",
                         help="serve the scene live in Meshcat (prints the URL; runs in real "
                              "time; waits for Enter at the end)")
-    parser.add_argument("--record", type=Path, default=None, metavar="FILE.html",
+    parser.add_argument("--record", type=path_text, default=None, metavar="FILE.html",
                         help="save a self-contained Meshcat replay of the run to FILE.html")
-    parser.add_argument("--debug-frames", type=Path, default=None, metavar="DIR",
+    parser.add_argument("--debug-frames", type=path_text, default=None, metavar="DIR",
                         help="save every 10th iteration's camera view with the current "
                              "(blue) and target (red) contours to DIR/frame_*.png")
+    parser.add_argument("--termination", choices=TERMINATIONS, default=None,
+                        help="robust (default): the paper's rule on a median of 3 ASE, "
+                             "confirmed, behind a gate that withholds repeated and outlier "
+                             "frames; paper: the paper's rule on every frame (default: the "
+                             "scenario's)")
+    parser.add_argument("--fault", type=_fault, action="append", default=[],
+                        metavar="KIND:ARG",
+                        help="inject a camera fault between sensor and servo (repeatable, "
+                             f"seeded by --seed): {FAULT_HELP}; FRAME counts sampling "
+                             "instants from 0 (README 'Faults and bad input')")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -117,7 +143,8 @@ def main(argv=None) -> int:
                      (scenario.servo, "gain", args.gain),
                      (scenario, "contour_noise_px", args.contour_noise),
                      (scenario.servo, "excitation", args.excitation),
-                     (scenario, "estimator_pose", args.estimator_pose))
+                     (scenario, "estimator_pose", args.estimator_pose),
+                     (scenario.servo, "termination", args.termination))
         for owner, field_name, value in overrides:  # a flag left out keeps the scenario's
             if value is not None:
                 setattr(owner, field_name, value)
@@ -127,12 +154,11 @@ def main(argv=None) -> int:
             scenario.sensor = with_kind(scenario.sensor, SENSORS, "rendered", "sensor")
             scenario.sensor.tracking = args.tracking
         if args.target_offset is not None:
-            if not np.all(np.isfinite(args.target_offset)):
-                raise ValueError("--target-offset values must be finite")
             scenario.target_offset = list(args.target_offset)
         target_contour = None if args.target_contour is None else \
             _read_target_contour(args.target_contour, scenario.servo.num_samples)
         scenario.validate()
+        _prepare_outputs(args)
     except (FileNotFoundError, ValueError, RuntimeError) as error:
         parser.error(str(error).splitlines()[0])
     meshcat = None
@@ -145,20 +171,58 @@ def main(argv=None) -> int:
         live = args.meshcat or scenario.driver.kind != "simulated"
         result = run(scenario, args.seed, scenario.target_offset, target_contour=target_contour,
                      progress=not args.quiet, meshcat=meshcat, record=args.record,
-                     realtime_rate=1.0 if live else 0.0, debug_frames=args.debug_frames)
+                     realtime_rate=1.0 if live else 0.0, debug_frames=args.debug_frames,
+                     faults=args.fault)
     except ValueError as error:  # an unreachable or invisible target, an impossible pose
         parser.error(str(error).splitlines()[0])
-    args.output.mkdir(parents=True, exist_ok=True)
-    write_json_atomically(args.output / "result.json", result)
-    plot_ase(result, args.output / "ase.png")
+    except RunInterrupted as stop:  # the result so far is written, then one line
+        _write(stop.result, args.output)
+        interrupted = stop.result["status"] == "interrupted"
+        parser.exit(130 if interrupted else 1,
+                    f"{parser.prog}: {stop.result['error']} at iteration "
+                    f"{len(stop.result['ase'])}; partial result in {args.output}\n")
+    except KeyboardInterrupt:
+        parser.exit(130, f"{parser.prog}: interrupted (Ctrl-C) before the servo started; "
+                         "nothing written\n")
+    _write(result, args.output)
+    final = "none" if result["final_ase"] is None else f"{result['final_ase']:.3f} px"
     print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "
-          f"after {result['iterations']} iterations, final ASE {result['final_ase']:.3f} px, "
+          f"after {result['iterations']} iterations, final ASE {final}, "
           f"wall {result['wall_time_s']:.1f} s -> {args.output}")
     if args.record:
         print(f"replay saved to {args.record}")
     if args.meshcat and sys.stdin.isatty():
-        input("Press Enter to close Meshcat.")
+        try:
+            input("Press Enter to close Meshcat.")
+        except (EOFError, KeyboardInterrupt):
+            pass
     return 0
+
+
+OUTPUTS = ("result.json", "ase.png")
+
+
+def _prepare_outputs(args) -> None:
+    """Every output path checked before the simulation; a previous run's results in the
+    same folders removed, so that none is left looking current."""
+    writable_directory(args.output, "--output")
+    for name in OUTPUTS:
+        if (args.output / name).is_dir():
+            raise ValueError(f"--output {args.output}: {name} there is a directory")
+    if args.record is not None:
+        writable_file(args.record, "--record")
+    if args.debug_frames is not None:
+        writable_directory(args.debug_frames, "--debug-frames")
+        for old in args.debug_frames.glob("frame_*.png"):
+            old.unlink()
+    for name in OUTPUTS:
+        (args.output / name).unlink(missing_ok=True)
+
+
+def _write(result: dict, output: Path) -> None:
+    """result.json, then ase.png, each atomically."""
+    write_json_atomically(output / "result.json", result)
+    plot_ase(result, output / "ase.png")
 
 
 if __name__ == "__main__":

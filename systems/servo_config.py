@@ -17,6 +17,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 PSI_NORMS = ("l1", "l2")
+TERMINATIONS = ("robust", "paper")
+MAX_SAMPLES = 2000  # K: more samples than a camera's outline carries
 MOMENTS_NEED_A_CLOSED_CONTOUR = (
     "the image-moments baseline needs a closed contour (a rigid object's outline); a "
     "cable's contour is open: use pca-inverse, pca-direct, pca-broyden or fourier")
@@ -76,11 +78,28 @@ class ServoConfig:
     # component uniform in +- this x the init amplitudes (0: off, the paper).
     excitation: float = 0.0
     ase_threshold: float = 1.0  # pixels, termination
+    # "paper": ASE_i < threshold and ASE_{i+1} >= ASE_i on every frame. "robust" (the
+    # default, not in the paper): the frame gate withholds missing, repeated and outlier
+    # frames (systems.frame_gate), the rule is applied to the median of the last
+    # termination_median ASE values, and the frame that meets it must itself be below
+    # the threshold (a confirmation).
+    termination: str = "robust"
+    termination_median: int = 3
+    # Frame gate (robust only): an ASE above outlier_ratio x the recent median +
+    # outlier_floor_px is an outlier, withheld, unless outlier_run came in a row.
+    outlier_ratio: float = 2.0
+    outlier_floor_px: float = 2.0
+    outlier_run: int = 3
+    # LOST (the run ends) after this many frames in a row without a usable contour.
+    lost_frames: int = 30
     hold_on_convergence: bool = True  # hold the pose once the termination is met
     # STALLED (and hold) when the best ASE has not improved by stall_tolerance (relative)
     # for stall_iterations servo iterations after the initialisation (0 disables).
     stall_iterations: int = 300
     stall_tolerance: float = 0.01
+    # Recovery (not in the paper): when the stall detector fires, a fresh burst of M
+    # seeded random motions rebuilds the window, up to this many times; then STALLED.
+    recoveries: int = 2
 
     def problems(self) -> list[str]:
         """What is wrong with these values (empty when they are valid)."""
@@ -119,6 +138,17 @@ class ServoConfig:
             (self.excitation >= 0, f"excitation must be >= 0, got {self.excitation}"),
             (self.stall_iterations >= 0, "stall_iterations must be >= 0 (0 disables)"),
             (0 < self.stall_tolerance < 1, "stall_tolerance must be in (0, 1)"),
+            (self.termination in TERMINATIONS,
+             f"termination must be one of {TERMINATIONS}, got {self.termination!r}"),
+            (self.termination_median >= 1, "termination_median must be >= 1"),
+            (self.outlier_ratio >= 1, "outlier_ratio must be >= 1"),
+            (self.outlier_floor_px >= 0, "outlier_floor_px must be >= 0"),
+            (self.outlier_run >= 1, "outlier_run must be >= 1"),
+
+            (self.lost_frames >= 1, "lost_frames must be >= 1"),
+            (self.recoveries >= 0, "recoveries must be >= 0"),
+            (self.num_samples <= MAX_SAMPLES,
+             f"num_samples K must be <= {MAX_SAMPLES}, got {self.num_samples}"),
         ]
         return [message for ok, message in checks if not ok]
 

@@ -19,8 +19,14 @@ At servo iteration i the controller commands the planar pose
   (a safety net, not in the paper; the status says MOTION_LIMITED);
 * every command is clamped into the robot's ``workspace`` box (status
   WORKSPACE_LIMITED), so the pose window holds poses the robot can reach;
-* after termination (ASE_{i-1} < threshold and ASE_i >= ASE_{i-1}) it holds the
-  pose (``hold_on_convergence``) or keeps servoing; the status stays CONVERGED.
+* after termination it holds the pose (``hold_on_convergence``) or keeps servoing;
+  the status stays CONVERGED. ``termination: paper`` is the paper's rule
+  (ASE_{i-1} < threshold and ASE_i >= ASE_{i-1}); ``robust`` (the default) the same
+  rule on the median of the last h frames, confirmed by ASE_i < threshold
+  (``robust_termination_met``), behind the frame gate (``systems.frame_gate``);
+* after ``lost_frames`` frames in a row without a usable contour: LOST (the run
+  ends); when the stall detector fires, up to ``recoveries`` times a fresh burst of
+  M random motions (RECOVERING) rebuilds the window before it is STALLED.
 
 Reading of Algorithm 1 (the paper writes ``s^p = U_i c*_i``): we use
 ``s^p = U_i^T (c*_i - c_bar_i)``, consistent with eqs. (5) and (s_S), so that
@@ -62,8 +68,12 @@ class ServoStatus(enum.IntEnum):
     #: no usable contour this frame (object lost, contour rejected): holding the pose
     HOLDING = 5
     #: the best ASE has not improved by ``stall_tolerance`` for ``stall_iterations``
-    #: iterations: holding the pose (the run ends)
+    #: iterations (and every recovery is spent): holding the pose (the run ends)
     STALLED = 6
+    #: no usable contour for ``lost_frames`` frames in a row: holding (the run ends)
+    LOST = 7
+    #: the stall detector fired: a fresh burst of M random motions rebuilds the window
+    RECOVERING = 8
 
 
 def stall_met(iteration: int, best_iteration: int, window_size: int,
@@ -82,6 +92,36 @@ def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
 def termination_met(previous_ase: float, ase: float, threshold: float = 1.0) -> bool:
     """Paper's termination at iteration i+1: ASE_i < threshold and ASE_{i+1} >= ASE_i."""
     return bool(previous_ase < threshold and ase >= previous_ase)
+
+
+def robust_termination_met(history: np.ndarray, ase: float, threshold: float = 1.0) -> bool:
+    """The paper's rule on medians, confirmed: with ``history`` the h previous servo
+    frames' ASE (oldest first), m_prev = median(history), m = median(history[1:] + ASE_i);
+    met when m_prev < threshold, m >= m_prev and ASE_i < threshold itself. One frame
+    cannot meet it alone: a single low or repeated value moves a median of 3 by nothing
+    or by its neighbour's value, and a glitch above the threshold fails the confirmation."""
+    if not np.all(np.isfinite(history)):
+        return False
+    previous = float(np.median(history))
+    current = float(np.median(np.concatenate([history[1:], [ase]])))
+    return bool(previous < threshold and current >= previous and ase < threshold)
+
+
+#: A servo motion below this fraction of the initial amplitudes (every coordinate) is rest.
+REST = 1e-9
+
+
+def at_rest(motion: np.ndarray, amplitudes: np.ndarray) -> bool:
+    """Whether a motion is no motion at all (a fixed point of the control law): below
+    ``REST`` x the initial amplitudes in every coordinate."""
+    return bool(np.all(np.abs(motion) <= REST * amplitudes))
+
+
+def recovery_motion(seed: int, attempt: int, j: int, amplitudes: np.ndarray) -> np.ndarray:
+    """The j-th of the M motions of recovery ``attempt`` (1, 2, ...): uniform in +- the
+    initial amplitudes, like the initialisation, seeded by (seed, attempt, j)."""
+    rng = np.random.default_rng([seed, 7919, attempt, j])
+    return amplitudes * rng.uniform(-1.0, 1.0, amplitudes.size)
 
 
 @dataclass(frozen=True)
@@ -210,6 +250,9 @@ class ServoStep:
     eta: int
     best_ase: float  # the stall detector's best ASE so far, and its iteration
     best_iteration: int
+    history: np.ndarray  # the robust rule's last h servo frames' ASE
+    recovery: tuple[int, int]  # recoveries started, iteration the last one started
+    holding_run: int  # frames in a row without a usable contour
 
 
 class ServoController(LeafSystem):
@@ -256,7 +299,8 @@ class ServoController(LeafSystem):
     the decision in its discrete state. All outputs read that state only, so
     they are constant between decisions and cheap to evaluate every plant step.
     The Context holds r, the iteration and frame counts, ASE_i, the status, s*_i and
-    the run's bookkeeping (the stall detector's best ASE, the termination frame); the
+    the run's bookkeeping (the stall detector's best ASE, the termination frame, the
+    robust rule's ASE history, the recoveries, the frames held in a row); the
     M initialisation motions are a numeric parameter (seeded).
 
     Stall (beyond the paper's rule, which cannot end a run that never gets below the
@@ -328,6 +372,13 @@ class ServoController(LeafSystem):
         self._frame_state = self.DeclareDiscreteState(1)
         self._best_state = self.DeclareDiscreteState([np.inf, 0.0])
         self._termination_state = self.DeclareDiscreteState([-1.0])
+        # The robust rule's last h servo frames' ASE (NaN until filled), recoveries started
+        # and the iteration the last one started (-1: none), frames in a row held.
+        self._robust = config.termination == "robust"
+        self._history_state = self.DeclareDiscreteState(
+            np.full(config.termination_median if self._robust else 1, np.nan))
+        self._recovery_state = self.DeclareDiscreteState([0.0, -1.0])
+        self._holding_run_state = self.DeclareDiscreteState([0.0])
         motions = initialization_motions(seed, window_size, *self._amplitudes[1:])
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
         self.DeclarePeriodicDiscreteUpdateEvent(period, latency, self._decide)
@@ -337,7 +388,8 @@ class ServoController(LeafSystem):
             self._target_port, self._inverse_port, self._valid_port)}
         tickets |= {self.discrete_state_ticket(s) for s in (
             self._pose_state, self._iteration_state, self._ase_state, self._status_state,
-            self._best_state)}
+            self._best_state, self._history_state, self._recovery_state,
+            self._holding_run_state)}
         tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
         self._step_cache = self.DeclareCacheEntry(
             "servo step", object_cache_producer(self._calc_step), tickets)
@@ -406,6 +458,10 @@ class ServoController(LeafSystem):
         frame = context.get_discrete_state(self._termination_state).get_value()[0]
         return None if frame < 0 else int(frame)
 
+    def recoveries(self, context) -> int:
+        """Recoveries (re-excitations after a stall) started so far."""
+        return int(context.get_discrete_state(self._recovery_state).get_value()[0])
+
     def phase(self, context) -> ServoStatus:
         """The servo's phase (the last status decided with a contour)."""
         return ServoStatus(int(context.get_discrete_state(self._status_state).get_value()[0]))
@@ -429,6 +485,8 @@ class ServoController(LeafSystem):
         context.SetDiscreteState(self._iteration_state, [float(iteration)])
         context.SetDiscreteState(self._status_state, [float(phase)])
         context.SetDiscreteState(self._ase_state, [float(ase)])
+        history = context.get_discrete_state(self._history_state).get_value()
+        context.SetDiscreteState(self._history_state, np.full(history.size, float(ase)))
 
     # Callbacks.
     def _calc_step(self, context, value):
@@ -437,11 +495,23 @@ class ServoController(LeafSystem):
         zeros = np.zeros(self._k)
         best_ase, best_iteration = context.get_discrete_state(self._best_state).get_value()
         best_iteration = int(best_iteration)
+        history = context.get_discrete_state(self._history_state).get_value().copy()
+        attempts, started = (int(x) for x in
+                             context.get_discrete_state(self._recovery_state).get_value())
+        holding_run = int(context.get_discrete_state(self._holding_run_state).get_value()[0])
+        previous_status = self.phase(context)
+        previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
+
+        def hold(status, ase=previous_ase, run=0):
+            return ServoStep(pose, np.zeros(3), status, ase, zeros, 0, best_ase,
+                             best_iteration, history, (attempts, started), run)
+
         if self._valid_port.HasValue(context) and self._valid_port.Eval(context)[0] < 0.5:
-            # No usable contour this frame: hold.
-            previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
-            value.set_value(ServoStep(pose, np.zeros(3), ServoStatus.HOLDING, previous_ase,
-                                      zeros, 0, best_ase, best_iteration))
+            # No usable contour this frame: hold; lost after lost_frames in a row.
+            run = holding_run + 1
+            lost = run >= self._config.lost_frames and previous_status not in (
+                ServoStatus.CONVERGED, ServoStatus.STALLED)
+            value.set_value(hold(ServoStatus.LOST if lost else ServoStatus.HOLDING, run=run))
             return
         contour = np.asarray(self._latest_port.Eval(context))
         target = np.asarray(self._target_port.Eval(context))
@@ -457,19 +527,43 @@ class ServoController(LeafSystem):
             command = np.clip(pose + self.initialization_motions(context)[i], self._lower,
                               self._upper)
             value.set_value(ServoStep(command, command - pose, ServoStatus.INITIALISING, ase,
-                                      zeros, 0, best_ase, best_iteration))
+                                      zeros, 0, best_ase, best_iteration, history,
+                                      (attempts, started), 0))
             return
-        previous_status = self.phase(context)
-        previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
-        converged = previous_status == ServoStatus.CONVERGED or (
-            i > self._M and termination_met(previous_ase, ase, self._threshold))
+        if self._robust:
+            met = robust_termination_met(history, ase, self._threshold)
+        else:
+            met = i > self._M and termination_met(previous_ase, ase, self._threshold)
+        history = np.concatenate([history[1:], [ase]])
+        converged = previous_status == ServoStatus.CONVERGED or met
         status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
-        if not converged and (previous_status == ServoStatus.STALLED or stall_met(
-                i, best_iteration, self._M, self._config.stall_iterations)):
-            status = ServoStatus.STALLED
+
+        def stuck() -> ServoStatus:
+            """A fresh burst of M random motions (RECOVERING), or STALLED when spent."""
+            nonlocal attempts, started
+            if previous_status == ServoStatus.STALLED or attempts >= self._config.recoveries:
+                return ServoStatus.STALLED
+            attempts, started = attempts + 1, i
+            return ServoStatus.RECOVERING
+
+        def recovery() -> ServoStep:
+            """This iteration's motion of the burst; the stall clock restarts after it."""
+            motion = recovery_motion(self._seed, attempts, i - started, self._amplitudes)
+            command = np.clip(pose + motion, self._lower, self._upper)
+            return ServoStep(command, command - pose, ServoStatus.RECOVERING, ase, zeros, 0,
+                             np.inf, started + self._M, history, (attempts, started), 0)
+
+        recovering = started >= 0 and i < started + self._M
+        if not converged and not recovering and (
+                previous_status == ServoStatus.STALLED or stall_met(
+                    i, best_iteration, self._M, self._config.stall_iterations)):
+            status = stuck()
+            recovering = status == ServoStatus.RECOVERING
+        if recovering and not converged:
+            value.set_value(recovery())
+            return
         if status == ServoStatus.STALLED or (converged and self._hold):
-            value.set_value(ServoStep(pose, np.zeros(3), status, ase, zeros, 0, best_ase,
-                                      best_iteration))
+            value.set_value(hold(status, ase))
             return
         feature = np.asarray(self._feature_port.Eval(context))
         if self._local_target:
@@ -489,6 +583,17 @@ class ServoController(LeafSystem):
         if self._excitation > 0:
             motion = motion + excitation_motion(self._seed, i, self._excitation,
                                                 self._amplitudes)
+        if self._robust and not converged and at_rest(motion, self._amplitudes):
+            # A fixed point: no motion will change the next frame. Below the threshold
+            # the ASE has stopped decreasing (terminated); above it the servo is stuck.
+            status = ServoStatus.CONVERGED if ase < self._threshold else stuck()
+            converged = status == ServoStatus.CONVERGED
+            if status == ServoStatus.RECOVERING:
+                value.set_value(recovery())
+                return
+            if status == ServoStatus.STALLED or self._hold:
+                value.set_value(hold(status, ase))
+                return
         motion, limited = limit_motion(motion, self._motion_limit)
         command = np.clip(pose + motion, self._lower, self._upper)
         if not converged:
@@ -497,25 +602,35 @@ class ServoController(LeafSystem):
             elif limited:
                 status = ServoStatus.MOTION_LIMITED
         value.set_value(ServoStep(command, command - pose, status, ase, target_i.feature,
-                                  target_i.eta, best_ase, best_iteration))
+                                  target_i.eta, best_ase, best_iteration, history,
+                                  (attempts, started), 0))
 
     def _calc_status(self, context, output):
         holding = context.get_discrete_state(self._holding_state).get_value()[0] > 0.5
         phase = context.get_discrete_state(self._status_state).get_value()[0]
-        output.SetFromVector([float(ServoStatus.HOLDING) if holding else phase])
+        if holding and phase != ServoStatus.LOST:
+            phase = float(ServoStatus.HOLDING)
+        output.SetFromVector([phase])
 
     def _decide(self, context, discrete_state):
         step = self.step(context)
         frame = self.frame(context)
         discrete_state.get_mutable_vector(self._frame_state).SetFromVector([frame + 1])
-        holding = step.status == ServoStatus.HOLDING
+        holding = step.status in (ServoStatus.HOLDING, ServoStatus.LOST)
         discrete_state.get_mutable_vector(self._holding_state).SetFromVector([float(holding)])
+        discrete_state.get_mutable_vector(self._holding_run_state).SetFromVector(
+            [step.holding_run])
+        if step.status == ServoStatus.LOST:  # the run ends: the phase says why
+            discrete_state.get_mutable_vector(self._status_state).SetFromVector(
+                [float(ServoStatus.LOST)])
         if holding:  # pose, iteration, ASE and phase resume as they were with contours
             return
         if step.status == ServoStatus.CONVERGED and self.termination_frame(context) is None:
             discrete_state.get_mutable_vector(self._termination_state).SetFromVector([frame])
         discrete_state.get_mutable_vector(self._best_state).SetFromVector(
             [step.best_ase, step.best_iteration])
+        discrete_state.get_mutable_vector(self._history_state).SetFromVector(step.history)
+        discrete_state.get_mutable_vector(self._recovery_state).SetFromVector(step.recovery)
         discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
         discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
         discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(

@@ -290,7 +290,9 @@ def test_the_servo_decides_the_stall_in_its_context_and_the_monitor_ends_the_run
     larger = load_scenario("box")
     larger.object.length, larger.object.width = 0.6, 0.2
     target = record_contour_at(larger, larger.initial_pose_array())
-    box.servo.stall_iterations = 25
+    # The paper's loop (the robust one also ends a servo at rest: the next test).
+    box.servo.stall_iterations, box.servo.recoveries = 25, 0
+    box.servo.termination = "paper"
     result = run(box, seed=0, target_offset=(0.0, 0.0, 0.0), target_contour=target)
     assert result["status"] == "stalled" and not result["converged"]
     assert result["termination_iteration"] is None
@@ -300,3 +302,20 @@ def test_the_servo_decides_the_stall_in_its_context_and_the_monitor_ends_the_run
             best_ase, best = ase, i
     assert len(result["ase"]) - 1 == max(best, box.servo.window_size) + 25
     assert min(result["ase"]) > 1.0
+
+
+def test_a_stall_is_met_by_fresh_random_motions_before_the_run_is_stalled(box):
+    """Recovery (beyond the paper): each time the servo is stuck above the threshold (at
+    rest: its motion vanished, or the stall detector fired), M random motions rebuild the
+    window (status RECOVERING), up to ``recoveries`` times; then STALLED."""
+    larger = load_scenario("box")
+    larger.object.length, larger.object.width = 0.6, 0.2
+    target = record_contour_at(larger, larger.initial_pose_array())
+    box.servo.stall_iterations, box.servo.recoveries = 25, 2
+    result = run(box, seed=0, target_offset=(0.0, 0.0, 0.0), target_contour=target)
+    M = box.servo.window_size
+    assert result["status"] == "stalled" and result["recoveries"] == 2
+    assert result["recovering_iterations"] == 2 * M
+    phases = "".join("r" if phase == "recovering" else "." for phase in result["servo_status"])
+    assert [len(burst) for burst in phases.split(".") if burst] == [M, M]
+    assert result["servo_status"][-1] == "stalled" and min(result["ase"]) > 1.0

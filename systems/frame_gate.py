@@ -1,0 +1,176 @@
+"""Frame gate: which camera frames the servo may learn from (beyond the paper).
+
+The paper uses every frame. A real camera also delivers the same frame twice, a
+garbage frame now and then, or nothing; any of these fed to the receding window
+corrupts the interaction matrix, and fed to the termination rule
+(ASE_{i+1} >= ASE_i) ends the run as "converged" on a duplicate or a glitch.
+The gate sits first in the servo subdiagram and passes a frame on unchanged or
+withholds it (NaN: the windows skip the instant and the controller holds the
+pose). Its verdict per frame (``FrameVerdict``):
+
+* MISSING: the sensor sent no contour (NaN or infinite coordinates);
+* DUPLICATE: the contour equals the previous frame's bit for bit (a camera that
+  delivers the same frame twice, or forever: no new measurement of the pose just
+  reached; a servo at rest is told apart by the controller, which then terminates
+  or recovers and so never waits for a new frame);
+* OUTLIER: its ASE (eq. ASE, against the target) jumps above ``outlier_ratio`` x
+  the median of the last ``GATE_HISTORY`` accepted frames' ASE + ``outlier_floor_px``;
+  after ``outlier_run`` outliers in a row the new level is accepted (the scene
+  changed, e.g. the camera was nudged: holding forever would deadlock);
+* NEW: passed on.
+
+With ``termination: paper`` only MISSING frames are withheld (the paper's loop,
+which a sensor's NaN frames cannot reach anyway). The Context holds the previous
+frame, the accepted ASE history, the outlier run and the counts of each verdict.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from systems._framework import object_cache_producer
+from systems.servo_config import ServoConfig
+
+GATE_HISTORY = 5
+
+
+class FrameVerdict(enum.IntEnum):
+    NEW = 0
+    MISSING = 1
+    DUPLICATE = 2
+    OUTLIER = 3
+
+
+def frame_ase(contour: np.ndarray, target: np.ndarray) -> float:
+    """ASE of a frame against the target (eq. ASE): ||c - c*||_2 / 2K, pixels."""
+    return float(np.linalg.norm(contour - target) / contour.size)
+
+
+def judge_frame(contour: np.ndarray, previous: np.ndarray, target: np.ndarray,
+                history: np.ndarray, outlier_run: int, config: ServoConfig) -> FrameVerdict:
+    """The verdict on one frame (see the module), a pure function: ``previous`` the
+    last frame received (NaN before any), ``history`` the accepted frames' ASE (NaN
+    padded), ``outlier_run`` the outliers just before this frame."""
+    if not np.all(np.isfinite(contour)):
+        return FrameVerdict.MISSING
+    if config.termination == "paper":
+        return FrameVerdict.NEW
+    if np.array_equal(contour, previous):
+        return FrameVerdict.DUPLICATE
+    known = history[np.isfinite(history)]
+    if known.size and outlier_run < config.outlier_run:
+        limit = config.outlier_ratio * float(np.median(known)) + config.outlier_floor_px
+        if frame_ase(contour, target) > limit:
+            return FrameVerdict.OUTLIER
+    return FrameVerdict.NEW
+
+
+class FrameGate(LeafSystem):
+    """Withholds missing, repeated and outlier frames from the servo.
+
+    .. pydrake_system::
+
+        name: FrameGate
+        input_ports:
+        - contour
+        - target_contour
+        output_ports:
+        - contour
+        - verdict
+        - counts
+
+    ``contour`` out is the frame (2K) when its verdict is NEW, else NaN; ``verdict``
+    the ``FrameVerdict`` code of the frame at the current sampling instant (direct
+    feedthrough: it is judged against the Context's previous frame and history, which
+    the gate's own update at the same instant then advances); ``counts`` the frames
+    judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER).
+    """
+
+    def __init__(self, config: ServoConfig):
+        super().__init__()
+        config = config.validated_copy()
+        self._config = config
+        n_coords = 2 * config.num_samples
+        self._contour_port = self.DeclareVectorInputPort("contour", n_coords)
+        self._target_port = self.DeclareVectorInputPort("target_contour", n_coords)
+        self._previous_state = self.DeclareDiscreteState(np.full(n_coords, np.nan))
+        self._history_state = self.DeclareDiscreteState(np.full(GATE_HISTORY, np.nan))
+        self._outlier_run_state = self.DeclareDiscreteState(1)
+        self._counts_state = self.DeclareDiscreteState(len(FrameVerdict))
+        self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._advance)
+        inputs = {self._contour_port.ticket(), self._target_port.ticket()}
+        judged = inputs | {self.discrete_state_ticket(s) for s in (
+            self._previous_state, self._history_state, self._outlier_run_state)}
+        self._verdict_cache = self.DeclareCacheEntry(
+            "verdict", object_cache_producer(self._calc_verdict_cache), judged)
+        verdict = {self._verdict_cache.ticket()}
+        self._out_port = self.DeclareVectorOutputPort(
+            "contour", n_coords, self._calc_contour, verdict | {self._contour_port.ticket()})
+        self._verdict_port = self.DeclareVectorOutputPort(
+            "verdict", 1, lambda c, o: o.SetFromVector([float(self.verdict(c))]), verdict)
+        self._counts_port = self.DeclareStateOutputPort("counts", self._counts_state)
+
+    def get_contour_input_port(self):
+        return self._contour_port
+
+    def get_target_contour_input_port(self):
+        return self._target_port
+
+    def get_contour_output_port(self):
+        return self._out_port
+
+    def get_verdict_output_port(self):
+        return self._verdict_port
+
+    def get_counts_output_port(self):
+        return self._counts_port
+
+    def verdict(self, context) -> FrameVerdict:
+        return self._verdict_cache.Eval(context)
+
+    def counts(self, context) -> dict[str, int]:
+        values = context.get_discrete_state(self._counts_state).get_value()
+        return {v.name.lower(): int(values[v]) for v in FrameVerdict}
+
+    def _state(self, context, index) -> np.ndarray:
+        return context.get_discrete_state(index).get_value()
+
+    def _calc_verdict_cache(self, context, value):
+        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
+        target = np.asarray(self._target_port.Eval(context), dtype=float)
+        if contour.shape != target.shape:
+            raise ValueError(f"contour must have 2K = {target.size} entries, got "
+                             f"{contour.size}")
+        verdict = judge_frame(contour, self._state(context, self._previous_state), target,
+                              self._state(context, self._history_state),
+                              int(self._state(context, self._outlier_run_state)[0]),
+                              self._config)
+        value.set_value(verdict)
+
+    def _calc_contour(self, context, output: BasicVector):
+        if self.verdict(context) == FrameVerdict.NEW:
+            output.SetFromVector(self._contour_port.Eval(context))
+        else:
+            output.SetFromVector(np.full(output.size(), np.nan))
+
+    def _advance(self, context, discrete_state):
+        verdict = self.verdict(context)
+        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
+        counts = self._state(context, self._counts_state).copy()
+        counts[verdict] += 1
+        discrete_state.get_mutable_vector(self._counts_state).SetFromVector(counts)
+        if verdict != FrameVerdict.MISSING:
+            discrete_state.get_mutable_vector(self._previous_state).SetFromVector(contour)
+        run = self._state(context, self._outlier_run_state)[0]
+        run = run + 1 if verdict == FrameVerdict.OUTLIER else 0
+        discrete_state.get_mutable_vector(self._outlier_run_state).SetFromVector([run])
+        if verdict == FrameVerdict.NEW:
+            history = self._state(context, self._history_state)
+            ase = frame_ase(contour, np.asarray(self._target_port.Eval(context)))
+            if self._state(context, self._outlier_run_state)[0] >= self._config.outlier_run:
+                history = np.full_like(history, np.nan)  # a new level: forget the old one
+            discrete_state.get_mutable_vector(self._history_state).SetFromVector(
+                np.concatenate([history[1:], [ase]]))

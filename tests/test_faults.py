@@ -1,0 +1,284 @@
+"""Faults: the frame gate, the robust termination, fault injection, truthful results,
+results never lost, one-line errors (issue 12)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from diagrams.results import write_json_atomically
+from diagrams.run import RunInterrupted, run
+from diagrams.scenario import load_scenario
+from systems.fault_injector import Fault, FaultInjector, inject
+from systems.frame_gate import FrameGate, FrameVerdict
+from systems.servo_config import ServoConfig
+from systems.servo_controller import robust_termination_met, termination_met
+from tests.conftest import advance_periodic
+
+K = 50
+TARGET = np.linspace(100.0, 300.0, 2 * K)
+
+
+def gate_after(frames, config=None):
+    """A gate fed ``frames`` one per period; returns (gate, context) at the last one."""
+    gate = FrameGate(config or ServoConfig())
+    context = gate.CreateDefaultContext()
+    gate.get_target_contour_input_port().FixValue(context, TARGET)
+    for j, frame in enumerate(frames):
+        gate.get_contour_input_port().FixValue(context, frame)
+        if j < len(frames) - 1:
+            advance_periodic(gate, context)
+    return gate, context
+
+
+def test_the_gate_passes_new_frames_and_withholds_missing_repeated_and_outlier_ones():
+    a, b = TARGET + 3.0, TARGET + 2.5  # ASE 0.3 px, 0.25 px
+    garbage = TARGET + 200.0  # ASE 20 px: far above 2 x 0.3 + 2 px
+    for frames, verdict in (([a, b], FrameVerdict.NEW), ([a, a], FrameVerdict.DUPLICATE),
+                            ([a, np.full(2 * K, np.nan)], FrameVerdict.MISSING),
+                            ([a, b, garbage], FrameVerdict.OUTLIER)):
+        gate, context = gate_after(frames)
+        assert gate.verdict(context) == verdict
+        out = gate.get_contour_output_port().Eval(context)
+        if verdict == FrameVerdict.NEW:
+            np.testing.assert_array_equal(out, frames[-1])
+        else:
+            assert np.all(np.isnan(out))
+
+
+def test_outliers_in_a_row_are_a_new_level_and_the_paper_loop_gates_nothing():
+    """After outlier_run outliers in a row the scene changed (a nudged camera): the next
+    one is passed on, else the servo would hold forever. termination: paper passes
+    every finite frame, repeated or not (the paper's loop)."""
+    far = [TARGET + 200.0 + j for j in range(4)]
+    gate, context = gate_after([TARGET + 3.0, *far[:3]])
+    assert gate.verdict(context) == FrameVerdict.OUTLIER
+    gate, context = gate_after([TARGET + 3.0, *far])
+    assert gate.verdict(context) == FrameVerdict.NEW
+    assert gate.counts(context)["outlier"] == 3
+    paper = ServoConfig(termination="paper")
+    for frames in ([TARGET, TARGET], [TARGET + 3.0, TARGET + 300.0]):
+        gate, context = gate_after(frames, paper)
+        assert gate.verdict(context) == FrameVerdict.NEW
+
+
+def test_one_frame_cannot_meet_the_robust_rule_but_meets_the_papers():
+    """A repeated frame (ASE_{i+1} = ASE_i) meets the paper's rule; on a median of 3 it
+    does not while the ASE still falls, and a glitch above the threshold fails the
+    confirmation."""
+    falling = np.array([0.98, 0.97, 0.96])
+    assert termination_met(0.96, 0.96)
+    assert not robust_termination_met(falling, 0.96)
+    assert not robust_termination_met(falling, 0.95)
+    assert not robust_termination_met(falling, 17.2)  # the median rose, but it is a glitch
+    assert robust_termination_met(np.array([0.5, 0.4, 0.41]), 0.42)  # it stopped falling
+    assert not robust_termination_met(np.array([np.nan, 0.4, 0.41]), 0.42)  # not filled
+
+
+def test_fault_specs_parse_or_say_what_is_wrong_in_one_line():
+    assert Fault.parse("nudge:20@100") == Fault("nudge", 20.0, 100)
+    assert str(Fault.parse("garbage:0.05")) == "garbage:0.05"
+    assert str(Fault.parse("freeze@7")) == "freeze@7"
+    for text, message in (("bogus", "expected one of"), ("nan:2", "probability"),
+                          ("nudge:20", "nudge:PX@FRAME"), ("stale:1.5", "whole number"),
+                          ("lose@x", "integer"), ("reverse:1", "reverse")):
+        with pytest.raises(ValueError, match=message):
+            Fault.parse(text)
+
+
+def test_each_fault_changes_the_frame_as_it_says():
+    c = np.arange(2.0 * K)
+    past = np.vstack([c - 20.0, c - 10.0])  # two frames ago, one frame ago
+    nan = np.full(2 * K, np.nan)
+
+    def one(spec, frame=5, previous=c - 10.0, frozen=nan):
+        return inject([Fault.parse(spec)], c, frame, past, previous, frozen, 0, (640, 480))
+
+    assert np.all(np.isnan(one("nan:1"))) and np.array_equal(one("nan:0"), c)
+    assert np.isnan(one("nan-points:3")).sum() == 6
+    garbage = one("garbage:1").reshape(-1, 2)
+    assert np.all((garbage >= 0) & (garbage <= (640, 480))) and not np.allclose(garbage, 0)
+    np.testing.assert_array_equal(one("repeat:1"), c - 10.0)
+    np.testing.assert_array_equal(one("stale:2"), c - 20.0)
+    np.testing.assert_array_equal(one("nudge:20@5")[0::2], c[0::2] + 20.0)
+    np.testing.assert_array_equal(one("nudge:20@6"), c)
+    np.testing.assert_array_equal(one("freeze@4", frozen=c + 1.0), c + 1.0)
+    assert np.all(np.isnan(one("lose@5"))) and np.array_equal(one("lose@6"), c)
+    np.testing.assert_array_equal(one("reverse").reshape(-1, 2), c.reshape(-1, 2)[::-1])
+    # Seeded: the same frame draws the same way, another frame differently.
+    assert np.array_equal(one("garbage:1"), one("garbage:1"))
+    assert not np.array_equal(one("garbage:1"), one("garbage:1", frame=6))
+
+
+def test_the_injector_delays_and_freezes_through_its_context():
+    injector = FaultInjector([Fault.parse("stale:1"), Fault.parse("freeze@2")], K,
+                             (640, 480), 1.0 / 30.0, 0)
+    context = injector.CreateDefaultContext()
+    out = []
+    for j in range(5):
+        injector.get_contour_input_port().FixValue(context, np.full(2 * K, float(j)))
+        out.append(injector.get_contour_output_port().Eval(context)[0])
+        advance_periodic(injector, context)
+    # stale:1 -> frame j shows j - 1 (nothing before the first); frozen from frame 2 on.
+    assert np.isnan(out[0]) and out[1:] == [0.0, 1.0, 1.0, 1.0]
+
+
+def test_results_are_strict_json_without_nan(tmp_path):
+    write_json_atomically(tmp_path / "r.json", {"a": [1.0, float("nan")], "b": np.inf,
+                                                "c": {"d": np.float64("nan")}})
+    text = (tmp_path / "r.json").read_text()
+    assert json.loads(text) == {"a": [1.0, None], "b": None, "c": {"d": None}}
+    assert [p.name for p in tmp_path.iterdir()] == ["r.json"]  # no temporary left
+
+
+@pytest.fixture
+def box():
+    return load_scenario("box")
+
+
+def test_a_contour_never_seen_is_lost_with_no_final_ase(box):
+    result = run(box, seed=0, target_offset=(0.05, 0.03, 0.2), faults=[Fault.parse("lose@0")])
+    assert result["status"] == "lost" and not result["converged"]
+    assert result["final_ase"] is None and result["final_ase_iteration"] is None
+    assert len(result["ase"]) == box.servo.lost_frames
+    json.dumps(result, allow_nan=False)  # nothing a strict parser rejects
+    assert result["faults"] == ["lose@0"]
+
+
+def test_an_interrupted_run_keeps_its_result(box, monkeypatch):
+    """Ctrl-C inside the simulation: RunInterrupted carries the result so far."""
+    import diagrams.run as run_module
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_module, "_debug_frame", interrupt)
+    with pytest.raises(RunInterrupted) as stop:
+        run(box, seed=0, target_offset=(0.05, 0.03, 0.2), debug_frames="unused",
+            debug_every=1)
+    assert stop.value.result["status"] == "interrupted"
+    assert stop.value.result["scenario"] == "box"
+
+
+def simulate(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "diagrams.simulate", "--quiet", *args],
+                          capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def test_the_script_writes_the_partial_result_on_ctrl_c(tmp_path):
+    """SIGINT mid-run: status interrupted in result.json, exit 130, one line; the
+    previous run's files are replaced, not left looking current."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.json").write_text('{"status": "converged"}')
+    process = subprocess.Popen([sys.executable, "-m", "diagrams.simulate", "--scenario", "box",
+                                "--sensor", "rendered", "--output", str(out)],
+                               stderr=subprocess.PIPE, text=True)
+    seen, deadline = "", time.time() + 90
+    while time.time() < deadline and "it/s" not in seen:  # the progress bar: servoing
+        seen = process.stderr.read(200)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("python -m diagrams.simulate: interrupted (Ctrl-C) at iteration")
+    assert "Traceback" not in stderr
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "interrupted" and result["iterations"] > 0
+    assert (out / "ase.png").is_file()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--gain", "inf"], "--gain: must be finite"),
+    (["--seed", "-1"], "--seed: must be >= 0"),
+    (["--fault", "nan:2"], "probability"),
+    (["--output", ""], "--output: must not be empty"),
+    (["--output", "/proc/x"], "cannot write there"),
+    (["--record", "/proc/x/replay.html"], "cannot write there"),
+])
+def test_bad_command_lines_are_one_line_errors_before_any_simulation(tmp_path, args, message):
+    argv = ["--scenario", "box", "--max-iterations", "8"]
+    if "--output" not in args:
+        argv += ["--output", str(tmp_path / "out")]
+    done = simulate(*argv, *args)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert message in done.stderr
+
+
+@pytest.mark.parametrize("text, message", [
+    ("servo: {gain: .inf}", "gain must be finite"),
+    ("servo: 3", "is every section a mapping"),
+    ("servo: {gain: 0.1", "not valid YAML"),
+    ("servo: !!python/object/apply:os.system ['true']", "not valid YAML"),
+    ("servo: {num_samples: 100000}", "num_samples K must be <= 2000"),
+    ("servo: {period: .inf}", "period must be finite"),
+    ("settle_time: .inf", "settle_time must be finite"),
+    ("camera: {position: [0.5, 0, -0.5]}", "above the object's plane"),
+    ("workspace: {lower: [.nan, -1, -3], upper: [1, 1, 3]}", "workspace"),
+])
+def test_bad_scenario_files_are_one_line_errors(tmp_path, text, message):
+    path = tmp_path / "bad"  # no extension: still a scenario file
+    path.write_text(f"base: box\n{text}\n")
+    with pytest.raises((ValueError, FileNotFoundError), match=message) as error:
+        load_scenario(str(path))
+    assert "\n" not in str(error.value)
+
+
+def test_an_output_that_cannot_be_written_is_refused_before_the_run(tmp_path):
+    (tmp_path / "file").write_text("")
+    (tmp_path / "taken" / "result.json").mkdir(parents=True)
+    for output, message in ((tmp_path / "file", "not a directory"),
+                            (tmp_path / "taken", "result.json there is a directory")):
+        done = simulate("--scenario", "box", "--output", str(output))
+        assert done.returncode == 2 and message in done.stderr
+
+
+#: The fault matrix on the box (gantry, projected, pca-inverse, robust termination):
+#: each fault's expected outcome, as measured (README "Faults and bad input").
+FAULT_OUTCOMES = {
+    "nan:0.1": "converged", "nan-points:3": "lost", "garbage:0.05": "converged",
+    "repeat:0.3": "converged", "stale:2": "lost", "nudge:20@100": "converged",
+    "freeze@100": "lost", "lose@100": "lost", "reverse": "stalled",
+}
+
+
+def pose_error(result):
+    error = np.asarray(result["final_pose_error"])
+    return np.hypot(error[0], error[1]), abs(error[2])
+
+
+@pytest.mark.slow
+def test_no_fault_ends_in_a_false_converged():
+    """Each fault converges (final ASE < 1 px, pose error within 3x the clean run's) or
+    ends in the truthful status; never converged with a final ASE >= 1 px or a pose error
+    5x the clean run's (a nudged camera moves the image-space target: judged in the image)."""
+    scenario = load_scenario("box")
+    offset = (0.05, 0.03, 0.2)
+    clean = run(scenario, seed=0, target_offset=offset)
+    assert clean["status"] == "converged"
+    xy, theta = pose_error(clean)
+    for spec, expected in FAULT_OUTCOMES.items():
+        result = run(scenario, seed=0, target_offset=offset, faults=[Fault.parse(spec)])
+        assert result["status"] == expected, (spec, result["status"], result["final_ase"])
+        if result["converged"]:
+            assert result["final_ase"] < 1.0, spec
+            if not spec.startswith("nudge"):
+                e_xy, e_theta = pose_error(result)
+                assert e_xy <= 3 * xy and e_theta <= 3 * theta, (spec, e_xy, e_theta)
+        json.dumps(result, allow_nan=False)
+
+
+@pytest.mark.slow
+def test_the_paper_loop_is_fooled_where_the_robust_one_is_not():
+    """The paper's rule on every frame: 5 % garbage frames end it as converged far above
+    1 px (the robust loop converges for real: the test above)."""
+    scenario = load_scenario("box")
+    scenario.servo.termination, scenario.servo.recoveries = "paper", 0
+    result = run(scenario, seed=0, target_offset=(0.05, 0.03, 0.2),
+                 faults=[Fault.parse("garbage:0.05")])
+    assert result["converged"] and result["final_ase"] > 5.0
