@@ -45,6 +45,11 @@ PAPER_SMALL_MOTION = {  # Table "Explained variance for the 6 trials with small 
 PAPER_LOOP = {"termination": "paper", "recoveries": 0}
 
 
+def _px(value, digits: int = 3) -> str:
+    """An ASE for a table: "-" when there is none (no usable frame)."""
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
 def paper_scenario(*args, **kwargs):
     """``load_scenario`` with the paper's loop (``PAPER_LOOP``)."""
     scenario = load_scenario(*args, **kwargs)
@@ -347,7 +352,7 @@ def _compare_methods(title: str, runs: dict, path: Path, note: str) -> tuple[str
         numbers[label] = {key: result[key] for key in ("status", "iterations", "final_ase",
                                                         "final_pose_error")}
         rows.append(f"| {label} | {result['status']} | {result['iterations']} | "
-                    f"{result['ase'][0]:.2f} | {result['final_ase']:.3f} |")
+                    f"{_px(result['ase'][0], 2)} | {_px(result['final_ase'])} |")
     ax.axhline(1.0, ls="--", c="k", lw=0.8)
     ax.set_xlabel("iteration")
     ax.set_ylabel("ASE (px)")
@@ -561,7 +566,7 @@ def move_and_shape(output: Path, quick: bool, progress: bool) -> ExperimentOutpu
                                       np.asarray(result["contour"][end]))
         runs[f"{name}, {sensor}"] = result
         lines.append(f"| {name} | {sensor} | {result['status']} | {result['iterations']} | "
-                     f"{result['ase'][0]:.2f} | {result['final_ase']:.3f} | {contact:.1f} "
+                     f"{_px(result['ase'][0], 2)} | {_px(result['final_ase'])} | {contact:.1f} "
                      f"({'contact' if contact > 2.0 else 'no contact'}) |")
         result["contact_deformation_px"] = contact
         result.pop("contour")

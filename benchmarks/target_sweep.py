@@ -56,6 +56,8 @@ def _run(job):
     keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s", "simulated_time_s")
     row = {key: result[key] for key in keys}
+    if row["final_ase"] is None:  # no usable frame (lost): a number in the tables
+        row["final_ase"] = float("nan")
     ase = np.array([np.nan if a is None else a for a in result["ase"]], dtype=float)
     row["max_ase"] = float(np.nanmax(ase)) if np.isfinite(ase).any() else None
     row["initial_ase"] = float(ase[0])

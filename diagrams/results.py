@@ -173,18 +173,24 @@ def save_debug_frame(image: np.ndarray | None, size: tuple[int, int], closed: bo
                      target_contour: np.ndarray, contour: np.ndarray, iteration: int,
                      status: ServoStatus, ase: float, path: Path) -> None:
     """The camera's view (``image``, RGB(A); a blank table when None, of ``size`` =
-    (width, height)) with the current (blue) and target (red) contours drawn."""
+    (width, height)) with the target (red) and current (yellow) contours drawn, each
+    edged in black so that it shows on any object and table colour."""
     if image is not None:
         image = cv2.cvtColor(np.ascontiguousarray(image[:, :, :3]), cv2.COLOR_RGB2BGR)
     else:
         image = np.full((size[1], size[0], 3), (204, 216, 216), np.uint8)
-    for points, color in ((target_contour, (0, 0, 230)), (contour, (230, 60, 0))):
+    for points, color in ((target_contour, (0, 0, 230)), (contour, (0, 230, 255))):
         if np.all(np.isfinite(points)):
             points = np.round(points.reshape(-1, 2)).astype(np.int32)
-            cv2.polylines(image, [points], closed, color, 1, cv2.LINE_AA)
-            for p in points:
-                cv2.circle(image, tuple(int(x) for x in p), 2, color, -1, cv2.LINE_AA)
-    cv2.putText(image, f"i={iteration} {status.name.lower()} ASE={ase:.3f} px", (10, 24),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
+            for ink, grow in (((0, 0, 0), 1), (color, 0)):  # a black edge, then the colour
+                cv2.polylines(image, [points], closed, ink, 1 + 2 * grow, cv2.LINE_AA)
+                for p in points:
+                    cv2.circle(image, tuple(int(x) for x in p), 2 + grow, ink, -1,
+                               cv2.LINE_AA)
+    text = f"i={iteration} {status.name.lower()} ASE={ase:.3f} px"
+    (width, height), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.6, 1)
+    cv2.rectangle(image, (4, 4), (16 + width, 30), (245, 245, 245), -1)  # legible anywhere
+    cv2.putText(image, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1,
+                cv2.LINE_AA)
     path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), image)

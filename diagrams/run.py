@@ -238,7 +238,9 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     except (KeyboardInterrupt, Exception) as error:  # the result so far is kept
         failure = error
     finally:
-        if bar is not None:
+        if bar is not None:  # a run that ended early ends at 100 %, not at n / cap
+            bar.total = bar.n
+            bar.refresh()
             bar.close()
     servo_wall = time.perf_counter() - servo_start
     if failure is None and meshcat is not None and record is not None:

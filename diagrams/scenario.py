@@ -308,12 +308,16 @@ def load_scenario(name_or_path: str, robot: str | None = None,
     """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path,
     validated. ``robot`` ("gantry" or "lwr"), ``sensor`` ("projected" or "rendered")
     and ``method`` override the scenario's; a robot or sensor of another kind than the
-    scenario's starts from that kind's defaults."""
+    scenario's starts from that kind's defaults (a sensor's also brings its
+    ``recommended_gain`` when the scenario has the paper's alpha)."""
     scenario = _load_file(_resolve(name_or_path))
     if robot is not None:
         scenario.robot = with_kind(scenario.robot, ROBOTS, robot, "robot")
     if sensor is not None:
+        switched = scenario.sensor.kind != sensor
         scenario.sensor = with_kind(scenario.sensor, SENSORS, sensor, "sensor")
+        if switched and scenario.servo.gain == ServoConfig.gain:  # the paper's alpha
+            scenario.servo.gain = scenario.sensor.recommended_gain
     if method is not None:
         scenario.method = method
     scenario.validate()

@@ -49,6 +49,8 @@ class Projected:
     status contour_rejected) once part of the outline leaves the image."""
 
     kind: ClassVar[str] = "projected"
+    #: alpha for a scenario switched to this sensor (the paper's)
+    recommended_gain: ClassVar[float] = 0.01
 
     def problems(self) -> list[str]:
         return []
@@ -69,6 +71,10 @@ class Rendered:
     ``marker`` (the green marker found in the image)."""
 
     kind: ClassVar[str] = "rendered"
+    #: alpha for a scenario switched to this sensor: with the paper's 0.01 each step moves
+    #: the contour less than the extraction noise and the loop stalls (README "Noise and
+    #: the gain")
+    recommended_gain: ClassVar[float] = 0.1
     tracking: str = "ideal"
     # How the object is segmented (systems/segmentation.py): "" = the renders' defaults
     # (a dark cable; a blue plate or sponge), or dark | bright | auto |

@@ -14,6 +14,7 @@ termination, red after, dashed line at the threshold, as the paper's figures).
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -69,8 +70,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="contour source: exact projection, or rendered image + contour "
                              "extraction (default: the scenario's)")
     parser.add_argument("--gain", type=finite, default=None, metavar="ALPHA",
-                        help="control gain alpha (default: the scenario's, paper 0.01; with "
-                             "image noise 0.05-0.1 is needed, see README)")
+                        help="control gain alpha (default: the scenario's, paper 0.01; "
+                             "--sensor rendered on a projected scenario brings 0.1, since "
+                             "with image noise 0.05-0.1 is needed, see README)")
     parser.add_argument("--contour-noise", type=finite, default=None, metavar="PX",
                         help="std (pixels) of white Gaussian noise added to every contour "
                              "coordinate each frame, seeded by --seed (default: the "
@@ -118,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="save a self-contained Meshcat replay of the run to FILE.html")
     parser.add_argument("--debug-frames", type=path_text, default=None, metavar="DIR",
                         help="save every 10th iteration's camera view with the current "
-                             "(blue) and target (red) contours to DIR/frame_*.png")
+                             "(yellow) and target (red) contours to DIR/frame_*.png")
     parser.add_argument("--termination", choices=TERMINATIONS, default=None,
                         help="robust (default): the paper's rule on a median of 3 ASE, "
                              "confirmed, behind a gate that withholds repeated and outlier "
@@ -163,7 +165,13 @@ def main(argv=None) -> int:
         parser.error(str(error).splitlines()[0])
     meshcat = None
     if args.meshcat or args.record:
+        # Only recording: no URL (Drake logs one at INFO) that would die with the run.
+        drake_log = logging.getLogger("drake")
+        level = drake_log.level
+        if not args.meshcat:
+            drake_log.setLevel(logging.WARNING)
         meshcat = Meshcat(MeshcatParams(host="localhost", port=None if args.meshcat else 0))
+        drake_log.setLevel(level)
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
     try:

@@ -10,6 +10,7 @@ are back-projected through the simulated camera onto the plane of the object.
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
+    Box,
     Cylinder,
     GeometryConfigurationVector,
     Meshcat,
@@ -86,6 +87,17 @@ def add_camera_frame(meshcat: Meshcat, camera: PinholeCamera, path: str = "camer
         offset[axis] = 0.5 * length
         meshcat.SetObject(f"{path}/axis_{axis}", Cylinder(radius, length), rgba)
         meshcat.SetTransform(f"{path}/axis_{axis}", RigidTransform(turn, offset))
+    # The field of view: lines from the optical centre to the image corners, 0.2 m deep.
+    depth = 0.2
+    corners = np.array([[(u - camera.cx) / camera.fx * depth, (v - camera.cy) / camera.fy * depth,
+                         depth] for u, v in ((0, 0), (camera.width, 0),
+                                             (camera.width, camera.height),
+                                             (0, camera.height))])
+    starts = np.vstack([np.zeros((4, 3)), corners])
+    ends = np.vstack([corners, np.roll(corners, -1, axis=0)])
+    meshcat.SetLineSegments(f"{path}/field_of_view", starts.T, ends.T, 2.0,
+                            Rgba(0.1, 0.1, 0.1, 1))
+    meshcat.SetObject(f"{path}/body", Box(0.06, 0.04, 0.03), Rgba(0.15, 0.15, 0.15, 1))
     meshcat.SetTransform(path, camera.X_WC)
 
 
@@ -111,10 +123,13 @@ def add_contour_visualizer(builder: DiagramBuilder, meshcat: Meshcat, camera: Pi
                            contour_height: float) -> None:
     """The camera frame and the contour ``contour_port`` (without the plant: a real arm)."""
     add_camera_frame(meshcat, camera)
-    # A viewpoint in front of and above the part of the table the camera looks at.
-    look = camera.X_WC.translation() * [1.0, 1.0, 0.0]
-    meshcat.SetCameraPose(look + [0.25, -0.75, 0.75], look)
+    # A viewpoint in front of and above the table, far enough back to see both the
+    # camera (its frame and field of view) and the part of the table it looks at.
+    below = camera.X_WC.translation() * [1.0, 1.0, 0.0]
+    middle = 0.5 * (below + camera.X_WC.translation())
+    meshcat.SetCameraPose(middle + [0.55, -0.95, 0.35], middle)
     meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)  # the world triad is not the camera's
     viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
         meshcat, camera, contour_port.size() // 2, contour_height, period))
     builder.Connect(contour_port, viz.get_input_port())

@@ -162,9 +162,13 @@ def test_an_interrupted_run_keeps_its_result(box, monkeypatch):
     assert stop.value.result["scenario"] == "box"
 
 
-def simulate(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "diagrams.simulate", "--quiet", *args],
-                          capture_output=True, text=True, timeout=120, cwd=cwd)
+def simulate(capsys, *args) -> tuple[int, str]:
+    """The script in-process: (exit code, stderr)."""
+    from diagrams.simulate import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["--quiet", *args])
+    return done.value.code, capsys.readouterr().err
 
 
 def test_the_script_writes_the_partial_result_on_ctrl_c(tmp_path):
@@ -201,13 +205,13 @@ def test_the_script_writes_the_partial_result_on_ctrl_c(tmp_path):
     (["--output", "/proc/x"], "cannot write there"),
     (["--record", "/proc/x/replay.html"], "cannot write there"),
 ])
-def test_bad_command_lines_are_one_line_errors_before_any_simulation(tmp_path, args, message):
+def test_bad_command_lines_are_one_line_errors_before_any_simulation(tmp_path, capsys, args,
+                                                                    message):
     argv = ["--scenario", "box", "--max-iterations", "8"]
     if "--output" not in args:
         argv += ["--output", str(tmp_path / "out")]
-    done = simulate(*argv, *args)
-    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
-    assert message in done.stderr
+    code, stderr = simulate(capsys, *argv, *args)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and message in stderr
 
 
 @pytest.mark.parametrize("text, message", [
@@ -229,13 +233,13 @@ def test_bad_scenario_files_are_one_line_errors(tmp_path, text, message):
     assert "\n" not in str(error.value)
 
 
-def test_an_output_that_cannot_be_written_is_refused_before_the_run(tmp_path):
+def test_an_output_that_cannot_be_written_is_refused_before_the_run(tmp_path, capsys):
     (tmp_path / "file").write_text("")
     (tmp_path / "taken" / "result.json").mkdir(parents=True)
     for output, message in ((tmp_path / "file", "not a directory"),
                             (tmp_path / "taken", "result.json there is a directory")):
-        done = simulate("--scenario", "box", "--output", str(output))
-        assert done.returncode == 2 and message in done.stderr
+        code, stderr = simulate(capsys, "--scenario", "box", "--output", str(output))
+        assert code == 2 and message in stderr
 
 
 #: The fault matrix on the box (gantry, projected, pca-inverse, robust termination):
