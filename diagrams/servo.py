@@ -128,7 +128,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                                        "target_contour")
     builder.ConnectInput(target_input, gate.get_target_contour_input_port())
     if spec.feature == "pca":
-        builder.Connect(feature.get_basis_output_port(), controller.get_basis_input_port())
+        builder.Connect(feature.get_window_basis_output_port(),
+                        controller.get_window_basis_input_port())
         builder.Connect(feature.get_mean_contour_output_port(),
                         controller.get_mean_contour_input_port())
         builder.ExportOutput(feature.get_explained_variance_output_port(), "explained_variance")

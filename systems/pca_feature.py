@@ -10,15 +10,20 @@ latest contours (eq. 12). Its mean ``c_bar_i`` and the eigenvectors ``U_i`` of
 Choices where the paper leaves room (documented and tested):
 
 * ``U_i`` is computed as the left singular vectors of ``Gamma_bar_i`` itself
-  (same eigenvectors as an SVD of C, far cheaper: 2K x (M+1) instead of
-  2K x 2K). ``U_i`` is returned *full* (2K x 2K), because the local target
-  (Algorithm 1) projects onto all 2K directions.
+  (same eigenvectors as an SVD of C, far cheaper), and *thin*: the M+1 columns
+  the window spans (2K x (M+1)), O(K). Algorithm 1 projects onto all 2K
+  directions, but beyond the window's span only the error's energy matters for
+  its default (L2) Psi, and that is the residual norm (closed form,
+  ``systems.servo_controller.local_target``). The paper's L1 Psi depends on the
+  null-space basis itself: with ``local_target_norm: l1`` the basis is full
+  (2K x 2K, ``pca_subspace(..., full=True)``), the literal computation.
 * Eigenvectors have an arbitrary sign. We fix it deterministically: in every
   column, the entry of largest magnitude is made positive. Nothing in the
   receding-horizon method depends on this (all quantities of one iteration use
   the same basis), but it makes features reproducible and less jumpy.
-* The 2K - M directions beyond the window's rank span the null space of the
-  data; their basis is whatever LAPACK returns (deterministic for given data).
+* The directions beyond the window's rank span the null space of the data; their
+  basis (the full one, L1 only) is whatever LAPACK returns (deterministic for given
+  data).
 * While the window is still filling (initialisation), the PCA uses the contours
   sampled so far; unfilled columns of ``S_i`` are zero.
 """
@@ -40,12 +45,13 @@ class Subspace:
     """Result of the PCA of one window: mean contour, full basis, eigenvalues."""
 
     mean: np.ndarray  # (2K,) c_bar
-    basis: np.ndarray  # (2K, 2K) U, columns sorted by decreasing eigenvalue
-    eigenvalues: np.ndarray  # (2K,) sigma_j of eq. (6), decreasing, >= 0
+    basis: np.ndarray  # (2K, m) thin (or (2K, 2K) full) U, by decreasing eigenvalue
+    eigenvalues: np.ndarray  # sigma_j of eq. (6) per column of U, decreasing, >= 0
 
 
-def pca_subspace(window: np.ndarray) -> Subspace:
-    """PCA of a window of contours ``Gamma`` (2K x m, one contour per column)."""
+def pca_subspace(window: np.ndarray, full: bool = False) -> Subspace:
+    """PCA of a window of contours ``Gamma`` (2K x m, one contour per column): the thin
+    basis (min(2K, m) columns), or the full 2K x 2K one (``full``: the literal paper)."""
     window = np.asarray(window, dtype=float)
     if window.ndim != 2 or window.shape[1] < 1:
         raise ValueError(f"the window must be a 2K x m matrix with m >= 1, got {window.shape}")
@@ -53,8 +59,8 @@ def pca_subspace(window: np.ndarray) -> Subspace:
         raise ValueError("the contour window contains NaN or infinite values")
     mean = window.mean(axis=1)
     centered = window - mean[:, None]
-    basis, singular_values, _ = np.linalg.svd(centered, full_matrices=True)
-    eigenvalues = np.zeros(window.shape[0])
+    basis, singular_values, _ = np.linalg.svd(centered, full_matrices=full)
+    eigenvalues = np.zeros(basis.shape[1])
     eigenvalues[: singular_values.size] = singular_values**2
     # Deterministic sign: the largest-magnitude entry of each column is positive.
     pivots = np.argmax(np.abs(basis), axis=0)
@@ -72,9 +78,14 @@ def explained_variance(eigenvalues: np.ndarray, k: int) -> float:
 
 
 def project(subspace: Subspace, contours: np.ndarray, k: int) -> np.ndarray:
-    """Features ``U(k)^T (c - c_bar)`` of one contour (2K,) or of columns (2K, m)."""
+    """Features ``U(k)^T (c - c_bar)`` of one contour (2K,) or of columns (2K, m); zero
+    beyond the basis' columns (a window of fewer than k + 1 contours)."""
     centered = contours - (subspace.mean if contours.ndim == 1 else subspace.mean[:, None])
-    return subspace.basis[:, :k].T @ centered
+    features = subspace.basis[:, :k].T @ centered
+    if features.shape[0] < k:
+        features = np.concatenate([features, np.zeros((k - features.shape[0],
+                                                        *features.shape[1:]))])
+    return features
 
 
 class PcaFeature(ContourWindow):
@@ -88,7 +99,7 @@ class PcaFeature(ContourWindow):
         output_ports:
         - feature
         - projected_window
-        - basis
+        - window_basis
         - mean_contour
         - latest_contour
         - explained_variance
@@ -104,7 +115,8 @@ class PcaFeature(ContourWindow):
     they hold the PCA of ``Gamma_i`` for the whole servo period after sample i.
 
     Outputs: ``feature`` s_i (k); ``projected_window`` S_i (k x (M+1),
-    column-major, oldest column first); ``basis`` U_i (2K x 2K, column-major);
+    column-major, oldest column first); ``window_basis`` U_i (2K x (M+1) thin, or
+    2K x 2K with the L1 Psi, column-major; zero columns while the window fills);
     ``mean_contour`` c_bar_i (2K); ``latest_contour`` c_i (2K, NaN before the
     first sample);
     ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``window_count``
@@ -118,6 +130,8 @@ class PcaFeature(ContourWindow):
         super().__init__(config.num_samples, config.window_size, config.period)
         num_features = self._k = config.num_features
         n_coords, n_cols = 2 * config.num_samples, config.window_size + 1
+        self._full = config.local_target_norm == "l1"
+        self._basis_columns = n_coords if self._full else min(n_coords, n_cols)
         state_tickets = self._window_tickets
         self._subspace_cache = self.DeclareCacheEntry(
             "window PCA", object_cache_producer(self._calc_subspace), state_tickets)
@@ -128,7 +142,7 @@ class PcaFeature(ContourWindow):
             "projected_window", num_features * n_cols, self._calc_projected_window,
             cache_ticket | state_tickets)
         self._basis_port = self.DeclareVectorOutputPort(
-            "basis", n_coords * n_coords, self._calc_basis, cache_ticket)
+            "window_basis", n_coords * self._basis_columns, self._calc_basis, cache_ticket)
         self._mean_port = self.DeclareVectorOutputPort(
             "mean_contour", n_coords, self._calc_mean, cache_ticket)
         self._explained_variance_port = self.DeclareVectorOutputPort(
@@ -141,7 +155,7 @@ class PcaFeature(ContourWindow):
     def get_projected_window_output_port(self):
         return self._projected_window_port
 
-    def get_basis_output_port(self):
+    def get_window_basis_output_port(self):
         return self._basis_port
 
     def get_mean_contour_output_port(self):
@@ -157,11 +171,17 @@ class PcaFeature(ContourWindow):
     # Event and calc callbacks.
     def _calc_subspace(self, context, value):
         count = self.window_count(context)
+        n, m = 2 * self._K, self._basis_columns
         if count == 0:
-            n = 2 * self._K
-            value.set_value(Subspace(np.zeros(n), np.eye(n), np.zeros(n)))
-        else:
-            value.set_value(pca_subspace(self.window(context)))
+            value.set_value(Subspace(np.zeros(n), np.eye(n, m), np.zeros(m)))
+            return
+        found = pca_subspace(self.window(context), self._full)
+        if found.basis.shape[1] < m:  # the window is still filling: zero columns
+            basis, eigenvalues = np.zeros((n, m)), np.zeros(m)
+            basis[:, :found.basis.shape[1]] = found.basis
+            eigenvalues[:found.eigenvalues.size] = found.eigenvalues
+            found = Subspace(found.mean, basis, eigenvalues)
+        value.set_value(found)
 
     def _calc_feature(self, context, output: BasicVector):
         if self.window_count(context) == 0:

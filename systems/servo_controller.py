@@ -136,11 +136,15 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
                  eta_max: int = 1000, norm: str = "l2") -> LocalTarget:
     """Algorithm 1: the local target s*_i for contour c_i and final target c*.
 
-    ``basis`` is the full U_i (2K x 2K), ``mean`` the window mean c_bar_i.
-    ``norm``: "l1" is the paper's Psi (sums of |s^p_j|); "l2" sums s^p_j^2, the
-    share of the local target's energy inside the k-dimensional subspace, which is
-    independent of the null-space basis and mirrors the explained variance
-    Upsilon(k) (a ratio of eigenvalues, i.e. of squared projections).
+    ``basis`` is U_i, thin (2K x m: the window's span, ``pca_subspace``) or full
+    (2K x 2K); ``mean`` the window mean c_bar_i. ``norm``: "l1" is the paper's Psi
+    (sums of |s^p_j|), which depends on the null-space basis, so it needs the full
+    U_i; "l2" sums s^p_j^2, the share of the local target's energy inside the
+    k-dimensional subspace, which is independent of the null-space basis and mirrors
+    the explained variance Upsilon(k) (a ratio of eigenvalues, i.e. of squared
+    projections): beyond the window's span its sum is the residual norm of the
+    error, ||c* - c||^2 - ||U_head^T (c* - c)||^2, in closed form. Equal to round-off
+    to ``local_target_reference`` (the literal scan over all 2K directions).
     """
     if norm not in PSI_NORMS:
         raise ValueError(f"local target norm must be one of {PSI_NORMS}, got {norm!r}")
@@ -149,14 +153,21 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
         raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
     if eta_max < 1:
         raise ValueError(f"eta_max must be >= 1, got {eta_max}")
+    if power == 1 and basis.shape[1] < basis.shape[0]:
+        raise ValueError("the L1 Psi depends on the null-space basis: it needs the full "
+                         "2K x 2K basis (pca_subspace(..., full=True))")
+    difference = target - contour  # c_e
     current = basis.T @ (contour - mean)  # s^p at eta = infinity
-    error = basis.T @ (target - contour)  # U^T c_e
+    error = basis.T @ difference  # U^T c_e
     # c_i - c_bar lies in the span of the window, so `current` vanishes (to round-off)
     # beyond the window's rank: there |s^p_j| = |error_j| / eta exactly. Splitting
     # those components off makes scanning every eta cheap.
     head = np.abs(current) > 1e-12 * max(np.abs(current).max(), 1e-300)
     head[:k] = True
-    tail_sum = (np.abs(error[~head]) ** power).sum()
+    if power == 2:  # every direction outside the head, the null space included
+        tail_sum = max(float(difference @ difference) - float(error[head] @ error[head]), 0.0)
+    else:
+        tail_sum = float(np.abs(error[~head]).sum())
     head_current, head_error = current[head], error[head]
 
     def psi_of(etas: np.ndarray) -> np.ndarray:
@@ -185,6 +196,29 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
     feature = current[:k] + error[:k] / eta
     psi_j = float(psi_of(np.array([float(eta)]))[0])
     return LocalTarget(feature, eta, psi_j)
+
+
+def local_target_reference(full_basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
+                           target: np.ndarray, k: int, epsilon: float = 0.8,
+                           eta_max: int = 1000, norm: str = "l2") -> LocalTarget:
+    """Algorithm 1 as the paper writes it, the reference ``local_target`` is tested
+    against: with the full 2K x 2K basis, s^p_eta = U^T (c_i + c_e / eta - c_bar) over
+    all 2K directions, for eta = 1, 2, ... until Psi_eta >= epsilon or
+    Psi_eta < Psi_{eta-1} (capped at eta_max). O(K^2 eta_max): a reference, not the
+    servo's."""
+    power = 1 if norm == "l1" else 2
+    current = full_basis.T @ (contour - mean)
+    error = full_basis.T @ (target - contour)
+    previous = 0.0
+    for eta in range(1, eta_max + 1):
+        projection = current + error / eta
+        magnitude = np.abs(projection) ** power
+        total = float(magnitude.sum())
+        psi = float(magnitude[:k].sum()) / total if total > 0.0 else 1.0
+        if psi >= epsilon or psi < previous:
+            break
+        previous = psi
+    return LocalTarget(projection[:k], eta, psi)
 
 
 def control_motion(interaction_matrix_inverse: np.ndarray, feature: np.ndarray,
@@ -263,7 +297,7 @@ class ServoController(LeafSystem):
         name: ServoController
         input_ports:
         - feature
-        - basis (local_target only)
+        - window_basis (local_target only)
         - mean_contour (local_target only)
         - target_feature (without local_target)
         - latest_contour
@@ -347,7 +381,10 @@ class ServoController(LeafSystem):
 
         self._feature_port = self.DeclareVectorInputPort("feature", num_features)
         if local_target:
-            self._basis_port = self.DeclareVectorInputPort("basis", n_coords * n_coords)
+            self._basis_columns = n_coords if config.local_target_norm == "l1" else min(
+                n_coords, window_size + 1)
+            self._basis_port = self.DeclareVectorInputPort(
+                "window_basis", n_coords * self._basis_columns)
             self._mean_port = self.DeclareVectorInputPort("mean_contour", n_coords)
             target_inputs = (self._basis_port, self._mean_port)
         else:
@@ -407,7 +444,7 @@ class ServoController(LeafSystem):
     def get_feature_input_port(self):
         return self._feature_port
 
-    def get_basis_input_port(self):
+    def get_window_basis_input_port(self):
         return self._basis_port
 
     def get_mean_contour_input_port(self):
@@ -568,7 +605,7 @@ class ServoController(LeafSystem):
         feature = np.asarray(self._feature_port.Eval(context))
         if self._local_target:
             basis = np.asarray(self._basis_port.Eval(context)).reshape(
-                contour.size, contour.size, order="F")
+                contour.size, self._basis_columns, order="F")
             target_i = local_target(basis, np.asarray(self._mean_port.Eval(context)),
                                     contour, target, self._k, self._epsilon, self._eta_max,
                                     self._psi_norm)

@@ -39,7 +39,10 @@ def test_pca_matches_eigendecomposition_of_covariance():
     # Eigenvectors agree up to sign; the basis is orthonormal.
     dots = np.abs(np.sum(subspace.basis[:, :M] * eigenvectors[:, :M], axis=0))
     np.testing.assert_allclose(dots, 1.0, atol=1e-9)
-    np.testing.assert_allclose(subspace.basis.T @ subspace.basis, np.eye(2 * K), atol=1e-10)
+    np.testing.assert_allclose(subspace.basis.T @ subspace.basis, np.eye(M + 1), atol=1e-10)
+    full = pca_subspace(window, full=True)  # the literal 2K x 2K basis: the same first M
+    np.testing.assert_allclose(full.basis.T @ full.basis, np.eye(2 * K), atol=1e-10)
+    np.testing.assert_allclose(full.basis[:, :M], subspace.basis[:, :M], atol=1e-9)
     # Feature of eq. (5) is the projection on the first k eigenvectors.
     s = project(subspace, window[:, -1], k)
     reference = eigenvectors[:, :k].T @ (window[:, -1] - window.mean(axis=1))
@@ -50,7 +53,7 @@ def test_sign_convention_is_deterministic_and_largest_entry_positive():
     window = random_window(3)
     a, b = pca_subspace(window), pca_subspace(-window + 2 * window.mean())
     pivots = np.argmax(np.abs(a.basis), axis=0)
-    assert np.all(a.basis[pivots, np.arange(2 * K)] > 0)
+    assert np.all(a.basis[pivots, np.arange(a.basis.shape[1])] > 0)
     # A mirrored data set has the same subspace; the fixed sign makes the bases equal.
     np.testing.assert_allclose(a.basis[:, :M], b.basis[:, :M], atol=1e-9)
 
@@ -88,7 +91,7 @@ def test_system_outputs_match_pure_pca_on_the_receding_window():
                                project(subspace, extra, k))
     S = system.get_projected_window_output_port().Eval(context).reshape(k, M + 1, order="F")
     np.testing.assert_allclose(S, project(subspace, expected_window, k))
-    U = system.get_basis_output_port().Eval(context).reshape(2 * K, 2 * K, order="F")
+    U = system.get_window_basis_output_port().Eval(context).reshape(2 * K, M + 1, order="F")
     np.testing.assert_allclose(U, subspace.basis)
     np.testing.assert_allclose(system.get_mean_contour_output_port().Eval(context),
                                expected_window.mean(axis=1))

@@ -103,8 +103,10 @@ def test_control_law_and_seeded_initial_motions():
 def fixed_controller_context(controller, contour, target, iteration, status, previous_ase):
     context = controller.CreateDefaultContext()
     subspace = pca_subspace(np.column_stack([contour, contour + 1.0]))
+    basis = np.zeros((2 * K, M + 1))  # the port's shape: M + 1 columns
+    basis[:, :2] = subspace.basis
     controller.get_feature_input_port().FixValue(context, project(subspace, contour, k))
-    controller.get_basis_input_port().FixValue(context, subspace.basis.ravel(order="F"))
+    controller.get_window_basis_input_port().FixValue(context, basis.ravel(order="F"))
     controller.get_mean_contour_input_port().FixValue(context, subspace.mean)
     controller.get_latest_contour_input_port().FixValue(context, contour)
     controller.get_target_contour_input_port().FixValue(context, target)
@@ -317,6 +319,36 @@ def test_excitation_keeps_the_window_informative_under_contour_noise():
 
     scenario = load_scenario("cable", robot="gantry")
     scenario.contour_noise_px, scenario.servo.excitation = 2.77, 0.2
+    scenario.servo.termination, scenario.servo.recoveries = "paper", 0  # the paper's loop
     scenario.max_iterations = 400
     result = run(scenario, 0, (-0.08, 0.04, 0.5))
     assert result["status"] == "converged" and result["iterations"] < 300
+
+
+@pytest.mark.parametrize("norm", ["l2", "l1"])
+def test_the_thin_local_target_is_the_literal_algorithm_to_round_off(norm):
+    """The servo's Algorithm 1 (the window's thin basis, the null space in closed form;
+    the L1 Psi on the full basis) against the literal scan over all 2K directions, on
+    windows whose target lies inside, beside and far outside the window's span."""
+    from systems.servo_controller import local_target_reference
+
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        A = rng.normal(scale=300.0, size=(2 * K, 3))
+        poses = rng.normal(scale=0.02, size=(3, M + 1))
+        window = 300.0 + A @ poses + rng.normal(scale=0.3, size=(2 * K, M + 1))
+        current = window[:, -1]
+        outside = rng.normal(scale=[0.0, 5.0, 50.0][trial % 3], size=2 * K)
+        target = 300.0 + A @ rng.normal(scale=0.05, size=3) + outside
+        full = pca_subspace(window, full=True)
+        thin = pca_subspace(window)
+        assert thin.basis.shape == (2 * K, M + 1) and full.basis.shape == (2 * K, 2 * K)
+        expected = local_target_reference(full.basis, full.mean, current, target, k,
+                                          norm=norm)
+        basis = thin.basis if norm == "l2" else full.basis
+        result = local_target(basis, thin.mean, current, target, k, norm=norm)
+        assert result.eta == expected.eta
+        np.testing.assert_allclose(result.feature, expected.feature, rtol=1e-9, atol=1e-9)
+        assert result.psi == pytest.approx(expected.psi, rel=1e-9)
+    with pytest.raises(ValueError, match="full"):
+        local_target(thin.basis, thin.mean, current, target, k, norm="l1")
