@@ -1,28 +1,39 @@
-"""Timing of the servo: one servo-core step and one full closed-loop iteration.
+"""Timing of the servo: the core step against its numpy floor, the servo as it runs in
+the loop, and the four scenes.
 
-    python -m benchmarks.servo_step [--repeats 2000] [--iterations 300]
+    python -m benchmarks.servo_step [--repeats 3000] [--iterations 200] [--json FILE]
 
 * core step: PCA of the window + interaction matrix estimate + local target
-  (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data
-  (pure numpy functions, as the LeafSystems call them);
-* servo diagram step: the same through the Drake servo subdiagram, ports included
-  (each stage's periodic update in the order of a servo period, PCA feature,
-  estimator, controller, on a new contour);
-* full iteration: one servo period of the box scene (plant at 1 ms, projected
-  sensor, servo) in ``diagrams.run.run`` (wall time of the run / iterations: a
-  mean, since the run loop is Drake's); and the same with the rendered camera
-  (RenderEngineVtk, 640x480) and the contour extractor.
+  (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data (the pure
+  numpy functions the LeafSystems call), and its growth from K = 50 to K = 400;
+* floor: a minimal numpy version of the same math (thin SVD, Tikhonov solve,
+  Algorithm 1 in the window's span with the residual norm, the control law), nothing
+  else: what the core step cannot beat;
+* servo diagram step: one servo period through the Drake servo subdiagram (frame
+  gate, PCA feature, estimator, controller), ports and caches included, on a new
+  contour each time;
+* scenes: the box (gantry, projected), the cable (LWR, projected), the cable (LWR,
+  rendered, alpha 0.1) and box_arm (LWR, rendered): servo iterations per second of
+  ``diagrams.run.run`` (start-up excluded), the real-time factor (simulated time /
+  wall time of the loop) and the start-up (scene build and target recording) to the
+  first servo iteration.
 
-Prints medians (means for full iterations), p90 and the ratio to a 30 fps camera
-frame (33.3 ms).
+Prints medians and p90 (scenes: one run each, a mean over its iterations) and writes
+the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
+``core_over_floor``, ``core_step_p90_us``, ``k400_over_k50``,
+``servo_diagram_step_us``, ``servo_diagram_step_p90_us``, per scene
+``iterations_per_s``, ``real_time_factor``, ``startup_s``).
 """
 
-import argparse
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
+from diagrams.cli import OneLineErrorParser, count, path_text, writable_file
+from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.servo import ServoConfig, make_servo_diagram
@@ -31,79 +42,153 @@ from systems.pca_feature import pca_subspace, project
 from systems.servo_controller import control_motion, local_target
 
 FRAME = 1.0 / 30.0
+#: (name, scenario, robot, sensor, gain override)
+SCENES = (("box, gantry, projected", "box", "gantry", "projected", None),
+          ("cable, LWR, projected", "cable", "lwr", "projected", None),
+          ("cable, LWR, rendered", "cable", "lwr", "rendered", 0.1),
+          ("box_arm, LWR, rendered", "box_arm", "lwr", "rendered", None))
 
 
-def _median_us(samples) -> float:
-    return 1e6 * float(np.median(samples))
-
-
-def core_step_times(repeats: int, K: int = 50, M: int = 5, k: int = 3) -> np.ndarray:
-    rng = np.random.default_rng(0)
+def core_data(K: int = 50, M: int = 5, seed: int = 0):
+    """A window of M+1 contours of a linear object (plus noise), its poses, a target."""
+    rng = np.random.default_rng(seed)
     A = rng.normal(scale=300.0, size=(2 * K, 3))
     poses = np.cumsum(rng.uniform(-1, 1, size=(M + 1, 3)) * [0.015, 0.015, 0.087], axis=0).T
     window = 300.0 + A @ poses + rng.normal(scale=0.2, size=(2 * K, M + 1))
     target = 300.0 + A @ np.array([0.05, 0.03, 0.2])
+    return window, poses, target
+
+
+def core_step(window, poses, target, k: int = 3) -> np.ndarray:
+    """The servo's functions, as the LeafSystems call them."""
+    subspace = pca_subspace(window)
+    S = project(subspace, window, k)
+    G = estimate_inverse_interaction_matrix(np.diff(S, axis=1), np.diff(poses, axis=1), 0.01)
+    s_star = local_target(subspace.basis, subspace.mean, window[:, -1], target, k).feature
+    return control_motion(G, S[:, -1], s_star, 0.01)
+
+
+_ETAS = np.arange(1.0, 17.0)
+
+
+def floor_step(window, poses, target, k: int = 3) -> np.ndarray:
+    """The same math with nothing else (no checks, no sign convention, no eta cap)."""
+    mean = window.mean(axis=1)
+    centered = window - mean[:, None]
+    U = np.linalg.svd(centered, full_matrices=False)[0]
+    S = U[:, :k].T @ centered
+    dS, dR = S[:, 1:] - S[:, :-1], poses[:, 1:] - poses[:, :-1]
+    G = np.linalg.solve(dS @ dS.T + 0.01 * np.eye(k), dS @ dR.T).T
+    e = target - window[:, -1]
+    current, error = U.T @ centered[:, -1], U.T @ e
+    projection = current + error / _ETAS[:, None]
+    energy = projection**2
+    psi = energy[:, :k].sum(axis=1) / (energy.sum(axis=1) + (e @ e - error @ error) / _ETAS**2)
+    j = np.flatnonzero((psi >= 0.8) | (psi < np.concatenate([[0.0], psi[:-1]])))[0]
+    return -0.01 * G @ (S[:, -1] - projection[j, :k])
+
+
+def timed(step, data, repeats: int) -> np.ndarray:
     times = np.empty(repeats)
     for j in range(repeats):
         start = time.perf_counter()
-        subspace = pca_subspace(window)
-        S = project(subspace, window, k)
-        G = estimate_inverse_interaction_matrix(np.diff(S, axis=1), np.diff(poses, axis=1), 0.01)
-        s_star = local_target(subspace.basis, subspace.mean, window[:, -1], target, k).feature
-        control_motion(G, S[:, -1], s_star, 0.01)
+        step(*data)
         times[j] = time.perf_counter() - start
     return times
 
 
 def servo_diagram_step_times(repeats: int) -> np.ndarray:
-    config = ServoConfig(hold_on_convergence=False)  # keep servoing: time the whole step
+    config = ServoConfig(hold_on_convergence=False, termination="paper", recoveries=0)
     servo = make_servo_diagram(config, "pca-inverse", object_length=0.3)
     context = servo.CreateDefaultContext()
     rng = np.random.default_rng(1)
     base = rng.uniform(100, 500, size=2 * config.num_samples)
     servo.GetInputPort("target_contour").FixValue(context, base + 50.0)
-    stages = [servo.GetSubsystemByName(name) for name in (
-        "pca_feature", "interaction_matrix_estimator", "servo_controller")]
-    stage_contexts = [stage.GetMyMutableContextFromRoot(context) for stage in stages]
+    # The sampling instant (gate, PCA feature, estimator: one update from the same
+    # state), then the controller's decision at the latency.
+    instants = [[servo.GetSubsystemByName(name) for name in group] for group in (
+        ("frame_gate", "pca_feature", "interaction_matrix_estimator"), ("servo_controller",))]
+    instants = [[(stage, stage.GetMyMutableContextFromRoot(context)) for stage in group]
+                for group in instants]
     times = np.empty(repeats)
     for j in range(repeats):
         servo.GetInputPort("contour").FixValue(context,
                                                base + rng.normal(scale=2.0, size=base.size))
         start = time.perf_counter()
-        for stage, stage_context in zip(stages, stage_contexts, strict=True):
-            stage_context.SetDiscreteState(stage.EvalUniquePeriodicDiscreteUpdate(stage_context))
+        for group in instants:
+            updates = [stage.EvalUniquePeriodicDiscreteUpdate(c) for stage, c in group]
+            for (_, stage_context), update in zip(group, updates, strict=True):
+                stage_context.SetDiscreteState(update)
         times[j] = time.perf_counter() - start
     return times[config.window_size + 1:]
 
 
-def full_iteration_times(iterations: int, sensor: str = "projected") -> np.ndarray:
-    """Mean wall time of one servo period of a box run (``iterations`` of them)."""
-    scenario = load_scenario("box", sensor=sensor)
+def scene_figures(scenario_name: str, robot: str, sensor: str, gain, iterations: int) -> dict:
+    """One run of ``iterations`` servo periods (servoing throughout): its rates."""
+    scenario = load_scenario(scenario_name, robot=robot, sensor=sensor)
+    if gain is not None:
+        scenario.servo.gain = gain
     scenario.servo.hold_on_convergence = False  # keep servoing: time the whole step
-    scenario.servo.stall_iterations = 0
+    scenario.servo.stall_iterations, scenario.servo.recoveries = 0, 0
+    scenario.servo.termination = "paper"
     scenario.max_iterations = scenario.post_termination_iterations = iterations
-    result = run(scenario, 0, (0.05, 0.03, 0.2))
-    return np.array([result["servo_wall_time_s"] / len(result["ase"])])
+    result = run(scenario, 0)
+    frames, loop = len(result["ase"]), result["servo_wall_time_s"]
+    return {"iterations_per_s": frames / loop,
+            "real_time_factor": frames * scenario.servo.period / loop,
+            "startup_s": result["wall_time_s"] - loop, "iterations": frames}
+
+
+def summary(samples: np.ndarray) -> tuple[float, float]:
+    return 1e6 * float(np.median(samples)), 1e6 * float(np.quantile(samples, 0.9))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.servo_step",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=2000)
-    parser.add_argument("--iterations", type=int, default=300)
+    parser = OneLineErrorParser(prog="python -m benchmarks.servo_step",
+                                description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=count(10), default=3000,
+                        help="core steps timed (default 3000; the diagram step: a quarter)")
+    parser.add_argument("--iterations", type=count(10), default=200,
+                        help="servo iterations per scene (default 200)")
+    parser.add_argument("--json", type=path_text, default=None, metavar="FILE",
+                        help="also write the figures to FILE (JSON)")
+    parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    rows = [
-        ("servo core step (numpy)", core_step_times(args.repeats)),
-        ("servo diagram step (Drake)", servo_diagram_step_times(args.repeats // 4)),
-        ("full iteration, box scene", full_iteration_times(args.iterations)),
-        ("full iteration, rendered camera", full_iteration_times(args.iterations // 3,
-                                                                 "rendered")),
-    ]
-    print(f"{'what':32} {'median':>12} {'p90':>12} {'x frame (33.3 ms)':>18}")
-    for name, samples in rows:
-        median = np.median(samples)
-        print(f"{name:32} {_median_us(samples):10.0f}us {1e6 * np.quantile(samples, 0.9):10.0f}us "
-              f"{median / FRAME:18.4f}")
+    try:
+        if args.json is not None:
+            writable_file(args.json, "--json")
+    except ValueError as error:
+        parser.error(str(error))
+    data50, data400 = core_data(50), core_data(400)
+    for step in (core_step, floor_step):  # warm up (first-call costs)
+        timed(step, data50, 50)
+    core, floor = timed(core_step, data50, args.repeats), timed(floor_step, data50, args.repeats)
+    core400 = timed(core_step, data400, args.repeats // 4)
+    diagram = servo_diagram_step_times(args.repeats // 4)
+    figures = {"core_step_us": summary(core)[0], "core_step_p90_us": summary(core)[1],
+               "floor_step_us": summary(floor)[0], "floor_step_p90_us": summary(floor)[1],
+               "core_over_floor": float(np.median(core) / np.median(floor)),
+               "k400_core_step_us": summary(core400)[0],
+               "k400_over_k50": float(np.median(core400) / np.median(core)),
+               "servo_diagram_step_us": summary(diagram)[0],
+               "servo_diagram_step_p90_us": summary(diagram)[1], "scenes": {}}
+    for name, scenario, robot, sensor, gain in tqdm(SCENES, desc="scenes",
+                                                    disable=args.quiet):
+        figures["scenes"][name] = scene_figures(scenario, robot, sensor, gain,
+                                                args.iterations)
+    print(f"{'what':34} {'median':>10} {'p90':>10}")
+    for label, key in (("servo core step (K = 50)", "core_step"),
+                       ("numpy floor of the same math", "floor_step"),
+                       ("servo diagram step (ports)", "servo_diagram_step")):
+        print(f"{label:34} {figures[key + '_us']:8.0f}us {figures[key + '_p90_us']:8.0f}us")
+    print(f"core / floor {figures['core_over_floor']:.2f}x; K = 400 / K = 50 "
+          f"{figures['k400_over_k50']:.2f}x ({figures['k400_core_step_us']:.0f} us)")
+    print(f"{'scene':34} {'it/s':>8} {'x real time':>12} {'start-up s':>11}")
+    for name, scene in figures["scenes"].items():
+        print(f"{name:34} {scene['iterations_per_s']:8.1f} {scene['real_time_factor']:12.2f} "
+              f"{scene['startup_s']:11.2f}")
+    if args.json is not None:
+        write_json_atomically(Path(args.json), figures)
     return 0
 
 

@@ -73,7 +73,8 @@ def tikhonov_least_squares(dY: np.ndarray, dX: np.ndarray, tikhonov: float) -> n
         return np.zeros((dY.shape[0], dX.shape[0]))
     if tikhonov == 0.0:
         return dY @ np.linalg.pinv(dX)
-    gram = dX @ dX.T + tikhonov * np.eye(dX.shape[0])
+    gram = dX @ dX.T
+    gram.flat[:: dX.shape[0] + 1] += tikhonov  # + lambda I
     # gram is symmetric positive definite: solve gram J^T = dX dY^T.
     return np.linalg.solve(gram, dX @ dY.T).T
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import BasicVector
+from scipy.linalg.lapack import dgesdd
 
 from systems._framework import object_cache_producer
 from systems.contour_window import ContourWindow
@@ -51,20 +52,29 @@ class Subspace:
 
 def pca_subspace(window: np.ndarray, full: bool = False) -> Subspace:
     """PCA of a window of contours ``Gamma`` (2K x m, one contour per column): the thin
-    basis (min(2K, m) columns), or the full 2K x 2K one (``full``: the literal paper)."""
+    basis (min(2K, m) columns; zero beyond the window's rank, where a singular vector is
+    round-off: the centred window has rank <= m - 1), or the full 2K x 2K one (``full``:
+    the literal paper)."""
     window = np.asarray(window, dtype=float)
     if window.ndim != 2 or window.shape[1] < 1:
         raise ValueError(f"the window must be a 2K x m matrix with m >= 1, got {window.shape}")
-    if not np.all(np.isfinite(window)):
+    if not np.isfinite(window.sum()):  # a NaN or an infinity anywhere makes the sum so
         raise ValueError("the contour window contains NaN or infinite values")
-    mean = window.mean(axis=1)
+    m = window.shape[1]
+    mean = window @ np.full(m, 1.0 / m)
     centered = window - mean[:, None]
-    basis, singular_values, _ = np.linalg.svd(centered, full_matrices=full)
+    # LAPACK's divide-and-conquer SVD (numpy's) called directly: half numpy's overhead.
+    basis, singular_values, _, info = dgesdd(centered, compute_uv=1, full_matrices=int(full))
+    if info != 0:  # did not converge (never seen): numpy's error path
+        basis, singular_values, _ = np.linalg.svd(centered, full_matrices=full)
     eigenvalues = np.zeros(basis.shape[1])
     eigenvalues[: singular_values.size] = singular_values**2
+    if not full:  # beyond the window's rank a column is round-off noise: zero it
+        tolerance = singular_values[0] * max(centered.shape) * np.finfo(float).eps
+        basis[:, singular_values <= tolerance] = 0.0
     # Deterministic sign: the largest-magnitude entry of each column is positive.
-    pivots = np.argmax(np.abs(basis), axis=0)
-    signs = np.sign(basis[pivots, np.arange(basis.shape[1])])
+    columns = np.arange(basis.shape[1])
+    signs = np.sign(basis[np.abs(basis).argmax(axis=0), columns])
     signs[signs == 0] = 1.0
     return Subspace(mean, basis * signs, eigenvalues)
 

@@ -124,6 +124,9 @@ def recovery_motion(seed: int, attempt: int, j: int, amplitudes: np.ndarray) -> 
     return amplitudes * rng.uniform(-1.0, 1.0, amplitudes.size)
 
 
+_FIRST_ETAS = np.arange(1.0, 17.0)
+
+
 @dataclass(frozen=True)
 class LocalTarget:
     feature: np.ndarray  # s*_i (k,)
@@ -162,39 +165,44 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
     # c_i - c_bar lies in the span of the window, so `current` vanishes (to round-off)
     # beyond the window's rank: there |s^p_j| = |error_j| / eta exactly. Splitting
     # those components off makes scanning every eta cheap.
-    head = np.abs(current) > 1e-12 * max(np.abs(current).max(), 1e-300)
+    size = np.abs(current)
+    head = size > 1e-12 * max(size.max(), 1e-300)
     head[:k] = True
+    # The head's first k entries are s^p's first k (head[:k] is set): Psi's numerator.
+    head_current, head_error = current[head], error[head]
     if power == 2:  # every direction outside the head, the null space included
-        tail_sum = max(float(difference @ difference) - float(error[head] @ error[head]), 0.0)
+        tail_sum = max(float(difference @ difference) - float(head_error @ head_error), 0.0)
     else:
         tail_sum = float(np.abs(error[~head]).sum())
-    head_current, head_error = current[head], error[head]
 
     def psi_of(etas: np.ndarray) -> np.ndarray:
-        magnitude = np.abs(head_current[None, :] + head_error[None, :] / etas[:, None]) ** power
-        numerator = (np.abs(current[:k][None, :] + error[:k][None, :] / etas[:, None])
-                     ** power).sum(axis=1)
+        projection = head_current + head_error / etas[:, None]
+        magnitude = projection * projection if power == 2 else np.abs(projection)
         total = magnitude.sum(axis=1) + tail_sum / etas**power
+        numerator = magnitude[:, :k].sum(axis=1)
+        if total.min() > 0.0:
+            return numerator / total
         # A projection that is exactly zero lies in (every) subspace: Psi = 1.
         psi = np.ones_like(total)
         np.divide(numerator, total, out=psi, where=total > 0.0)
         return psi
 
     # Usually a small eta is accepted: try the first few before scanning them all.
-    psi_previous, j = 0.0, eta_max - 1
-    for etas in (np.arange(1.0, min(16, eta_max) + 1), np.arange(17.0, eta_max + 1)):
+    psi_previous, eta, psi_j = 0.0, eta_max, None
+    for etas in (_FIRST_ETAS[:eta_max], np.arange(17.0, eta_max + 1)):
         if etas.size == 0:
             continue
         psi = psi_of(etas)
-        previous = np.concatenate([[psi_previous], psi[:-1]])
+        previous = np.empty_like(psi)
+        previous[0], previous[1:] = psi_previous, psi[:-1]
         accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
         if accepted.size:
-            j = int(etas[accepted[0]]) - 1
+            eta, psi_j = int(etas[accepted[0]]), float(psi[accepted[0]])
             break
         psi_previous = psi[-1]
-    eta = j + 1
+    if psi_j is None:  # capped: eta_max, the target closest to the current contour tried
+        psi_j = float(psi_of(np.array([float(eta)]))[0])
     feature = current[:k] + error[:k] / eta
-    psi_j = float(psi_of(np.array([float(eta)]))[0])
     return LocalTarget(feature, eta, psi_j)
 
 

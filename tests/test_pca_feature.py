@@ -39,7 +39,10 @@ def test_pca_matches_eigendecomposition_of_covariance():
     # Eigenvectors agree up to sign; the basis is orthonormal.
     dots = np.abs(np.sum(subspace.basis[:, :M] * eigenvectors[:, :M], axis=0))
     np.testing.assert_allclose(dots, 1.0, atol=1e-9)
-    np.testing.assert_allclose(subspace.basis.T @ subspace.basis, np.eye(M + 1), atol=1e-10)
+    # Thin: the M directions the centred window spans, orthonormal; zero beyond its rank.
+    np.testing.assert_allclose(subspace.basis[:, :M].T @ subspace.basis[:, :M], np.eye(M),
+                               atol=1e-10)
+    np.testing.assert_array_equal(subspace.basis[:, M:], 0.0)
     full = pca_subspace(window, full=True)  # the literal 2K x 2K basis: the same first M
     np.testing.assert_allclose(full.basis.T @ full.basis, np.eye(2 * K), atol=1e-10)
     np.testing.assert_allclose(full.basis[:, :M], subspace.basis[:, :M], atol=1e-9)
@@ -53,7 +56,7 @@ def test_sign_convention_is_deterministic_and_largest_entry_positive():
     window = random_window(3)
     a, b = pca_subspace(window), pca_subspace(-window + 2 * window.mean())
     pivots = np.argmax(np.abs(a.basis), axis=0)
-    assert np.all(a.basis[pivots, np.arange(a.basis.shape[1])] > 0)
+    assert np.all(a.basis[pivots[:M], np.arange(M)] > 0)  # the M columns of the span
     # A mirrored data set has the same subspace; the fixed sign makes the bases equal.
     np.testing.assert_allclose(a.basis[:, :M], b.basis[:, :M], atol=1e-9)
 

@@ -62,7 +62,8 @@ def test_local_target_moves_closer_when_the_target_leaves_the_subspace(linear_ob
     subspace = pca_subspace(window)
     current = window[:, -1]
     # A target far outside the window's subspace (a null-space direction).
-    target = current + 400.0 * subspace.basis[:, -1] + 20.0 * subspace.basis[:, 0]
+    null = pca_subspace(window, full=True).basis[:, -1]
+    target = current + 400.0 * null + 20.0 * subspace.basis[:, 0]
     result = local_target(subspace.basis, subspace.mean, current, target, k, epsilon=0.8)
     assert 1 < result.eta < 1000
     assert result.psi >= 0.8
@@ -81,7 +82,7 @@ def test_local_target_is_capped_when_psi_rises_towards_a_limit_below_epsilon():
     window = rng.normal(scale=2.0, size=(2 * K, M + 1)) + 300.0  # 5 comparable directions
     subspace = pca_subspace(window)
     current = window[:, -1]
-    target = current + 400.0 * subspace.basis[:, -1]
+    target = current + 400.0 * pca_subspace(window, full=True).basis[:, -1]
     result = local_target(subspace.basis, subspace.mean, current, target, k, epsilon=0.8,
                           eta_max=200)
     assert result.eta == 200 and result.psi < 0.8
