@@ -30,12 +30,12 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 from pydrake.solvers import Solve
+from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
-from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
+from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
 
 from diagrams.arm_models import ARMS, model_path
 from systems.appearance import MARKER_RADIUS, MARKER_RGBA, TOOL_RGBA
-from systems.gravity_compensation import GravityCompensation
 from systems.planar_pose import (
     FramePlanarPose,
     PlanarPoseToTransform,
@@ -167,6 +167,26 @@ def _add_arm_model(plant: MultibodyPlant, config: Arm, name: str,
     return instance, tool, gripper
 
 
+def add_gravity_feedforward(builder: DiagramBuilder, controller_plant: MultibodyPlant):
+    """Gravity compensation for position-controlled joints: u = -B^-1 tau_g(q) on the
+    controller's model of the robot (Drake's ``InverseDynamics`` in gravity-compensation
+    mode, C++), added to the joints' PD torque; without it the arm sags by a few
+    centidegrees at our PD gains, which biases every planar motion the servo commands.
+    Returns (the input taking the robot's state [q; v], the actuation output)."""
+    if controller_plant.num_actuators() != controller_plant.num_velocities():
+        raise ValueError("gravity compensation needs one actuator per joint")
+    dynamics = builder.AddNamedSystem("arm_gravity_compensation", InverseDynamics(
+        controller_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    force = dynamics.get_output_port_generalized_force()
+    B = controller_plant.MakeActuationMatrix()
+    if not np.array_equal(B, np.eye(B.shape[0])):  # actuators not in joint order
+        to_actuation = builder.AddNamedSystem("arm_gravity_actuation",
+                                              MatrixGain(np.linalg.inv(B)))
+        builder.Connect(force, to_actuation.get_input_port())
+        force = to_actuation.get_output_port()
+    return dynamics.get_input_port_estimated_state(), force
+
+
 @dataclass
 class LwrArm:
     """A 7-DoF arm in the plant, plus its controller model and control systems."""
@@ -246,14 +266,11 @@ class LwrArm:
         interpolator = builder.AddNamedSystem("arm_desired_state",
                                               StateInterpolatorWithDiscreteDerivative(
             nq, self.config.diff_ik_time_step, True))
-        gravity = builder.AddNamedSystem("arm_gravity_compensation",
-                                         GravityCompensation(self.gravity_model()))
+        state, actuation = add_gravity_feedforward(builder, self.gravity_model())
         builder.Connect(interpolator.get_output_port(),
                         plant.get_desired_state_input_port(self.model_instance))
-        builder.Connect(plant.get_state_output_port(self.model_instance),
-                        gravity.get_input_port())
-        builder.Connect(gravity.get_output_port(),
-                        plant.get_actuation_input_port(self.model_instance))
+        builder.Connect(plant.get_state_output_port(self.model_instance), state)
+        builder.Connect(actuation, plant.get_actuation_input_port(self.model_instance))
         self.interpolator = interpolator
         return interpolator.get_input_port()
 

@@ -110,13 +110,14 @@ class Rendered:
 
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
-                       num_samples: int, period: float,
+                       num_samples: int, period: float | None,
                        gripper_occlusion_px: float, start_rule: str) -> SensorPorts:
         """The vision on ``image`` (any image source: a render, a real camera): the
         contour extractor (closed or open), the marker tracker when ``tracking`` is
         ``marker``. ``grasp_pixel`` (closed) and ``end_points`` (open: clamp, gripper)
         are the ideal tracker's known pixels; the marker replaces the gripper's.
         ``gripper_occlusion_px``: how much of the held end the robot may hide;
+        ``period``: of the frame tracking (None: none, see ``make_station``);
         ``start_rule``: where a closed contour's ordering starts."""
         K = num_samples
         extra = {"color_image": image}

@@ -65,9 +65,12 @@ class Station:
         return context
 
 
-def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
+def make_station(scenario: Scenario, meshcat: Meshcat | None = None,
+                 tracking: bool = True) -> Station:
     """The station diagram for ``scenario`` (validated here). With ``meshcat`` the
-    scene and the contour the sensor sees are drawn there."""
+    scene and the contour the sensor sees are drawn there. ``tracking`` False: the
+    vision keeps no per-frame state (no region of interest from the previous frame, no
+    periodic event), so nothing is rendered until an output is read (targets)."""
     scenario.validate()
     if scenario.driver.kind != "simulated":
         from diagrams.hardware import make_hardware_station  # it builds on this module
@@ -79,7 +82,8 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     builder.ExportInput(robot.connect_pose_command(builder, plant), "pose_command")
     builder.ExportOutput(robot.connect_gripper_pose(builder, plant), "gripper_pose")
     camera = scenario.camera.make_camera()
-    contour_port = export_sensor(builder, scenario, scene_graph, camera, held, plant)
+    contour_port = export_sensor(builder, scenario, scene_graph, camera, held, plant,
+                                 tracking)
     if meshcat is not None:
         add_visualization(builder, scene_graph, meshcat, camera, contour_port,
                           scenario.servo.period, thing.contour_height())
@@ -125,13 +129,15 @@ def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,
 
 
 def export_sensor(builder: DiagramBuilder, scenario: Scenario, scene_graph: SceneGraph,
-                  camera: PinholeCamera, held: HeldObject, plant: MultibodyPlant) -> OutputPort:
+                  camera: PinholeCamera, held: HeldObject, plant: MultibodyPlant,
+                  tracking: bool = True) -> OutputPort:
     """The exact projection (``true_contour``) and the scenario's sensor (``contour``,
     ``contour_status`` and its extras), with the scenario's contour noise; returns the
-    contour port."""
+    contour port. ``tracking``: see ``make_station``."""
     projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
     ports = scenario.sensor.add_to(builder, scene_graph, camera, projected,
-                                   scenario.servo.period, gripper_occlusion_px(scenario, camera))
+                                   scenario.servo.period if tracking else None,
+                                   gripper_occlusion_px(scenario, camera))
     contour = ports.contour
     if scenario.contour_noise_px > 0:
         contour = _add_contour_noise(builder, contour, scenario.contour_noise_px,
@@ -207,7 +213,8 @@ def record_contour_at(scenario: Scenario, pose) -> np.ndarray:
     if not scenario.workspace_contains(pose):
         raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
                          f"box {scenario.workspace.lower} .. {scenario.workspace.upper}")
-    loop = OpenLoop(make_station(scenario))
+    # No frame tracking while it settles: nothing is rendered until the one look.
+    loop = OpenLoop(make_station(scenario, tracking=False))
     loop.move_to(pose, scenario.settle_time)
     contour = loop.read("contour")
     if not np.all(np.isfinite(contour)):

@@ -263,13 +263,15 @@ class OpenContourExtractor(_Extractor):
     cable mask; the whole image at first) and the previous frame's contour (for the
     jump check: a contour more than ``max_jump`` px (mean) from the previous frame's is
     rejected once; the next frame compares with it) are abstract state, updated every
-    ``period`` at the instants the servo samples, so contexts stay independent.
+    ``period`` at the instants the servo samples, so contexts stay independent; so is
+    the frame's result, so that each frame is extracted once. ``period`` None: no
+    tracking (a station that only settles and looks once, e.g. to record a target).
     ``segmentation``: see ``systems.segmentation`` (``dark`` for our renders, ``auto``
     for real light). ``method``: ``mask`` (segmentation, the blob, its sides) or
     ``geodesic`` (the cheapest path between the ends, ``systems.geodesic``).
     """
 
-    def __init__(self, num_samples: int = 50, period: float = 1.0 / 30.0,
+    def __init__(self, num_samples: int = 50, period: float | None = 1.0 / 30.0,
                  segmentation: Segmentation = DARK, min_area: float = 100.0,
                  roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
                  max_jump: float = 30.0, method: str = "mask"):
@@ -283,10 +285,16 @@ class OpenContourExtractor(_Extractor):
         self._roi_state = self.DeclareAbstractState(AbstractValue.Make(_NoRoi()))
         self._previous_state = self.DeclareAbstractState(AbstractValue.Make(
             np.full(2 * num_samples, np.nan)))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._track_roi)
+        # This frame's result, stamped with its time: Drake applies this unrestricted
+        # update before the servo's discrete ones at the same instant, and the new ROI
+        # would make them extract the same image again.
+        self._frame_state = self.DeclareAbstractState(AbstractValue.Make((np.nan, None)))
+        if period is not None:  # None: no tracking (each evaluation searches afresh)
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._track_roi)
         self._declare_contour_outputs({self._ends_port.ticket(),
                                        self.abstract_state_ticket(self._roi_state),
-                                       self.abstract_state_ticket(self._previous_state)})
+                                       self.abstract_state_ticket(self._previous_state),
+                                       self.abstract_state_ticket(self._frame_state)})
 
     def get_end_points_input_port(self):
         return self._ends_port
@@ -296,6 +304,10 @@ class OpenContourExtractor(_Extractor):
         return None if isinstance(roi, _NoRoi) else roi
 
     def _calc_extraction(self, context, value):
+        stamp, extracted = context.get_abstract_state(self._frame_state).get_value()
+        if stamp == context.get_time():  # this frame was extracted by the update
+            value.set_value(extracted)
+            return
         rgb = self._rgb(context)
         nothing = np.full(2 * self._K, np.nan)
         if rgb.size == 0:
@@ -320,7 +332,10 @@ class OpenContourExtractor(_Extractor):
         value.set_value((contour, status, roi, contour))
 
     def _track_roi(self, context, state):
-        _, _, roi, candidate = self._cache.Eval(context)
+        extracted = self._cache.Eval(context)
+        _, _, roi, candidate = extracted
+        state.get_mutable_abstract_state(int(self._frame_state)).set_value(
+            (context.get_time(), extracted))
         if candidate is not None:  # extracted (even if rejected as a jump)
             state.get_mutable_abstract_state(int(self._roi_state)).set_value(roi)
             state.get_mutable_abstract_state(int(self._previous_state)).set_value(

@@ -40,6 +40,8 @@ from systems._framework import object_cache_producer
 from systems.contour_window import ContourWindow
 from systems.servo_config import ServoConfig
 
+_EPS = float(np.finfo(float).eps)
+
 
 @dataclass(frozen=True)
 class Subspace:
@@ -70,13 +72,11 @@ def pca_subspace(window: np.ndarray, full: bool = False) -> Subspace:
     eigenvalues = np.zeros(basis.shape[1])
     eigenvalues[: singular_values.size] = singular_values**2
     if not full:  # beyond the window's rank a column is round-off noise: zero it
-        tolerance = singular_values[0] * max(centered.shape) * np.finfo(float).eps
+        tolerance = singular_values[0] * max(centered.shape) * _EPS
         basis[:, singular_values <= tolerance] = 0.0
     # Deterministic sign: the largest-magnitude entry of each column is positive.
-    columns = np.arange(basis.shape[1])
-    signs = np.sign(basis[np.abs(basis).argmax(axis=0), columns])
-    signs[signs == 0] = 1.0
-    return Subspace(mean, basis * signs, eigenvalues)
+    basis *= np.copysign(1.0, basis[np.abs(basis).argmax(axis=0), np.arange(basis.shape[1])])
+    return Subspace(mean, basis, eigenvalues)
 
 
 def explained_variance(eigenvalues: np.ndarray, k: int) -> float:

@@ -165,11 +165,16 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
     # c_i - c_bar lies in the span of the window, so `current` vanishes (to round-off)
     # beyond the window's rank: there |s^p_j| = |error_j| / eta exactly. Splitting
     # those components off makes scanning every eta cheap.
-    size = np.abs(current)
-    head = size > 1e-12 * max(size.max(), 1e-300)
-    head[:k] = True
-    # The head's first k entries are s^p's first k (head[:k] is set): Psi's numerator.
-    head_current, head_error = current[head], error[head]
+    if power == 2 and basis.shape[1] < basis.shape[0]:
+        # The thin basis: its columns beyond the window's rank are zero (pca_subspace),
+        # so every column is "head"; the rest of the error is the residual norm.
+        head_current, head_error = current, error
+    else:
+        size = np.abs(current)
+        head = size > 1e-12 * max(size.max(), 1e-300)
+        head[:k] = True
+        # The head's first k entries are s^p's first k (head[:k] is set): Psi's numerator.
+        head_current, head_error = current[head], error[head]
     if power == 2:  # every direction outside the head, the null space included
         tail_sum = max(float(difference @ difference) - float(head_error @ head_error), 0.0)
     else:

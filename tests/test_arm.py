@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.arm_models import ARMS, arm_sdf, model_path
+from diagrams.lwr import add_gravity_feedforward
 from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station
-from systems.gravity_compensation import GravityCompensation
 
 
 @pytest.mark.parametrize("arm", sorted(ARMS))
@@ -37,14 +38,18 @@ def test_gravity_compensation_cancels_gravity_on_the_controller_model():
     Parser(plant).AddModels(str(model_path("lwr4")))
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0"))
     plant.Finalize()
-    system = GravityCompensation(plant)
+    builder = DiagramBuilder()
+    state, actuation = add_gravity_feedforward(builder, plant)
+    builder.ExportInput(state, "state")
+    builder.ExportOutput(actuation, "actuation")
+    system = builder.Build()
     context = system.CreateDefaultContext()
     q = np.array([0.1, 1.0, -0.2, -1.5, 0.3, 0.6, 0.0])
     system.get_input_port().FixValue(context, np.concatenate([q, np.zeros(7)]))
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, q)
     np.testing.assert_allclose(system.get_output_port().Eval(context),
-                               -plant.CalcGravityGeneralizedForces(plant_context))
+                               -plant.CalcGravityGeneralizedForces(plant_context), atol=1e-9)
     assert abs(system.get_output_port().Eval(context)[1]) > 10.0  # shoulder load, N m
 
 

@@ -319,3 +319,23 @@ def test_a_stall_is_met_by_fresh_random_motions_before_the_run_is_stalled(box):
     phases = "".join("r" if phase == "recovering" else "." for phase in result["servo_status"])
     assert [len(burst) for burst in phases.split(".") if burst] == [M, M]
     assert result["servo_status"][-1] == "stalled" and min(result["ase"]) > 1.0
+
+
+@pytest.mark.parametrize("name, function", [("cable", "extract_open_contour"),
+                                            ("box", "extract_closed_contour")])
+def test_each_frame_is_extracted_once_and_a_settling_target_not_at_all(name, function,
+                                                                        monkeypatch):
+    """One extraction per servo iteration (the ROI update's result is the frame's, not
+    extracted again by the stages sampling after it), one for the target (nothing is
+    rendered or extracted while it settles)."""
+    import systems.contour_extractor as extractor
+
+    calls = []
+    original = getattr(extractor, function)
+    monkeypatch.setattr(extractor, function, lambda *a, **k: calls.append(1) or original(*a, **k))
+    scenario = load_scenario(name, robot="gantry", sensor="rendered")
+    scenario.max_iterations = 12
+    record_contour_at(scenario, scenario.initial_pose_array() + [0.02, 0.0, 0.05])
+    assert len(calls) == 1
+    result = run(scenario, seed=0, target_offset=(0.02, 0.0, 0.05))
+    assert len(calls) == 1 + 1 + len(result["ase"])  # two targets recorded, one per frame
