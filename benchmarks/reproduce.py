@@ -15,6 +15,7 @@ Writes ``DIR/report.md`` (tables and figures), ``DIR/*.png`` and
 ``--quick`` runs a reduced version (for the test suite): fewer shapes and motions.
 """
 
+import contextlib
 import copy
 import json
 import sys
@@ -24,6 +25,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.cluster import (
+    DEFAULT_WORKERS,
+    run_cases,
+    run_job,
+    scenario_job,
+    sweep_cluster,
+)
 from diagrams.cli import OneLineErrorParser
 from diagrams.run import run
 from diagrams.scenario import load_scenario
@@ -43,6 +51,17 @@ PAPER_SMALL_MOTION = {  # Table "Explained variance for the 6 trials with small 
 #: The paper's loop: its termination rule on every frame, no recovery after a stall
 #: (the defaults, ``termination: robust`` and ``recoveries``, are beyond the paper).
 PAPER_LOOP = {"termination": "paper", "recoveries": 0}
+
+
+def _run_all(jobs: dict, progress: bool, desc: str) -> dict:
+    """{label: result} of ``scenario_job``s on the reproduction's Dask cluster; a case
+    whose worker failed stops the experiment with its message (its numbers would be
+    missing from the report)."""
+    results = run_cases(run_job, list(jobs.values()), progress, desc)
+    for label, result in zip(jobs, results, strict=True):
+        if result.get("status") == "error":
+            raise RuntimeError(f"{desc} / {label}: {result['error']}")
+    return dict(zip(jobs, results, strict=True))
 
 
 def _px(value, digits: int = 3) -> str:
@@ -369,19 +388,19 @@ def _compare_methods(title: str, runs: dict, path: Path, note: str) -> tuple[str
 def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. sim_singlearm_DLO_ASE: the cable, one reachable target, both control laws
     and the Fourier baseline; and with contour noise."""
-    runs = {}
+    jobs = {}
     cases = [("pca-inverse", 0.0, 0.01, 0.0), ("pca-direct", 0.0, 0.01, 0.0),
              ("fourier", 0.0, 0.01, 0.0), ("pca-inverse, noise 0.01 L", 2.77, 0.01, 0.0),
              ("pca-inverse, noise 0.01 L, alpha 0.1", 2.77, 0.1, 0.0),
              ("pca-inverse, noise 0.01 L, excitation 0.2", 2.77, 0.01, 0.2),
              ("fourier, noise 0.01 L", 2.77, 0.01, 0.0)]
-    for label, noise, gain, excitation in tqdm(cases, desc="cable_methods",
-                                               disable=not progress):
+    for label, noise, gain, excitation in cases:
         scenario = paper_scenario("cable", robot="gantry", method=label.split(",")[0])
         scenario.contour_noise_px, scenario.servo.gain = noise, gain
         scenario.servo.excitation = excitation
         scenario.max_iterations = 60 if quick else 1500
-        runs[label] = run(scenario, 0, (-0.08, 0.04, 0.5))
+        jobs[label] = scenario_job(scenario, 0, (-0.08, 0.04, 0.5))
+    runs = _run_all(jobs, progress, "cable_methods")
     markdown, numbers = _compare_methods(
         "Cable, reachable target (paper Figs. sim_singlearm_DLO, cable_sim3)", runs,
         output / "cable_methods.png",
@@ -397,13 +416,14 @@ def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput
 def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
     """Paper Fig. sim_singlearm_rigid_ASE: the box, two targets, both control laws and the
     image-moments baseline."""
-    runs = {}
+    jobs = {}
     targets = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
-    cases = [(t, m) for t in targets for m in ("pca-inverse", "pca-direct", "moments")]
-    for target, method in tqdm(cases, desc="box_methods", disable=not progress):
-        scenario = paper_scenario("box", method=method)
-        scenario.max_iterations = 60 if quick else 3000
-        runs[f"{target}, {method}"] = run(scenario, 0, targets[target])
+    for target in targets:
+        for method in ("pca-inverse", "pca-direct", "moments"):
+            scenario = paper_scenario("box", method=method)
+            scenario.max_iterations = 60 if quick else 3000
+            jobs[f"{target}, {method}"] = scenario_job(scenario, 0, targets[target])
+    runs = _run_all(jobs, progress, "box_methods")
     markdown, numbers = _compare_methods(
         "Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)", runs,
         output / "box_methods.png",
@@ -630,6 +650,12 @@ def main(argv=None) -> int:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--sweep-targets", type=int, default=50,
                         help="targets per cell of target_sweeps (default 50)")
+    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
+                        help="Dask LocalCluster worker processes for the sweeps and method "
+                             "comparisons (default 2; 0: serial, in this process)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster's scheduler (tcp://host:8786) "
+                             "(README 'Scaling out')")
     args = parser.parse_args(argv)
     if args.sweep_targets < 1:
         parser.error("--sweep-targets must be >= 1")
@@ -638,11 +664,16 @@ def main(argv=None) -> int:
         parser.error(f"unknown experiment(s) {unknown}; choose from {sorted(EXPERIMENTS)}")
     args.output.mkdir(parents=True, exist_ok=True)
     sections, numbers = ["# Reproduction report", ""], {}
-    for name in args.names or list(EXPERIMENTS):
-        options = {"targets": args.sweep_targets} if name == "target_sweeps" else {}
-        result = EXPERIMENTS[name](args.output, args.quick, not args.quiet, **options)
-        sections.append(result.markdown)
-        numbers[name] = result.numbers
+    with contextlib.ExitStack() as stack:
+        try:  # one client for everything
+            stack.enter_context(sweep_cluster(args.workers, args.scheduler))
+        except ValueError as error:
+            parser.error(str(error))
+        for name in args.names or list(EXPERIMENTS):
+            options = {"targets": args.sweep_targets} if name == "target_sweeps" else {}
+            result = EXPERIMENTS[name](args.output, args.quick, not args.quiet, **options)
+            sections.append(result.markdown)
+            numbers[name] = result.numbers
     (args.output / "report.md").write_text("\n".join(sections))
     (args.output / "results.json").write_text(json.dumps(numbers, indent=1))
     print(f"report: {args.output / 'report.md'}")

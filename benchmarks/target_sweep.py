@@ -9,15 +9,14 @@ writes the rows as JSON.
 """
 
 import argparse
+import contextlib
 import json
-import multiprocessing
-import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.cluster import DEFAULT_WORKERS, run_cases, sweep_cluster
 from diagrams.run import run
 from diagrams.scenario import ROBOTS, SENSORS, load_scenario
 from diagrams.sensors import TRACKINGS
@@ -47,12 +46,7 @@ def _run(job):
             scenario.servo.gain = gain
         result = run(scenario, seed, offset)
     except ValueError as error:  # e.g. a target outside the workspace: a row, not a crash
-        return {"seed": seed, "target_offset": list(offset), "converged": False,
-                "status": "invalid", "iterations": 0, "final_ase": float("nan"),
-                "final_pose_error": [float("nan")] * 3, "motion_limited_iterations": 0,
-                "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
-                "initial_ase": float("nan"), "servo_wall_time_s": 0.0, "frames": 0,
-                "error": str(error)}
+        return failed_row(seed, offset, "invalid", str(error))
     keys = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s", "simulated_time_s")
     row = {key: result[key] for key in keys}
@@ -65,16 +59,24 @@ def _run(job):
     return row
 
 
-def run_sweep(jobs: list, workers: int = 2) -> list[dict]:
-    """Rows of ``_run`` for jobs (scenario, robot, sensor, gain, method, seed, offset),
-    in parallel worker processes."""
-    # Tiny matrices: one BLAS thread per worker, or the workers' threads thrash the cores.
-    # Spawned workers import numpy afresh, so they see these variables.
-    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(variable, "1")
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_run, jobs))
+def failed_row(seed: int, offset, status: str, error: str) -> dict:
+    """A case that did not run (``invalid`` target, or ``error``: its worker failed)."""
+    return {"seed": seed, "target_offset": list(offset), "converged": False,
+            "status": status, "iterations": 0, "final_ase": float("nan"),
+            "final_pose_error": [float("nan")] * 3, "motion_limited_iterations": 0,
+            "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
+            "initial_ase": float("nan"), "servo_wall_time_s": 0.0, "frames": 0,
+            "error": error}
+
+
+def run_sweep(jobs: list, progress: bool = False) -> list[dict]:
+    """Rows of ``_run`` for jobs (scenario, robot, sensor, gain, method, seed, offset[,
+    options]) on the sweep's Dask cluster (``benchmarks.cluster``: the enclosing
+    ``sweep_cluster``, else a LocalCluster for this call), in order."""
+    rows = run_cases(_run, jobs, progress, desc="targets")
+    return [failed_row(job[5], job[6], "error", row["error"])
+            if row.get("status") == "error" and "seed" not in row else row
+            for job, row in zip(jobs, rows, strict=True)]
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -107,8 +109,14 @@ def main(argv=None) -> int:
     parser.add_argument("--estimator-pose", choices=("commanded", "measured"), default=None,
                         help="poses in the estimator's window: commanded (the paper) or the "
                              "gripper's measured pose (default: the scenario's, commanded)")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
+                        help="Dask LocalCluster worker processes (default 2; 0: serial, "
+                             "in this process)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster's scheduler (tcp://host:8786) "
+                             "instead of a LocalCluster (README 'Scaling out')")
     parser.add_argument("--output", type=Path, default=None)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.targets < 1:
         parser.error("--targets must be >= 1")
@@ -118,7 +126,12 @@ def main(argv=None) -> int:
                if value is not None}
     jobs = [(args.scenario, args.robot, args.sensor, args.gain, args.method, j, offset,
              options) for j, offset in enumerate(offsets)]
-    rows = run_sweep(jobs, args.workers)
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(sweep_cluster(args.workers, args.scheduler))
+        except ValueError as error:
+            parser.error(str(error))
+        rows = run_sweep(jobs, progress=not args.quiet)
     print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'ASE_0':>6} {'status':>15} {'iters':>6} "
           f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'limited':>7} {'wall s':>6}")
     for row in rows:

@@ -1,0 +1,132 @@
+"""Sweeps on Dask: many independent runs on this machine's cores or on a cluster.
+
+    with sweep_cluster(workers=2):            # a LocalCluster: N worker processes
+        rows = run_cases(function, jobs)
+    with sweep_cluster(scheduler="tcp://host:8786"):   # an existing cluster
+        rows = run_cases(function, jobs)
+
+A case is ``function(job)`` in a worker process (``dask.distributed``): every case
+of a sweep is submitted at once and gathered in order; a progress bar counts the
+finished cases; a case whose worker fails (an exception, a worker that died) becomes
+a row ``{"status": "error", "error": ...}`` beside the others, never a lost sweep.
+Inside ``sweep_cluster`` every ``run_cases`` uses the same client (the reproduction
+holds one for all its experiments); outside, ``run_cases`` opens a LocalCluster of
+``DEFAULT_WORKERS`` for the call. ``workers=0`` runs the cases here, one after the
+other (the serial reference: results are the same for the same seeds).
+
+Workers are plain processes with one thread each (the servo's matrices are tiny; the
+BLAS threads are set by ``systems``, see its docstring). Starting a cluster on several
+machines: README "Scaling out".
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import traceback
+
+from tqdm import tqdm
+
+DEFAULT_WORKERS = 2
+_active: list = []  # the clients of the enclosing sweep_cluster blocks (innermost last)
+
+
+@contextlib.contextmanager
+def sweep_cluster(workers: int | None = DEFAULT_WORKERS, scheduler: str | None = None):
+    """A Dask client for the sweeps inside this block: a LocalCluster of ``workers``
+    processes, or the cluster at ``scheduler``; ``workers`` 0 (and no scheduler): the
+    cases run here, serially. Yields the client (None when serial)."""
+    if scheduler is None and not workers:
+        _active.append(None)
+        try:
+            yield None
+        finally:
+            _active.pop()
+        return
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"--scheduler {scheduler}: no Dask scheduler there "
+                             f"({' '.join(str(error).split())})") from None
+        cluster = None
+    else:
+        if workers < 0:
+            raise ValueError(f"--workers must be >= 0, got {workers}")
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    _active.append(client)
+    try:
+        yield client
+    finally:
+        _active.pop()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def scenario_job(scenario, seed: int, target_offset=None, **options) -> dict:
+    """A ``diagrams.run.run`` case for ``run_cases(run_job, ...)``: the scenario as its
+    typed YAML (Drake's config objects do not pickle), the seed, the target offset and
+    ``run``'s keyword arguments."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    return {"scenario": yaml_dump_typed(scenario), "name": scenario.name, "seed": seed,
+            "target_offset": None if target_offset is None else list(target_offset),
+            "options": options}
+
+
+def run_job(job: dict) -> dict:
+    """The result of one ``scenario_job`` (in a worker)."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    from diagrams.run import run
+    from diagrams.scenario import Scenario
+
+    scenario = yaml_load_typed(schema=Scenario, data=job["scenario"])
+    scenario.name = job["name"]
+    return run(scenario, job["seed"], job["target_offset"], **job["options"])
+
+
+def _error_row(job, error: str) -> dict:
+    return {"status": "error", "error": error, "job": repr(job)}
+
+
+def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases") -> list:
+    """``[function(job) for job in jobs]`` on the sweep's cluster, in order; a case that
+    fails is an error row. ``function`` must be importable by the workers (a module-level
+    function)."""
+    if not _active:
+        with sweep_cluster():
+            return run_cases(function, jobs, progress, desc)
+    client = _active[-1]
+    bar = tqdm(total=len(jobs), desc=desc, disable=not progress)
+    try:
+        if client is None:
+            rows = []
+            for job in jobs:
+                try:
+                    rows.append(function(job))
+                except Exception as error:  # a failing case is a row, not a lost sweep
+                    rows.append(_error_row(job, f"{type(error).__name__}: {error}"))
+                bar.update(1)
+            return rows
+        from dask.distributed import as_completed
+
+        futures = client.map(function, jobs, pure=False)
+        for _ in as_completed(futures, raise_errors=False):
+            bar.update(1)
+        rows = []
+        for job, future in zip(jobs, futures, strict=True):
+            if future.status == "finished":
+                rows.append(future.result())
+            else:
+                error = future.exception()
+                text = "".join(traceback.format_exception_only(type(error), error)).strip()
+                rows.append(_error_row(job, f"worker failed: {text}"))
+        return rows
+    finally:
+        bar.close()

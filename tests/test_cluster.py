@@ -1,0 +1,38 @@
+"""Sweeps on Dask (benchmarks.cluster): the same rows as a serial run, failures as rows."""
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.cluster import run_cases, sweep_cluster
+from benchmarks.target_sweep import run_sweep
+
+TIMES = ("wall_time_s", "servo_wall_time_s")
+
+
+def test_a_failing_case_is_a_row_and_the_others_are_kept():
+    with sweep_cluster(0):  # serial: the same contract as a cluster (the slow test)
+        rows = run_cases(math.sqrt, [4.0, -1.0, 9.0])
+    assert rows[0] == 2.0 and rows[2] == 3.0
+    assert rows[1]["status"] == "error" and "math domain error" in rows[1]["error"]
+
+
+def box_jobs():
+    offsets = [(0.02, 0.0, 0.05), (-0.02, 0.01, -0.05), (0.01, 0.02, 0.1)]
+    return [("box", None, None, None, "pca-inverse", j, np.array(offset),
+             {"max_iterations": 40}) for j, offset in enumerate(offsets)]
+
+
+@pytest.mark.slow
+def test_a_local_cluster_gives_the_serial_rows_and_reports_a_failed_worker():
+    with sweep_cluster(0):
+        serial = run_sweep(box_jobs())
+    with sweep_cluster(2):
+        distributed = run_sweep(box_jobs())
+        failed = run_cases(math.sqrt, [4.0, -1.0])
+    for a, b in zip(serial, distributed, strict=True):
+        assert {k: v for k, v in a.items() if k not in TIMES} == \
+            {k: v for k, v in b.items() if k not in TIMES}
+    assert failed[0] == 2.0 and failed[1]["status"] == "error"
+    assert "worker failed" in failed[1]["error"]
