@@ -10,17 +10,17 @@ writes the rows as JSON.
 
 import argparse
 import contextlib
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from benchmarks.cluster import DEFAULT_WORKERS, run_cases, sweep_cluster
+from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import ROBOTS, SENSORS, load_scenario
 from diagrams.sensors import TRACKINGS
-from systems.servo_config import SERVO_METHODS
+from systems.servo_config import SERVO_METHODS, STEP_POLICIES
 
 
 def sweep_offsets(count: int, seed: int, max_translation: float,
@@ -109,6 +109,11 @@ def main(argv=None) -> int:
     parser.add_argument("--estimator-pose", choices=("commanded", "measured"), default=None,
                         help="poses in the estimator's window: commanded (the paper) or the "
                              "gripper's measured pose (default: the scenario's, commanded)")
+    parser.add_argument("--step-policy", choices=STEP_POLICIES, default=None,
+                        help="constant (the paper's alpha) or adaptive (default: the "
+                             "scenario's)")
+    parser.add_argument("--max-iterations", type=int, default=None,
+                        help="cap per run (default: the scenario's)")
     parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
                         help="Dask LocalCluster worker processes (default 2; 0: serial, "
                              "in this process)")
@@ -122,8 +127,11 @@ def main(argv=None) -> int:
         parser.error("--targets must be >= 1")
     offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
     options = {name: value for name, value in (("tracking", args.tracking),
-                                               ("estimator_pose", args.estimator_pose))
+                                               ("estimator_pose", args.estimator_pose),
+                                               ("max_iterations", args.max_iterations))
                if value is not None}
+    if args.step_policy is not None:
+        options["servo"] = {"step_policy": args.step_policy}
     jobs = [(args.scenario, args.robot, args.sensor, args.gain, args.method, j, offset,
              options) for j, offset in enumerate(offsets)]
     with contextlib.ExitStack() as stack:
@@ -153,7 +161,7 @@ def main(argv=None) -> int:
           f"max {iterations.max()}")
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(rows, indent=1))
+        write_json_atomically(args.output, {"rows": rows, "summary": summarize(rows)})
     return 0 if converged.all() else 1
 
 

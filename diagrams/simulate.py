@@ -34,7 +34,7 @@ from diagrams.run import RunInterrupted, run
 from diagrams.scenario import ROBOTS, SENSORS, builtin_scenarios, load_scenario, with_kind
 from diagrams.sensors import TRACKINGS
 from systems.fault_injector import FAULT_HELP, Fault
-from systems.servo_config import SERVO_METHODS, TERMINATIONS
+from systems.servo_config import SERVO_METHODS, STEP_POLICIES, TERMINATIONS
 
 
 def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
@@ -121,6 +121,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug-frames", type=path_text, default=None, metavar="DIR",
                         help="save every 10th iteration's camera view with the current "
                              "(yellow) and target (red) contours to DIR/frame_*.png")
+    parser.add_argument("--step-policy", choices=STEP_POLICIES, default=None,
+                        help="constant: the paper's alpha every step; adaptive (beyond the "
+                             "paper): alpha grows while the steps deliver what L_hat "
+                             "promised, shrinks when not, in [alpha, 1] (default: the "
+                             "scenario's, constant)")
     parser.add_argument("--termination", choices=TERMINATIONS, default=None,
                         help="robust (default): the paper's rule on a median of 3 ASE, "
                              "confirmed, behind a gate that withholds repeated and outlier "
@@ -146,7 +151,8 @@ def main(argv=None) -> int:
                      (scenario, "contour_noise_px", args.contour_noise),
                      (scenario.servo, "excitation", args.excitation),
                      (scenario, "estimator_pose", args.estimator_pose),
-                     (scenario.servo, "termination", args.termination))
+                     (scenario.servo, "termination", args.termination),
+                     (scenario.servo, "step_policy", args.step_policy))
         for owner, field_name, value in overrides:  # a flag left out keeps the scenario's
             if value is not None:
                 setattr(owner, field_name, value)

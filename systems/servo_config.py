@@ -18,6 +18,7 @@ import numpy as np
 
 PSI_NORMS = ("l1", "l2")
 TERMINATIONS = ("robust", "paper")
+STEP_POLICIES = ("constant", "adaptive")
 MAX_SAMPLES = 2000  # K: more samples than a camera's outline carries
 MOMENTS_NEED_A_CLOSED_CONTOUR = (
     "the image-moments baseline needs a closed contour (a rigid object's outline); a "
@@ -61,6 +62,15 @@ class ServoConfig:
     window_size: int = 5  # M, receding window (and number of initial motions)
     num_features: int = 3  # k = n
     gain: float = 0.01  # alpha
+    # "constant": the paper's alpha every step. "adaptive" (beyond the paper): alpha_i
+    # grows by adaptive_increase while the steps deliver adaptive_accept of the ASE
+    # decrease L_hat promised, shrinks by adaptive_decrease when not; in
+    # [gain, adaptive_gain_max] (systems.servo_controller.adapted_gain).
+    step_policy: str = "constant"
+    adaptive_gain_max: float = 1.0
+    adaptive_increase: float = 1.5
+    adaptive_decrease: float = 0.5
+    adaptive_accept: float = 0.25
     local_target_threshold: float = 0.8  # epsilon of Algorithm 1
     local_target_eta_max: int = 1000  # cap on eta in Algorithm 1 (not in the paper)
     local_target_norm: str = "l2"  # Psi of Algorithm 1: "l2" (energy) or "l1" (paper)
@@ -138,6 +148,13 @@ class ServoConfig:
             (self.excitation >= 0, f"excitation must be >= 0, got {self.excitation}"),
             (self.stall_iterations >= 0, "stall_iterations must be >= 0 (0 disables)"),
             (0 < self.stall_tolerance < 1, "stall_tolerance must be in (0, 1)"),
+            (self.step_policy in STEP_POLICIES,
+             f"step_policy must be one of {STEP_POLICIES}, got {self.step_policy!r}"),
+            (self.gain <= self.adaptive_gain_max <= 10.0,
+             "adaptive_gain_max must be in [gain, 10]"),
+            (self.adaptive_increase >= 1.0 and 0.0 < self.adaptive_decrease <= 1.0,
+             "adaptive_increase must be >= 1 and adaptive_decrease in (0, 1]"),
+            (0.0 <= self.adaptive_accept <= 1.0, "adaptive_accept must be in [0, 1]"),
             (self.termination in TERMINATIONS,
              f"termination must be one of {TERMINATIONS}, got {self.termination!r}"),
             (self.termination_median >= 1, "termination_median must be >= 1"),

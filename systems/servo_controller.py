@@ -107,6 +107,21 @@ def robust_termination_met(history: np.ndarray, ase: float, threshold: float = 1
     return bool(previous < threshold and current >= previous and ase < threshold)
 
 
+def adapted_gain(gain: float, previous_ase: float, ase: float, predicted: float,
+                 config: ServoConfig) -> float:
+    """The adaptive step policy (beyond the paper; trust-region style): the last step
+    promised an ASE decrease of ``predicted`` (gain / eta of the way to the final target,
+    on the linear model L_hat); if it delivered at least ``adaptive_accept`` of it, the
+    gain grows by ``adaptive_increase``, else it shrinks by ``adaptive_decrease``; never
+    below the paper's alpha (``config.gain``) nor above ``adaptive_gain_max``."""
+    if not predicted > 0.0 or not np.isfinite(previous_ase):
+        return gain
+    ratio = (previous_ase - ase) / predicted
+    factor = config.adaptive_increase if ratio >= config.adaptive_accept \
+        else config.adaptive_decrease
+    return float(np.clip(gain * factor, config.gain, config.adaptive_gain_max))
+
+
 #: A servo motion below this fraction of the initial amplitudes (every coordinate) is rest.
 REST = 1e-9
 
@@ -300,6 +315,8 @@ class ServoStep:
     history: np.ndarray  # the robust rule's last h servo frames' ASE
     recovery: tuple[int, int]  # recoveries started, iteration the last one started
     holding_run: int  # frames in a row without a usable contour
+    # step_policy adaptive: (alpha_i, the ASE decrease it predicted); None: unchanged
+    gain: tuple[float, float] | None = None
 
 
 class ServoController(LeafSystem):
@@ -429,6 +446,9 @@ class ServoController(LeafSystem):
             np.full(config.termination_median if self._robust else 1, np.nan))
         self._recovery_state = self.DeclareDiscreteState([0.0, -1.0])
         self._holding_run_state = self.DeclareDiscreteState([0.0])
+        # The step policy's gain alpha_i and the ASE decrease its last step predicted.
+        self._adaptive = config.step_policy == "adaptive"
+        self._gain_state = self.DeclareDiscreteState([config.gain, 0.0])
         motions = initialization_motions(seed, window_size, *self._amplitudes[1:])
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
         self.DeclarePeriodicDiscreteUpdateEvent(period, latency, self._decide)
@@ -439,7 +459,7 @@ class ServoController(LeafSystem):
         tickets |= {self.discrete_state_ticket(s) for s in (
             self._pose_state, self._iteration_state, self._ase_state, self._status_state,
             self._best_state, self._history_state, self._recovery_state,
-            self._holding_run_state)}
+            self._holding_run_state, self._gain_state)}
         tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
         self._step_cache = self.DeclareCacheEntry(
             "servo step", object_cache_producer(self._calc_step), tickets)
@@ -625,8 +645,11 @@ class ServoController(LeafSystem):
         else:
             target_i = LocalTarget(np.asarray(self._target_feature_port.Eval(context)), 0, 1.0)
         G = np.asarray(self._inverse_port.Eval(context)).reshape(3, self._k, order="F")
+        gain, predicted = context.get_discrete_state(self._gain_state).get_value()
+        if self._adaptive and i > self._M and previous_status != ServoStatus.RECOVERING:
+            gain = adapted_gain(gain, previous_ase, ase, predicted, self._config)
         if self._normalized_step is None:
-            motion = control_motion(G, feature, target_i.feature, self._gain)
+            motion = control_motion(G, feature, target_i.feature, gain)
         else:
             motion = normalized_control_motion(G, feature, target_i.feature,
                                                self._normalized_step, self._amplitudes)
@@ -644,8 +667,13 @@ class ServoController(LeafSystem):
             if status == ServoStatus.STALLED or self._hold:
                 value.set_value(hold(status, ase))
                 return
+        unlimited = motion
         motion, limited = limit_motion(motion, self._motion_limit)
         command = np.clip(pose + motion, self._lower, self._upper)
+        # The linear model's promise: the step moves gain / eta of the way to c*.
+        size = float(np.linalg.norm(unlimited))
+        promised = gain / max(target_i.eta, 1) * ase * (
+            float(np.linalg.norm(command - pose)) / size if size > 0 else 0.0)
         if not converged:
             if np.any(command != pose + motion):
                 status = ServoStatus.WORKSPACE_LIMITED
@@ -653,7 +681,7 @@ class ServoController(LeafSystem):
                 status = ServoStatus.MOTION_LIMITED
         value.set_value(ServoStep(command, command - pose, status, ase, target_i.feature,
                                   target_i.eta, best_ase, best_iteration, history,
-                                  (attempts, started), 0))
+                                  (attempts, started), 0, (gain, promised)))
 
     def _calc_status(self, context, output):
         holding = context.get_discrete_state(self._holding_state).get_value()[0] > 0.5
@@ -681,6 +709,8 @@ class ServoController(LeafSystem):
             [step.best_ase, step.best_iteration])
         discrete_state.get_mutable_vector(self._history_state).SetFromVector(step.history)
         discrete_state.get_mutable_vector(self._recovery_state).SetFromVector(step.recovery)
+        if step.gain is not None:
+            discrete_state.get_mutable_vector(self._gain_state).SetFromVector(step.gain)
         discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
         discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
         discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(

@@ -353,3 +353,32 @@ def test_the_thin_local_target_is_the_literal_algorithm_to_round_off(norm):
         assert result.psi == pytest.approx(expected.psi, rel=1e-9)
     with pytest.raises(ValueError, match="full"):
         local_target(thin.basis, thin.mean, current, target, k, norm="l1")
+
+
+def test_the_adaptive_gain_grows_when_steps_deliver_and_shrinks_when_not():
+    """Trust-region style: a step that delivered >= 25 % of the ASE decrease it promised
+    earns x1.5, one that did not x0.5, within [the paper's alpha, adaptive_gain_max]."""
+    from systems.servo_controller import adapted_gain
+
+    config = ServoConfig(step_policy="adaptive")
+    assert adapted_gain(0.1, 2.0, 1.9, 0.2, config) == pytest.approx(0.15)  # 50 % delivered
+    assert adapted_gain(0.1, 2.0, 1.99, 0.2, config) == pytest.approx(0.05)  # 5 %
+    assert adapted_gain(0.1, 2.0, 2.5, 0.2, config) == pytest.approx(0.05)  # it got worse
+    assert adapted_gain(0.012, 2.0, 2.5, 0.2, config) == config.gain  # never below alpha
+    assert adapted_gain(0.9, 2.0, 1.0, 0.2, config) == config.adaptive_gain_max
+    assert adapted_gain(0.3, np.nan, 1.0, 0.2, config) == 0.3  # nothing promised yet
+    with pytest.raises(ValueError, match="step_policy"):
+        ServoConfig(step_policy="fast").validate()
+
+
+def test_the_adaptive_step_policy_converges_in_far_fewer_iterations():
+    """The box, default target: the paper's constant alpha = 0.01 needs 508 iterations
+    (measured, README); the adaptive policy converges in under a tenth of that."""
+    from diagrams.run import run
+    from diagrams.scenario import load_scenario
+
+    scenario = load_scenario("box")
+    scenario.servo.step_policy = "adaptive"
+    result = run(scenario, 0)
+    assert result["status"] == "converged" and result["final_ase"] < 1.0
+    assert result["iterations"] < 50
