@@ -9,6 +9,7 @@ import pytest
 from benchmarks.reproduce import main
 
 
+@pytest.mark.slow
 def test_large_motions_stay_reachable_and_need_more_components(tmp_path):
     from benchmarks.reproduce import large_motions
 

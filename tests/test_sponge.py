@@ -54,6 +54,7 @@ def _settle(diagram, plant, body, seconds):
         np.asarray(positions).T
 
 
+@pytest.mark.slow
 def test_uniaxial_compression_strain_is_stress_over_youngs_modulus():
     """A frictionless rigid plate of mass m on top of the sponge, which stands on a
     frictionless table: uniaxial stress sigma = m g / A (the sides are free), so the
@@ -114,6 +115,7 @@ def timoshenko_sag(sponge: Sponge, length: float) -> float:
     return q * length**4 / (8 * E * inertia) + q * length**2 / (2 * (5 / 6) * G * area)
 
 
+@pytest.mark.slow
 def test_a_cantilevered_sponge_sags_as_a_beam_and_converges_with_the_mesh():
     """Length L = 12 cm, end face clamped, under its weight; Timoshenko's beam: 6.0 mm
     (a plate of this width is ~10 % stiffer). Linear tetrahedra are stiff in bending and

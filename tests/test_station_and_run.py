@@ -157,6 +157,7 @@ def test_meshcat_recording_shows_the_scene_and_both_contours(tmp_path):
     assert len(result["ase"]) == 12
 
 
+@pytest.mark.slow
 def test_non_symmetric_l_shape_converges():
     result = run(load_scenario("l_shape"), seed=0, target_offset=(0.04, -0.03, 0.25))
     assert result["converged"] and result["final_ase"] < 1.0
