@@ -151,6 +151,9 @@ def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int)
     ase_port = loop.diagram.GetOutputPort("ase")
 
     def monitor(root):
+        time_now = root.get_time()
+        if abs(time_now - round(time_now / period) * period) > 1e-9:
+            return EventStatus.DidNothing()  # between sampling instants (most plant steps)
         context = controller.GetMyContextFromRoot(root)
         frame = controller.frame(context)  # decisions so far: iteration `frame - 1` is logged
         if frame == 0 or abs(root.get_time() - frame * period) > 1e-9:
