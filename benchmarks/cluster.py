@@ -68,6 +68,18 @@ def sweep_cluster(workers: int | None = DEFAULT_WORKERS, scheduler: str | None =
             cluster.close()
 
 
+def add_cluster_arguments(parser) -> None:
+    """``--workers N`` and ``--scheduler ADDRESS``, for ``sweep_cluster``."""
+    from diagrams.cli import count
+
+    parser.add_argument("--workers", type=count(0), default=DEFAULT_WORKERS,
+                        help="Dask LocalCluster worker processes (default 2; 0: serial, "
+                             "in this process)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="an existing Dask cluster's scheduler (tcp://host:8786) "
+                             "instead of a LocalCluster (README 'Scaling out')")
+
+
 def scenario_job(scenario, seed: int, target_offset=None, **options) -> dict:
     """A ``diagrams.run.run`` case for ``run_cases(run_job, ...)``: the scenario as its
     typed YAML (Drake's config objects do not pickle), the seed, the target offset and

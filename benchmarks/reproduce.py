@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.cluster import (
-    DEFAULT_WORKERS,
+    add_cluster_arguments,
     run_cases,
     run_job,
     scenario_job,
@@ -650,12 +650,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--sweep-targets", type=int, default=50,
                         help="targets per cell of target_sweeps (default 50)")
-    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
-                        help="Dask LocalCluster worker processes for the sweeps and method "
-                             "comparisons (default 2; 0: serial, in this process)")
-    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="an existing Dask cluster's scheduler (tcp://host:8786) "
-                             "(README 'Scaling out')")
+    add_cluster_arguments(parser)  # the sweeps' and method comparisons' cases
     args = parser.parse_args(argv)
     if args.sweep_targets < 1:
         parser.error("--sweep-targets must be >= 1")

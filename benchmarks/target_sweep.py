@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cluster import DEFAULT_WORKERS, run_cases, sweep_cluster
+from benchmarks.cluster import add_cluster_arguments, run_cases, sweep_cluster
 from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import ROBOTS, SENSORS, load_scenario
@@ -114,12 +114,7 @@ def main(argv=None) -> int:
                              "scenario's)")
     parser.add_argument("--max-iterations", type=int, default=None,
                         help="cap per run (default: the scenario's)")
-    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
-                        help="Dask LocalCluster worker processes (default 2; 0: serial, "
-                             "in this process)")
-    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="an existing Dask cluster's scheduler (tcp://host:8786) "
-                             "instead of a LocalCluster (README 'Scaling out')")
+    add_cluster_arguments(parser)
     parser.add_argument("--output", type=Path, default=None)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)

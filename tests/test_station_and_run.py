@@ -324,7 +324,7 @@ def test_a_stall_is_met_by_fresh_random_motions_before_the_run_is_stalled(box):
 
 @pytest.mark.parametrize("name, function", [("cable", "extract_open_contour"),
                                             ("box", "extract_closed_contour")])
-def test_each_frame_is_extracted_once_and_a_settling_target_not_at_all(name, function,
+def test_each_frame_is_rendered_and_extracted_once_a_settling_target_once(name, function,
                                                                         monkeypatch):
     """One extraction per servo iteration (the ROI update's result is the frame's, not
     extracted again by the stages sampling after it), one for the target (nothing is
@@ -334,9 +334,50 @@ def test_each_frame_is_extracted_once_and_a_settling_target_not_at_all(name, fun
     calls = []
     original = getattr(extractor, function)
     monkeypatch.setattr(extractor, function, lambda *a, **k: calls.append(1) or original(*a, **k))
+    renders = count_renders(monkeypatch)
     scenario = load_scenario(name, robot="gantry", sensor="rendered")
     scenario.max_iterations = 12
     record_contour_at(scenario, scenario.initial_pose_array() + [0.02, 0.0, 0.05])
-    assert len(calls) == 1
+    assert len(calls) == 1 and len(renders) == 1
     result = run(scenario, seed=0, target_offset=(0.02, 0.0, 0.05))
-    assert len(calls) == 1 + 1 + len(result["ase"])  # two targets recorded, one per frame
+    # Two targets recorded (one look each), then one render and one extraction per frame.
+    assert len(calls) == len(renders) == 1 + 1 + len(result["ase"])
+
+
+def count_renders(monkeypatch) -> list:
+    """Every new colour image of the stations built from now on (a pass-through behind
+    the RgbdSensor, recomputed exactly when the sensor's image is)."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.framework import LeafSystem
+    from pydrake.systems.sensors import ImageRgba8U
+
+    import diagrams.sensors as sensors
+
+    renders, original = [], sensors.add_rendered_camera
+
+    class Counted(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareAbstractInputPort("image", AbstractValue.Make(ImageRgba8U()))
+            self.DeclareAbstractOutputPort("image", lambda: AbstractValue.Make(ImageRgba8U()),
+                                           self._copy, {self.all_input_ports_ticket()})
+
+        def _copy(self, context, value):
+            renders.append(1)
+            value.set_value(self.get_input_port().Eval(context))
+
+    class Shim:
+        def __init__(self, port):
+            self.port = port
+
+        def color_image_output_port(self):
+            return self.port
+
+    def counted(builder, scene_graph, camera, name="camera"):
+        counter = builder.AddSystem(Counted())
+        builder.Connect(original(builder, scene_graph, camera, name).color_image_output_port(),
+                        counter.get_input_port())
+        return Shim(counter.get_output_port())
+
+    monkeypatch.setattr(sensors, "add_rendered_camera", counted)
+    return renders
