@@ -174,7 +174,9 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
         centre = resample_polyline(trimmed, num_samples, closed=False)
     except ValueError:
         return _rejected(num_samples, roi)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * roi_dilation + 1,) * 2)
+    # A square (separable: ~10x faster than a disc of the same reach) is as good a
+    # search region for the next frame.
+    kernel = np.ones((2 * roi_dilation + 1,) * 2, np.uint8)
     return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
 
 

@@ -11,6 +11,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from systems._framework import object_cache_producer
+from systems.segmentation import as_rgb
 
 
 class ExtractionStatus(enum.IntEnum):
@@ -22,7 +23,7 @@ class ExtractionStatus(enum.IntEnum):
 def segment_hsv(rgb: np.ndarray, low, high) -> np.ndarray:
     """Binary mask (uint8, 0 / 255) of the pixels whose HSV value lies in [low, high],
     Gaussian-blurred (size 3) and re-thresholded, as the paper's pipeline does."""
-    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)
+    hsv = cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2HSV)
     mask = cv2.inRange(hsv, np.array(low, np.uint8), np.array(high, np.uint8))
     blurred = cv2.GaussianBlur(mask, (3, 3), 0)
     return np.where(blurred >= 128, 255, 0).astype(np.uint8)

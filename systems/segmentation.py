@@ -71,12 +71,20 @@ def _disc_samples(image: np.ndarray, points: np.ndarray, inner: float, outer: fl
     return image[near]
 
 
+def as_rgb(image: np.ndarray) -> np.ndarray:
+    """A contiguous RGB copy of an RGB or RGBA image (a camera's ``ImageRgba8U`` data):
+    OpenCV's conversion, ~50x faster than copying the strided RGB channels."""
+    if image.ndim == 3 and image.shape[2] == 4:
+        return cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGBA2RGB)
+    return np.ascontiguousarray(image[:, :, :3])
+
+
 def colour_distances(rgb: np.ndarray, known_points: np.ndarray, object_radius: float = 2.5,
                      background: tuple = (14.0, 24.0)) -> tuple[np.ndarray, np.ndarray] | None:
     """Per pixel, the CIE Lab distances to the object's colour (sampled at its known
     points) and to the local background's (an annulus around them), or None when
     nothing could be sampled."""
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2LAB).astype(float)
+    lab = cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2LAB).astype(float)
     points = np.asarray(known_points, dtype=float).reshape(-1, 2)
     inside = _disc_samples(lab, points, 0.0, object_radius)
     around = _disc_samples(lab, points, *background)
@@ -114,7 +122,7 @@ def segment(rgb: np.ndarray, segmentation: Segmentation, known_points: np.ndarra
             region: np.ndarray | None = None) -> np.ndarray:
     """Binary mask (uint8 0 / 255) of the object, within ``region`` when given, after a
     3 x 3 opening (speckle)."""
-    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2HSV)
+    hsv = cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2HSV)
     if segmentation.mode == "dark":
         mask = np.where((hsv[:, :, 2] <= 60) & (hsv[:, :, 1] <= 80), 255, 0).astype(np.uint8)
     elif segmentation.mode == "bright":
