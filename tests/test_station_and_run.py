@@ -381,3 +381,13 @@ def count_renders(monkeypatch) -> list:
 
     monkeypatch.setattr(sensors, "add_rendered_camera", counted)
     return renders
+
+
+def test_the_script_takes_the_step_policy_and_termination_and_records_them(tmp_path):
+    assert main(["--scenario", "box", "--seed", "0", "--target-offset", "0.02", "0", "0.05",
+                 "--step-policy", "adaptive", "--termination", "paper", "--output",
+                 str(tmp_path), "--quiet"]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["params"]["servo"]["step_policy"] == "adaptive"
+    assert result["termination"] == "paper" and result["status"] == "converged"
+    assert result["iterations"] < 60  # the paper's constant alpha needs hundreds here
