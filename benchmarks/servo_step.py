@@ -63,7 +63,8 @@ def core_step(window, poses, target, k: int = 3) -> np.ndarray:
     """The servo's functions, as the LeafSystems call them."""
     subspace = pca_subspace(window)
     S = project(subspace, window, k)
-    G = estimate_inverse_interaction_matrix(np.diff(S, axis=1), np.diff(poses, axis=1), 0.01)
+    G = estimate_inverse_interaction_matrix(S[:, 1:] - S[:, :-1], poses[:, 1:] - poses[:, :-1],
+                                            0.01)
     s_star = local_target(subspace.basis, subspace.mean, window[:, -1], target, k).feature
     return control_motion(G, S[:, -1], s_star, 0.01)
 

@@ -207,7 +207,7 @@ class InteractionMatrixEstimator(LeafSystem):
         count = R.shape[1]
         S = np.asarray(self._projected_window_port.Eval(context)).reshape(
             self._k, self._M + 1, order="F")[:, self._M + 1 - count:]
-        return np.diff(S, axis=1), np.diff(R, axis=1) / self._scale[:, None]
+        return S[:, 1:] - S[:, :-1], (R[:, 1:] - R[:, :-1]) / self._scale[:, None]
 
     def _receding_horizon(self, dS, dR) -> np.ndarray:
         """The chosen estimate (direct L_hat or inverse L_hat_+) from the window."""

@@ -30,7 +30,7 @@ Choices where the paper leaves room (documented and tested):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.systems.framework import BasicVector
@@ -43,9 +43,8 @@ from systems.servo_config import ServoConfig
 _EPS = float(np.finfo(float).eps)
 
 
-@dataclass(frozen=True)
-class Subspace:
-    """Result of the PCA of one window: mean contour, full basis, eigenvalues."""
+class Subspace(NamedTuple):  # a tuple: the servo makes one per frame
+    """Result of the PCA of one window: mean contour, basis, eigenvalues."""
 
     mean: np.ndarray  # (2K,) c_bar
     basis: np.ndarray  # (2K, m) thin (or (2K, 2K) full) U, by decreasing eigenvalue

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
@@ -142,8 +143,7 @@ def recovery_motion(seed: int, attempt: int, j: int, amplitudes: np.ndarray) -> 
 _FIRST_ETAS = np.arange(1.0, 17.0)
 
 
-@dataclass(frozen=True)
-class LocalTarget:
+class LocalTarget(NamedTuple):  # a tuple: the servo makes one per frame
     feature: np.ndarray  # s*_i (k,)
     eta: int  # the eta of Algorithm 1 that was accepted
     psi: float  # Psi_eta of that eta
