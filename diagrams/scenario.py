@@ -96,7 +96,8 @@ class WorkspaceConfig:
         lower, upper = np.asarray(self.lower, float), np.asarray(self.upper, float)
         if lower.shape != (3,) or upper.shape != (3,) or np.any(np.isnan(lower)) or \
                 np.any(np.isnan(upper)) or np.any(lower >= upper):
-            return ["workspace lower/upper need 3 values each (x, y, theta), lower < upper"]
+            return ["workspace lower/upper need 3 numbers each (x, y, theta; not NaN, "
+                    ".inf allowed: unbounded), lower < upper"]
         return []
 
     def contains(self, pose) -> bool:
