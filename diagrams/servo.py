@@ -124,6 +124,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                     controller.get_contour_valid_input_port())
     builder.ExportInput(gate.get_contour_input_port(), "contour")
     builder.Connect(gate.get_contour_output_port(), feature.get_contour_input_port())
+    builder.Connect(gate.get_last_verdict_output_port(),
+                    controller.get_frame_verdict_input_port())
     target_input = builder.ExportInput(controller.get_target_contour_input_port(),
                                        "target_contour")
     builder.ConnectInput(target_input, gate.get_target_contour_input_port())

@@ -81,12 +81,15 @@ class FrameGate(LeafSystem):
         - contour
         - verdict
         - counts
+        - last_verdict
 
     ``contour`` out is the frame (2K) when its verdict is NEW, else NaN; ``verdict``
     the ``FrameVerdict`` code of the frame at the current sampling instant (direct
     feedthrough: it is judged against the Context's previous frame and history, which
     the gate's own update at the same instant then advances); ``counts`` the frames
-    judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER).
+    judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER); ``last_verdict`` the
+    verdict of the last sampling instant (state: constant until the next one, for the
+    controller deciding after it).
     """
 
     def __init__(self, config: ServoConfig):
@@ -100,6 +103,7 @@ class FrameGate(LeafSystem):
         self._history_state = self.DeclareDiscreteState(np.full(GATE_HISTORY, np.nan))
         self._outlier_run_state = self.DeclareDiscreteState(1)
         self._counts_state = self.DeclareDiscreteState(len(FrameVerdict))
+        self._last_state = self.DeclareDiscreteState([float(FrameVerdict.MISSING)])
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._advance)
         inputs = {self._contour_port.ticket(), self._target_port.ticket()}
         judged = inputs | {self.discrete_state_ticket(s) for s in (
@@ -112,6 +116,7 @@ class FrameGate(LeafSystem):
         self._verdict_port = self.DeclareVectorOutputPort(
             "verdict", 1, lambda c, o: o.SetFromVector([float(self.verdict(c))]), verdict)
         self._counts_port = self.DeclareStateOutputPort("counts", self._counts_state)
+        self._last_port = self.DeclareStateOutputPort("last_verdict", self._last_state)
 
     def get_contour_input_port(self):
         return self._contour_port
@@ -127,6 +132,9 @@ class FrameGate(LeafSystem):
 
     def get_counts_output_port(self):
         return self._counts_port
+
+    def get_last_verdict_output_port(self):
+        return self._last_port
 
     def verdict(self, context) -> FrameVerdict:
         return self._verdict_cache.Eval(context)
@@ -162,6 +170,7 @@ class FrameGate(LeafSystem):
         counts = self._state(context, self._counts_state).copy()
         counts[verdict] += 1
         discrete_state.get_mutable_vector(self._counts_state).SetFromVector(counts)
+        discrete_state.get_mutable_vector(self._last_state).SetFromVector([float(verdict)])
         if verdict != FrameVerdict.MISSING:
             discrete_state.get_mutable_vector(self._previous_state).SetFromVector(contour)
         run = self._state(context, self._outlier_run_state)[0]

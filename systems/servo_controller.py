@@ -53,6 +53,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from systems._framework import object_cache_producer
+from systems.frame_gate import FrameVerdict
 from systems.servo_config import PSI_NORMS, ServoConfig, ServoMethod
 
 
@@ -125,6 +126,8 @@ def adapted_gain(gain: float, previous_ase: float, ase: float, predicted: float,
 
 #: A servo motion below this fraction of the initial amplitudes (every coordinate) is rest.
 REST = 1e-9
+#: ... and one below this fraction may leave a rendered image unchanged (a pixel or so).
+STATIC = 0.05
 
 
 def at_rest(motion: np.ndarray, amplitudes: np.ndarray) -> bool:
@@ -334,6 +337,7 @@ class ServoController(LeafSystem):
         - target_contour
         - interaction_matrix_inverse
         - contour_valid
+        - frame_verdict (optional)
         output_ports:
         - pose_command
         - status
@@ -426,6 +430,9 @@ class ServoController(LeafSystem):
         self._inverse_port = self.DeclareVectorInputPort(
             "interaction_matrix_inverse", 3 * num_features)
         self._valid_port = self.DeclareVectorInputPort("contour_valid", 1)
+        # The frame gate's verdict (optional): tells a repeated frame from a missing one.
+        self._verdict_port = self.DeclareVectorInputPort("frame_verdict", 1)
+        self._static_frames = max(3, config.lost_frames // 2)
 
         self._pose_state = self.DeclareDiscreteState(initial_pose)
         self._iteration_state = self.DeclareDiscreteState(1)
@@ -449,17 +456,18 @@ class ServoController(LeafSystem):
         # The step policy's gain alpha_i and the ASE decrease its last step predicted.
         self._adaptive = config.step_policy == "adaptive"
         self._gain_state = self.DeclareDiscreteState([config.gain, 0.0])
+        self._last_motion_state = self.DeclareDiscreteState(3)  # the last decided dr
         motions = initialization_motions(seed, window_size, *self._amplitudes[1:])
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
         self.DeclarePeriodicDiscreteUpdateEvent(period, latency, self._decide)
 
         tickets = {port.ticket() for port in (
             self._feature_port, *target_inputs, self._latest_port,
-            self._target_port, self._inverse_port, self._valid_port)}
+            self._target_port, self._inverse_port, self._valid_port, self._verdict_port)}
         tickets |= {self.discrete_state_ticket(s) for s in (
             self._pose_state, self._iteration_state, self._ase_state, self._status_state,
             self._best_state, self._history_state, self._recovery_state,
-            self._holding_run_state, self._gain_state)}
+            self._holding_run_state, self._gain_state, self._last_motion_state)}
         tickets.add(self.numeric_parameter_ticket(NumericParameterIndex(self._motions_param)))
         self._step_cache = self.DeclareCacheEntry(
             "servo step", object_cache_producer(self._calc_step), tickets)
@@ -497,6 +505,9 @@ class ServoController(LeafSystem):
 
     def get_contour_valid_input_port(self):
         return self._valid_port
+
+    def get_frame_verdict_input_port(self):
+        return self._verdict_port
 
     def get_pose_command_output_port(self):
         return self._command_port
@@ -576,9 +587,32 @@ class ServoController(LeafSystem):
             return ServoStep(pose, np.zeros(3), status, ase, zeros, 0, best_ase,
                              best_iteration, history, (attempts, started), run)
 
+        ase = previous_ase  # until this frame's contour is read
+        def stuck() -> ServoStatus:
+            """A fresh burst of M random motions (RECOVERING), or STALLED when spent."""
+            nonlocal attempts, started
+            if previous_status == ServoStatus.STALLED or attempts >= self._config.recoveries:
+                return ServoStatus.STALLED
+            attempts, started = attempts + 1, i
+            return ServoStatus.RECOVERING
+
+        def recovery() -> ServoStep:
+            """This iteration's motion of the burst; the stall clock restarts after it."""
+            motion = recovery_motion(self._seed, attempts, i - started, self._amplitudes)
+            command = np.clip(pose + motion, self._lower, self._upper)
+            return ServoStep(command, command - pose, ServoStatus.RECOVERING, ase, zeros, 0,
+                             np.inf, started + self._M, history, (attempts, started), 0)
+
         if self._valid_port.HasValue(context) and self._valid_port.Eval(context)[0] < 0.5:
             # No usable contour this frame: hold; lost after lost_frames in a row.
             run = holding_run + 1
+            if self._scene_at_rest(context, run, i, previous_status):
+                # The servo hardly moved and the camera shows the same frame, frame after
+                # frame: the scene is at rest (a fixed point the image cannot resolve).
+                status = ServoStatus.CONVERGED if previous_ase < self._threshold else stuck()
+                value.set_value(recovery() if status == ServoStatus.RECOVERING else
+                                hold(status))
+                return
             lost = run >= self._config.lost_frames and previous_status not in (
                 ServoStatus.CONVERGED, ServoStatus.STALLED)
             value.set_value(hold(ServoStatus.LOST if lost else ServoStatus.HOLDING, run=run))
@@ -607,21 +641,6 @@ class ServoController(LeafSystem):
         history = np.concatenate([history[1:], [ase]])
         converged = previous_status == ServoStatus.CONVERGED or met
         status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
-
-        def stuck() -> ServoStatus:
-            """A fresh burst of M random motions (RECOVERING), or STALLED when spent."""
-            nonlocal attempts, started
-            if previous_status == ServoStatus.STALLED or attempts >= self._config.recoveries:
-                return ServoStatus.STALLED
-            attempts, started = attempts + 1, i
-            return ServoStatus.RECOVERING
-
-        def recovery() -> ServoStep:
-            """This iteration's motion of the burst; the stall clock restarts after it."""
-            motion = recovery_motion(self._seed, attempts, i - started, self._amplitudes)
-            command = np.clip(pose + motion, self._lower, self._upper)
-            return ServoStep(command, command - pose, ServoStatus.RECOVERING, ase, zeros, 0,
-                             np.inf, started + self._M, history, (attempts, started), 0)
 
         recovering = started >= 0 and i < started + self._M
         if not converged and not recovering and (
@@ -683,6 +702,22 @@ class ServoController(LeafSystem):
                                   target_i.eta, best_ase, best_iteration, history,
                                   (attempts, started), 0, (gain, promised)))
 
+    def _scene_at_rest(self, context, run: int, i: int, previous_status: ServoStatus) -> bool:
+        """Robust loop: ``static_frames`` repeated frames in a row (the frame gate's
+        DUPLICATE) after a servo motion below ``STATIC`` x the initial amplitudes. A camera
+        that repeats a frame now and then does not do it 15 times in a row; a servo whose
+        step no longer changes the image would otherwise wait for a new frame forever."""
+        if not (self._robust and self._verdict_port.HasValue(context)) or i <= self._M:
+            return False
+        if previous_status not in (ServoStatus.SERVOING, ServoStatus.MOTION_LIMITED,
+                                   ServoStatus.WORKSPACE_LIMITED):
+            return False
+        if self._verdict_port.Eval(context)[0] != FrameVerdict.DUPLICATE or \
+                run < self._static_frames:
+            return False
+        last = context.get_discrete_state(self._last_motion_state).get_value()
+        return bool(np.all(np.abs(last) <= STATIC * self._amplitudes))
+
     def _calc_status(self, context, output):
         holding = context.get_discrete_state(self._holding_state).get_value()[0] > 0.5
         phase = context.get_discrete_state(self._status_state).get_value()[0]
@@ -712,6 +747,7 @@ class ServoController(LeafSystem):
         if step.gain is not None:
             discrete_state.get_mutable_vector(self._gain_state).SetFromVector(step.gain)
         discrete_state.get_mutable_vector(self._pose_state).SetFromVector(step.command)
+        discrete_state.get_mutable_vector(self._last_motion_state).SetFromVector(step.motion)
         discrete_state.get_mutable_vector(self._status_state).SetFromVector([float(step.status)])
         discrete_state.get_mutable_vector(self._iteration_state).SetFromVector(
             [self.iteration(context) + 1])

@@ -5,6 +5,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.servo import ServoConfig, make_servo_diagram
+from systems.frame_gate import FrameVerdict
 from systems.pca_feature import pca_subspace, project
 from systems.servo_config import SERVO_METHODS
 from systems.servo_controller import (
@@ -382,3 +383,29 @@ def test_the_adaptive_step_policy_converges_in_far_fewer_iterations():
     result = run(scenario, 0)
     assert result["status"] == "converged" and result["final_ase"] < 1.0
     assert result["iterations"] < 50
+
+
+@pytest.mark.parametrize("verdict, expected", [(FrameVerdict.DUPLICATE, "recovering"),
+                                               (FrameVerdict.MISSING, "lost")])
+def test_a_scene_at_rest_is_told_from_a_lost_one(verdict, expected):
+    """After a step too small to change the image, the camera repeats its frame: 15 in a
+    row (half of lost_frames) and the servo is at rest (above 1 px: it recovers, moving
+    again); frames that are missing instead end as lost after 30."""
+    controller = make_controller()
+    contour = np.linspace(100, 200, 2 * K)
+    context = fixed_controller_context(controller, contour, contour + 30.0, M + 1,
+                                       ServoStatus.SERVOING, 3.1)  # ASE 3 px
+    controller.get_interaction_matrix_inverse_input_port().FixValue(context,
+                                                                    np.full(3 * k, 1e-7))
+    advance_periodic(controller, context)  # one step far below a pixel
+    assert np.all(np.abs(controller.step(context).motion) < 1e-4)
+    assert controller.phase(context) == ServoStatus.SERVOING
+    controller.get_contour_valid_input_port().FixValue(context, [0.0])
+    controller.get_frame_verdict_input_port().FixValue(context, [float(verdict)])
+    statuses = []
+    for _ in range(30):
+        advance_periodic(controller, context)
+        statuses.append(ServoStatus(int(controller.get_status_output_port().Eval(context)[0])))
+    first = next(j for j, s in enumerate(statuses) if s != ServoStatus.HOLDING)
+    assert statuses[first].name.lower() == expected
+    assert first == (14 if verdict == FrameVerdict.DUPLICATE else 29)
