@@ -588,6 +588,7 @@ class ServoController(LeafSystem):
                              best_iteration, history, (attempts, started), run)
 
         ase = previous_ase  # until this frame's contour is read
+
         def stuck() -> ServoStatus:
             """A fresh burst of M random motions (RECOVERING), or STALLED when spent."""
             nonlocal attempts, started
