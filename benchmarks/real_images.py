@@ -18,7 +18,6 @@ class). ``OUT/results.json`` holds the records and a summary; ``OUT/overlays/`` 
 per image (green: ok, red: rejected or lost; the annotated centre line in yellow).
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 from scipy.interpolate import splev, splprep
 from tqdm import tqdm
 
+from diagrams.cli import OneLineErrorParser
 from diagrams.results import write_json_atomically
 from systems.contour_extractor import centre_line_of, extract_open_contour
 from systems.geodesic import geodesic_centre_line
@@ -173,7 +173,7 @@ def summarize(records: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.real_images",
+    parser = OneLineErrorParser(prog="python -m benchmarks.real_images",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", type=Path, required=True,
                         help="folder with the Ariadne-format images (downloaded by you)")

@@ -11,7 +11,6 @@ servo iteration (1/30 s of simulated time, measured over 10 iterations held at t
 last pose). The default mesh is the coarsest within 0.5 px mean of the finest.
 """
 
-import argparse
 import json
 import sys
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from diagrams.cli import OneLineErrorParser
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station
 
@@ -44,7 +44,7 @@ def contours_at(cells, poses: np.ndarray, settle: float = 0.6) -> tuple[np.ndarr
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.sponge_mesh",
+    parser = OneLineErrorParser(prog="python -m benchmarks.sponge_mesh",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=3)
     parser.add_argument("--output", type=Path, default=None)

@@ -8,7 +8,6 @@ Prints one row per target and the median / max iterations; ``--output`` also
 writes the rows as JSON.
 """
 
-import argparse
 import contextlib
 import sys
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.cluster import add_cluster_arguments, run_cases, sweep_cluster
+from diagrams.cli import OneLineErrorParser
 from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import ROBOTS, SENSORS, load_scenario
@@ -92,7 +92,7 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.target_sweep",
+    parser = OneLineErrorParser(prog="python -m benchmarks.target_sweep",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="box")
     parser.add_argument("--robot", choices=sorted(ROBOTS), default=None)

@@ -11,11 +11,11 @@ with the exact projection. Prints mean / median / max
 per-point error in pixels (640x480).
 """
 
-import argparse
 import sys
 
 import numpy as np
 
+from diagrams.cli import OneLineErrorParser
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station
 from systems.contour_sampling import START_RULES
@@ -54,7 +54,7 @@ def point_errors(name: str, tilted: bool, poses: int, seed: int = 0,
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.vision_accuracy",
+    parser = OneLineErrorParser(prog="python -m benchmarks.vision_accuracy",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=12)
     parser.add_argument("--robot", choices=("gantry", "lwr"), default=None,
