@@ -14,6 +14,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 
+def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
+    """ASE = ||c - c*||_2 / 2K (paper eq. ASE), pixels: the frame gate's and the
+    controller's measure of a contour against the target."""
+    return float(np.linalg.norm(contour - target) / contour.size)
+
+
 def check_contour(contour: np.ndarray, num_samples: int) -> bool:
     """Whether ``contour`` is usable; raise a readable error if it is not a c (2K,) at all.
 

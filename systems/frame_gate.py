@@ -32,6 +32,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from systems._framework import object_cache_producer
+from systems.contour_window import average_sample_error
 from systems.servo_config import ServoConfig
 
 GATE_HISTORY = 5
@@ -44,16 +45,12 @@ class FrameVerdict(enum.IntEnum):
     OUTLIER = 3
 
 
-def frame_ase(contour: np.ndarray, target: np.ndarray) -> float:
-    """ASE of a frame against the target (eq. ASE): ||c - c*||_2 / 2K, pixels."""
-    return float(np.linalg.norm(contour - target) / contour.size)
-
-
-def judge_frame(contour: np.ndarray, previous: np.ndarray, target: np.ndarray,
+def judge_frame(contour: np.ndarray, previous: np.ndarray, ase: float,
                 history: np.ndarray, outlier_run: int, config: ServoConfig) -> FrameVerdict:
-    """The verdict on one frame (see the module), a pure function: ``previous`` the
-    last frame received (NaN before any), ``history`` the accepted frames' ASE (NaN
-    padded), ``outlier_run`` the outliers just before this frame."""
+    """The verdict on one frame (see the module), a pure function: ``ase`` its ASE
+    against the target, ``previous`` the last frame received (NaN before any),
+    ``history`` the accepted frames' ASE (NaN padded), ``outlier_run`` the outliers just
+    before this frame."""
     if not np.all(np.isfinite(contour)):
         return FrameVerdict.MISSING
     if config.termination == "paper":
@@ -63,7 +60,7 @@ def judge_frame(contour: np.ndarray, previous: np.ndarray, target: np.ndarray,
     known = history[np.isfinite(history)]
     if known.size and outlier_run < config.outlier_run:
         limit = config.outlier_ratio * float(np.median(known)) + config.outlier_floor_px
-        if frame_ase(contour, target) > limit:
+        if ase > limit:
             return FrameVerdict.OUTLIER
     return FrameVerdict.NEW
 
@@ -79,14 +76,13 @@ class FrameGate(LeafSystem):
         - target_contour
         output_ports:
         - contour
-        - verdict
         - counts
         - last_verdict
 
-    ``contour`` out is the frame (2K) when its verdict is NEW, else NaN; ``verdict``
-    the ``FrameVerdict`` code of the frame at the current sampling instant (direct
-    feedthrough: it is judged against the Context's previous frame and history, which
-    the gate's own update at the same instant then advances); ``counts`` the frames
+    ``contour`` out is the frame (2K) when its verdict (``verdict()``) is NEW, else NaN
+    (direct feedthrough: the frame is judged against the Context's previous frame and
+    history, which the gate's own update at the same instant then advances, its ASE
+    computed once for both); ``counts`` the frames
     judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER); ``last_verdict`` the
     verdict of the last sampling instant (state: constant until the next one, for the
     controller deciding after it).
@@ -113,8 +109,6 @@ class FrameGate(LeafSystem):
         verdict = {self._verdict_cache.ticket()}
         self._out_port = self.DeclareVectorOutputPort(
             "contour", n_coords, self._calc_contour, verdict | {self._contour_port.ticket()})
-        self._verdict_port = self.DeclareVectorOutputPort(
-            "verdict", 1, lambda c, o: o.SetFromVector([float(self.verdict(c))]), verdict)
         self._counts_port = self.DeclareStateOutputPort("counts", self._counts_state)
         self._last_port = self.DeclareStateOutputPort("last_verdict", self._last_state)
 
@@ -127,9 +121,6 @@ class FrameGate(LeafSystem):
     def get_contour_output_port(self):
         return self._out_port
 
-    def get_verdict_output_port(self):
-        return self._verdict_port
-
     def get_counts_output_port(self):
         return self._counts_port
 
@@ -137,7 +128,8 @@ class FrameGate(LeafSystem):
         return self._last_port
 
     def verdict(self, context) -> FrameVerdict:
-        return self._verdict_cache.Eval(context)
+        """The verdict on the frame at the input now."""
+        return self._verdict_cache.Eval(context)[0]
 
     def counts(self, context) -> dict[str, int]:
         values = context.get_discrete_state(self._counts_state).get_value()
@@ -152,11 +144,12 @@ class FrameGate(LeafSystem):
         if contour.shape != target.shape:
             raise ValueError(f"contour must have 2K = {target.size} entries, got "
                              f"{contour.size}")
-        verdict = judge_frame(contour, self._state(context, self._previous_state), target,
+        ase = average_sample_error(contour, target)  # once per frame: judge and history
+        verdict = judge_frame(contour, self._state(context, self._previous_state), ase,
                               self._state(context, self._history_state),
                               int(self._state(context, self._outlier_run_state)[0]),
                               self._config)
-        value.set_value(verdict)
+        value.set_value((verdict, ase))
 
     def _calc_contour(self, context, output: BasicVector):
         if self.verdict(context) == FrameVerdict.NEW:
@@ -165,7 +158,7 @@ class FrameGate(LeafSystem):
             output.SetFromVector(np.full(output.size(), np.nan))
 
     def _advance(self, context, discrete_state):
-        verdict = self.verdict(context)
+        verdict, ase = self._verdict_cache.Eval(context)
         contour = np.asarray(self._contour_port.Eval(context), dtype=float)
         counts = self._state(context, self._counts_state).copy()
         counts[verdict] += 1
@@ -178,7 +171,6 @@ class FrameGate(LeafSystem):
         discrete_state.get_mutable_vector(self._outlier_run_state).SetFromVector([run])
         if verdict == FrameVerdict.NEW:
             history = self._state(context, self._history_state)
-            ase = frame_ase(contour, np.asarray(self._target_port.Eval(context)))
             if self._state(context, self._outlier_run_state)[0] >= self._config.outlier_run:
                 history = np.full_like(history, np.nan)  # a new level: forget the old one
             discrete_state.get_mutable_vector(self._history_state).SetFromVector(

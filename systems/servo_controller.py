@@ -53,6 +53,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from systems._framework import object_cache_producer
+from systems.contour_window import average_sample_error
 from systems.frame_gate import FrameVerdict
 from systems.servo_config import PSI_NORMS, ServoConfig, ServoMethod
 
@@ -84,11 +85,6 @@ def stall_met(iteration: int, best_iteration: int, window_size: int,
     the initialisation ended, whichever is later); 0 disables."""
     return bool(stall_iterations and
                 iteration - max(best_iteration, window_size) >= stall_iterations)
-
-
-def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
-    """ASE = ||c - c*||_2 / 2K (eq. ASE), pixels."""
-    return float(np.linalg.norm(contour - target) / contour.size)
 
 
 def termination_met(previous_ase: float, ase: float, threshold: float = 1.0) -> bool:
