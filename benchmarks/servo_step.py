@@ -6,9 +6,11 @@ the loop, and the four scenes.
 * core step: PCA of the window + interaction matrix estimate + local target
   (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data (the pure
   numpy functions the LeafSystems call), and its growth from K = 50 to K = 400;
-* floor: a minimal numpy version of the same math (thin SVD, Tikhonov solve,
+* floor: a minimal numpy version of the same math (numpy's thin SVD and solve,
   Algorithm 1 in the window's span with the residual norm, the control law), nothing
-  else: what the core step cannot beat;
+  else: the yardstick of the core step (which calls LAPACK directly for the SVD and
+  the Cholesky solve, so it can come out below it); core, floor and K = 400 are
+  timed interleaved, call by call, in one run;
 * servo diagram step: one servo period through the Drake servo subdiagram (frame
   gate, PCA feature, estimator, controller), ports and caches included, on a new
   contour each time;
@@ -89,12 +91,15 @@ def floor_step(window, poses, target, k: int = 3) -> np.ndarray:
     return -0.01 * G @ (S[:, -1] - projection[j, :k])
 
 
-def timed(step, data, repeats: int) -> np.ndarray:
-    times = np.empty(repeats)
+def timed(calls, repeats: int) -> np.ndarray:
+    """Seconds per call (repeats x len(calls)), the calls interleaved one by one so
+    that each sees the same machine (clock frequency, other load)."""
+    times = np.empty((repeats, len(calls)))
     for j in range(repeats):
-        start = time.perf_counter()
-        step(*data)
-        times[j] = time.perf_counter() - start
+        for i, call in enumerate(calls):
+            start = time.perf_counter()
+            call()
+            times[j, i] = time.perf_counter() - start
     return times
 
 
@@ -148,7 +153,8 @@ def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.servo_step",
                                 description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=count(10), default=3000,
-                        help="core steps timed (default 3000; the diagram step: a quarter)")
+                        help="core steps timed (default 3000, each of core, floor and K = 400; the "
+                        "diagram step: a quarter)")
     parser.add_argument("--iterations", type=count(10), default=200,
                         help="servo iterations per scene (default 200)")
     parser.add_argument("--json", type=path_text, default=None, metavar="FILE",
@@ -161,10 +167,10 @@ def main(argv=None) -> int:
     except ValueError as error:
         parser.error(str(error))
     data50, data400 = core_data(50), core_data(400)
-    for step in (core_step, floor_step):  # warm up (first-call costs)
-        timed(step, data50, 50)
-    core, floor = timed(core_step, data50, args.repeats), timed(floor_step, data50, args.repeats)
-    core400 = timed(core_step, data400, args.repeats // 4)
+    calls = (lambda: core_step(*data50), lambda: floor_step(*data50),
+             lambda: core_step(*data400))
+    timed(calls, 300)  # warm up (first calls, clock frequency)
+    core, floor, core400 = timed(calls, args.repeats).T
     diagram = servo_diagram_step_times(args.repeats // 4)
     figures = {"core_step_us": summary(core)[0], "core_step_p90_us": summary(core)[1],
                "floor_step_us": summary(floor)[0], "floor_step_p90_us": summary(floor)[1],

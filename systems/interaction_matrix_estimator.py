@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+from scipy.linalg.lapack import dposv
 
 from systems._framework import object_cache_producer
 from systems.servo_config import ServoConfig, ServoMethod
@@ -75,8 +76,12 @@ def tikhonov_least_squares(dY: np.ndarray, dX: np.ndarray, tikhonov: float) -> n
         return dY @ np.linalg.pinv(dX)
     gram = dX @ dX.T
     gram.flat[:: dX.shape[0] + 1] += tikhonov  # + lambda I
-    # gram is symmetric positive definite: solve gram J^T = dX dY^T.
-    return np.linalg.solve(gram, dX @ dY.T).T
+    # gram is symmetric positive definite: solve gram J^T = dX dY^T by Cholesky
+    # (LAPACK called directly: numpy's solve costs five times more on 3 x 3).
+    _, solution, info = dposv(gram, dX @ dY.T)
+    if info != 0:  # not positive definite (NaN data): numpy's error path
+        solution = np.linalg.solve(gram, dX @ dY.T)
+    return solution.T
 
 
 def estimate_interaction_matrix(dS: np.ndarray, dR: np.ndarray, tikhonov: float) -> np.ndarray:

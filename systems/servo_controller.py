@@ -139,9 +139,6 @@ def recovery_motion(seed: int, attempt: int, j: int, amplitudes: np.ndarray) -> 
     return amplitudes * rng.uniform(-1.0, 1.0, amplitudes.size)
 
 
-_FIRST_ETAS = np.arange(1.0, 17.0)
-
-
 class LocalTarget(NamedTuple):  # a tuple: the servo makes one per frame
     feature: np.ndarray  # s*_i (k,)
     eta: int  # the eta of Algorithm 1 that was accepted
@@ -159,56 +156,41 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
     U_i; "l2" sums s^p_j^2, the share of the local target's energy inside the
     k-dimensional subspace, which is independent of the null-space basis and mirrors
     the explained variance Upsilon(k) (a ratio of eigenvalues, i.e. of squared
-    projections): beyond the window's span its sum is the residual norm of the
-    error, ||c* - c||^2 - ||U_head^T (c* - c)||^2, in closed form. Equal to round-off
-    to ``local_target_reference`` (the literal scan over all 2K directions).
+    projections). With s^p_eta = a + b / eta (a = U^T (c_i - c_bar), b = U^T c_e)
+    the L2 Psi is a ratio of two quadratics in 1/eta: the numerator from a, b's first
+    k entries, the denominator ||c_i - c_bar + c_e / eta||^2 over all 2K directions
+    (||c_e||^2 covers the null space: a vanishes there), so any basis will do and
+    every eta costs a few flops. Equal to round-off to ``local_target_reference``
+    (the literal scan over all 2K directions).
     """
     if norm not in PSI_NORMS:
         raise ValueError(f"local target norm must be one of {PSI_NORMS}, got {norm!r}")
-    power = 1 if norm == "l1" else 2
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"local target threshold epsilon must be in [0, 1], got {epsilon}")
     if eta_max < 1:
         raise ValueError(f"eta_max must be >= 1, got {eta_max}")
-    if power == 1 and basis.shape[1] < basis.shape[0]:
+    if norm == "l1" and basis.shape[1] < basis.shape[0]:
         raise ValueError("the L1 Psi depends on the null-space basis: it needs the full "
                          "2K x 2K basis (pca_subspace(..., full=True))")
     difference = target - contour  # c_e
-    current = basis.T @ (contour - mean)  # s^p at eta = infinity
-    error = basis.T @ difference  # U^T c_e
-    # c_i - c_bar lies in the span of the window, so `current` vanishes (to round-off)
-    # beyond the window's rank: there |s^p_j| = |error_j| / eta exactly. Splitting
-    # those components off makes scanning every eta cheap.
-    if power == 2 and basis.shape[1] < basis.shape[0]:
-        # The thin basis: its columns beyond the window's rank are zero (pca_subspace),
-        # so every column is "head"; the rest of the error is the residual norm.
-        head_current, head_error = current, error
+    current = basis.T @ (contour - mean)  # a: s^p at eta = infinity
+    error = basis.T @ difference  # b = U^T c_e
+    if norm == "l2":
+        eta, psi = _l2_first_accepted(current, error, float(difference @ difference), k,
+                                      epsilon, eta_max)
     else:
-        size = np.abs(current)
-        head = size > 1e-12 * max(size.max(), 1e-300)
-        head[:k] = True
-        # The head's first k entries are s^p's first k (head[:k] is set): Psi's numerator.
-        head_current, head_error = current[head], error[head]
-    if power == 2:  # every direction outside the head, the null space included
-        tail_sum = max(float(difference @ difference) - float(head_error @ head_error), 0.0)
-    else:
-        tail_sum = float(np.abs(error[~head]).sum())
+        eta, psi = _first_accepted(_l1_psi(current, error, k), 1, 0.0, epsilon, eta_max)
+    return LocalTarget(current[:k] + error[:k] / eta, eta, psi)
 
-    def psi_of(etas: np.ndarray) -> np.ndarray:
-        projection = head_current + head_error / etas[:, None]
-        magnitude = projection * projection if power == 2 else np.abs(projection)
-        total = magnitude.sum(axis=1) + tail_sum / etas**power
-        numerator = magnitude[:, :k].sum(axis=1)
-        if total.min() > 0.0:
-            return numerator / total
-        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
-        psi = np.ones_like(total)
-        np.divide(numerator, total, out=psi, where=total > 0.0)
-        return psi
 
-    # Usually a small eta is accepted: try the first few before scanning them all.
-    psi_previous, eta, psi_j = 0.0, eta_max, None
-    for etas in (_FIRST_ETAS[:eta_max], np.arange(17.0, eta_max + 1)):
+def _first_accepted(psi_of, first: int, psi_previous: float, epsilon: float,
+                    eta_max: int) -> tuple[int, float]:
+    """Algorithm 1's loop from eta = ``first`` (Psi_{first-1} = ``psi_previous``): the
+    first eta with Psi_eta >= epsilon or Psi_eta < Psi_{eta-1}, else eta_max (the
+    target closest to the current contour tried). ``psi_of`` maps etas to Psi; a
+    few are tried before scanning the rest."""
+    for etas in (np.arange(float(first), min(first + 15, eta_max) + 1.0),
+                 np.arange(first + 16.0, eta_max + 1.0)):
         if etas.size == 0:
             continue
         psi = psi_of(etas)
@@ -216,13 +198,60 @@ def local_target(basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
         previous[0], previous[1:] = psi_previous, psi[:-1]
         accepted = np.flatnonzero((psi >= epsilon) | (psi < previous))
         if accepted.size:
-            eta, psi_j = int(etas[accepted[0]]), float(psi[accepted[0]])
-            break
-        psi_previous = psi[-1]
-    if psi_j is None:  # capped: eta_max, the target closest to the current contour tried
-        psi_j = float(psi_of(np.array([float(eta)]))[0])
-    feature = current[:k] + error[:k] / eta
-    return LocalTarget(feature, eta, psi_j)
+            return int(etas[accepted[0]]), float(psi[accepted[0]])
+        psi_previous = float(psi[-1])
+    return eta_max, float(psi_of(np.array([float(eta_max)]))[0])
+
+
+def _l2_first_accepted(current: np.ndarray, error: np.ndarray, error_energy: float, k: int,
+                       epsilon: float, eta_max: int) -> tuple[int, float]:
+    """Algorithm 1 with the L2 Psi, from six inner products: the first etas in plain
+    floats (one is usually accepted), the rest vectorised."""
+    pair = np.vstack((current, error))
+    (head_aa, head_ab), (_, head_bb) = (pair[:, :k] @ pair[:, :k].T).tolist()
+    (aa, ab), (_, bb) = (pair @ pair.T).tolist()
+    # All 2K directions: ||c_e||^2 (round-off may make the basis' share exceed it by
+    # an ulp when the thin basis holds all of c_e).
+    bb = max(bb, error_energy)
+
+    def psi_of(etas):  # floats or arrays of etas
+        inverse = 1.0 / etas
+        numerator = head_aa + inverse * (2.0 * head_ab + inverse * head_bb)
+        total = aa + inverse * (2.0 * ab + inverse * bb)
+        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
+        if np.ndim(total) == 0:
+            return numerator / total if total > 0.0 else 1.0
+        return np.divide(numerator, total, out=np.ones_like(total), where=total > 0.0)
+
+    psi_previous = 0.0
+    for eta in range(1, min(eta_max, 16) + 1):
+        psi = psi_of(float(eta))
+        if psi >= epsilon or psi < psi_previous:
+            return eta, psi
+        psi_previous = psi
+    if eta_max <= 16:
+        return eta_max, psi_previous
+    return _first_accepted(psi_of, 17, psi_previous, epsilon, eta_max)
+
+
+def _l1_psi(current: np.ndarray, error: np.ndarray, k: int):
+    """Psi_eta (L1, the paper's) for an array of etas, over the full basis. c_i - c_bar
+    lies in the span of the window, so ``current`` vanishes (to round-off) beyond the
+    window's rank: there |s^p_j| = |error_j| / eta exactly. Splitting those components
+    off makes scanning every eta cheap."""
+    size = np.abs(current)
+    head = size > 1e-12 * max(size.max(), 1e-300)
+    head[:k] = True  # the head's first k entries are s^p's first k: Psi's numerator
+    head_current, head_error = current[head], error[head]
+    tail_sum = float(np.abs(error[~head]).sum())
+
+    def psi_of(etas: np.ndarray) -> np.ndarray:
+        magnitude = np.abs(head_current + head_error / etas[:, None])
+        total = magnitude.sum(axis=1) + tail_sum / etas
+        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
+        return np.divide(magnitude[:, :k].sum(axis=1), total, out=np.ones_like(total),
+                         where=total > 0.0)
+    return psi_of
 
 
 def local_target_reference(full_basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
