@@ -331,10 +331,13 @@ def test_excitation_keeps_the_window_informative_under_contour_noise():
 def test_the_thin_local_target_is_the_literal_algorithm_to_round_off(norm):
     """The servo's Algorithm 1 (the window's thin basis, the null space in closed form;
     the L1 Psi on the full basis) against the literal scan over all 2K directions, on
-    windows whose target lies inside, beside and far outside the window's span."""
+    windows whose target lies inside, beside and far outside the window's span, with
+    the cap on eta below, at and above the etas tried first (16); and a contour at the
+    window mean on its target (every projection zero: Psi = 1 at eta = 1)."""
     from systems.servo_controller import local_target_reference
 
     rng = np.random.default_rng(3)
+    etas = set()
     for trial in range(40):
         A = rng.normal(scale=300.0, size=(2 * K, 3))
         poses = rng.normal(scale=0.02, size=(3, M + 1))
@@ -345,15 +348,23 @@ def test_the_thin_local_target_is_the_literal_algorithm_to_round_off(norm):
         full = pca_subspace(window, full=True)
         thin = pca_subspace(window)
         assert thin.basis.shape == (2 * K, M + 1) and full.basis.shape == (2 * K, 2 * K)
-        expected = local_target_reference(full.basis, full.mean, current, target, k,
-                                          norm=norm)
         basis = thin.basis if norm == "l2" else full.basis
-        result = local_target(basis, thin.mean, current, target, k, norm=norm)
-        assert result.eta == expected.eta
-        np.testing.assert_allclose(result.feature, expected.feature, rtol=1e-9, atol=1e-9)
-        assert result.psi == pytest.approx(expected.psi, rel=1e-9)
+        for eta_max in (1000, 20, 16, 3):
+            expected = local_target_reference(full.basis, full.mean, current, target, k,
+                                              eta_max=eta_max, norm=norm)
+            result = local_target(basis, thin.mean, current, target, k, eta_max=eta_max,
+                                  norm=norm)
+            assert result.eta == expected.eta
+            np.testing.assert_allclose(result.feature, expected.feature, rtol=1e-9, atol=1e-9)
+            assert result.psi == pytest.approx(expected.psi, rel=1e-9)
+            etas.add(result.eta)
+    assert max(etas) > 16 and {1, 3, 16, 20} <= etas  # both parts of the scan, the caps
     with pytest.raises(ValueError, match="full"):
         local_target(thin.basis, thin.mean, current, target, k, norm="l1")
+    still = np.tile(current[:, None], (1, M + 1))
+    at_mean = pca_subspace(still, full=norm == "l1")
+    assert local_target(at_mean.basis, at_mean.mean, current, current, k,
+                        norm=norm)[1:] == (1, 1.0)
 
 
 def test_the_adaptive_gain_grows_when_steps_deliver_and_shrinks_when_not():
