@@ -15,6 +15,7 @@ camera is ((w - 1) / 2, (h - 1) / 2).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -62,6 +63,12 @@ class PinholeCamera:
         return CameraInfo(width=self.width, height=self.height, focal_x=self.fx,
                           focal_y=self.fy, center_x=self.cx + 0.5, center_y=self.cy + 0.5)
 
+    @cached_property
+    def _world_to_camera(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R_CW, p_CW): p_C = R_CW p_W + p_CW (computed once: every frame projects)."""
+        X_CW = self.X_WC.inverse()
+        return X_CW.rotation().matrix(), X_CW.translation()
+
     def project(self, p_WQ: np.ndarray) -> np.ndarray:
         """Pixel coordinates (N, 2) of world points ``p_WQ`` (N, 3).
 
@@ -69,8 +76,8 @@ class PinholeCamera:
         such a point has no image and any number returned would be wrong.
         """
         p_WQ = np.asarray(p_WQ, dtype=float).reshape(-1, 3)
-        X_CW = self.X_WC.inverse()
-        p_CQ = p_WQ @ X_CW.rotation().matrix().T + X_CW.translation()
+        R_CW, p_CW = self._world_to_camera
+        p_CQ = p_WQ @ R_CW.T + p_CW
         depth = p_CQ[:, 2]
         if np.any(depth <= 1e-9):
             raise ValueError(
@@ -84,9 +91,8 @@ class PinholeCamera:
     def plane_jacobian(self, p_WQ: np.ndarray) -> np.ndarray:
         """d(u, v) / d(x_W, y_W) (2 x 2) at the world point ``p_WQ``: how its pixel moves
         when the point slides on the horizontal plane through it."""
-        X_CW = self.X_WC.inverse()
-        R_CW = X_CW.rotation().matrix()
-        x, y, z = R_CW @ np.asarray(p_WQ, dtype=float) + X_CW.translation()
+        R_CW, p_CW = self._world_to_camera
+        x, y, z = R_CW @ np.asarray(p_WQ, dtype=float) + p_CW
         if z <= 1e-9:
             raise ValueError("the point lies behind the camera (depth <= 0)")
         d_uv_d_pC = np.array([[self.fx / z, 0.0, -self.fx * x / z**2],

@@ -39,8 +39,6 @@ Broyden degrades here (basis changes accumulate in the estimate).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 from scipy.linalg.lapack import dposv
@@ -51,13 +49,6 @@ from systems.servo_config import ServoConfig, ServoMethod
 METHODS = ("receding_horizon", "broyden")
 ESTIMATES = ("direct", "inverse")
 NUM_DOF = 3  # planar motions: x, y, theta
-
-
-@dataclass(frozen=True)
-class _Estimate:
-    interaction_matrix: np.ndarray  # L_hat, k x n, physical units
-    interaction_matrix_inverse: np.ndarray  # L_hat_+, n x k, physical units
-    normalised: np.ndarray  # the estimated matrix (L_hat or L_hat_+) in scaled units
 
 
 def tikhonov_least_squares(dY: np.ndarray, dX: np.ndarray, tikhonov: float) -> np.ndarray:
@@ -171,15 +162,17 @@ class InteractionMatrixEstimator(LeafSystem):
             self._poses_state, self._count_state, self._broyden_state,
             self._broyden_ready_state)}
         tickets.add(self._projected_window_port.ticket())
+        # The estimated matrix (L_hat or L_hat_+, scaled units); each port converts it
+        # (the other one's pseudo-inverse only when that port is evaluated).
         self._estimate_cache = self.DeclareCacheEntry(
             "interaction matrix estimate", object_cache_producer(self._calc_estimate), tickets)
         cache = {self._estimate_cache.ticket()}
         self._matrix_port = self.DeclareVectorOutputPort(
             "interaction_matrix", num_features * num_dof,
-            lambda c, o: o.SetFromVector(self.estimate(c)[0].ravel(order="F")), cache)
+            lambda c, o: o.SetFromVector(self._matrix(c, "direct").ravel(order="F")), cache)
         self._inverse_port = self.DeclareVectorOutputPort(
             "interaction_matrix_inverse", num_features * num_dof,
-            lambda c, o: o.SetFromVector(self.estimate(c)[1].ravel(order="F")), cache)
+            lambda c, o: o.SetFromVector(self._matrix(c, "inverse").ravel(order="F")), cache)
 
     def get_projected_window_input_port(self):
         return self._projected_window_port
@@ -196,10 +189,13 @@ class InteractionMatrixEstimator(LeafSystem):
     def get_interaction_matrix_inverse_output_port(self):
         return self._inverse_port
 
-    def estimate(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """(L_hat, L_hat_+) for this context, in physical motion units."""
-        estimate = self._estimate_cache.Eval(context)
-        return estimate.interaction_matrix, estimate.interaction_matrix_inverse
+    def _matrix(self, context, which: str) -> np.ndarray:
+        """L_hat (``which`` "direct", k x n) or L_hat_+ ("inverse", n x k) for this
+        context, in physical motion units (dr = scale * dr_normalised)."""
+        J = self._estimate_cache.Eval(context)
+        if which != self._estimate:
+            J = np.linalg.pinv(J, rcond=self._rcond)
+        return J / self._scale[None, :] if which == "direct" else J * self._scale[:, None]
 
     def pose_window(self, context) -> np.ndarray:
         """The filled part of R_i (n x count), oldest first."""
@@ -232,10 +228,7 @@ class InteractionMatrixEstimator(LeafSystem):
             J = broyden_update(previous, dx, dy, self._gain)
         else:
             J = self._receding_horizon(dS, dR)
-        J_pinv = np.linalg.pinv(J, rcond=self._rcond)
-        L, L_inv = (J, J_pinv) if self._estimate == "direct" else (J_pinv, J)
-        # Back to physical motion units: dr = scale * dr_normalised.
-        value.set_value(_Estimate(L / self._scale[None, :], L_inv * self._scale[:, None], J))
+        value.set_value(J)
 
     def _sample(self, context, discrete_state):
         if self._contour_port.HasValue(context) and not np.all(
@@ -247,7 +240,7 @@ class InteractionMatrixEstimator(LeafSystem):
         count = int(context.get_discrete_state(self._count_state).get_value()[0])
         if self._method == "broyden":
             # Latch the estimate of the period that ends now; it becomes J_{i-1}.
-            J = self._estimate_cache.Eval(context).normalised
+            J = self._estimate_cache.Eval(context)
             discrete_state.get_mutable_vector(self._broyden_state).SetFromVector(
                 J.ravel(order="F"))
             if count == self._M + 1:
