@@ -69,8 +69,7 @@ class ClosedLoop:
         """Robot at rest at the initial pose, object as it starts, random sources
         (contour noise) seeded with the loop's seed."""
         context = self.diagram.CreateDefaultContext()
-        if self.scenario.contour_noise_px > 0:
-            self.diagram.SetRandomContext(context, RandomGenerator(self.seed))
+        self.diagram.SetRandomContext(context, RandomGenerator(self.seed))
         for part in (self.station, *self.companions):
             part.initialize(context)
         return context
@@ -140,6 +139,12 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,
                       tuple(companions))
+
+
+def target_noise_seed(seed: int) -> int:
+    """The seed of the target recording's contour noise for a run seeded ``seed``: its
+    own stream (the same stream as the loop's would repeat the loop's draws)."""
+    return int(np.random.SeedSequence([seed, 2]).generate_state(1)[0])
 
 
 def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int):
@@ -223,7 +228,7 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         if scenario.driver.kind != "simulated":
             raise ValueError("with a real arm the target contour is given (record it with "
                              "the arm at the target pose); it is not simulated")
-        target_contour = record_contour_at(scenario, target_pose)
+        target_contour = record_contour_at(scenario, target_pose, target_noise_seed(seed))
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
     loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults)
     simulator = Simulator(loop.diagram, loop.create_context())

@@ -19,7 +19,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common import RandomDistribution
+from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.geometry import Box, Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
@@ -59,8 +59,12 @@ class Station:
         for part in (self.held_object, *self.fixtures):
             part.initialize(self.plant, root_context)
 
-    def create_context(self):
+    def create_context(self, seed: int = 0):
+        """A context at the start (``initialize``), its random sources (the contour
+        noise) seeded by ``seed``: the same seed, the same noise, whatever ran before
+        in the process (Drake's default seeds count the random sources built so far)."""
         context = self.diagram.CreateDefaultContext()
+        self.diagram.SetRandomContext(context, RandomGenerator(seed))
         self.initialize(context)
         return context
 
@@ -176,9 +180,10 @@ class OpenLoop:
     """The station alone under fixed pose commands: move, let the object settle, read
     its outputs (targets, and the experiments that move the object and look)."""
 
-    def __init__(self, station: Station):
+    def __init__(self, station: Station, seed: int = 0):
+        """``seed``: of the station's random sources (``Station.create_context``)."""
         self.station = station
-        self.simulator = Simulator(station.diagram, station.create_context())
+        self.simulator = Simulator(station.diagram, station.create_context(seed))
         self._command = station.diagram.GetInputPort("pose_command")
         self.pose = station.scenario.initial_pose_array()
         self._command.FixValue(self.context, self.pose)
@@ -206,15 +211,16 @@ class OpenLoop:
         return np.array(self.station.diagram.GetOutputPort(name).Eval(self.context), copy=True)
 
 
-def record_contour_at(scenario: Scenario, pose) -> np.ndarray:
+def record_contour_at(scenario: Scenario, pose, seed: int = 0) -> np.ndarray:
     """Command the robot to ``pose`` from the initial pose, let the object settle for
-    ``scenario.settle_time`` and return the contour the sensor sees."""
+    ``scenario.settle_time`` and return the contour the sensor sees (with the scenario's
+    contour noise, seeded by ``seed``)."""
     pose = np.asarray(pose, dtype=float)
     if not scenario.workspace_contains(pose):
         raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
                          f"box {scenario.workspace.lower} .. {scenario.workspace.upper}")
     # No frame tracking while it settles: nothing is rendered until the one look.
-    loop = OpenLoop(make_station(scenario, tracking=False))
+    loop = OpenLoop(make_station(scenario, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)
     contour = loop.read("contour")
     if not np.all(np.isfinite(contour)):

@@ -86,6 +86,18 @@ def explained_variance(eigenvalues: np.ndarray, k: int) -> float:
     return float(np.sum(eigenvalues[:k]) / total)
 
 
+def residual_rms(eigenvalues: np.ndarray, k: int, num_coordinates: int, count: int) -> float:
+    """Root mean square of the window's coordinates outside its k-dimensional feature
+    subspace: sqrt(sum_{j > k} sigma_j / (2K m)) for a window of m = ``count`` contours
+    of 2K = ``num_coordinates`` coordinates. What the k features leave unexplained:
+    round-off and nonlinearity on clean contours, and for white noise of sigma px per
+    coordinate about sigma sqrt((m - 1)(2K - 2k) / (2K m)) (0.89 sigma for K = 50, M = 5,
+    k = 3); 0 for an empty window."""
+    if count <= 0:
+        return 0.0
+    return float(np.sqrt(max(float(np.sum(eigenvalues[k:])), 0.0) / (num_coordinates * count)))
+
+
 def project(subspace: Subspace, contours: np.ndarray, k: int) -> np.ndarray:
     """Features ``U(k)^T (c - c_bar)`` of one contour (2K,) or of columns (2K, m); zero
     beyond the basis' columns (a window of fewer than k + 1 contours)."""
@@ -112,6 +124,7 @@ class PcaFeature(ContourWindow):
         - mean_contour
         - latest_contour
         - explained_variance
+        - residual_rms
         - window_count
         - contour_valid
 
@@ -128,7 +141,9 @@ class PcaFeature(ContourWindow):
     2K x 2K with the L1 Psi, column-major; zero columns while the window fills);
     ``mean_contour`` c_bar_i (2K); ``latest_contour`` c_i (2K, NaN before the
     first sample);
-    ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``window_count``
+    ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``residual_rms`` the RMS of
+    the window outside the k-dimensional subspace, pixels (``residual_rms``: the
+    adaptive step policy's noise level); ``window_count``
     number of contours in the window (0 ... M+1); ``contour_valid`` 1 if the last
     sampled contour was usable and entered the window, 0 if it was skipped (a
     sensor reports "no contour" with NaN coordinates; the window is then kept).
@@ -156,6 +171,8 @@ class PcaFeature(ContourWindow):
             "mean_contour", n_coords, self._calc_mean, cache_ticket)
         self._explained_variance_port = self.DeclareVectorOutputPort(
             "explained_variance", num_features, self._calc_explained_variance, cache_ticket)
+        self._residual_port = self.DeclareVectorOutputPort(
+            "residual_rms", 1, self._calc_residual_rms, cache_ticket | state_tickets)
 
     # Port accessors (handles kept for diagram wiring).
     def get_feature_output_port(self):
@@ -172,6 +189,9 @@ class PcaFeature(ContourWindow):
 
     def get_explained_variance_output_port(self):
         return self._explained_variance_port
+
+    def get_residual_rms_output_port(self):
+        return self._residual_port
 
     # Context access.
     def subspace(self, context) -> Subspace:
@@ -217,3 +237,6 @@ class PcaFeature(ContourWindow):
         eigenvalues = self.subspace(context).eigenvalues
         output.SetFromVector([explained_variance(eigenvalues, j + 1) for j in range(self._k)])
 
+    def _calc_residual_rms(self, context, output: BasicVector):
+        output.SetFromVector([residual_rms(self.subspace(context).eigenvalues, self._k,
+                                           2 * self._K, self.window_count(context))])

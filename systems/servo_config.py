@@ -65,12 +65,15 @@ class ServoConfig:
     # "constant": the paper's alpha every step. "adaptive" (beyond the paper): alpha_i
     # grows by adaptive_increase while the steps deliver adaptive_accept of the ASE
     # decrease L_hat promised, shrinks by adaptive_decrease when not; in
-    # [gain, adaptive_gain_max] (systems.servo_controller.adapted_gain).
+    # [gain, adaptive_gain_max] (systems.servo_controller.adapted_gain), and never so
+    # small that the planned feature change is below adaptive_noise_margin x the
+    # window's noise (its residual RMS per feature; 0 disables: noise_floor_gain).
     step_policy: str = "constant"
     adaptive_gain_max: float = 1.0
     adaptive_increase: float = 1.5
     adaptive_decrease: float = 0.5
     adaptive_accept: float = 0.25
+    adaptive_noise_margin: float = 3.0
     local_target_threshold: float = 0.8  # epsilon of Algorithm 1
     local_target_eta_max: int = 1000  # cap on eta in Algorithm 1 (not in the paper)
     local_target_norm: str = "l2"  # Psi of Algorithm 1: "l2" (energy) or "l1" (paper)
@@ -155,6 +158,7 @@ class ServoConfig:
             (self.adaptive_increase >= 1.0 and 0.0 < self.adaptive_decrease <= 1.0,
              "adaptive_increase must be >= 1 and adaptive_decrease in (0, 1]"),
             (0.0 <= self.adaptive_accept <= 1.0, "adaptive_accept must be in [0, 1]"),
+            (self.adaptive_noise_margin >= 0.0, "adaptive_noise_margin must be >= 0"),
             (self.termination in TERMINATIONS,
              f"termination must be one of {TERMINATIONS}, got {self.termination!r}"),
             (self.termination_median >= 1, "termination_median must be >= 1"),

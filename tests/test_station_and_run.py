@@ -184,6 +184,21 @@ def test_contour_noise_is_seeded_white_and_of_the_requested_size(box):
     assert abs(np.corrcoef(noise[:-1].ravel(), noise[1:].ravel())[0, 1]) < 0.05
 
 
+def test_a_noisy_target_is_the_seed_s_whatever_ran_before(box):
+    """The target is recorded through the noisy sensor: its noise depends on the seed
+    only (Drake's default seeds count the random sources built so far in the process),
+    and is not the loop's stream (which would cancel the noise at one frame)."""
+    from diagrams.run import target_noise_seed
+
+    box.contour_noise_px = 0.5
+    first = record_contour_at(box, [0.02, 0.0, 0.1], seed=4)
+    make_station(box)  # more random sources in the process
+    np.testing.assert_array_equal(record_contour_at(box, [0.02, 0.0, 0.1], seed=4), first)
+    other = record_contour_at(box, [0.02, 0.0, 0.1], seed=5)
+    assert 0.3 < np.std(other - first) < 1.0  # two draws of sigma 0.5: 0.71
+    assert target_noise_seed(4) not in (4, target_noise_seed(5))
+
+
 def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
     scenario = load_scenario("box_tilted")
     assert scenario.sensor.kind == "rendered" and scenario.servo.gain == 0.1
