@@ -134,8 +134,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                         controller.get_window_basis_input_port())
         builder.Connect(feature.get_mean_contour_output_port(),
                         controller.get_mean_contour_input_port())
-        builder.Connect(feature.get_residual_rms_output_port(),
-                        controller.get_residual_rms_input_port())
+        builder.Connect(feature.get_window_noise_output_port(),
+                        controller.get_window_noise_input_port())
         builder.ExportOutput(feature.get_explained_variance_output_port(), "explained_variance")
     else:
         builder.ConnectInput(target_input, feature.get_target_contour_input_port())

@@ -86,16 +86,18 @@ def explained_variance(eigenvalues: np.ndarray, k: int) -> float:
     return float(np.sum(eigenvalues[:k]) / total)
 
 
-def residual_rms(eigenvalues: np.ndarray, k: int, num_coordinates: int, count: int) -> float:
-    """Root mean square of the window's coordinates outside its k-dimensional feature
-    subspace: sqrt(sum_{j > k} sigma_j / (2K m)) for a window of m = ``count`` contours
-    of 2K = ``num_coordinates`` coordinates. What the k features leave unexplained:
-    round-off and nonlinearity on clean contours, and for white noise of sigma px per
-    coordinate about sigma sqrt((m - 1)(2K - 2k) / (2K m)) (0.89 sigma for K = 50, M = 5,
-    k = 3); 0 for an empty window."""
-    if count <= 0:
-        return 0.0
-    return float(np.sqrt(max(float(np.sum(eigenvalues[k:])), 0.0) / (num_coordinates * count)))
+def window_noise(eigenvalues: np.ndarray, k: int, num_coordinates: int, count: int) -> float:
+    """The contour noise the window shows, px per coordinate: the energy outside its
+    k-dimensional feature subspace, sum_{j > k} sigma_j, per degree of freedom left there,
+    (m - 1 - k)(2K - k) for m = ``count`` contours of 2K = ``num_coordinates``
+    coordinates. For white noise of sigma px on contours that move in k dimensions its
+    expectation is sigma^2 under the root (an estimate of sigma); nonlinearity adds to
+    it (on clean contours it is small, round-off included). NaN while the window has no
+    more than k + 1 contours (nothing outside the subspace yet)."""
+    freedom = (count - 1 - k) * (num_coordinates - k)
+    if freedom <= 0:
+        return float("nan")
+    return float(np.sqrt(max(float(np.sum(eigenvalues[k:])), 0.0) / freedom))
 
 
 def project(subspace: Subspace, contours: np.ndarray, k: int) -> np.ndarray:
@@ -124,7 +126,7 @@ class PcaFeature(ContourWindow):
         - mean_contour
         - latest_contour
         - explained_variance
-        - residual_rms
+        - window_noise
         - window_count
         - contour_valid
 
@@ -141,8 +143,9 @@ class PcaFeature(ContourWindow):
     2K x 2K with the L1 Psi, column-major; zero columns while the window fills);
     ``mean_contour`` c_bar_i (2K); ``latest_contour`` c_i (2K, NaN before the
     first sample);
-    ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``residual_rms`` the RMS of
-    the window outside the k-dimensional subspace, pixels (``residual_rms``: the
+    ``explained_variance`` [Upsilon(1), ..., Upsilon(k)]; ``window_noise`` the
+    contour noise the window shows outside the k-dimensional subspace (px per
+    coordinate, NaN until the window holds k + 2 contours: ``window_noise``; the
     adaptive step policy's noise level); ``window_count``
     number of contours in the window (0 ... M+1); ``contour_valid`` 1 if the last
     sampled contour was usable and entered the window, 0 if it was skipped (a
@@ -171,8 +174,8 @@ class PcaFeature(ContourWindow):
             "mean_contour", n_coords, self._calc_mean, cache_ticket)
         self._explained_variance_port = self.DeclareVectorOutputPort(
             "explained_variance", num_features, self._calc_explained_variance, cache_ticket)
-        self._residual_port = self.DeclareVectorOutputPort(
-            "residual_rms", 1, self._calc_residual_rms, cache_ticket | state_tickets)
+        self._noise_port = self.DeclareVectorOutputPort(
+            "window_noise", 1, self._calc_window_noise, cache_ticket | state_tickets)
 
     # Port accessors (handles kept for diagram wiring).
     def get_feature_output_port(self):
@@ -190,8 +193,8 @@ class PcaFeature(ContourWindow):
     def get_explained_variance_output_port(self):
         return self._explained_variance_port
 
-    def get_residual_rms_output_port(self):
-        return self._residual_port
+    def get_window_noise_output_port(self):
+        return self._noise_port
 
     # Context access.
     def subspace(self, context) -> Subspace:
@@ -237,6 +240,6 @@ class PcaFeature(ContourWindow):
         eigenvalues = self.subspace(context).eigenvalues
         output.SetFromVector([explained_variance(eigenvalues, j + 1) for j in range(self._k)])
 
-    def _calc_residual_rms(self, context, output: BasicVector):
-        output.SetFromVector([residual_rms(self.subspace(context).eigenvalues, self._k,
+    def _calc_window_noise(self, context, output: BasicVector):
+        output.SetFromVector([window_noise(self.subspace(context).eigenvalues, self._k,
                                            2 * self._K, self.window_count(context))])

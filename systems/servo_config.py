@@ -67,7 +67,7 @@ class ServoConfig:
     # decrease L_hat promised, shrinks by adaptive_decrease when not; in
     # [gain, adaptive_gain_max] (systems.servo_controller.adapted_gain), and never so
     # small that the planned feature change is below adaptive_noise_margin x the
-    # window's noise (its residual RMS per feature; 0 disables: noise_floor_gain).
+    # window's contour noise on k features (0 disables: noise_floor_gain).
     step_policy: str = "constant"
     adaptive_gain_max: float = 1.0
     adaptive_increase: float = 1.5

@@ -120,18 +120,18 @@ def adapted_gain(gain: float, previous_ase: float, ase: float, predicted: float,
     return float(np.clip(gain * factor, config.gain, config.adaptive_gain_max))
 
 
-def noise_floor_gain(feature_step: np.ndarray, residual_rms: float, margin: float) -> float:
+def noise_floor_gain(feature_step: np.ndarray, noise: float, margin: float) -> float:
     """The adaptive policy's smallest gain: the one whose planned feature change
-    alpha ||s - s*|| is ``margin`` x the noise of the k features, ``residual_rms`` x
-    sqrt(k) (the window's RMS outside the feature subspace, ``pca_feature.residual_rms``:
-    white noise of sigma px per coordinate puts about sigma on every feature). A smaller
-    step drowns in the noise: the receding window then regresses the motions on noise,
-    the estimate shrinks, the motions with it, and the servo stalls (errors in
-    variables). 0 when there is no step or no noise."""
+    alpha ||s - s*|| is ``margin`` x the noise of the k features, ``noise`` x sqrt(k)
+    (``noise``: the window's contour noise per coordinate, ``pca_feature.window_noise``;
+    white noise puts it on every feature). A smaller step drowns in the noise: the
+    receding window then regresses the motions on noise, the estimate shrinks, the
+    motions with it, and the servo stalls (errors in variables). 0 when there is no step
+    or the noise is unknown (NaN)."""
     size = float(np.linalg.norm(feature_step))
-    if not (size > 0.0 and np.isfinite(residual_rms)):
+    if not (size > 0.0 and np.isfinite(noise)):
         return 0.0
-    return margin * residual_rms * np.sqrt(feature_step.size) / size
+    return margin * noise * np.sqrt(feature_step.size) / size
 
 
 #: A servo motion below this fraction of the initial amplitudes (every coordinate) is rest.
@@ -377,7 +377,7 @@ class ServoController(LeafSystem):
         - interaction_matrix_inverse
         - contour_valid
         - frame_verdict (optional)
-        - residual_rms (optional)
+        - window_noise (optional)
         output_ports:
         - pose_command
         - status
@@ -387,7 +387,7 @@ class ServoController(LeafSystem):
     Inputs come from ``PcaFeature`` (``feature``, ``basis``, ``mean_contour``,
     ``latest_contour``, ``contour_valid``: when the last frame had no usable contour
     the controller holds the pose, says HOLDING, and resumes where it was when
-    contours return; ``residual_rms``: the window's noise level, the adaptive step
+    contours return; ``window_noise``: the window's contour noise, the adaptive step
     policy's gain floor), the ``InteractionMatrixEstimator``
     (``interaction_matrix_inverse``, n x k column-major) and the final target
     contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians),
@@ -474,7 +474,7 @@ class ServoController(LeafSystem):
         # The frame gate's verdict (optional): tells a repeated frame from a missing one.
         self._verdict_port = self.DeclareVectorInputPort("frame_verdict", 1)
         # The PCA window's noise level (optional): the adaptive policy's gain floor.
-        self._residual_port = self.DeclareVectorInputPort("residual_rms", 1)
+        self._noise_port = self.DeclareVectorInputPort("window_noise", 1)
         self._static_frames = max(3, config.lost_frames // 2)
 
         self._pose_state = self.DeclareDiscreteState(initial_pose)
@@ -507,7 +507,7 @@ class ServoController(LeafSystem):
         tickets = {port.ticket() for port in (
             self._feature_port, *target_inputs, self._latest_port,
             self._target_port, self._inverse_port, self._valid_port, self._verdict_port,
-            self._residual_port)}
+            self._noise_port)}
         tickets |= {self.discrete_state_ticket(s) for s in (
             self._pose_state, self._iteration_state, self._ase_state, self._status_state,
             self._best_state, self._history_state, self._recovery_state,
@@ -553,8 +553,8 @@ class ServoController(LeafSystem):
     def get_frame_verdict_input_port(self):
         return self._verdict_port
 
-    def get_residual_rms_input_port(self):
-        return self._residual_port
+    def get_window_noise_input_port(self):
+        return self._noise_port
 
     def get_pose_command_output_port(self):
         return self._command_port
@@ -716,9 +716,9 @@ class ServoController(LeafSystem):
         if self._adaptive:
             if i > self._M and previous_status != ServoStatus.RECOVERING:
                 gain = adapted_gain(gain, previous_ase, ase, predicted, self._config)
-            if self._residual_port.HasValue(context):
+            if self._noise_port.HasValue(context):
                 floor = noise_floor_gain(feature - target_i.feature,
-                                         float(self._residual_port.Eval(context)[0]),
+                                         float(self._noise_port.Eval(context)[0]),
                                          self._config.adaptive_noise_margin)
                 gain = min(max(gain, floor), self._config.adaptive_gain_max)
         if self._normalized_step is None:

@@ -10,6 +10,7 @@ from systems.pca_feature import (
     explained_variance,
     pca_subspace,
     project,
+    window_noise,
 )
 from systems.servo_config import ServoConfig
 from tests.conftest import advance_periodic
@@ -102,6 +103,26 @@ def test_system_outputs_match_pure_pca_on_the_receding_window():
     ev = system.get_explained_variance_output_port().Eval(context)
     assert ev[-1] == pytest.approx(explained_variance(subspace.eigenvalues, k))
     assert system.get_window_count_output_port().Eval(context)[0] == M + 1
+    assert system.get_window_noise_output_port().Eval(context)[0] == pytest.approx(
+        window_noise(subspace.eigenvalues, k, 2 * K, M + 1))
+
+
+def test_the_window_noise_estimates_white_contour_noise():
+    """Contours that move in k dimensions plus white noise of sigma px per coordinate:
+    the energy outside the k-dimensional subspace per degree of freedom left there is
+    sigma^2 in expectation (measured over 300 windows: within 2 %); clean contours show
+    none; a window of k + 1 contours has nothing outside the subspace yet (NaN)."""
+    rng = np.random.default_rng(1)
+    sigma = 2.0
+    estimates = []
+    for _ in range(300):
+        motions = rng.normal(scale=0.02, size=(k, M + 1))
+        clean = 300.0 + rng.normal(scale=300.0, size=(2 * K, k)) @ motions
+        noisy = clean + rng.normal(scale=sigma, size=clean.shape)
+        estimates.append(window_noise(pca_subspace(noisy).eigenvalues, k, 2 * K, M + 1))
+    assert np.mean(estimates) / sigma == pytest.approx(1.0, abs=0.02)
+    assert window_noise(pca_subspace(clean).eigenvalues, k, 2 * K, M + 1) < 1e-9
+    assert np.isnan(window_noise(pca_subspace(noisy[:, :k + 1]).eigenvalues, k, 2 * K, k + 1))
 
 
 def test_outputs_while_the_window_fills():

@@ -383,6 +383,40 @@ def test_the_adaptive_gain_grows_when_steps_deliver_and_shrinks_when_not():
         ServoConfig(step_policy="fast").validate()
 
 
+def test_the_noise_floor_keeps_the_planned_step_above_the_noise():
+    """alpha_min ||s - s*|| = margin x noise x sqrt(k); nothing without a step or with
+    the noise unknown (a window still filling)."""
+    from systems.servo_controller import noise_floor_gain
+
+    step = np.array([30.0, -40.0, 0.0])  # ||.|| = 50 px
+    assert noise_floor_gain(step, 2.0, 3.0) == pytest.approx(3.0 * 2.0 * np.sqrt(3) / 50.0)
+    assert noise_floor_gain(np.zeros(3), 2.0, 3.0) == 0.0
+    assert noise_floor_gain(step, np.nan, 3.0) == 0.0
+    assert noise_floor_gain(step, 2.0, 0.0) == 0.0  # margin 0: no floor
+
+
+@pytest.mark.parametrize("policy, converges", [("constant", False), ("adaptive", True)])
+def test_with_the_paper_s_noise_the_adaptive_policy_converges_where_alpha_stalls(
+        policy, converges):
+    """The cable (gantry, projected) with the paper's contour noise sigma = 0.01 L =
+    2.77 px: the paper's alpha = 0.01 stalls (its steps drown in the noise, even after
+    the robust loop's recoveries); the adaptive policy, whose gain keeps each planned
+    feature change 3 noise levels large, converges below 1 px (measured over 10 seeds:
+    constant 1/10, adaptive 10/10 in 15-20 iterations; README)."""
+    from diagrams.run import run
+    from diagrams.scenario import load_scenario
+
+    scenario = load_scenario("cable", robot="gantry")
+    scenario.contour_noise_px, scenario.servo.step_policy = 2.77, policy
+    scenario.max_iterations = 300
+    result = run(scenario, 0, (-0.08, 0.04, 0.5))
+    if converges:
+        assert result["status"] == "converged" and result["final_ase"] < 1.0
+        assert result["iterations"] < 40
+    else:
+        assert result["status"] == "stalled" and result["final_ase"] > 1.0
+
+
 def test_the_adaptive_step_policy_converges_in_far_fewer_iterations():
     """The box, default target: the paper's constant alpha = 0.01 needs 508 iterations
     (measured, README); the adaptive policy converges in under a tenth of that."""
