@@ -361,6 +361,46 @@ class ServoStep:
     gain: tuple[float, float] | None = None
 
 
+@dataclass
+class _Run:
+    """The run's bookkeeping as one step reads it from the Context, updated as the step
+    decides (this frame's ASE, the stall detector's best, the recoveries), and the
+    ServoSteps it makes from it."""
+
+    iteration: int
+    pose: np.ndarray  # r_i
+    previous_status: ServoStatus
+    previous_ase: float
+    ase: float  # this frame's once read, until then the previous one
+    best_ase: float
+    best_iteration: int
+    history: np.ndarray
+    attempts: int  # recoveries started
+    started: int  # iteration the last one started (-1: none)
+    holding_run: int  # frames in a row without a usable contour, before this one
+    no_target: np.ndarray  # the local target of a step that has none (zeros, k)
+
+    def _make(self, command, status, target=None, eta=0, holding_run=0, gain=None):
+        return ServoStep(command, command - self.pose, status, self.ase,
+                         self.no_target if target is None else target, eta, self.best_ase,
+                         self.best_iteration, self.history, (self.attempts, self.started),
+                         holding_run, gain)
+
+    def hold(self, status: ServoStatus, holding_run: int = 0) -> ServoStep:
+        """Stay at r_i."""
+        return self._make(self.pose, status, holding_run=holding_run)
+
+    def move(self, motion: np.ndarray, status: ServoStatus, lower, upper) -> ServoStep:
+        """A motion that is not the control law's (initialisation, recovery), within the
+        workspace."""
+        return self._make(np.clip(self.pose + motion, lower, upper), status)
+
+    def step(self, command: np.ndarray, status: ServoStatus, target: LocalTarget,
+             gain: tuple[float, float]) -> ServoStep:
+        """The control law's step to ``command`` towards ``target``."""
+        return self._make(command, status, target.feature, target.eta, gain=gain)
+
+
 class ServoController(LeafSystem):
     """Local target + one-step control law + initialisation + termination.
 
@@ -618,53 +658,27 @@ class ServoController(LeafSystem):
 
     # Callbacks.
     def _calc_step(self, context, value):
-        i = self.iteration(context)
-        pose = context.get_discrete_state(self._pose_state).get_value().copy()
-        zeros = np.zeros(self._k)
-        best_ase, best_iteration = context.get_discrete_state(self._best_state).get_value()
-        best_iteration = int(best_iteration)
-        history = context.get_discrete_state(self._history_state).get_value().copy()
-        attempts, started = (int(x) for x in
-                             context.get_discrete_state(self._recovery_state).get_value())
-        holding_run = int(context.get_discrete_state(self._holding_run_state).get_value()[0])
-        previous_status = self.phase(context)
-        previous_ase = context.get_discrete_state(self._ase_state).get_value()[0]
-
-        def hold(status, ase=previous_ase, run=0):
-            return ServoStep(pose, np.zeros(3), status, ase, zeros, 0, best_ase,
-                             best_iteration, history, (attempts, started), run)
-
-        ase = previous_ase  # until this frame's contour is read
-
-        def stuck() -> ServoStatus:
-            """A fresh burst of M random motions (RECOVERING), or STALLED when spent."""
-            nonlocal attempts, started
-            if previous_status == ServoStatus.STALLED or attempts >= self._config.recoveries:
-                return ServoStatus.STALLED
-            attempts, started = attempts + 1, i
-            return ServoStatus.RECOVERING
-
-        def recovery() -> ServoStep:
-            """This iteration's motion of the burst; the stall clock restarts after it."""
-            motion = recovery_motion(self._seed, attempts, i - started, self._amplitudes)
-            command = np.clip(pose + motion, self._lower, self._upper)
-            return ServoStep(command, command - pose, ServoStatus.RECOVERING, ase, zeros, 0,
-                             np.inf, started + self._M, history, (attempts, started), 0)
-
+        run = self._read_run(context)
         if self._valid_port.HasValue(context) and self._valid_port.Eval(context)[0] < 0.5:
-            # No usable contour this frame: hold; lost after lost_frames in a row.
-            run = holding_run + 1
-            if self._scene_at_rest(context, run, i, previous_status):
-                # The servo hardly moved and the camera shows the same frame, frame after
-                # frame: the scene is at rest (a fixed point the image cannot resolve).
-                status = ServoStatus.CONVERGED if previous_ase < self._threshold else stuck()
-                value.set_value(recovery() if status == ServoStatus.RECOVERING else
-                                hold(status))
-                return
-            lost = run >= self._config.lost_frames and previous_status not in (
-                ServoStatus.CONVERGED, ServoStatus.STALLED)
-            value.set_value(hold(ServoStatus.LOST if lost else ServoStatus.HOLDING, run=run))
-            return
+            value.set_value(self._step_without_contour(context, run))
+        else:
+            value.set_value(self._step_with_contour(context, run))
+
+    def _step_without_contour(self, context, run: _Run) -> ServoStep:
+        """No usable contour this frame: hold; lost after ``lost_frames`` in a row, or,
+        when the servo hardly moved and the camera shows the same frame, frame after
+        frame, the scene is at rest (a fixed point the image cannot resolve)."""
+        held = run.holding_run + 1
+        if self._scene_at_rest(context, held, run.iteration, run.previous_status):
+            if run.previous_ase < self._threshold:
+                return run.hold(ServoStatus.CONVERGED)
+            return self._stuck(run)
+        lost = held >= self._config.lost_frames and run.previous_status not in (
+            ServoStatus.CONVERGED, ServoStatus.STALLED)
+        return run.hold(ServoStatus.LOST if lost else ServoStatus.HOLDING, holding_run=held)
+
+    def _step_with_contour(self, context, run: _Run) -> ServoStep:
+        """Initialisation, termination, stall and recovery, else the servo's motion."""
         contour = np.asarray(self._latest_port.Eval(context))
         target = np.asarray(self._target_port.Eval(context))
         if target.shape != contour.shape or not np.all(np.isfinite(target)):
@@ -672,36 +686,33 @@ class ServoController(LeafSystem):
         if not np.all(np.isfinite(contour)):
             raise RuntimeError("the servo controller decided before any contour was sampled: "
                                "its latency must be > 0 after the PCA feature's sampling")
-        ase = average_sample_error(contour, target)
-        if ase < best_ase * (1.0 - self._config.stall_tolerance):
-            best_ase, best_iteration = ase, i
+        i = run.iteration
+        run.ase = average_sample_error(contour, target)
+        if run.ase < run.best_ase * (1.0 - self._config.stall_tolerance):
+            run.best_ase, run.best_iteration = run.ase, i
         if i < self._M:  # initialisation: the i-th random motion
-            command = np.clip(pose + self.initialization_motions(context)[i], self._lower,
-                              self._upper)
-            value.set_value(ServoStep(command, command - pose, ServoStatus.INITIALISING, ase,
-                                      zeros, 0, best_ase, best_iteration, history,
-                                      (attempts, started), 0))
-            return
+            return run.move(self.initialization_motions(context)[i], ServoStatus.INITIALISING,
+                            self._lower, self._upper)
         if self._robust:
-            met = robust_termination_met(history, ase, self._threshold)
+            met = robust_termination_met(run.history, run.ase, self._threshold)
         else:
-            met = i > self._M and termination_met(previous_ase, ase, self._threshold)
-        history = np.concatenate([history[1:], [ase]])
-        converged = previous_status == ServoStatus.CONVERGED or met
-        status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
-
-        recovering = started >= 0 and i < started + self._M
-        if not converged and not recovering and (
-                previous_status == ServoStatus.STALLED or stall_met(
-                    i, best_iteration, self._M, self._config.stall_iterations)):
-            status = stuck()
-            recovering = status == ServoStatus.RECOVERING
+            met = i > self._M and termination_met(run.previous_ase, run.ase, self._threshold)
+        run.history = np.concatenate([run.history[1:], [run.ase]])
+        converged = run.previous_status == ServoStatus.CONVERGED or met
+        recovering = run.started >= 0 and i < run.started + self._M
         if recovering and not converged:
-            value.set_value(recovery())
-            return
-        if status == ServoStatus.STALLED or (converged and self._hold):
-            value.set_value(hold(status, ase))
-            return
+            return self._recovery(run)
+        if not converged and (run.previous_status == ServoStatus.STALLED or stall_met(
+                i, run.best_iteration, self._M, self._config.stall_iterations)):
+            return self._stuck(run)
+        if converged and self._hold:
+            return run.hold(ServoStatus.CONVERGED)
+        return self._servo_motion(context, run, contour, target, converged)
+
+    def _servo_motion(self, context, run: _Run, contour: np.ndarray, target: np.ndarray,
+                      converged: bool) -> ServoStep:
+        """The control law's step towards Algorithm 1's local target (or the baseline's
+        feature target), with the step policy's gain, excitation and limits."""
         feature = np.asarray(self._feature_port.Eval(context))
         if self._local_target:
             basis = np.asarray(self._basis_port.Eval(context)).reshape(
@@ -712,49 +723,81 @@ class ServoController(LeafSystem):
         else:
             target_i = LocalTarget(np.asarray(self._target_feature_port.Eval(context)), 0, 1.0)
         G = np.asarray(self._inverse_port.Eval(context)).reshape(3, self._k, order="F")
-        gain, predicted = context.get_discrete_state(self._gain_state).get_value()
-        if self._adaptive:
-            if i > self._M and previous_status != ServoStatus.RECOVERING:
-                gain = adapted_gain(gain, previous_ase, ase, predicted, self._config)
-            if self._noise_port.HasValue(context):
-                floor = noise_floor_gain(feature - target_i.feature,
-                                         float(self._noise_port.Eval(context)[0]),
-                                         self._config.adaptive_noise_margin)
-                gain = min(max(gain, floor), self._config.adaptive_gain_max)
+        gain = self._step_gain(context, run, feature - target_i.feature)
         if self._normalized_step is None:
             motion = control_motion(G, feature, target_i.feature, gain)
         else:
             motion = normalized_control_motion(G, feature, target_i.feature,
                                                self._normalized_step, self._amplitudes)
         if self._excitation > 0:
-            motion = motion + excitation_motion(self._seed, i, self._excitation,
+            motion = motion + excitation_motion(self._seed, run.iteration, self._excitation,
                                                 self._amplitudes)
+        status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
         if self._robust and not converged and at_rest(motion, self._amplitudes):
             # A fixed point: no motion will change the next frame. Below the threshold
             # the ASE has stopped decreasing (terminated); above it the servo is stuck.
-            status = ServoStatus.CONVERGED if ase < self._threshold else stuck()
-            converged = status == ServoStatus.CONVERGED
-            if status == ServoStatus.RECOVERING:
-                value.set_value(recovery())
-                return
-            if status == ServoStatus.STALLED or self._hold:
-                value.set_value(hold(status, ase))
-                return
-        unlimited = motion
-        motion, limited = limit_motion(motion, self._motion_limit)
-        command = np.clip(pose + motion, self._lower, self._upper)
+            if run.ase >= self._threshold:
+                return self._stuck(run)
+            if self._hold:
+                return run.hold(ServoStatus.CONVERGED)
+            status, converged = ServoStatus.CONVERGED, True
+        limited_motion, limited = limit_motion(motion, self._motion_limit)
+        command = np.clip(run.pose + limited_motion, self._lower, self._upper)
         # The linear model's promise: the step moves gain / eta of the way to c*.
-        size = float(np.linalg.norm(unlimited))
-        promised = gain / max(target_i.eta, 1) * ase * (
-            float(np.linalg.norm(command - pose)) / size if size > 0 else 0.0)
+        size = float(np.linalg.norm(motion))
+        promised = gain / max(target_i.eta, 1) * run.ase * (
+            float(np.linalg.norm(command - run.pose)) / size if size > 0 else 0.0)
         if not converged:
-            if np.any(command != pose + motion):
+            if np.any(command != run.pose + limited_motion):
                 status = ServoStatus.WORKSPACE_LIMITED
             elif limited:
                 status = ServoStatus.MOTION_LIMITED
-        value.set_value(ServoStep(command, command - pose, status, ase, target_i.feature,
-                                  target_i.eta, best_ase, best_iteration, history,
-                                  (attempts, started), 0, (gain, promised)))
+        return run.step(command, status, target_i, (gain, promised))
+
+    def _step_gain(self, context, run: _Run, feature_step: np.ndarray) -> float:
+        """alpha_i: the paper's constant alpha, or the adaptive policy's (trust region on
+        the last step's promise, floored by the window's noise)."""
+        gain, predicted = context.get_discrete_state(self._gain_state).get_value()
+        if not self._adaptive:
+            return float(gain)
+        if run.iteration > self._M and run.previous_status != ServoStatus.RECOVERING:
+            gain = adapted_gain(gain, run.previous_ase, run.ase, predicted, self._config)
+        if self._noise_port.HasValue(context):
+            floor = noise_floor_gain(feature_step, float(self._noise_port.Eval(context)[0]),
+                                     self._config.adaptive_noise_margin)
+            gain = min(max(gain, floor), self._config.adaptive_gain_max)
+        return float(gain)
+
+    def _stuck(self, run: _Run) -> ServoStep:
+        """A fresh burst of M random motions (RECOVERING), or STALLED (held) when the
+        recoveries are spent."""
+        if run.previous_status == ServoStatus.STALLED or \
+                run.attempts >= self._config.recoveries:
+            return run.hold(ServoStatus.STALLED)
+        run.attempts, run.started = run.attempts + 1, run.iteration
+        return self._recovery(run)
+
+    def _recovery(self, run: _Run) -> ServoStep:
+        """This iteration's motion of the burst; the stall clock restarts after it."""
+        motion = recovery_motion(self._seed, run.attempts, run.iteration - run.started,
+                                 self._amplitudes)
+        run.best_ase, run.best_iteration = np.inf, run.started + self._M
+        return run.move(motion, ServoStatus.RECOVERING, self._lower, self._upper)
+
+    def _read_run(self, context) -> _Run:
+        status = self.phase(context)
+        ase = float(context.get_discrete_state(self._ase_state).get_value()[0])
+        best_ase, best_iteration = context.get_discrete_state(self._best_state).get_value()
+        attempts, started = context.get_discrete_state(self._recovery_state).get_value()
+        return _Run(
+            iteration=self.iteration(context),
+            pose=context.get_discrete_state(self._pose_state).get_value().copy(),
+            previous_status=status, previous_ase=ase, ase=ase, best_ase=float(best_ase),
+            best_iteration=int(best_iteration),
+            history=context.get_discrete_state(self._history_state).get_value().copy(),
+            attempts=int(attempts), started=int(started),
+            holding_run=int(context.get_discrete_state(self._holding_run_state).get_value()[0]),
+            no_target=np.zeros(self._k))
 
     def _scene_at_rest(self, context, run: int, i: int, previous_status: ServoStatus) -> bool:
         """Robust loop: ``static_frames`` repeated frames in a row (the frame gate's
