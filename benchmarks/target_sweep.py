@@ -10,12 +10,11 @@ writes the rows as JSON.
 
 import contextlib
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from benchmarks.cluster import add_cluster_arguments, run_cases, sweep_cluster
-from diagrams.cli import OneLineErrorParser
+from diagrams.cli import OneLineErrorParser, count, finite, path_text, writable_file
 from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import ROBOTS, SENSORS, load_scenario
@@ -97,12 +96,15 @@ def main(argv=None) -> int:
     parser.add_argument("--scenario", default="box")
     parser.add_argument("--robot", choices=sorted(ROBOTS), default=None)
     parser.add_argument("--sensor", choices=sorted(SENSORS), default=None)
-    parser.add_argument("--gain", type=float, default=None, help="override alpha")
+    parser.add_argument("--gain", type=finite, default=None, help="override alpha")
     parser.add_argument("--method", default="pca-inverse", choices=sorted(SERVO_METHODS))
-    parser.add_argument("--targets", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=2026, help="seed of the target draw")
-    parser.add_argument("--max-translation", type=float, default=0.08, help="metres")
-    parser.add_argument("--max-rotation", type=float, default=0.35, help="radians")
+    parser.add_argument("--targets", type=count(1), default=10)
+    parser.add_argument("--seed", type=count(0), default=2026, help="seed of the target draw")
+    parser.add_argument("--max-translation", type=finite, default=0.08, help="metres")
+    parser.add_argument("--max-rotation", type=finite, default=0.35, help="radians")
+    parser.add_argument("--contour-noise", type=finite, default=None, metavar="PX",
+                        help="white Gaussian noise on every contour coordinate, px (seeded "
+                             "by the target's seed; default: the scenario's)")
     parser.add_argument("--tracking", choices=TRACKINGS, default=None,
                         help="rendered sensor: end-effector pixel from the projection "
                              "(ideal) or the detected marker (gantry)")
@@ -112,18 +114,25 @@ def main(argv=None) -> int:
     parser.add_argument("--step-policy", choices=STEP_POLICIES, default=None,
                         help="constant (the paper's alpha) or adaptive (default: the "
                              "scenario's)")
-    parser.add_argument("--max-iterations", type=int, default=None,
+    parser.add_argument("--max-iterations", type=count(1), default=None,
                         help="cap per run (default: the scenario's)")
     add_cluster_arguments(parser)
-    parser.add_argument("--output", type=Path, default=None)
+    parser.add_argument("--output", type=path_text, default=None, metavar="FILE",
+                        help="also write the rows and the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    if args.targets < 1:
-        parser.error("--targets must be >= 1")
+    try:
+        if args.output is not None:
+            writable_file(args.output, "--output")
+        if args.contour_noise is not None and args.contour_noise < 0:
+            raise ValueError(f"--contour-noise must be >= 0 px, got {args.contour_noise}")
+    except ValueError as error:
+        parser.error(str(error))
     offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
     options = {name: value for name, value in (("tracking", args.tracking),
                                                ("estimator_pose", args.estimator_pose),
-                                               ("max_iterations", args.max_iterations))
+                                               ("max_iterations", args.max_iterations),
+                                               ("contour_noise_px", args.contour_noise))
                if value is not None}
     if args.step_policy is not None:
         options["servo"] = {"step_policy": args.step_policy}
@@ -155,7 +164,6 @@ def main(argv=None) -> int:
           f"with final ASE < 1 px; iterations median {np.median(iterations):.0f}, "
           f"max {iterations.max()}")
     if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
         write_json_atomically(args.output, {"rows": rows, "summary": summarize(rows)})
     return 0 if converged.all() else 1
 

@@ -36,3 +36,17 @@ def test_a_local_cluster_gives_the_serial_rows_and_reports_a_failed_worker():
             {k: v for k, v in b.items() if k not in TIMES}
     assert failed[0] == 2.0 and failed[1]["status"] == "error"
     assert "worker failed" in failed[1]["error"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--gain", "nan"], "finite"), (["--targets", "0"], ">= 1"),
+    (["--contour-noise", "-1"], "--contour-noise"), (["--output", "/proc/1/x.json"], "--output"),
+])
+def test_target_sweep_bad_input_exits_2_with_one_line(capsys, argv, message):
+    from benchmarks.target_sweep import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err
