@@ -69,6 +69,11 @@ class Cable:
     # The gripper's x axis relative to the cable's tangent at the held tip (pi: the
     # gripper faces back along the cable, e.g. when the cable lies beyond the gripper).
     grasp_yaw: float = 0.0
+    # The servo keeps the held tip within this fraction of the length of the clamped
+    # one (commands are clamped, WORKSPACE_LIMITED): beyond, the gripper stretches the
+    # taut cable (commanded to 1.19 L it held it at 1.15 L) until the simulation fails.
+    # 1.02: taut (commanded there, the tips end 1.005 L apart).
+    max_reach_fraction: float = 1.02
 
     @property
     def characteristic_length(self) -> float:
@@ -90,6 +95,11 @@ class Cable:
         yaw = (heading + self.grasp_yaw + np.pi) % (2 * np.pi) - np.pi
         return np.array([x, y, yaw])
 
+    def reach(self) -> tuple[np.ndarray, float]:
+        """(centre, radius) of the disc the held tip may be commanded in: around the
+        clamped tip, ``max_reach_fraction`` of the length."""
+        return np.asarray(self.left_tip[:2], dtype=float), self.max_reach_fraction * self.length
+
     def payload(self) -> tuple[float, float]:
         """The cable's tip load on the gripper is negligible."""
         return 0.0, 0.0
@@ -105,6 +115,8 @@ class Cable:
             problems.append(f"cable needs at least 2 segments, got {self.num_segments}")
         if len(self.left_tip) != 3 or not np.all(np.isfinite(self.left_tip)):
             problems.append("cable left_tip needs 3 finite values (x, y, heading)")
+        if not 0.0 < self.max_reach_fraction <= 1.1:
+            problems.append("cable max_reach_fraction must be in (0, 1.1]")
         if not (np.isfinite(self.initial_curvature) and np.isfinite(self.grasp_yaw)):
             problems.append("cable initial_curvature and grasp_yaw must be finite")
         return problems

@@ -65,6 +65,10 @@ class LyingFlat:
     def initial_gripper_pose(self, given) -> np.ndarray:
         return np.asarray(given, dtype=float)
 
+    def reach(self) -> tuple:
+        """No reach limit beyond the workspace box (a cable has one: ``Cable.reach``)."""
+        return ()
+
 
 @dataclass
 class _Plate(LyingFlat):

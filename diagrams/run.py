@@ -102,7 +102,7 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     servo = builder.AddNamedSystem("servo", make_servo_diagram(
         scenario.servo, scenario.method, scenario.object_length,
         scenario.initial_pose_array(), seed, measured_pose_input=measured,
-        workspace=(scenario.workspace.lower, scenario.workspace.upper),
+        workspace=scenario.servo_workspace(),
         closed_contour=thing.closed_contour, camera=station.camera,
         plane_height=thing.contour_height()))
     target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))

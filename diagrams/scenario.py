@@ -34,6 +34,7 @@ from diagrams.sponge import Sponge
 from systems.camera_model import PinholeCamera, look_at
 from systems.contour_sampling import START_RULES
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
+from systems.servo_controller import PlanarWorkspace
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 ESTIMATOR_POSES = ("commanded", "measured")
@@ -200,10 +201,10 @@ class Scenario:
         problems = self.problems()
         if problems:
             raise ValueError(f"invalid scenario {self.name!r}: " + "; ".join(problems))
-        if not self.workspace.contains(self.initial_pose_array()):
+        if not self.workspace_contains(self.initial_pose_array()):
             raise ValueError(f"invalid scenario {self.name!r}: the initial pose "
                              f"{np.round(self.initial_pose_array(), 4).tolist()} is outside the "
-                             "workspace box")
+                             "workspace (its box, or the held object's reach)")
 
     @property
     def object_length(self) -> float:
@@ -215,8 +216,14 @@ class Scenario:
         arc for a cable."""
         return self.object.initial_gripper_pose(self.initial_pose)
 
+    def servo_workspace(self) -> PlanarWorkspace:
+        """Where the servo may command the robot: the workspace box and the held object's
+        reach (a cable's: ``Cable.reach``)."""
+        return PlanarWorkspace.of((self.workspace.lower, self.workspace.upper,
+                                   *self.object.reach()))
+
     def workspace_contains(self, pose) -> bool:
-        return self.workspace.contains(pose)
+        return self.servo_workspace().contains(np.asarray(pose, dtype=float))
 
     def motion_amplitudes(self) -> np.ndarray:
         """The servo's initial motion amplitudes for this object (m, m, rad)."""

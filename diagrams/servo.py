@@ -82,8 +82,9 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         measured_pose_input: if True, the estimator's pose window is fed from a
             ``pose`` input port (the measured end-effector pose); otherwise from
             the commanded pose, as the paper assumes (r_{i+1} = r_i + dr_i).
-        workspace: (lower, upper) box of planar poses, or None; commands are clamped
-            into it and the status says WORKSPACE_LIMITED.
+        workspace: a ``PlanarWorkspace`` (box of planar poses, reach disc), (lower,
+            upper), or None; commands are clamped into it and the status says
+            WORKSPACE_LIMITED.
         closed_contour: whether the contour is closed (rigid objects) or open
             (cables); the Fourier baseline parameterises them differently and the
             image-moments baseline refuses open contours.

@@ -217,8 +217,12 @@ def record_contour_at(scenario: Scenario, pose, seed: int = 0) -> np.ndarray:
     contour noise, seeded by ``seed``)."""
     pose = np.asarray(pose, dtype=float)
     if not scenario.workspace_contains(pose):
+        space = scenario.servo_workspace()
+        reach = "" if not np.isfinite(space.reach_radius) else (
+            f" or beyond {space.reach_radius:.3f} m of {np.round(space.reach_center, 4).tolist()}"
+            " (the held object's reach)")
         raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
-                         f"box {scenario.workspace.lower} .. {scenario.workspace.upper}")
+                         f"box {scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
     # No frame tracking while it settles: nothing is rendered until the one look.
     loop = OpenLoop(make_station(scenario, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)

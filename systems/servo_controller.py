@@ -17,7 +17,8 @@ At servo iteration i the controller commands the planar pose
 * every servo motion is scaled down, if needed, to at most
   ``motion_limit_factor`` times the initialisation amplitudes per iteration
   (a safety net, not in the paper; the status says MOTION_LIMITED);
-* every command is clamped into the robot's ``workspace`` box (status
+* every command is clamped into the robot's ``workspace`` (a box of planar poses and,
+  for a cable, the disc its held tip can reach: ``PlanarWorkspace``; status
   WORKSPACE_LIMITED), so the pose window holds poses the robot can reach;
 * after termination it holds the pose (``hold_on_convergence``) or keeps servoing;
   the status stays CONVERGED. ``termination: paper`` is the paper's rule
@@ -332,6 +333,50 @@ def limit_motion(motion: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, boo
     return motion / ratio, True
 
 
+class PlanarWorkspace(NamedTuple):
+    """Where the servo may command the robot: a box of planar poses (x, y, theta) and a
+    disc of reachable grasp points (x, y) (a cable's held tip within its reach of the
+    clamped one; unbounded by default)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    reach_center: np.ndarray = np.zeros(2)
+    reach_radius: float = np.inf
+
+    @staticmethod
+    def of(workspace) -> PlanarWorkspace:
+        """From None (unbounded), (lower, upper), (lower, upper, center, radius) or a
+        PlanarWorkspace; a ValueError when it is malformed or empty."""
+        if workspace is None:
+            return PlanarWorkspace(np.full(3, -np.inf), np.full(3, np.inf))
+        lower, upper, *reach = workspace
+        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        if lower.shape != (3,) or upper.shape != (3,) or np.any(lower >= upper):
+            raise ValueError("workspace must be (lower, upper), 3 values each, lower < upper")
+        center, radius = (np.zeros(2), np.inf) if not reach else (
+            np.asarray(reach[0], dtype=float), float(reach[1]))
+        if center.shape != (2,) or not np.all(np.isfinite(center)) or not radius > 0:
+            raise ValueError("workspace reach needs a finite centre (x, y) and a radius > 0")
+        return PlanarWorkspace(lower, upper, center, radius)
+
+    def contains(self, pose: np.ndarray) -> bool:
+        return bool(np.all(pose >= self.lower) and np.all(pose <= self.upper) and
+                    np.hypot(*(pose[:2] - self.reach_center)) <= self.reach_radius * (1 + 1e-12))
+
+    def clamp(self, command: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        """``command`` moved into the workspace: into the box, onto the reach disc towards
+        its centre, into the box again; ``fallback`` (a pose inside: the current one) in
+        the rare corner where that still leaves the disc."""
+        command = np.clip(command, self.lower, self.upper)
+        offset = command[:2] - self.reach_center
+        distance = float(np.hypot(*offset))
+        if distance <= self.reach_radius:
+            return command
+        command[:2] = self.reach_center + offset * (self.reach_radius / distance)
+        command = np.clip(command, self.lower, self.upper)
+        return command if self.contains(command) else fallback.copy()
+
+
 def initialization_motions(seed: int, window_size: int, translation_amplitude: float,
                            rotation_amplitude: float) -> np.ndarray:
     """M seeded random planar motions (M x 3): uniform in +-a_t, +-a_t, +-a_theta."""
@@ -390,10 +435,11 @@ class _Run:
         """Stay at r_i."""
         return self._make(self.pose, status, holding_run=holding_run)
 
-    def move(self, motion: np.ndarray, status: ServoStatus, lower, upper) -> ServoStep:
+    def move(self, motion: np.ndarray, status: ServoStatus,
+             workspace: PlanarWorkspace) -> ServoStep:
         """A motion that is not the control law's (initialisation, recovery), within the
         workspace."""
-        return self._make(np.clip(self.pose + motion, lower, upper), status)
+        return self._make(workspace.clamp(self.pose + motion, self.pose), status)
 
     def step(self, command: np.ndarray, status: ServoStatus, target: LocalTarget,
              gain: tuple[float, float]) -> ServoStep:
@@ -464,8 +510,10 @@ class ServoController(LeafSystem):
         ``method``: the local target of Algorithm 1 (PCA) or the feature stage's target
         (baselines), plain or normalised control; ``num_features``: k; ``object_length``
         scales the initial motions (``ServoConfig.motion_amplitudes``);
-        ``initial_pose``: r_0; ``workspace``: (lower, upper) box of planar poses, or
-        None (unbounded); ``seed``: of the initial motions and the excitation."""
+        ``initial_pose``: r_0; ``workspace``: a ``PlanarWorkspace`` (or what
+        ``PlanarWorkspace.of`` takes: None, unbounded; (lower, upper) box of planar poses;
+        (lower, upper, reach centre, reach radius)); ``seed``: of the initial motions and
+        the excitation."""
         super().__init__()
         config = config.validated_copy()
         self._config = config
@@ -478,13 +526,9 @@ class ServoController(LeafSystem):
         initial_pose = np.asarray(initial_pose, dtype=float)
         if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
             raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
-        lower, upper = (np.full(3, -np.inf), np.full(3, np.inf)) if workspace is None else (
-            np.asarray(workspace[0], dtype=float), np.asarray(workspace[1], dtype=float))
-        if lower.shape != (3,) or upper.shape != (3,) or np.any(lower >= upper):
-            raise ValueError("workspace must be (lower, upper), 3 values each, lower < upper")
-        if np.any(initial_pose < lower) or np.any(initial_pose > upper):
-            raise ValueError(f"initial pose {initial_pose} is outside the workspace box")
-        self._lower, self._upper = lower, upper
+        self._workspace = PlanarWorkspace.of(workspace)
+        if not self._workspace.contains(initial_pose):
+            raise ValueError(f"initial pose {initial_pose} is outside the workspace")
         num_samples, window_size = config.num_samples, config.window_size
         self._K, self._k, self._M = num_samples, num_features, window_size
         self._gain = config.gain
@@ -692,7 +736,7 @@ class ServoController(LeafSystem):
             run.best_ase, run.best_iteration = run.ase, i
         if i < self._M:  # initialisation: the i-th random motion
             return run.move(self.initialization_motions(context)[i], ServoStatus.INITIALISING,
-                            self._lower, self._upper)
+                            self._workspace)
         if self._robust:
             met = robust_termination_met(run.history, run.ase, self._threshold)
         else:
@@ -742,7 +786,7 @@ class ServoController(LeafSystem):
                 return run.hold(ServoStatus.CONVERGED)
             status, converged = ServoStatus.CONVERGED, True
         limited_motion, limited = limit_motion(motion, self._motion_limit)
-        command = np.clip(run.pose + limited_motion, self._lower, self._upper)
+        command = self._workspace.clamp(run.pose + limited_motion, run.pose)
         # The linear model's promise: the step moves gain / eta of the way to c*.
         size = float(np.linalg.norm(motion))
         promised = gain / max(target_i.eta, 1) * run.ase * (
@@ -782,7 +826,7 @@ class ServoController(LeafSystem):
         motion = recovery_motion(self._seed, run.attempts, run.iteration - run.started,
                                  self._amplitudes)
         run.best_ase, run.best_iteration = np.inf, run.started + self._M
-        return run.move(motion, ServoStatus.RECOVERING, self._lower, self._upper)
+        return run.move(motion, ServoStatus.RECOVERING, self._workspace)
 
     def _read_run(self, context) -> _Run:
         status = self.phase(context)

@@ -236,6 +236,44 @@ def test_commands_are_clamped_into_the_workspace_and_flagged():
         make_controller(initial_pose=(0.5, 0, 0), workspace=([-0.1] * 3, [0.1] * 3))
 
 
+def test_a_reach_disc_clamps_commands_towards_its_centre():
+    """A cable's held tip stays within its reach of the clamped one: a command beyond is
+    moved onto the disc along the line to its centre, then into the box; a command
+    the two cannot both hold (the box's corner beyond the disc) keeps the current pose."""
+    from systems.servo_controller import PlanarWorkspace
+
+    space = PlanarWorkspace.of(([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0], [0.0, 0.0], 0.5))
+    np.testing.assert_allclose(space.clamp(np.array([0.6, 0.8, 0.2]), np.zeros(3)),
+                               [0.3, 0.4, 0.2])  # |(0.6, 0.8)| = 1 -> 0.5, same direction
+    inside = np.array([0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(space.clamp(inside.copy(), np.zeros(3)), inside)
+    assert space.contains(np.array([0.3, 0.4, 0.0])) and not space.contains(
+        np.array([0.31, 0.4, 0.0]))
+    corner = PlanarWorkspace.of(([0.5, 0.0, -1.0], [1.0, 1.0, 1.0], [0.0, 0.0], 0.6))
+    current = np.array([0.55, 0.1, 0.0])  # disc then box: (0.5, 0.42), 0.66 from the centre
+    np.testing.assert_array_equal(corner.clamp(np.array([0.9, 0.9, 0.0]), current), current)
+    with pytest.raises(ValueError, match="reach"):
+        PlanarWorkspace.of(([-1.0] * 3, [1.0] * 3, [0.0, np.nan], 0.5))
+    with pytest.raises(ValueError, match="outside the workspace"):
+        make_controller(initial_pose=(0.6, 0.0, 0.0), workspace=space)
+
+
+def test_the_cable_s_reach_keeps_the_servo_from_stretching_it():
+    """The cable scenarios' servo workspace includes the held tip's reach (1.02 L around
+    the clamped tip); a target beyond it is a clear error, not a torn simulation."""
+    from diagrams.scenario import load_scenario
+    from diagrams.station import record_contour_at
+
+    cable = load_scenario("cable")
+    space = cable.servo_workspace()
+    assert space.reach_radius == pytest.approx(1.02 * cable.object.length)
+    np.testing.assert_array_equal(space.reach_center, cable.object.left_tip[:2])
+    assert space.contains(cable.initial_pose_array())
+    beyond = space.reach_center + np.array([0.0, 1.05 * cable.object.length])
+    with pytest.raises(ValueError, match="outside the workspace"):
+        record_contour_at(cable, [*beyond, 0.0])
+
+
 def test_servo_holds_while_contours_are_missing_and_resumes(linear_object):
     """A sensor that loses the object sends NaN: the servo holds still, says HOLDING,
     keeps its windows, and carries on with the same decay once contours return."""
