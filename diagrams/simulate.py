@@ -124,13 +124,18 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--step-policy", choices=STEP_POLICIES, default=None,
                         help="constant: the paper's alpha every step; adaptive (beyond the "
                              "paper): alpha grows while the steps deliver what L_hat "
-                             "promised, shrinks when not, in [alpha, 1] (default: the "
+                             "promised, shrinks when not, in [alpha, 1], never so small "
+                             "that a step drowns in the contour noise (default: the "
                              "scenario's, constant)")
     parser.add_argument("--termination", choices=TERMINATIONS, default=None,
                         help="robust (default): the paper's rule on a median of 3 ASE, "
                              "confirmed, behind a gate that withholds repeated and outlier "
                              "frames; paper: the paper's rule on every frame (default: the "
                              "scenario's)")
+    parser.add_argument("--recoveries", type=count(0), default=None, metavar="N",
+                        help="re-excitations (a burst of M random motions) after a stall "
+                             "before the run ends stalled; the paper's loop: "
+                             "--termination paper --recoveries 0 (default: the scenario's, 2)")
     parser.add_argument("--fault", type=_fault, action="append", default=[],
                         metavar="KIND:ARG",
                         help="inject a camera fault between sensor and servo (repeatable, "
@@ -152,7 +157,8 @@ def main(argv=None) -> int:
                      (scenario.servo, "excitation", args.excitation),
                      (scenario, "estimator_pose", args.estimator_pose),
                      (scenario.servo, "termination", args.termination),
-                     (scenario.servo, "step_policy", args.step_policy))
+                     (scenario.servo, "step_policy", args.step_policy),
+                     (scenario.servo, "recoveries", args.recoveries))
         for owner, field_name, value in overrides:  # a flag left out keeps the scenario's
             if value is not None:
                 setattr(owner, field_name, value)

@@ -73,7 +73,7 @@ class ServoConfig:
     adaptive_increase: float = 1.5
     adaptive_decrease: float = 0.5
     adaptive_accept: float = 0.25
-    adaptive_noise_margin: float = 3.0
+    adaptive_noise_margin: float = 2.0
     local_target_threshold: float = 0.8  # epsilon of Algorithm 1
     local_target_eta_max: int = 1000  # cap on eta in Algorithm 1 (not in the paper)
     local_target_norm: str = "l2"  # Psi of Algorithm 1: "l2" (energy) or "l1" (paper)

@@ -439,8 +439,8 @@ def test_with_the_paper_s_noise_the_adaptive_policy_converges_where_alpha_stalls
     """The cable (gantry, projected) with the paper's contour noise sigma = 0.01 L =
     2.77 px: the paper's alpha = 0.01 stalls (its steps drown in the noise, even after
     the robust loop's recoveries); the adaptive policy, whose gain keeps each planned
-    feature change 3 noise levels large, converges below 1 px (measured over 10 seeds:
-    constant 1/10, adaptive 10/10 in 15-20 iterations; README)."""
+    feature change 2 noise levels large, converges below 1 px (20 random targets:
+    constant 7/20, adaptive 20/20; README)."""
     from diagrams.run import run
     from diagrams.scenario import load_scenario
 
