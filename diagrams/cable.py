@@ -72,8 +72,9 @@ class Cable:
     # The servo keeps the held tip within this fraction of the length of the clamped
     # one (commands are clamped, WORKSPACE_LIMITED): beyond, the gripper stretches the
     # taut cable (commanded to 1.19 L it held it at 1.15 L) until the simulation fails.
-    # 1.02: taut (commanded there, the tips end 1.005 L apart).
-    max_reach_fraction: float = 1.02
+    # 1.05: commanded there, the tips end 1.03 L apart; 1.02 clamped the way to one of
+    # the 50 sweep targets (it stalled instead of converging).
+    max_reach_fraction: float = 1.05
 
     @property
     def characteristic_length(self) -> float:

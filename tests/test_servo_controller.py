@@ -259,17 +259,17 @@ def test_a_reach_disc_clamps_commands_towards_its_centre():
 
 
 def test_the_cable_s_reach_keeps_the_servo_from_stretching_it():
-    """The cable scenarios' servo workspace includes the held tip's reach (1.02 L around
+    """The cable scenarios' servo workspace includes the held tip's reach (1.05 L around
     the clamped tip); a target beyond it is a clear error, not a torn simulation."""
     from diagrams.scenario import load_scenario
     from diagrams.station import record_contour_at
 
     cable = load_scenario("cable")
     space = cable.servo_workspace()
-    assert space.reach_radius == pytest.approx(1.02 * cable.object.length)
+    assert space.reach_radius == pytest.approx(1.05 * cable.object.length)
     np.testing.assert_array_equal(space.reach_center, cable.object.left_tip[:2])
     assert space.contains(cable.initial_pose_array())
-    beyond = space.reach_center + np.array([0.0, 1.05 * cable.object.length])
+    beyond = space.reach_center + np.array([0.0, 1.1 * cable.object.length])
     with pytest.raises(ValueError, match="outside the workspace"):
         record_contour_at(cable, [*beyond, 0.0])
 
