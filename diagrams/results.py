@@ -52,7 +52,10 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     statuses = [ServoStatus(int(code)) for code in status]
     converged = termination_iteration is not None
     iterations = termination_iteration + 1 if converged else len(ase)
-    final_pose = np.asarray(poses[iterations - 1]) if iterations else np.asarray(poses[0])
+    if iterations:
+        final_pose = np.asarray(poses[iterations - 1], dtype=float)
+    else:  # nothing decided; nothing logged at all if stopped before the first instant
+        final_pose = np.asarray(poses[0] if len(poses) else np.full(3, np.nan), dtype=float)
     pose_error = final_pose - target_pose
     pose_error[2] = wrap_angle(pose_error[2])
     num_coords = 2 * servo.num_samples

@@ -2,6 +2,8 @@
 results never lost, one-line errors (issue 12)."""
 
 import json
+import os
+import re
 import subprocess
 import sys
 
@@ -162,6 +164,22 @@ def test_an_interrupted_run_keeps_its_result(box, monkeypatch):
     assert stop.value.result["scenario"] == "box"
 
 
+def test_a_run_stopped_before_its_first_frame_still_has_a_result():
+    """Ctrl-C before the first sampling instant: nothing logged, nothing decided; the
+    result says so (no final pose) instead of failing on the empty logs."""
+    from diagrams.results import summarize
+
+    scenario = load_scenario("box")
+    result = summarize(
+        scenario_name="box", method="pca-inverse", seed=0, robot="gantry",
+        sensor="projected", servo=scenario.servo, target_offset=np.zeros(3),
+        target_pose=np.zeros(3), ase=np.zeros(0), status=np.zeros(0),
+        commands=np.zeros((0, 3)), poses=np.zeros((0, 3)), termination_iteration=None,
+        params={})
+    assert result["iterations"] == 0 and result["final_ase"] is None
+    assert np.all(np.isnan(result["final_pose"]))
+
+
 def simulate(capsys, *args) -> tuple[int, str]:
     """The script in-process: (exit code, stderr)."""
     from diagrams.simulate import main
@@ -180,14 +198,18 @@ def test_the_script_writes_the_partial_result_on_ctrl_c(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "result.json").write_text('{"status": "converged"}')
+    # alpha 0.01 on rendered contours: a long run (it stalls), so the signal lands mid-run.
     process = subprocess.Popen([sys.executable, "-m", "diagrams.simulate", "--scenario", "box",
-                                "--sensor", "rendered", "--output", str(out)],
-                               stderr=subprocess.PIPE, text=True)
-    seen, deadline = "", time.time() + 90
-    while time.time() < deadline and "it/s" not in seen:  # the progress bar: servoing
-        seen = process.stderr.read(200)
+                                "--sensor", "rendered", "--gain", "0.01", "--output", str(out)],
+                               stderr=subprocess.PIPE)
+    seen, deadline = b"", time.time() + 90  # until the progress bar shows a rate: servoing
+    while time.time() < deadline and not re.search(rb"\d+it/s", seen) and \
+            process.poll() is None:
+        seen += os.read(process.stderr.fileno(), 4096)  # what there is
+    assert process.poll() is None, "the run ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
+    stderr = (seen + stderr).decode()
     assert process.returncode == 130, stderr
     last = stderr.strip().splitlines()[-1]
     assert last.startswith("python -m diagrams.simulate: interrupted (Ctrl-C) at iteration")
