@@ -201,7 +201,10 @@ def test_the_script_writes_the_partial_result_on_ctrl_c(tmp_path):
     # alpha 0.01 on rendered contours: a long run (it stalls), so the signal lands mid-run.
     process = subprocess.Popen([sys.executable, "-m", "diagrams.simulate", "--scenario", "box",
                                 "--sensor", "rendered", "--gain", "0.01", "--output", str(out)],
-                               stderr=subprocess.PIPE)
+                               stderr=subprocess.PIPE,
+                               # A background shell starts jobs with SIGINT ignored, and a
+                               # Python started so never raises KeyboardInterrupt: restore.
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen, deadline = b"", time.time() + 90  # until the progress bar shows a rate: servoing
     while time.time() < deadline and not re.search(rb"\d+it/s", seen) and \
             process.poll() is None:
