@@ -160,8 +160,12 @@ def plot_ase(result: dict, path: Path) -> None:
     ax.axvspan(0, result["init_iterations"], color="0.9", label="initialisation")
     ax.set_xlabel("iteration i")
     ax.set_ylabel("ASE (px)")
-    ax.set_title(f"{result['scenario']} / {result['method']} / seed {result['seed']}: "
-                 f"{result['status']} after {result['iterations']} iterations")
+    policy = result.get("params", {}).get("servo", {}).get("step_policy", "constant")
+    method = result["method"] + ("" if policy == "constant" else f" ({policy} step)")
+    title = f"{result['scenario']} / {method} / seed {result['seed']}"
+    outcome = f"{result['status']} after {result['iterations']} iterations"
+    ax.set_title(f"{title}: {outcome}" if len(title) + len(outcome) < 60 else
+                 f"{title}\n{outcome}")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
