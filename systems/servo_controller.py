@@ -233,10 +233,9 @@ def _l2_first_accepted(current: np.ndarray, error: np.ndarray, error_energy: flo
         inverse = 1.0 / etas
         numerator = head_aa + inverse * (2.0 * head_ab + inverse * head_bb)
         total = aa + inverse * (2.0 * ab + inverse * bb)
-        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
         if np.ndim(total) == 0:
-            return numerator / total if total > 0.0 else 1.0
-        return np.divide(numerator, total, out=np.ones_like(total), where=total > 0.0)
+            return numerator / total if total > 0.0 else 1.0  # see _psi_ratio
+        return _psi_ratio(numerator, total)
 
     psi_previous = 0.0
     for eta in range(1, min(eta_max, 16) + 1):
@@ -262,11 +261,15 @@ def _l1_psi(current: np.ndarray, error: np.ndarray, k: int):
 
     def psi_of(etas: np.ndarray) -> np.ndarray:
         magnitude = np.abs(head_current + head_error / etas[:, None])
-        total = magnitude.sum(axis=1) + tail_sum / etas
-        # A projection that is exactly zero lies in (every) subspace: Psi = 1.
-        return np.divide(magnitude[:, :k].sum(axis=1), total, out=np.ones_like(total),
-                         where=total > 0.0)
+        return _psi_ratio(magnitude[:, :k].sum(axis=1),
+                          magnitude.sum(axis=1) + tail_sum / etas)
     return psi_of
+
+
+def _psi_ratio(numerator: np.ndarray, total: np.ndarray) -> np.ndarray:
+    """Psi = numerator / total per eta; a projection that is exactly zero lies in (every)
+    subspace: Psi = 1."""
+    return np.divide(numerator, total, out=np.ones_like(total), where=total > 0.0)
 
 
 def local_target_reference(full_basis: np.ndarray, mean: np.ndarray, contour: np.ndarray,
