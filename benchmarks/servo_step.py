@@ -39,9 +39,10 @@ from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.servo import ServoConfig, make_servo_diagram
+from systems.control_law import control_motion
 from systems.interaction_matrix_estimator import estimate_inverse_interaction_matrix
+from systems.local_target import local_target
 from systems.pca_feature import pca_subspace, project
-from systems.servo_controller import control_motion, local_target
 
 FRAME = 1.0 / 30.0
 #: (name, scenario, robot, sensor, gain override)

@@ -34,7 +34,7 @@ from diagrams.sponge import Sponge
 from systems.camera_model import PinholeCamera, look_at
 from systems.contour_sampling import START_RULES
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
-from systems.servo_controller import PlanarWorkspace
+from systems.workspace import PlanarWorkspace
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 ESTIMATOR_POSES = ("commanded", "measured")

@@ -14,7 +14,7 @@ Choices where the paper leaves room (documented and tested):
   the window spans (2K x (M+1)), O(K). Algorithm 1 projects onto all 2K
   directions, but beyond the window's span only the error's energy matters for
   its default (L2) Psi, and that is the residual norm (closed form,
-  ``systems.servo_controller.local_target``). The paper's L1 Psi depends on the
+  ``systems.local_target.local_target``). The paper's L1 Psi depends on the
   null-space basis itself: with ``local_target_norm: l1`` the basis is full
   (2K x 2K, ``pca_subspace(..., full=True)``), the literal computation.
 * Eigenvectors have an arbitrary sign. We fix it deterministically: in every

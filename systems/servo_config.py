@@ -65,7 +65,7 @@ class ServoConfig:
     # "constant": the paper's alpha every step. "adaptive" (beyond the paper): alpha_i
     # grows by adaptive_increase while the steps deliver adaptive_accept of the ASE
     # decrease L_hat promised, shrinks by adaptive_decrease when not; in
-    # [gain, adaptive_gain_max] (systems.servo_controller.adapted_gain), and never so
+    # [gain, adaptive_gain_max] (systems.control_law.adapted_gain), and never so
     # small that the planned feature change is below adaptive_noise_margin x the
     # window's contour noise on k features (0 disables: noise_floor_gain).
     step_policy: str = "constant"

@@ -11,6 +11,7 @@ from diagrams.scenario import load_scenario
 from diagrams.servo import ServoConfig, make_servo_diagram
 from diagrams.simulate import main
 from diagrams.station import record_contour_at
+from systems.control_law import normalized_control_motion
 from systems.fourier_feature import (
     FourierFeature,
     fourier_coefficients,
@@ -24,7 +25,6 @@ from systems.image_moments import (
     nearest_orientation,
     polygon_moments,
 )
-from systems.servo_controller import normalized_control_motion
 from tests.conftest import LinearContourPlant, advance_periodic
 
 K = 50

@@ -16,7 +16,7 @@ from diagrams.scenario import load_scenario
 from systems.fault_injector import Fault, FaultInjector, inject
 from systems.frame_gate import FrameGate, FrameVerdict
 from systems.servo_config import ServoConfig
-from systems.servo_controller import robust_termination_met, termination_met
+from systems.termination import robust_termination_met, termination_met
 from tests.conftest import advance_periodic
 
 K = 50

@@ -5,20 +5,19 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.servo import ServoConfig, make_servo_diagram
-from systems.frame_gate import FrameVerdict
-from systems.pca_feature import pca_subspace, project
-from systems.servo_config import SERVO_METHODS
-from systems.servo_controller import (
-    ServoController,
-    ServoStatus,
-    average_sample_error,
+from systems.contour_window import average_sample_error
+from systems.control_law import (
     control_motion,
     excitation_motion,
     initialization_motions,
     limit_motion,
-    local_target,
-    termination_met,
 )
+from systems.frame_gate import FrameVerdict
+from systems.local_target import local_target
+from systems.pca_feature import pca_subspace, project
+from systems.servo_config import SERVO_METHODS
+from systems.servo_controller import ServoController, ServoStatus
+from systems.termination import termination_met
 from tests.conftest import LinearContourPlant, advance_periodic
 
 K, k, M = 50, 3, 5
@@ -240,7 +239,7 @@ def test_a_reach_disc_clamps_commands_towards_its_centre():
     """A cable's held tip stays within its reach of the clamped one: a command beyond is
     moved onto the disc along the line to its centre, then into the box; a command
     the two cannot both hold (the box's corner beyond the disc) keeps the current pose."""
-    from systems.servo_controller import PlanarWorkspace
+    from systems.workspace import PlanarWorkspace
 
     space = PlanarWorkspace.of(([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0], [0.0, 0.0], 0.5))
     np.testing.assert_allclose(space.clamp(np.array([0.6, 0.8, 0.2]), np.zeros(3)),
@@ -333,7 +332,7 @@ def test_initial_pose_and_initialisation_motions_are_per_context_parameters():
                                [0.1, -0.1, 0.2])
     assert not np.allclose(controller.initialization_motions(b), motions)  # independent
     np.testing.assert_array_equal(controller.get_pose_command_output_port().Eval(b), 0.0)
-    with pytest.raises(ValueError, match="M x 3"):
+    with pytest.raises(ValueError, match="M x m = 5 x 3"):
         controller.set_initialization_motions(a, np.zeros((2, 3)))
 
 
@@ -372,7 +371,7 @@ def test_the_thin_local_target_is_the_literal_algorithm_to_round_off(norm):
     windows whose target lies inside, beside and far outside the window's span, with
     the cap on eta below, at and above the etas tried first (16); and a contour at the
     window mean on its target (every projection zero: Psi = 1 at eta = 1)."""
-    from systems.servo_controller import local_target_reference
+    from systems.local_target import local_target_reference
 
     rng = np.random.default_rng(3)
     etas = set()
@@ -408,7 +407,7 @@ def test_the_thin_local_target_is_the_literal_algorithm_to_round_off(norm):
 def test_the_adaptive_gain_grows_when_steps_deliver_and_shrinks_when_not():
     """Trust-region style: a step that delivered >= 25 % of the ASE decrease it promised
     earns x1.5, one that did not x0.5, within [the paper's alpha, adaptive_gain_max]."""
-    from systems.servo_controller import adapted_gain
+    from systems.control_law import adapted_gain
 
     config = ServoConfig(step_policy="adaptive")
     assert adapted_gain(0.1, 2.0, 1.9, 0.2, config) == pytest.approx(0.15)  # 50 % delivered
@@ -424,7 +423,7 @@ def test_the_adaptive_gain_grows_when_steps_deliver_and_shrinks_when_not():
 def test_the_noise_floor_keeps_the_planned_step_above_the_noise():
     """alpha_min ||s - s*|| = margin x noise x sqrt(k); nothing without a step or with
     the noise unknown (a window still filling)."""
-    from systems.servo_controller import noise_floor_gain
+    from systems.control_law import noise_floor_gain
 
     step = np.array([30.0, -40.0, 0.0])  # ||.|| = 50 px
     assert noise_floor_gain(step, 2.0, 3.0) == pytest.approx(3.0 * 2.0 * np.sqrt(3) / 50.0)

@@ -1,0 +1,50 @@
+"""When a servo run ends: the paper's termination rule, our robust one, the stall
+detector, and rest (a servo whose motion vanished).
+
+The paper (Sect. 6): terminated at iteration i+1 when ASE_i < 1 px and ASE_{i+1} >= ASE_i.
+Beyond the paper: the same rule on medians, confirmed (``robust_termination_met``), and
+the stall detector (``stall_met``), which ends a run that never gets below the threshold.
+ASE is ``systems.contour_window.average_sample_error``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def stall_met(iteration: int, best_iteration: int, window_size: int,
+              stall_iterations: int) -> bool:
+    """No improvement for ``stall_iterations`` iterations since the best one (or since
+    the initialisation ended, whichever is later); 0 disables."""
+    return bool(stall_iterations and
+                iteration - max(best_iteration, window_size) >= stall_iterations)
+
+
+def termination_met(previous_ase: float, ase: float, threshold: float = 1.0) -> bool:
+    """Paper's termination at iteration i+1: ASE_i < threshold and ASE_{i+1} >= ASE_i."""
+    return bool(previous_ase < threshold and ase >= previous_ase)
+
+
+def robust_termination_met(history: np.ndarray, ase: float, threshold: float = 1.0) -> bool:
+    """The paper's rule on medians, confirmed: with ``history`` the h previous servo
+    frames' ASE (oldest first), m_prev = median(history), m = median(history[1:] + ASE_i);
+    met when m_prev < threshold, m >= m_prev and ASE_i < threshold itself. One frame
+    cannot meet it alone: a single low or repeated value moves a median of 3 by nothing
+    or by its neighbour's value, and a glitch above the threshold fails the confirmation."""
+    if not np.all(np.isfinite(history)):
+        return False
+    previous = float(np.median(history))
+    current = float(np.median(np.concatenate([history[1:], [ase]])))
+    return bool(previous < threshold and current >= previous and ase < threshold)
+
+
+#: A servo motion below this fraction of the initial amplitudes (every coordinate) is rest.
+REST = 1e-9
+#: ... and one below this fraction may leave a rendered image unchanged (a pixel or so).
+STATIC = 0.05
+
+
+def at_rest(motion: np.ndarray, amplitudes: np.ndarray) -> bool:
+    """Whether a motion is no motion at all (a fixed point of the control law): below
+    ``REST`` x the initial amplitudes in every coordinate."""
+    return bool(np.all(np.abs(motion) <= REST * amplitudes))
