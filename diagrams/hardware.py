@@ -21,6 +21,7 @@ IK starts from that configuration (the measured joints only feed ``gripper_pose`
 """
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_image_array
@@ -34,17 +35,16 @@ from pydrake.manipulation import (
     IiwaStatusSender,
     kIiwaLcmStatusPeriod,
 )
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages, PixelType
 
 from diagrams.lwr import LwrArm
 from diagrams.rendering import add_rendered_camera
-from diagrams.scenario import Scenario
-from diagrams.station import add_projected_sensor, add_world, gripper_occlusion_px
+from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_contour_visualizer
-from systems.camera_model import PinholeCamera
+from diagrams.world import add_projected_sensor, add_world, gripper_occlusion_px
 from systems.contour_sensor import KinematicPixels
 from systems.planar_pose import JointsPlanarPose
 
@@ -55,6 +55,39 @@ IMAGE_LEAD = 0.002  # s
 _BUSES: dict[str, DrakeLcm] = {}
 
 
+@dataclass
+class Lcm:
+    """A real arm over LCM: joint position commands on ``command_channel``
+    (``lcmt_iiwa_command``, from the same differential IK as in simulation) and the
+    measured joints on ``status_channel`` (``lcmt_iiwa_status``), as Drake's
+    ``manipulation/kuka_iiwa`` driver speaks them; camera images on
+    ``image_channel`` (``lcmt_image_array``, e.g. from Drake's ``ImageToLcmImageArrayT``
+    or any camera process that publishes them)."""
+
+    kind: ClassVar[str] = "lcm"
+    lcm_url: str = "udpm://239.255.76.67:7667?ttl=0"  # Drake's default LCM URL
+    command_channel: str = "IIWA_COMMAND"
+    status_channel: str = "IIWA_STATUS"
+    image_channel: str = "DRAKE_RGBD_CAMERA_IMAGES"
+    command_period: float = 0.005  # s between command messages (the driver's 200 Hz)
+
+    def problems(self, robot) -> list[str]:
+        problems = []
+        if getattr(robot, "kind", None) != "lwr":
+            problems.append("driver !Lcm commands a KUKA arm: it needs robot: !Arm {...}")
+        if not all((self.lcm_url, self.command_channel, self.status_channel,
+                    self.image_channel)):
+            problems.append("driver !Lcm needs lcm_url and the three channel names")
+        if not self.command_period > 0:
+            problems.append("driver command_period must be > 0 s")
+        return problems
+
+    def make_station(self, scenario, meshcat: Meshcat | None, tracking: bool) -> Station:
+        """The LCM station of ``scenario``: its vision always tracks frames."""
+        del tracking
+        return make_lcm_station(scenario, meshcat)
+
+
 def shared_lcm(url: str) -> DrakeLcm:
     """One DrakeLcm per URL in this process (``memq://`` is in-process: both ends of a
     loopback must publish and subscribe on the same instance)."""
@@ -63,36 +96,17 @@ def shared_lcm(url: str) -> DrakeLcm:
     return _BUSES[url]
 
 
-@dataclass
-class HardwareStation:
-    """The station diagram for a real arm; ``initialize`` starts its differential IK at
-    the scenario's initial pose."""
-
-    scenario: Scenario
-    diagram: Diagram
-    robot: LwrArm
-    camera: PinholeCamera
-
-    def initialize(self, root_context) -> None:
-        self.robot.initialize(None, root_context, self.scenario.initial_pose_array())
-
-    def create_context(self):
-        context = self.diagram.CreateDefaultContext()
-        self.initialize(context)
-        return context
-
-
-def make_hardware_station(scenario: Scenario, meshcat: Meshcat | None = None) -> HardwareStation:
+def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     """The station of ``scenario`` (``driver: !Lcm``, ``robot: !Arm``, ``sensor:
     !Rendered``: the images come from a camera on LCM)."""
-    driver, thing = scenario.driver, scenario.object
+    driver, held_kind = scenario.driver, scenario.object
     if scenario.sensor.kind != "rendered":
         raise ValueError("a real arm's contour comes from camera images: use sensor: "
                          "!Rendered {tracking: ideal | marker} with driver: !Lcm")
     lcm = shared_lcm(driver.lcm_url)
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
-    arm = LwrArm(scenario.robot, None, None, None, thing.rest_height())
+    arm = LwrArm(scenario.robot, None, None, None, held_kind.rest_height())
     pose_input, joint_positions = arm.add_differential_ik(builder)
     builder.ExportInput(pose_input, "pose_command")
     sender = builder.AddNamedSystem("iiwa_command_sender", IiwaCommandSender(
@@ -120,46 +134,25 @@ def make_hardware_station(scenario: Scenario, meshcat: Meshcat | None = None) ->
     camera = scenario.camera.make_camera()
     # The ideal tracker, from the measured pose and the calibrated camera; the clamp of
     # an open contour is where it was installed.
-    height = thing.contour_height() if thing.closed_contour else thing.rest_height()
-    clamp = None if thing.closed_contour else [*thing.left_tip[:2], height]
+    height = held_kind.contour_height() if held_kind.closed_contour else held_kind.rest_height()
+    clamp = None if held_kind.closed_contour else [*held_kind.left_tip[:2], height]
     pixels = builder.AddNamedSystem("known_pixels", KinematicPixels(camera, height, clamp))
     builder.Connect(kinematics.get_pose_output_port(), pixels.get_gripper_pose_input_port())
     ports = scenario.sensor.add_extraction(
         builder, decoder.color_image_output_port(), pixels.get_grasp_point_output_port(),
-        pixels.get_end_points_output_port(), thing.closed_contour,
+        pixels.get_end_points_output_port(), held_kind.closed_contour,
         scenario.servo.num_samples, scenario.servo.period, gripper_occlusion_px(scenario, camera),
         scenario.contour_start)
-    builder.ExportOutput(ports.contour, "contour")
-    builder.ExportOutput(ports.status, "contour_status")
-    for name, port in ports.extra.items():
-        builder.ExportOutput(port, name)
+    contour = export_sensor(builder, ports, scenario)
     if meshcat is not None:
-        add_contour_visualizer(builder, meshcat, camera, ports.contour, scenario.servo.period,
-                               thing.contour_height())
+        add_contour_visualizer(builder, meshcat, camera, contour, scenario.servo.period,
+                               held_kind.contour_height())
     diagram = builder.Build()
     diagram.set_name(f"hardware_station_{scenario.name}")
-    return HardwareStation(scenario, diagram, arm, camera)
+    return Station(scenario, diagram, camera, arm)
 
 
-@dataclass
-class SimulatedArm:
-    """The simulated world behind the LCM interface (see ``make_simulated_arm``)."""
-
-    scenario: Scenario
-    diagram: Diagram
-    plant: object
-    robot: LwrArm
-    held_object: object
-    fixtures: tuple
-
-    def initialize(self, root_context) -> None:
-        """The arm at rest at the scenario's initial pose, the object as it starts."""
-        self.robot.initialize(self.plant, root_context, self.scenario.initial_pose_array())
-        for part in (self.held_object, *self.fixtures):
-            part.initialize(self.plant, root_context)
-
-
-def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
+def make_simulated_arm(scenario) -> Station:
     """The scenario's world (arm, object, rendered camera) as a real cell would be seen
     from the station: it takes ``lcmt_iiwa_command`` joint positions, publishes
     ``lcmt_iiwa_status`` every 5 ms and the camera's images (``lcmt_image_array``) every
@@ -169,7 +162,8 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
     driver = scenario.driver
     lcm = shared_lcm(driver.lcm_url)
     builder = DiagramBuilder()
-    plant, scene_graph, robot, held, fixtures = add_world(builder, scenario)
+    world = add_world(builder, scenario)
+    plant, robot = world.plant, world.robot
     joint_command = robot.connect_joint_command(builder, plant)
     commands = builder.AddNamedSystem("iiwa_command_subscriber", LcmSubscriberSystem.Make(
         driver.command_channel, lcmt_iiwa_command, lcm, use_cpp_serializer=True))
@@ -196,7 +190,7 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
     builder.Connect(sender.get_output_port(), status.get_input_port())
 
     camera = scenario.camera.make_camera()
-    rgbd = add_rendered_camera(builder, scene_graph, camera)
+    rgbd = add_rendered_camera(builder, world.scene_graph, camera)
     encoder = builder.AddNamedSystem("image_encoder", ImageToLcmImageArrayT())
     color = encoder.DeclareImageInputPort[PixelType.kRgba8U]("color")
     builder.Connect(rgbd.color_image_output_port(), color)
@@ -205,8 +199,9 @@ def make_simulated_arm(scenario: Scenario) -> SimulatedArm:
         driver.image_channel, lcmt_image_array, lcm, publish_period=period,
         publish_offset=period - IMAGE_LEAD, use_cpp_serializer=True))
     builder.Connect(encoder.image_array_t_msg_output_port(), images.get_input_port())
-    projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
+    projected = add_projected_sensor(builder, plant, camera, world.held_object,
+                                     scenario.contour_start)
     builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
     diagram = builder.Build()
     diagram.set_name(f"simulated_arm_{scenario.name}")
-    return SimulatedArm(scenario, diagram, plant, robot, held, fixtures)
+    return Station(scenario, diagram, camera, robot, plant, world.held_object, world.fixtures)

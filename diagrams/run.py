@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
@@ -28,7 +27,7 @@ from tqdm import tqdm
 from diagrams.results import save_debug_frame, summarize, write_atomically
 from diagrams.scenario import Scenario, scenario_as_dict
 from diagrams.servo import make_servo_diagram
-from diagrams.station import Station, make_station, record_contour_at
+from diagrams.station import Station, make_station, record_contour_at, seeded_context
 from diagrams.visualization import show_target_contour
 from systems.fault_injector import FaultInjector
 from systems.frame_gate import FrameVerdict
@@ -68,11 +67,7 @@ class ClosedLoop:
     def create_context(self):
         """Robot at rest at the initial pose, object as it starts, random sources
         (contour noise) seeded with the loop's seed."""
-        context = self.diagram.CreateDefaultContext()
-        self.diagram.SetRandomContext(context, RandomGenerator(self.seed))
-        for part in (self.station, *self.companions):
-            part.initialize(context)
-        return context
+        return seeded_context(self.diagram, self.seed, (self.station, *self.companions))
 
     def log(self, name: str, root_context) -> np.ndarray:
         """Everything logged of ``name`` so far, one row per sampling instant from t = 0."""

@@ -25,11 +25,12 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from diagrams.cable import Cable
-from diagrams.drivers import Lcm, Simulated
 from diagrams.gantry import Gantry
+from diagrams.hardware import Lcm
 from diagrams.lwr import Arm, ContactArm
 from diagrams.objects import Box, LPlate
 from diagrams.sensors import Projected, Rendered
+from diagrams.simulated import Simulated
 from diagrams.sponge import Sponge
 from systems.camera_model import PinholeCamera, look_at
 from systems.contour_sampling import START_RULES

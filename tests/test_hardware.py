@@ -6,8 +6,7 @@ import copy
 import numpy as np
 import pytest
 
-from diagrams.drivers import Lcm
-from diagrams.hardware import make_simulated_arm, shared_lcm
+from diagrams.hardware import Lcm, make_simulated_arm, shared_lcm
 from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.station import make_station, record_contour_at
