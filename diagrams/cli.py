@@ -2,15 +2,67 @@
 
 import argparse
 import math
+import re
 import tempfile
 from pathlib import Path
 
+from diagrams.overrides import Override
+
+#: argparse's test for "a negative number, not a flag", with scientific notation
+#: (-4e-2): its own takes only -4 and -0.04.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
 
 class OneLineErrorParser(argparse.ArgumentParser):
-    """argparse that reports bad input as one line and exit code 2."""
+    """argparse that reports bad input as one line and exit code 2, and reads negative
+    numbers in scientific notation as numbers."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())}\n")
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--set KEY.PATH=VALUE`` and ``--scenario-text YAML`` (both repeatable), laid over
+    the scenario after the script's other flags, in the order given (``--set`` last)."""
+    parser.add_argument("--scenario-text", action="append", default=[], metavar="YAML",
+                        help="a YAML mapping laid over the scenario, as a scenario file's "
+                             "base: overlay is (e.g. 'servo: {gain: 0.1}'; repeatable)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                        dest="set_values",
+                        help="one scenario value (YAML), e.g. servo.gain=0.1, "
+                             "robot.base_yaw=0.2, 'robot=!Gantry {}' (repeatable; after "
+                             "--scenario-text)")
+
+
+#: Flags that are sugar for ``--set``: (argparse dest, scenario key).
+FLAG_KEYS = (("method", "method"), ("gain", "servo.gain"),
+             ("contour_noise", "contour_noise_px"), ("excitation", "servo.excitation"),
+             ("estimator_pose", "estimator_pose"), ("tracking", "sensor.tracking"),
+             ("max_iterations", "max_iterations"), ("termination", "servo.termination"),
+             ("step_policy", "servo.step_policy"), ("recoveries", "servo.recoveries"),
+             ("target_offset", "target_offset"))
+
+
+def scenario_overrides(args: argparse.Namespace) -> list[Override]:
+    """The overrides of a script's flags (those it has, as sugar for ``--set``), then
+    its ``--scenario-text`` and ``--set`` values; a ValueError for a malformed one."""
+    overrides = []
+    for dest, key in FLAG_KEYS:
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        flag = "--" + dest.replace("_", "-")
+        shown = " ".join(map(str, value)) if isinstance(value, list | tuple) else value
+        text = f"[{', '.join(map(repr, value))}]" if isinstance(value, list | tuple) else (
+            repr(value) if isinstance(value, float) else str(value))
+        overrides.append(Override.set(f"{key}={text}", f"{flag} {shown}"))
+    overrides += [Override.text(text) for text in getattr(args, "scenario_text", [])]
+    overrides += [Override.set(text) for text in getattr(args, "set_values", [])]
+    return overrides
 
 
 def count(minimum: int = 0):

@@ -40,7 +40,7 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubsc
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages, PixelType
 
-from diagrams.lwr import LwrArm
+from diagrams.kuka_arm import KukaArm
 from diagrams.rendering import add_rendered_camera
 from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_contour_visualizer
@@ -73,7 +73,7 @@ class Lcm:
 
     def problems(self, robot) -> list[str]:
         problems = []
-        if getattr(robot, "kind", None) != "lwr":
+        if getattr(robot, "kind", None) != "arm":
             problems.append("driver !Lcm commands a KUKA arm: it needs robot: !Arm {...}")
         if not all((self.lcm_url, self.command_channel, self.status_channel,
                     self.image_channel)):
@@ -106,7 +106,7 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     lcm = shared_lcm(driver.lcm_url)
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
-    arm = LwrArm(scenario.robot, None, None, None, held_kind.rest_height())
+    arm = KukaArm(scenario.robot, None, None, None, held_kind.rest_height())
     pose_input, joint_positions = arm.add_differential_ik(builder)
     builder.ExportInput(pose_input, "pose_command")
     sender = builder.AddNamedSystem("iiwa_command_sender", IiwaCommandSender(

@@ -213,7 +213,6 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     (the plant, sensor and servo are deterministic, the initial motions seeded).
     """
     start = time.perf_counter()
-    scenario.validate()
     target_offset = np.asarray(scenario.target_offset if target_offset is None
                                else target_offset, dtype=float)
     if target_offset.shape != (3,) or not np.all(np.isfinite(target_offset)):

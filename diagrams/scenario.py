@@ -27,8 +27,9 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from diagrams.cable import Cable
 from diagrams.gantry import Gantry
 from diagrams.hardware import Lcm
-from diagrams.lwr import Arm, ContactArm
+from diagrams.kuka_arm import Arm, ContactArm
 from diagrams.objects import Box, LPlate
+from diagrams.overrides import Override, apply_overrides
 from diagrams.sensors import Projected, Rendered
 from diagrams.simulated import Simulated
 from diagrams.sponge import Sponge
@@ -39,7 +40,7 @@ from systems.workspace import PlanarWorkspace
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 ESTIMATOR_POSES = ("commanded", "measured")
-ROBOTS = {"gantry": Gantry, "lwr": Arm}
+ROBOTS = {"gantry": Gantry, "arm": Arm}
 SENSORS = {"projected": Projected, "rendered": Rendered}
 
 
@@ -207,6 +208,13 @@ class Scenario:
                              f"{np.round(self.initial_pose_array(), 4).tolist()} is outside the "
                              "workspace (its box, or the held object's reach)")
 
+    def with_overrides(self, overrides) -> "Scenario":
+        """A copy with ``overrides`` (``diagrams.overrides.Override``) laid over it,
+        validated."""
+        scenario = apply_overrides(self, overrides, Scenario)
+        scenario.validate()
+        return scenario
+
     @property
     def object_length(self) -> float:
         """Characteristic length that scales the initial random motions."""
@@ -312,32 +320,60 @@ def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> Scenario:
     return scenario
 
 
-def load_scenario(name_or_path: str, robot: str | None = None,
+def resolve_scenario(name_or_path: str, overrides=(), robot: str | None = None,
+                     sensor: str | None = None, method: str | None = None
+                     ) -> tuple[Scenario, list[str]]:
+    """``load_scenario``, and what was laid over the file: the ``origin`` of each
+    override applied, in order, those a flag implied included."""
+    scenario = _load_file(_resolve(name_or_path))
+    applied = [*_kind_overrides(scenario, robot, sensor, method), *overrides]
+    scenario = apply_overrides(scenario, applied, Scenario)
+    scenario.validate()
+    return scenario, [override.origin for override in applied]
+
+
+def load_scenario(name_or_path: str, overrides=(), robot: str | None = None,
                   sensor: str | None = None, method: str | None = None) -> Scenario:
     """A built-in scenario by name (see ``builtin_scenarios()``) or a YAML file path,
-    validated. ``robot`` ("gantry" or "lwr"), ``sensor`` ("projected" or "rendered")
-    and ``method`` override the scenario's; a robot or sensor of another kind than the
-    scenario's starts from that kind's defaults (a sensor's also brings its
-    ``recommended_gain`` when the scenario has the paper's alpha)."""
-    scenario = _load_file(_resolve(name_or_path))
+    with ``overrides`` (``diagrams.overrides.Override``: ``--set``, ``--scenario-text``)
+    laid over it, validated once, here. ``robot`` ("gantry" or "arm"), ``sensor``
+    ("projected" or "rendered") and ``method`` are sugar for overrides applied first: a
+    robot or sensor of another kind than the scenario's starts from that kind's
+    defaults (a sensor's also brings its ``recommended_gain`` when the scenario has the
+    paper's alpha)."""
+    return resolve_scenario(name_or_path, overrides, robot, sensor, method)[0]
+
+
+#: Old names of robot kinds, still accepted.
+ROBOT_ALIASES = {"lwr": "arm"}
+
+
+def _kind_overrides(scenario: Scenario, robot: str | None, sensor: str | None,
+                    method: str | None) -> list[Override]:
+    """The overrides of ``load_scenario``'s robot, sensor and method arguments."""
+    overrides = []
     if robot is not None:
-        scenario.robot = with_kind(scenario.robot, ROBOTS, robot, "robot")
+        kind = _kind(ROBOTS, ROBOT_ALIASES.get(robot, robot), "robot")
+        if scenario.robot.kind != kind.kind:
+            overrides.append(Override.set(f"robot=!{kind.__name__} {{}}", f"--robot {robot}"))
     if sensor is not None:
-        switched = scenario.sensor.kind != sensor
-        scenario.sensor = with_kind(scenario.sensor, SENSORS, sensor, "sensor")
-        if switched and scenario.servo.gain == ServoConfig.gain:  # the paper's alpha
-            scenario.servo.gain = scenario.sensor.recommended_gain
+        kind = _kind(SENSORS, sensor, "sensor")
+        if scenario.sensor.kind != kind.kind:
+            overrides.append(Override.set(f"sensor=!{kind.__name__} {{}}", f"--sensor {sensor}"))
+            if scenario.servo.gain == ServoConfig.gain:  # the paper's alpha
+                overrides.append(Override.set(
+                    f"servo.gain={kind.recommended_gain!r}",
+                    f"servo.gain={kind.recommended_gain!r} (implied by --sensor {sensor}: "
+                    "that sensor's recommended alpha)"))
     if method is not None:
-        scenario.method = method
-    scenario.validate()
-    return scenario
+        overrides.append(Override.set(f"method={method}", f"--method {method}"))
+    return overrides
 
 
-def with_kind(current, kinds: dict, name: str, what: str):
-    """``current`` if it is of kind ``name``, else that kind's defaults."""
+def _kind(kinds: dict, name: str, what: str):
     if name not in kinds:
         raise ValueError(f"{what} must be one of {sorted(kinds)}, got {name!r}")
-    return current if current.kind == name else kinds[name]()
+    return kinds[name]
 
 
 def scenario_as_dict(scenario: Scenario) -> dict:

@@ -23,15 +23,23 @@ from pydrake.geometry import Meshcat, MeshcatParams
 
 from diagrams.cli import (
     OneLineErrorParser,
+    add_scenario_arguments,
     count,
     finite,
     path_text,
+    scenario_overrides,
     writable_directory,
     writable_file,
 )
 from diagrams.results import plot_ase, write_json_atomically
 from diagrams.run import RunInterrupted, run
-from diagrams.scenario import ROBOTS, SENSORS, builtin_scenarios, load_scenario, with_kind
+from diagrams.scenario import (
+    ROBOT_ALIASES,
+    ROBOTS,
+    SENSORS,
+    builtin_scenarios,
+    resolve_scenario,
+)
 from diagrams.sensors import TRACKINGS
 from systems.fault_injector import FAULT_HELP, Fault
 from systems.servo_config import SERVO_METHODS, STEP_POLICIES, TERMINATIONS
@@ -63,9 +71,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenario", default="cable",
                         help=f"built-in scenario name {builtin_scenarios()} or a YAML file "
                              "(default: cable)")
-    parser.add_argument("--robot", choices=sorted(ROBOTS), default=None,
-                        help="robot holding the object: the fast planar gantry or the KUKA LWR "
-                             "IV arm (default: the scenario's)")
+    parser.add_argument("--robot", choices=sorted([*ROBOTS, *ROBOT_ALIASES]), default=None,
+                        help="robot holding the object: the fast planar gantry or the KUKA "
+                             "LWR IV / iiwa14 arm (lwr: its old name; default: the scenario's)")
     parser.add_argument("--sensor", choices=sorted(SENSORS), default=None,
                         help="contour source: exact projection, or rendered image + contour "
                              "extraction (default: the scenario's)")
@@ -142,6 +150,7 @@ def _parser() -> argparse.ArgumentParser:
                              f"seeded by --seed): {FAULT_HELP}; FRAME counts sampling "
                              "instants from 0 (README 'Faults and bad input')")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_scenario_arguments(parser)
     return parser
 
 
@@ -149,32 +158,16 @@ def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        scenario = load_scenario(args.scenario, robot=args.robot, sensor=args.sensor,
-                                 method=args.method)
-        overrides = ((scenario, "max_iterations", args.max_iterations),
-                     (scenario.servo, "gain", args.gain),
-                     (scenario, "contour_noise_px", args.contour_noise),
-                     (scenario.servo, "excitation", args.excitation),
-                     (scenario, "estimator_pose", args.estimator_pose),
-                     (scenario.servo, "termination", args.termination),
-                     (scenario.servo, "step_policy", args.step_policy),
-                     (scenario.servo, "recoveries", args.recoveries))
-        for owner, field_name, value in overrides:  # a flag left out keeps the scenario's
-            if value is not None:
-                setattr(owner, field_name, value)
-        if args.tracking is not None:
-            if scenario.sensor.kind != "rendered":
-                raise ValueError("--tracking needs the rendered sensor (--sensor rendered)")
-            scenario.sensor = with_kind(scenario.sensor, SENSORS, "rendered", "sensor")
-            scenario.sensor.tracking = args.tracking
-        if args.target_offset is not None:
-            scenario.target_offset = list(args.target_offset)
+        scenario, applied = resolve_scenario(args.scenario, scenario_overrides(args),
+                                             robot=args.robot, sensor=args.sensor)
         target_contour = None if args.target_contour is None else \
             _read_target_contour(args.target_contour, scenario.servo.num_samples)
-        scenario.validate()
         _prepare_outputs(args)
     except (FileNotFoundError, ValueError, RuntimeError) as error:
         parser.error(str(error).splitlines()[0])
+    for origin in applied:
+        if "(implied by" in origin:
+            print(f"note: {origin}", flush=True)
     meshcat = None
     if args.meshcat or args.record:
         # Only recording: no URL (Drake logs one at INFO) that would die with the run.
@@ -196,6 +189,7 @@ def main(argv=None) -> int:
     except ValueError as error:  # an unreachable or invisible target, an impossible pose
         parser.error(str(error).splitlines()[0])
     except RunInterrupted as stop:  # the result so far is written, then one line
+        stop.result["overrides"] = applied
         _write(stop.result, args.output)
         interrupted = stop.result["status"] == "interrupted"
         parser.exit(130 if interrupted else 1,
@@ -204,6 +198,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         parser.exit(130, f"{parser.prog}: interrupted (Ctrl-C) before the servo started; "
                          "nothing written\n")
+    result["overrides"] = applied
     _write(result, args.output)
     final = "none" if result["final_ase"] is None else f"{result['final_ase']:.3f} px"
     print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "

@@ -7,7 +7,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.arm_models import ARMS, arm_sdf, model_path
-from diagrams.lwr import add_gravity_feedforward
+from diagrams.kuka_arm import add_gravity_feedforward
 from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station

@@ -7,6 +7,8 @@ import pytest
 
 from benchmarks.cluster import run_cases, sweep_cluster
 from benchmarks.target_sweep import run_sweep
+from diagrams.overrides import Override
+from diagrams.scenario import load_scenario
 
 TIMES = ("wall_time_s", "servo_wall_time_s")
 
@@ -18,18 +20,17 @@ def test_a_failing_case_is_a_row_and_the_others_are_kept():
     assert rows[1]["status"] == "error" and "math domain error" in rows[1]["error"]
 
 
-def box_jobs():
-    offsets = [(0.02, 0.0, 0.05), (-0.02, 0.01, -0.05), (0.01, 0.02, 0.1)]
-    return [("box", None, None, None, "pca-inverse", j, np.array(offset),
-             {"max_iterations": 40}) for j, offset in enumerate(offsets)]
+def box_sweep():
+    offsets = np.array([(0.02, 0.0, 0.05), (-0.02, 0.01, -0.05), (0.01, 0.02, 0.1)])
+    return load_scenario("box", [Override.set("max_iterations=40")]), offsets
 
 
 @pytest.mark.slow
 def test_a_local_cluster_gives_the_serial_rows_and_reports_a_failed_worker():
     with sweep_cluster(0):
-        serial = run_sweep(box_jobs())
+        serial = run_sweep(*box_sweep())
     with sweep_cluster(2):
-        distributed = run_sweep(box_jobs())
+        distributed = run_sweep(*box_sweep())
         failed = run_cases(math.sqrt, [4.0, -1.0])
     for a, b in zip(serial, distributed, strict=True):
         assert {k: v for k, v in a.items() if k not in TIMES} == \

@@ -11,7 +11,7 @@ from benchmarks.reproduce import main
 
 @pytest.mark.slow
 def test_large_motions_stay_reachable_and_need_more_components(tmp_path):
-    from benchmarks.reproduce import large_motions
+    from benchmarks.experiments.features import large_motions
 
     start, clamp = np.array([0.0, 0.1, 0.0]), np.array([0.25, -0.25])
     motions = large_motions(np.random.default_rng(0), 20, start, clamp, 0.5)

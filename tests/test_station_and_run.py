@@ -119,7 +119,7 @@ def test_script_writes_result_contract(tmp_path, capsys):
     (["--method", "magic"], "invalid choice"),
     (["--max-iterations", "2"], "max_iterations"),
     (["--target-contour", "/no/such/target.json"], "--target-contour"),
-    (["--scenario", "box", "--tracking", "marker"], "needs the rendered sensor"),
+    (["--scenario", "box", "--tracking", "marker"], "!Rendered has it"),
 ])
 def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
@@ -135,7 +135,7 @@ def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message)
 def test_lwr_closed_loop_converges(name, offset):
     result = run(load_scenario(name, robot="lwr"), seed=0, target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
-    assert result["robot"] == "lwr"
+    assert result["robot"] == "arm"
     assert result["tracking_error"]["servoing"]["xy_mm_median"] < 2.0
     assert result["workspace_limited_iterations"] == 0
 
@@ -252,7 +252,7 @@ def test_the_station_has_the_same_ports_for_every_kind(name, extra):
 
 def test_scenarios_are_tagged_kinds_and_overlays_of_a_base():
     from diagrams.cable import Cable
-    from diagrams.lwr import Arm
+    from diagrams.kuka_arm import Arm
     from diagrams.objects import Box
     from diagrams.sensors import Rendered
 

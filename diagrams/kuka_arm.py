@@ -54,7 +54,7 @@ class Arm:
     """Scenario kind ``robot: !Arm {...}``: a 7-DoF KUKA arm under planar end-effector
     control (differential IK)."""
 
-    kind: ClassVar[str] = "lwr"
+    kind: ClassVar[str] = "arm"
     model: str = "lwr4"  # lwr4 (KUKA LWR IV, as in the paper) | iiwa14
     base_position: list[float] = field(default_factory=lambda: [-0.55, 0.0, 0.0])
     base_yaw: float = 0.0  # rad about the table normal (0: the arm faces +x)
@@ -110,10 +110,10 @@ class Arm:
         return problems
 
     def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
-               payload_inertia_zz: float, marker_height: float) -> "LwrArm":
+               payload_inertia_zz: float, marker_height: float) -> "KukaArm":
         """The arm in ``plant``; its PD gains do not depend on the payload."""
         del payload_mass, payload_inertia_zz
-        return LwrArm.add_to(plant, self, height, marker_height)
+        return KukaArm.add_to(plant, self, height, marker_height)
 # X_FG: gripper frame G (z up when the tool points down) from the flange frame F.
 _R_FG = RotationMatrix.MakeYRotation(np.pi)
 
@@ -188,7 +188,7 @@ def add_gravity_feedforward(builder: DiagramBuilder, controller_plant: Multibody
 
 
 @dataclass
-class LwrArm:
+class KukaArm:
     """A 7-DoF arm in the plant, plus its controller model and control systems."""
 
     config: Arm
@@ -203,7 +203,7 @@ class LwrArm:
 
     @staticmethod
     def add_to(plant: MultibodyPlant, config: Arm, height: float,
-               marker_height: float) -> "LwrArm":
+               marker_height: float) -> "KukaArm":
         """Add the arm to ``plant`` (before Finalize) with PD gains on its actuators;
         ``marker_height``: of the marker disc above the gripper point (L-shaped tool)."""
         instance, tool, gripper = _add_arm_model(plant, config, "arm", marker_height)
@@ -216,7 +216,7 @@ class LwrArm:
                      if plant.get_joint_actuator(index).model_instance() == instance]
         for i, actuator in enumerate(actuators):
             actuator.set_controller_gains(PdControllerGains(p=kp[i], d=kd[i]))
-        return LwrArm(config, instance, tool, gripper, height)
+        return KukaArm(config, instance, tool, gripper, height)
 
     @property
     def gripper_body(self) -> RigidBody:
@@ -359,7 +359,7 @@ class ContactArm:
         L = self.tool_length
         plant.RegisterCollisionGeometry(tool, RigidTransform([0, 0, 0.5 * L]),
                                         Box(0.05, 0.05, L), "contact_arm_post", proximity)
-        return LockedArm(LwrArm(config, instance, tool, gripper, self.post_gap),
+        return LockedArm(KukaArm(config, instance, tool, gripper, self.post_gap),
                          np.array([*self.post_xy, self.base_yaw]))
 
 
@@ -368,7 +368,7 @@ class LockedArm:
     """The contact arm in a plant: posed by IK (tool down at the post) and locked in
     each new context."""
 
-    arm: LwrArm
+    arm: KukaArm
     pose: np.ndarray  # planar pose of the post's end
 
     def initialize(self, plant: MultibodyPlant, root_context) -> None:

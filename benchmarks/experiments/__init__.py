@@ -1,0 +1,1 @@
+"""The experiments of ``benchmarks.reproduce``, one module per part of the paper."""
