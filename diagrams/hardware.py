@@ -26,7 +26,7 @@ from typing import ClassVar
 import numpy as np
 from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_image_array
 from pydrake.geometry import Meshcat
-from pydrake.lcm import DrakeLcm
+from pydrake.lcm import DrakeLcm, DrakeLcmParams
 from pydrake.manipulation import (
     IiwaCommandReceiver,
     IiwaCommandSender,
@@ -52,7 +52,9 @@ from systems.planar_pose import JointsPlanarPose
 #: (transport latency); the servo then samples the newest frame.
 IMAGE_LEAD = 0.002  # s
 
-_BUSES: dict[str, DrakeLcm] = {}
+_BUSES: dict[tuple[str, str], DrakeLcm] = {}
+#: The LCM providers (lcm_url schemes) LCM has.
+LCM_SCHEMES = ("udpm", "memq", "tcpq", "file")
 
 
 @dataclass
@@ -62,10 +64,11 @@ class Lcm:
     measured joints on ``status_channel`` (``lcmt_iiwa_status``), as Drake's
     ``manipulation/kuka_iiwa`` driver speaks them; camera images on
     ``image_channel`` (``lcmt_image_array``, e.g. from Drake's ``ImageToLcmImageArrayT``
-    or any camera process that publishes them)."""
+    or any camera process that publishes them), all on the scenario's LCM bus
+    ``lcm_bus`` (``lcm_buses:`` in the scenario, Drake's ``DrakeLcmParams``)."""
 
     kind: ClassVar[str] = "lcm"
-    lcm_url: str = "udpm://239.255.76.67:7667?ttl=0"  # Drake's default LCM URL
+    lcm_bus: str = "default"
     command_channel: str = "IIWA_COMMAND"
     status_channel: str = "IIWA_STATUS"
     image_channel: str = "DRAKE_RGBD_CAMERA_IMAGES"
@@ -75,9 +78,9 @@ class Lcm:
         problems = []
         if getattr(robot, "kind", None) != "arm":
             problems.append("driver !Lcm commands a KUKA arm: it needs robot: !Arm {...}")
-        if not all((self.lcm_url, self.command_channel, self.status_channel,
+        if not all((self.lcm_bus, self.command_channel, self.status_channel,
                     self.image_channel)):
-            problems.append("driver !Lcm needs lcm_url and the three channel names")
+            problems.append("driver !Lcm needs an lcm_bus and the three channel names")
         if not self.command_period > 0:
             problems.append("driver command_period must be > 0 s")
         return problems
@@ -88,22 +91,33 @@ class Lcm:
         return make_lcm_station(scenario, meshcat)
 
 
-def shared_lcm(url: str) -> DrakeLcm:
-    """One DrakeLcm per URL in this process (``memq://`` is in-process: both ends of a
-    loopback must publish and subscribe on the same instance)."""
-    if url not in _BUSES:
-        _BUSES[url] = DrakeLcm(url)
-    return _BUSES[url]
+def lcm_bus_problems(buses: dict, name: str) -> list[str]:
+    """What is wrong with the LCM bus ``name`` of ``buses`` (a scenario's ``lcm_buses``)
+    for a driver that talks on it."""
+    if buses.get(name) is None:
+        return [f"driver !Lcm talks on lcm_bus {name!r}: give it an lcm_url in lcm_buses "
+                f"(it is {'null' if name in buses else 'missing'})"]
+    url = buses[name].lcm_url
+    if url and url.partition("://")[0] not in LCM_SCHEMES:
+        return [f"lcm_buses {name}: lcm_url {url!r} is not an LCM URL (one of "
+                f"{', '.join(scheme + '://...' for scheme in LCM_SCHEMES)})"]
+    return []
+
+
+def shared_lcm(params: DrakeLcmParams) -> DrakeLcm:
+    """One DrakeLcm per URL and channel suffix in this process (``memq://`` is
+    in-process: both ends of a loopback must publish and subscribe on the same one)."""
+    key = (params.lcm_url, params.channel_suffix)
+    if key not in _BUSES:
+        _BUSES[key] = DrakeLcm(params)
+    return _BUSES[key]
 
 
 def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     """The station of ``scenario`` (``driver: !Lcm``, ``robot: !Arm``, ``sensor:
     !Rendered``: the images come from a camera on LCM)."""
     driver, held_kind = scenario.driver, scenario.object
-    if scenario.sensor.kind != "rendered":
-        raise ValueError("a real arm's contour comes from camera images: use sensor: "
-                         "!Rendered {tracking: ideal | marker} with driver: !Lcm")
-    lcm = shared_lcm(driver.lcm_url)
+    lcm = shared_lcm(scenario.lcm_buses[driver.lcm_bus])
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
     arm = KukaArm(scenario.robot, None, None, None, held_kind.rest_height())
@@ -160,7 +174,7 @@ def make_simulated_arm(scenario) -> Station:
     the station's ``LcmInterfaceSystem``: simulate both in one diagram (``run(...,
     companions=[arm])``). Exports ``true_contour`` (the exact projection) for checks."""
     driver = scenario.driver
-    lcm = shared_lcm(driver.lcm_url)
+    lcm = shared_lcm(scenario.lcm_buses[driver.lcm_bus])
     builder = DiagramBuilder()
     world = add_world(builder, scenario)
     plant, robot = world.plant, world.robot
@@ -190,7 +204,8 @@ def make_simulated_arm(scenario) -> Station:
     builder.Connect(sender.get_output_port(), status.get_input_port())
 
     camera = scenario.camera.make_camera()
-    rgbd = add_rendered_camera(builder, world.scene_graph, camera)
+    rgbd = add_rendered_camera(builder, scenario.camera, plant, world.scene_graph,
+                               world.lcm_buses)
     encoder = builder.AddNamedSystem("image_encoder", ImageToLcmImageArrayT())
     color = encoder.DeclareImageInputPort[PixelType.kRgba8U]("color")
     builder.Connect(rgbd.color_image_output_port(), color)

@@ -1,43 +1,125 @@
-"""The rendered camera: Drake's RgbdSensor with RenderEngineVtk (headless, EGL).
+"""The eye-to-hand camera: the scenario's ``camera:`` section, and the rendered camera
+built from it through Drake's ``CameraConfig`` and ``ApplyCameraConfig``.
 
-Configured from the same ``PinholeCamera`` as the projected-contour sensor, so
-pixels mean the same for both. The sensor renders on demand: the servo samples
-it once per servo period (default 30 fps), at the instants the PCA feature
-samples its contour input, so the frame rate is the servo rate and no frame of
-latency is added.
+One section gives both sensors their camera: ``make_camera()`` is our pinhole model
+(the projected sensor's exact projection, and the known pixels the vision needs), and
+``drake_config()`` the same numbers (focal lengths, principal point, pose) as Drake's
+``CameraConfig``, whose ``renderer_class`` picks the renderer:
+``RenderEngineVtkParams`` (the default: headless through EGL, no display needed) or
+``RenderEngineGlParams`` (needs an X display, e.g. ``xvfb-run -a python -m ...``).
+The rendered camera renders on demand: the servo samples it once per servo period, at
+the instants the PCA feature samples its contour input, so the frame rate is the servo
+rate and no frame of latency is added.
 """
 
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.schema import Transform
 from pydrake.geometry import (
-    ClippingRange,
-    ColorRenderCamera,
-    DepthRange,
-    DepthRenderCamera,
     LightParameter,
-    MakeRenderEngineVtk,
-    RenderCameraCore,
+    RenderEngineGlParams,
     RenderEngineVtkParams,
     SceneGraph,
 )
-from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.sensors import RgbdSensor
+from pydrake.systems.lcm import ApplyLcmBusConfig
+from pydrake.systems.sensors import ApplyCameraConfig, RgbdSensor
+from pydrake.systems.sensors import CameraConfig as DrakeCameraConfig
 
-from systems.camera_model import PinholeCamera
+from systems.camera_model import PinholeCamera, look_at
 
-RENDERER = "contour_servo_vtk"
+#: Camera intrinsics by name: (width, height, horizontal field of view in degrees).
+CAMERA_PRESETS = {
+    # The paper's Kinect V2 colour camera: 1920 x 1080, 84.1 x 53.8 deg.
+    "kinect_v2": (1920, 1080, 84.1),
+}
+#: Near and far planes of the colour and depth cameras (m).
+CLIPPING = (0.05, 5.0)
+DEPTH_RANGE = (0.06, 4.9)
 
 
-def add_rendered_camera(builder: DiagramBuilder, scene_graph: SceneGraph,
-                        camera: PinholeCamera, name: str = "camera") -> RgbdSensor:
-    """An RgbdSensor fixed in the world at the camera's pose (eye-to-hand)."""
-    if not scene_graph.HasRenderer(RENDERER):
-        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams(
-            lights=[LightParameter(type="point", frame="camera", position=[0.0, 0.0, 0.0],
-                                   intensity=1.0)])))
-    core = RenderCameraCore(RENDERER, camera.camera_info(), ClippingRange(0.05, 5.0),
-                            RigidTransform())
-    sensor = builder.AddNamedSystem(name, RgbdSensor(
-        scene_graph.world_frame_id(), camera.X_WC, ColorRenderCamera(core, False),
-        DepthRenderCamera(core, DepthRange(0.06, 4.9))))
-    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    return sensor
+def _camera_light() -> RenderEngineVtkParams:
+    """A point light at the camera: Drake's default directional light leaves faces that
+    turn away from the optical axis pure black, which the vision would take for a cable."""
+    return RenderEngineVtkParams(lights=[LightParameter(
+        type="point", frame="camera", position=[0.0, 0.0, 0.0], intensity=1.0)])
+
+
+@dataclass
+class CameraConfig:
+    """Eye-to-hand pinhole camera: intrinsics and a look-at pose (world frame, metres).
+    ``preset`` (e.g. ``kinect_v2``) sets width, height and field of view by name;
+    ``renderer_class`` the rendered camera's renderer (``!RenderEngineVtkParams {...}``
+    or ``!RenderEngineGlParams {...}``, Drake's)."""
+
+    preset: str = ""
+    width: int = 640
+    height: int = 480
+    horizontal_fov_deg: float = 60.0
+    position: list[float] = field(default_factory=lambda: [0.1, 0.0, 1.0])
+    target: list[float] = field(default_factory=lambda: [0.1, 0.0, 0.0])
+    up: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0])
+    renderer_class: RenderEngineVtkParams | RenderEngineGlParams = field(
+        default_factory=_camera_light)
+
+    def intrinsics(self) -> tuple[int, int, float]:
+        """(width, height, horizontal field of view in degrees)."""
+        if self.preset:
+            return CAMERA_PRESETS[self.preset]
+        return self.width, self.height, self.horizontal_fov_deg
+
+    def make_camera(self) -> PinholeCamera:
+        return PinholeCamera.from_fov(*self.intrinsics(),
+                                      look_at(self.position, self.target, self.up))
+
+    @property
+    def renderer(self) -> str:
+        """"gl" or "vtk"."""
+        return "gl" if isinstance(self.renderer_class, RenderEngineGlParams) else "vtk"
+
+    def drake_config(self, name: str = "camera") -> DrakeCameraConfig:
+        """The same camera as Drake's ``CameraConfig`` (colour only, published nowhere)."""
+        camera = self.make_camera()
+        info = camera.camera_info()
+        return DrakeCameraConfig(
+            width=info.width(), height=info.height(),
+            focal=DrakeCameraConfig.FocalLength(x=info.focal_x(), y=info.focal_y()),
+            center_x=info.center_x(), center_y=info.center_y(),
+            clipping_near=CLIPPING[0], clipping_far=CLIPPING[1],
+            z_near=DEPTH_RANGE[0], z_far=DEPTH_RANGE[1], X_PB=Transform(camera.X_WC),
+            renderer_name=f"contour_servo_{self.renderer}", renderer_class=self.renderer_class,
+            name=name, rgb=True, depth=False, show_rgb=False, lcm_bus=NO_LCM)
+
+    def problems(self) -> list[str]:
+        if self.preset and self.preset not in CAMERA_PRESETS:
+            return [f"camera preset must be one of {sorted(CAMERA_PRESETS)}, got "
+                    f"{self.preset!r}"]
+        vectors = (self.position, self.target, self.up)
+        if any(len(v) != 3 or not np.all(np.isfinite(v)) for v in vectors):
+            return ["camera position, target and up need 3 finite values each"]
+        if not (self.width > 0 and self.height > 0 and 0 < self.horizontal_fov_deg < 180):
+            return ["camera width and height must be > 0, horizontal_fov_deg in (0, 180)"]
+        return []
+
+
+#: The LCM bus of systems that publish nothing here (a camera, the visualizer): a null
+#: bus, so Drake adds no LCM publisher for them.
+NO_LCM = "contour_servo_no_lcm"
+
+
+def no_lcm_buses(builder: DiagramBuilder):
+    """The ``LcmBuses`` of ``builder`` with only the null bus ``NO_LCM`` (once per
+    builder)."""
+    return ApplyLcmBusConfig({NO_LCM: None}, builder)
+
+
+def add_rendered_camera(builder: DiagramBuilder, config: CameraConfig, plant: MultibodyPlant,
+                        scene_graph: SceneGraph, lcm_buses, name: str = "camera") -> RgbdSensor:
+    """An RgbdSensor fixed in the world at the camera's pose (eye-to-hand), from
+    ``config.drake_config`` through Drake's ``ApplyCameraConfig``; ``lcm_buses``: the
+    builder's (``no_lcm_buses``)."""
+    ApplyCameraConfig(config.drake_config(name), builder, lcm_buses=lcm_buses, plant=plant,
+                      scene_graph=scene_graph)
+    return builder.GetMutableSubsystemByName(f"rgbd_sensor_{name}")

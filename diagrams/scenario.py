@@ -22,18 +22,20 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
+from pydrake.lcm import DrakeLcmParams
 from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.visualization import VisualizationConfig
 
 from diagrams.cable import Cable
 from diagrams.gantry import Gantry
-from diagrams.hardware import Lcm
+from diagrams.hardware import Lcm, lcm_bus_problems
 from diagrams.kuka_arm import Arm, ContactArm
 from diagrams.objects import Box, LPlate
 from diagrams.overrides import Override, apply_overrides
+from diagrams.rendering import NO_LCM, CameraConfig
 from diagrams.sensors import Projected, Rendered
 from diagrams.simulated import Simulated
 from diagrams.sponge import Sponge
-from systems.camera_model import PinholeCamera, look_at
 from systems.contour_sampling import START_RULES
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
 from systems.workspace import PlanarWorkspace
@@ -42,48 +44,6 @@ SCENARIO_DIR = Path(__file__).parent / "scenarios"
 ESTIMATOR_POSES = ("commanded", "measured")
 ROBOTS = {"gantry": Gantry, "arm": Arm}
 SENSORS = {"projected": Projected, "rendered": Rendered}
-
-
-#: Camera intrinsics by name: (width, height, horizontal field of view in degrees).
-CAMERA_PRESETS = {
-    # The paper's Kinect V2 colour camera: 1920 x 1080, 84.1 x 53.8 deg.
-    "kinect_v2": (1920, 1080, 84.1),
-}
-
-
-@dataclass
-class CameraConfig:
-    """Eye-to-hand pinhole camera: intrinsics and a look-at pose (world frame, metres).
-    ``preset`` (e.g. ``kinect_v2``) sets width, height and field of view by name."""
-
-    preset: str = ""
-    width: int = 640
-    height: int = 480
-    horizontal_fov_deg: float = 60.0
-    position: list[float] = field(default_factory=lambda: [0.1, 0.0, 1.0])
-    target: list[float] = field(default_factory=lambda: [0.1, 0.0, 0.0])
-    up: list[float] = field(default_factory=lambda: [0.0, 1.0, 0.0])
-
-    def intrinsics(self) -> tuple[int, int, float]:
-        """(width, height, horizontal field of view in degrees)."""
-        if self.preset:
-            return CAMERA_PRESETS[self.preset]
-        return self.width, self.height, self.horizontal_fov_deg
-
-    def make_camera(self) -> PinholeCamera:
-        return PinholeCamera.from_fov(*self.intrinsics(),
-                                      look_at(self.position, self.target, self.up))
-
-    def problems(self) -> list[str]:
-        if self.preset and self.preset not in CAMERA_PRESETS:
-            return [f"camera preset must be one of {sorted(CAMERA_PRESETS)}, got "
-                    f"{self.preset!r}"]
-        vectors = (self.position, self.target, self.up)
-        if any(len(v) != 3 or not np.all(np.isfinite(v)) for v in vectors):
-            return ["camera position, target and up need 3 finite values each"]
-        if not (self.width > 0 and self.height > 0 and 0 < self.horizontal_fov_deg < 180):
-            return ["camera width and height must be > 0, horizontal_fov_deg in (0, 180)"]
-        return []
 
 
 @dataclass
@@ -106,6 +66,14 @@ class WorkspaceConfig:
     def contains(self, pose) -> bool:
         pose = np.asarray(pose, dtype=float)
         return bool(np.all(pose >= self.lower) and np.all(pose <= self.upper))
+
+
+def _default_visualization() -> VisualizationConfig:
+    """The plant's illustration in Meshcat at the servo's frame rate, nothing else (no
+    proximity geometry, contact forces or inertia), and no LCM."""
+    return VisualizationConfig(lcm_bus=NO_LCM, publish_period=1.0 / 30.0,
+                               publish_proximity=False, publish_contacts=False,
+                               publish_inertia=False)
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
@@ -133,6 +101,12 @@ class Scenario:
     servo: ServoConfig = field(default_factory=ServoConfig)
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     plant: MultibodyPlantConfig = field(default_factory=_default_plant_config)
+    # The plant in Meshcat (--meshcat, --record): Drake's VisualizationConfig; the
+    # simulation publishes no LCM (its lcm_bus is a null bus).
+    visualization: VisualizationConfig = field(default_factory=_default_visualization)
+    # LCM buses by name (Drake's DrakeLcmParams; null: none), for a driver: !Lcm.
+    lcm_buses: dict[str, DrakeLcmParams | None] = field(
+        default_factory=lambda: {"default": DrakeLcmParams()})
     initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rigid only
     # The target: initial pose + this offset (m, m, rad), unless the script is given one.
     target_offset: list[float] = field(default_factory=lambda: [-0.08, 0.04, 0.5])
@@ -179,6 +153,14 @@ class Scenario:
             problems.append("target_offset needs 3 finite values (dx, dy, dtheta)")
         if self.contact_arm is not None:
             problems += self.contact_arm.problems()
+        if self.driver.kind == "lcm":
+            problems += lcm_bus_problems(self.lcm_buses, self.driver.lcm_bus)
+            if self.sensor.kind != "rendered":
+                problems.append("a real arm's contour comes from camera images: use sensor: "
+                                "!Rendered {tracking: ideal | marker} with driver: !Lcm")
+        if self.visualization.lcm_bus != NO_LCM:
+            problems.append("visualization.lcm_bus: the simulation publishes no LCM (leave "
+                            "it out)")
         step = self.plant.time_step
         if not (np.isfinite(step) and 0 < step <= self.servo.period):
             problems.append("plant time_step must be > 0 and no longer than the servo period")

@@ -10,13 +10,11 @@ station exports.
 from dataclasses import dataclass
 from typing import ClassVar
 
-from pydrake.geometry import SceneGraph
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
-from diagrams.rendering import add_rendered_camera
+from diagrams.rendering import CameraConfig, add_rendered_camera
 from systems.appearance import BLUE_HSV
-from systems.camera_model import PinholeCamera
 from systems.contour_extractor import (
     END_TOLERANCE,
     EXTRACTION_METHODS,
@@ -55,18 +53,18 @@ class Projected:
     def problems(self) -> list[str]:
         return []
 
-    def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
-               camera: PinholeCamera, projected: ProjectedContourSensor,
-               period: float, gripper_occlusion_px: float) -> SensorPorts:
-        del builder, scene_graph, camera, period, gripper_occlusion_px
+    def add_to(self, builder: DiagramBuilder, world, camera_config: CameraConfig,
+               projected: ProjectedContourSensor, period: float,
+               gripper_occlusion_px: float) -> SensorPorts:
+        del builder, world, camera_config, period, gripper_occlusion_px
         return SensorPorts(projected.get_visible_contour_output_port(),
                            projected.get_status_output_port(), {})
 
 
 @dataclass
 class Rendered:
-    """Drake's ``RgbdSensor`` + ``RenderEngineVtk`` image, then the contour extractor
-    (closed or open contours). ``tracking``: where the end-effector's pixel comes
+    """Drake's ``RgbdSensor`` image (``camera.renderer_class``: VTK or GL), then the
+    contour extractor (closed or open contours). ``tracking``: where the end-effector's pixel comes
     from, ``ideal`` (the projection of the grasp point, a perfect tracker) or
     ``marker`` (the green marker found in the image)."""
 
@@ -97,10 +95,12 @@ class Rendered:
                 return [f"sensor {error}"]
         return []
 
-    def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph,
-               camera: PinholeCamera, projected: ProjectedContourSensor,
-               period: float, gripper_occlusion_px: float) -> SensorPorts:
-        rgbd = add_rendered_camera(builder, scene_graph, camera)
+    def add_to(self, builder: DiagramBuilder, world, camera_config: CameraConfig,
+               projected: ProjectedContourSensor, period: float,
+               gripper_occlusion_px: float) -> SensorPorts:
+        """The rendered camera in ``world`` (``diagrams.world.World``) and the vision."""
+        rgbd = add_rendered_camera(builder, camera_config, world.plant, world.scene_graph,
+                                   world.lcm_buses)
         return self.add_extraction(builder, rgbd.color_image_output_port(),
                                    projected.get_grasp_point_output_port(),
                                    projected.get_end_points_output_port(),

@@ -31,15 +31,15 @@ class Simulated:
         builder.ExportOutput(world.robot.connect_gripper_pose(builder, plant), "gripper_pose")
         camera = scenario.camera.make_camera()
         projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
-        ports = scenario.sensor.add_to(builder, world.scene_graph, camera, projected,
+        ports = scenario.sensor.add_to(builder, world, scenario.camera, projected,
                                        scenario.servo.period if tracking else None,
                                        gripper_occlusion_px(scenario, camera))
         contour = export_sensor(builder, ports, scenario)
         builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
         if meshcat is not None:
             height = scenario.object.contour_height()
-            add_visualization(builder, world.scene_graph, meshcat, camera, contour,
-                              scenario.servo.period, height)
+            add_visualization(builder, world, scenario.visualization, meshcat, camera,
+                              contour, scenario.servo.period, height)
             held.visualize(builder, plant, meshcat, scenario.servo.period)
         diagram = builder.Build()
         diagram.set_name(f"station_{scenario.name}")

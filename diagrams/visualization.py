@@ -14,14 +14,12 @@ from pydrake.geometry import (
     Cylinder,
     GeometryConfigurationVector,
     Meshcat,
-    MeshcatVisualizer,
-    MeshcatVisualizerParams,
     Rgba,
-    SceneGraph,
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
+from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
 from systems.camera_model import PinholeCamera
 
@@ -108,13 +106,15 @@ def show_target_contour(meshcat: Meshcat, camera: PinholeCamera, target_contour,
     meshcat.SetLine(f"{CONTOURS_PATH}/target", points.T, 3.0, TARGET_RGBA)
 
 
-def add_visualization(builder: DiagramBuilder, scene_graph: SceneGraph, meshcat: Meshcat,
-                      camera: PinholeCamera, contour_port: OutputPort, period: float,
-                      contour_height: float) -> None:
-    """Meshcat visualiser for the plant plus camera frame and ``contour_port`` (what the
-    servo sees), drawn at ``contour_height``, the height of the observed outline."""
-    MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
-                                   MeshcatVisualizerParams(publish_period=period))
+def add_visualization(builder: DiagramBuilder, world, config: VisualizationConfig,
+                      meshcat: Meshcat, camera: PinholeCamera, contour_port: OutputPort,
+                      period: float, contour_height: float) -> None:
+    """The plant of ``world`` (``diagrams.world.World``) in Meshcat through Drake's
+    ``ApplyVisualizationConfig`` (``config``: the scenario's ``visualization``), plus the
+    camera frame and ``contour_port`` (what the servo sees), drawn at ``contour_height``,
+    the height of the observed outline."""
+    ApplyVisualizationConfig(config, builder, lcm_buses=world.lcm_buses, plant=world.plant,
+                             scene_graph=world.scene_graph, meshcat=meshcat)
     add_contour_visualizer(builder, meshcat, camera, contour_port, period, contour_height)
 
 

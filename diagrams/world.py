@@ -15,6 +15,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.objects import HeldObject
+from diagrams.rendering import no_lcm_buses
 from systems.appearance import TABLE_RGBA
 from systems.camera_model import PinholeCamera
 from systems.contour_sensor import ProjectedContourSensor
@@ -31,6 +32,7 @@ class World:
     robot: object  # GantryRobot | KukaArm: gripper_frame, initialize, connect_* methods
     held_object: HeldObject
     fixtures: tuple  # the rest of the world that sets itself up (a contact arm)
+    lcm_buses: object  # the builder's LcmBuses: the null bus of what publishes nothing
 
 
 def add_world(builder: DiagramBuilder, scenario) -> World:
@@ -49,7 +51,7 @@ def add_world(builder: DiagramBuilder, scenario) -> World:
     fixtures = () if scenario.contact_arm is None else (scenario.contact_arm.add_to(plant),)
     plant.Finalize()
     held.connect(builder, plant)
-    return World(plant, scene_graph, robot, held, fixtures)
+    return World(plant, scene_graph, robot, held, fixtures, no_lcm_buses(builder))
 
 
 def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,

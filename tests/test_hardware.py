@@ -1,12 +1,13 @@
 """A real arm through Drake's LCM iiwa interface: the hardware station, proven against a
 simulated arm behind the same channels (memq:// LCM, in-process)."""
 
-import copy
 
 import numpy as np
 import pytest
+from pydrake.lcm import DrakeLcmParams
 
 from diagrams.hardware import Lcm, make_simulated_arm, shared_lcm
+from diagrams.overrides import Override
 from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.station import make_station, record_contour_at
@@ -15,10 +16,8 @@ from systems.planar_pose import JointsPlanarPose
 
 
 def lcm_twin(scenario, url="memq://"):
-    hardware = copy.deepcopy(scenario)
-    hardware.driver = Lcm(lcm_url=url)
-    hardware.validate()
-    return hardware
+    return scenario.with_overrides([Override.set("driver=!Lcm {lcm_bus: loopback}"),
+                                    Override.set(f"lcm_buses.loopback={{lcm_url: '{url}'}}")])
 
 
 @pytest.mark.slow
@@ -50,7 +49,8 @@ def test_the_hardware_station_has_the_simulated_stations_ports():
     assert {hardware.get_output_port(i).get_name()
             for i in range(hardware.num_output_ports())} == names - {"true_contour"}
     assert hardware.get_input_port(0).get_name() == "pose_command"
-    assert shared_lcm("memq://") is shared_lcm("memq://")
+    assert shared_lcm(DrakeLcmParams(lcm_url="memq://")) is \
+        shared_lcm(DrakeLcmParams(lcm_url="memq://"))
 
 
 def test_an_lcm_driver_needs_an_arm_and_camera_images():
@@ -58,9 +58,8 @@ def test_an_lcm_driver_needs_an_arm_and_camera_images():
     gantry.driver = Lcm()
     with pytest.raises(ValueError, match="needs robot: !Arm"):
         gantry.validate()
-    projected = lcm_twin(load_scenario("box", robot="lwr"))
     with pytest.raises(ValueError, match="camera images"):
-        make_station(projected)
+        lcm_twin(load_scenario("box", robot="arm"))
     with pytest.raises(ValueError, match="target contour is given"):
         run(lcm_twin(load_scenario("box_arm")), 0, (0.01, 0.0, 0.0))
 

@@ -151,8 +151,8 @@ def test_meshcat_recording_shows_the_scene_and_both_contours(tmp_path):
     html = (tmp_path / "replay.html").read_text()
     assert len(html) > 100_000
     for path in ("contours/target", "contours/current/0", "camera/axis_2",
-                 "visualizer/cable/cable_segment_0", "visualizer/arm/link_3",
-                 "visualizer/table_visual"):
+                 "illustration/cable/cable_segment_0", "illustration/arm/link_3",
+                 "illustration/table_visual"):
         assert meshcat.HasPath(f"/drake/{path}"), path
     assert len(result["ase"]) == 12
 
@@ -388,9 +388,9 @@ def count_renders(monkeypatch) -> list:
         def color_image_output_port(self):
             return self.port
 
-    def counted(builder, scene_graph, camera, name="camera"):
+    def counted(builder, *args, **kwargs):
         counter = builder.AddSystem(Counted())
-        builder.Connect(original(builder, scene_graph, camera, name).color_image_output_port(),
+        builder.Connect(original(builder, *args, **kwargs).color_image_output_port(),
                         counter.get_input_port())
         return Shim(counter.get_output_port())
 
