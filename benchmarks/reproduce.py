@@ -1,12 +1,17 @@
-"""Reproduce the paper's experiments (Sect. 5, 6) and write a report.
+"""Reproduce the paper's experiments (Sect. 5, 6), and ours beyond it, and write a report.
 
     python -m benchmarks.reproduce [NAME ...] --output DIR [--quick]
 
-Writes ``DIR/report.md`` (tables and figures), ``DIR/*.png`` and
-``DIR/results.json`` (every number). The experiments are in ``benchmarks.experiments``:
-the feature and estimator analyses (``features``), the servo comparisons and sweeps
-(``comparisons``), the sponge (``sponge``). ``--quick`` runs a reduced version of each
-(for the test suite): fewer shapes, motions, targets and iterations.
+Measures the named experiments (default: all), merges their numbers into
+``DIR/results.json`` (the other experiments' numbers there are kept) and renders
+``DIR/report.md`` from that file; figures go to ``DIR/*.png``. The experiments are in
+``benchmarks.experiments``: the feature and estimator analyses (``features``), the servo
+comparisons and sweeps (``comparisons``), the sponge (``sponge``), all under the paper
+profile and both readings of its control normalisation, and our default loop
+(``ours``). ``python -m benchmarks.tables`` renders the report and the docs' tables from
+the committed results again (and ``--check`` tells whether they agree). ``--quick`` runs
+a reduced version of each (for the test suite): fewer shapes, motions, targets and
+iterations.
 """
 
 import contextlib
@@ -15,64 +20,70 @@ import sys
 from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
-from benchmarks.experiments.comparisons import (
-    box_methods,
-    cable_methods,
-    cable_unreachable,
-    target_sweeps,
-)
-from benchmarks.experiments.features import (
-    explained_variance_large,
-    explained_variance_small,
-    receding_horizon_vs_broyden,
-    rigid_feature_correlation,
-)
-from benchmarks.experiments.sponge import move_and_shape, sponge_targets
-from diagrams.cli import OneLineErrorParser
+from benchmarks.experiments import comparisons, features, ours, sponge
+from diagrams.cli import OneLineErrorParser, count, path_text, writable_directory
+from diagrams.results import strict_json, write_atomically
 
-EXPERIMENTS = {"explained_variance_small": explained_variance_small,
-               "explained_variance_large": explained_variance_large,
-               "rigid_feature_correlation": rigid_feature_correlation,
-               "receding_horizon_vs_broyden": receding_horizon_vs_broyden,
-               "cable_methods": cable_methods,
-               "box_methods": box_methods,
-               "cable_unreachable": cable_unreachable,
-               "target_sweeps": target_sweeps,
-               "sponge_targets": sponge_targets,
-               "move_and_shape": move_and_shape}
+EXPERIMENTS = {experiment.name: experiment for module in (features, comparisons, sponge, ours)
+               for experiment in module.EXPERIMENTS}
+#: Options of experiments that take them: experiment -> (argparse dest, keyword).
+OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}
+
+
+def render_report(results: dict) -> str:
+    """report.md from the numbers of results.json: every experiment there, in the
+    registry's order, each section's parts in turn."""
+    blocks = ["# Reproduction report",
+              "Generated from `results.json` (`python -m benchmarks.reproduce` after it "
+              "measures, `python -m benchmarks.tables` from the committed file); not edited "
+              "by hand."]
+    for name, experiment in EXPERIMENTS.items():
+        if name in results:
+            blocks += [markdown for _, markdown in experiment.render(results[name])]
+    return "\n\n".join(blocks) + "\n"
+
+
+def write_results(output: Path, results: dict) -> None:
+    """results.json (strict JSON) and report.md, each atomically."""
+    text = json.dumps(strict_json(results), indent=1, allow_nan=False)
+    write_atomically(output / "results.json", lambda path: path.write_text(text))
+    report = render_report(results)
+    write_atomically(output / "report.md", lambda path: path.write_text(report))
 
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.reproduce",
-                                 description=__doc__.splitlines()[0])
+                                description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", metavar="NAME",
                         help=f"experiments to run (default: all): {sorted(EXPERIMENTS)}")
-    parser.add_argument("--output", type=Path, required=True, help="report directory")
+    parser.add_argument("--output", type=path_text, required=True,
+                        help="report directory (results.json there is merged into)")
     parser.add_argument("--quick", action="store_true", help="reduced version (tests)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--sweep-targets", type=int, default=50,
-                        help="targets per cell of target_sweeps (default 50)")
+    parser.add_argument("--sweep-targets", type=count(1), default=50,
+                        help="targets per cell of target_sweeps (default: 50)")
     add_cluster_arguments(parser)  # the sweeps' and method comparisons' cases
     args = parser.parse_args(argv)
-    if args.sweep_targets < 1:
-        parser.error("--sweep-targets must be >= 1")
     unknown = sorted(set(args.names) - set(EXPERIMENTS))
     if unknown:
         parser.error(f"unknown experiment(s) {unknown}; choose from {sorted(EXPERIMENTS)}")
-    args.output.mkdir(parents=True, exist_ok=True)
-    sections, numbers = ["# Reproduction report", ""], {}
+    try:
+        writable_directory(args.output, "--output")
+        previous = args.output / "results.json"
+        results = json.loads(previous.read_text()) if previous.is_file() else {}
+    except (ValueError, OSError) as error:
+        parser.error(f"--output {args.output}: {' '.join(str(error).split())}")
     with contextlib.ExitStack() as stack:
         try:  # one client for everything
             stack.enter_context(sweep_cluster(args.workers, args.scheduler))
         except ValueError as error:
             parser.error(str(error))
         for name in args.names or list(EXPERIMENTS):
-            options = {"targets": args.sweep_targets} if name == "target_sweeps" else {}
-            result = EXPERIMENTS[name](args.output, args.quick, not args.quiet, **options)
-            sections.append(result.markdown)
-            numbers[name] = result.numbers
-    (args.output / "report.md").write_text("\n".join(sections))
-    (args.output / "results.json").write_text(json.dumps(numbers, indent=1))
+            dest, keyword = OPTIONS.get(name, (None, None))
+            options = {keyword: getattr(args, dest)} if dest else {}
+            results[name] = EXPERIMENTS[name].run(args.output, args.quick, not args.quiet,
+                                                  **options)
+            write_results(args.output, results)  # what is measured is kept
     print(f"report: {args.output / 'report.md'}")
     return 0
 

@@ -116,8 +116,9 @@ class Cable:
             problems.append(f"cable needs at least 2 segments, got {self.num_segments}")
         if len(self.left_tip) != 3 or not np.all(np.isfinite(self.left_tip)):
             problems.append("cable left_tip needs 3 finite values (x, y, heading)")
-        if not 0.0 < self.max_reach_fraction <= 1.1:
-            problems.append("cable max_reach_fraction must be in (0, 1.1]")
+        if not (0.0 < self.max_reach_fraction <= 1.1 or self.max_reach_fraction == np.inf):
+            problems.append("cable max_reach_fraction must be in (0, 1.1], or .inf (no "
+                            "reach clamp, the paper profile's)")
         if not (np.isfinite(self.initial_curvature) and np.isfinite(self.grasp_yaw)):
             problems.append("cable initial_curvature and grasp_yaw must be finite")
         return problems

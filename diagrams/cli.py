@@ -26,8 +26,22 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--set KEY.PATH=VALUE`` and ``--scenario-text YAML`` (both repeatable), laid over
-    the scenario after the script's other flags, in the order given (``--set`` last)."""
+    """``--profile``, ``--control``, and ``--set KEY.PATH=VALUE`` and ``--scenario-text
+    YAML`` (both repeatable), laid over the scenario after the script's other flags, in
+    the order given (``--set`` last)."""
+    from diagrams.profiles import PROFILES
+    from systems.servo_config import CONTROLS
+
+    parser.add_argument("--profile", choices=PROFILES, default=None,
+                        help="default (ours) or paper: everything the paper does and nothing "
+                             "beyond it (alpha 0.01 constant, its termination rule, no "
+                             "recovery, Psi as written, no motion limit: docs/design.md); "
+                             "the other flags still override it (default: the scenario's)")
+    parser.add_argument("--control", choices=CONTROLS, default=None,
+                        help="our methods' control law: proportional (dr = -alpha G (s - "
+                             "s*)) or normalized (its direction times alpha x the object "
+                             "length, as the paper's comparisons; the baselines always) "
+                             "(default: the scenario's, proportional)")
     parser.add_argument("--scenario-text", action="append", default=[], metavar="YAML",
                         help="a YAML mapping laid over the scenario, as a scenario file's "
                              "base: overlay is (e.g. 'servo: {gain: 0.1}'; repeatable)")
@@ -39,11 +53,12 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 #: Flags that are sugar for ``--set``: (argparse dest, scenario key).
-FLAG_KEYS = (("method", "method"), ("gain", "servo.gain"),
+FLAG_KEYS = (("profile", "profile"), ("method", "method"), ("gain", "servo.gain"),
              ("contour_noise", "contour_noise_px"), ("excitation", "servo.excitation"),
              ("estimator_pose", "estimator_pose"), ("tracking", "sensor.tracking"),
              ("max_iterations", "max_iterations"), ("termination", "servo.termination"),
-             ("step_policy", "servo.step_policy"), ("recoveries", "servo.recoveries"),
+             ("step_policy", "servo.step_policy"), ("control", "servo.control"),
+             ("recoveries", "servo.recoveries"),
              ("target_offset", "target_offset"))
 
 

@@ -32,6 +32,7 @@ from diagrams.hardware import Lcm, lcm_bus_problems
 from diagrams.kuka_arm import Arm, ContactArm
 from diagrams.objects import Box, LPlate
 from diagrams.overrides import Override, apply_overrides
+from diagrams.profiles import PROFILES, profile_overrides
 from diagrams.rendering import NO_LCM, CameraConfig
 from diagrams.sensors import Projected, Rendered
 from diagrams.simulated import Simulated
@@ -84,6 +85,9 @@ def _default_plant_config() -> MultibodyPlantConfig:
 class Scenario:
     name: str = "box"
     base: str = ""  # the scenario this one overlays ("" = none)
+    # "default" (ours) or "paper": everything the paper does, nothing beyond it
+    # (diagrams/profiles.py; laid over the file, under every flag and --set).
+    profile: str = "default"
     # pca-inverse | pca-direct | pca-broyden | fourier | moments (the CLI may override)
     method: str = "pca-inverse"
     robot: Gantry | Arm = field(default_factory=Gantry)
@@ -306,10 +310,18 @@ def resolve_scenario(name_or_path: str, overrides=(), robot: str | None = None,
                      sensor: str | None = None, method: str | None = None
                      ) -> tuple[Scenario, list[str]]:
     """``load_scenario``, and what was laid over the file: the ``origin`` of each
-    override applied, in order, those a flag implied included."""
-    scenario = _load_file(_resolve(name_or_path))
-    applied = [*_kind_overrides(scenario, robot, sensor, method), *overrides]
-    scenario = apply_overrides(scenario, applied, Scenario)
+    override applied, in order, those a flag or the profile implied included."""
+    base = _load_file(_resolve(name_or_path))
+    explicit = [*_kind_overrides(base, robot, sensor, method), *overrides]
+    scenario = apply_overrides(base, explicit, Scenario)
+    if scenario.profile not in PROFILES:
+        raise ValueError(f"invalid scenario {scenario.name!r}: profile must be one of "
+                         f"{PROFILES}, got {scenario.profile!r}")
+    # The profile lies under every explicit override: laid over the file, then them again.
+    profile = profile_overrides(scenario)
+    applied = [*profile, *explicit]
+    if profile:
+        scenario = apply_overrides(base, applied, Scenario)
     scenario.validate()
     return scenario, [override.origin for override in applied]
 

@@ -134,7 +134,7 @@ def _parser() -> argparse.ArgumentParser:
                              "paper): alpha grows while the steps deliver what L_hat "
                              "promised, shrinks when not, in [alpha, 1], never so small "
                              "that a step drowns in the contour noise (default: the "
-                             "scenario's, constant)")
+                             "scenario's, adaptive)")
     parser.add_argument("--termination", choices=TERMINATIONS, default=None,
                         help="robust (default): the paper's rule on a median of 3 ASE, "
                              "confirmed, behind a gate that withholds repeated and outlier "

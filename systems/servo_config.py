@@ -19,6 +19,7 @@ import numpy as np
 PSI_NORMS = ("l1", "l2")
 TERMINATIONS = ("robust", "paper")
 STEP_POLICIES = ("constant", "adaptive")
+CONTROLS = ("proportional", "normalized")
 MAX_SAMPLES = 2000  # K: more samples than a camera's outline carries
 MOMENTS_NEED_A_CLOSED_CONTOUR = (
     "the image-moments baseline needs a closed contour (a rigid object's outline); a "
@@ -33,7 +34,7 @@ class ServoMethod:
     feature: str  # "pca" (ours) | "fourier" | "moments" (the paper's baselines)
     estimator: str  # "receding_horizon" | "broyden" | "analytic" (moments)
     estimate: str  # "inverse": eq. intMatInvEst; "direct": eq. intMatEst
-    normalized_control: bool  # the baselines: dr = step x unit direction
+    normalized_control: bool  # the baselines always: dr = step x unit direction
 
 
 SERVO_METHODS = {
@@ -62,13 +63,19 @@ class ServoConfig:
     window_size: int = 5  # M, receding window (and number of initial motions)
     num_features: int = 3  # k = n
     gain: float = 0.01  # alpha
-    # "constant": the paper's alpha every step. "adaptive" (beyond the paper): alpha_i
-    # grows by adaptive_increase while the steps deliver adaptive_accept of the ASE
-    # decrease L_hat promised, shrinks by adaptive_decrease when not; in
-    # [gain, adaptive_gain_max] (systems.control_law.adapted_gain), and never so
-    # small that the planned feature change is below adaptive_noise_margin x the
-    # window's contour noise on k features (0 disables: noise_floor_gain).
-    step_policy: str = "constant"
+    # The control law of our methods: "proportional", dr = -alpha G (s - s*) (eqs.
+    # one-step-ctrl, one-step-ctrl-inv), or "normalized", the direction of -G (s - s*)
+    # times a fixed step of alpha x the object length (the paper's Sect. 5 comparisons
+    # "normalize the computed control action and then multiply by the same gain factor
+    # 0.01"; the baselines always move so). The step policy acts on the proportional law.
+    control: str = "proportional"
+    # "adaptive" (the default, beyond the paper): alpha_i grows by adaptive_increase
+    # while the steps deliver adaptive_accept of the ASE decrease L_hat promised,
+    # shrinks by adaptive_decrease when not; in [gain, adaptive_gain_max]
+    # (systems.control_law.adapted_gain), and never so small that the planned feature
+    # change is below adaptive_noise_margin x the window's contour noise on k features
+    # (0 disables: noise_floor_gain). "constant": the paper's alpha every step.
+    step_policy: str = "adaptive"
     adaptive_gain_max: float = 1.0
     adaptive_increase: float = 1.5
     adaptive_decrease: float = 0.5
@@ -153,8 +160,14 @@ class ServoConfig:
             (0 < self.stall_tolerance < 1, "stall_tolerance must be in (0, 1)"),
             (self.step_policy in STEP_POLICIES,
              f"step_policy must be one of {STEP_POLICIES}, got {self.step_policy!r}"),
-            (self.gain <= self.adaptive_gain_max <= 10.0,
-             "adaptive_gain_max must be in [gain, 10]"),
+            (self.control in CONTROLS,
+             f"control must be one of {CONTROLS}, got {self.control!r}"),
+            (self.step_policy != "adaptive" or self.gain <= self.adaptive_gain_max,
+             f"gain alpha {self.gain:g} is above adaptive_gain_max "
+             f"{self.adaptive_gain_max:g}, the adaptive step policy's largest alpha: lower "
+             "the gain, raise servo.adaptive_gain_max or use step_policy constant"),
+            (0.0 < self.adaptive_gain_max <= 10.0,
+             f"adaptive_gain_max must be in (0, 10], got {self.adaptive_gain_max:g}"),
             (self.adaptive_increase >= 1.0 and 0.0 < self.adaptive_decrease <= 1.0,
              "adaptive_increase must be >= 1 and adaptive_decrease in (0, 1]"),
             (0.0 <= self.adaptive_accept <= 1.0, "adaptive_accept must be in [0, 1]"),

@@ -187,7 +187,8 @@ class ServoController(LeafSystem):
         self._amplitudes = config.motion_amplitudes(object_length)
         self._motion_limit = config.motion_limit_factor * self._amplitudes
         self._local_target = method.feature == "pca"
-        self._normalized_step = config.normalized_step if method.normalized_control else None
+        normalized = method.normalized_control or config.control == "normalized"
+        self._normalized_step = config.normalized_step if normalized else None
         self._seed = seed
         initial_pose = np.asarray(initial_pose, dtype=float)
         if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):

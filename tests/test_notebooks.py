@@ -20,3 +20,17 @@ def test_notebook_runs(path, monkeypatch):
     errors = [o for c in notebook.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebooks_are_committed_without_outputs_and_say_how_to_run(path):
+    """Outputs are made by running a notebook, not committed (they went stale); the first
+    cell says how to run it, with the extra that installs Jupyter."""
+    nbformat = pytest.importorskip("nbformat")
+    notebook = nbformat.read(path, as_version=4)
+    assert all(not cell.get("outputs") and cell.get("execution_count") is None
+               for cell in notebook.cells if cell.cell_type == "code")
+    first = notebook.cells[0]
+    assert first.cell_type == "markdown" and '.[notebooks]' in first.source
+    assert "CONTOUR_SERVO_FAST=1" in first.source and "assert" in "".join(
+        cell.source for cell in notebook.cells if cell.cell_type == "code")

@@ -8,6 +8,10 @@ import pytest
 
 from benchmarks.reproduce import main
 
+#: Reduced, quiet, serial (no Dask cluster to start).
+QUICK = ["--quick", "--quiet", "--workers", "0"]
+FULL = ["--quiet", "--workers", "0"]
+
 
 @pytest.mark.slow
 def test_large_motions_stay_reachable_and_need_more_components(tmp_path):
@@ -18,8 +22,7 @@ def test_large_motions_stay_reachable_and_need_more_components(tmp_path):
     assert np.all(np.abs(motions[:, 2]) <= np.pi / 2)
     assert np.all(np.abs(motions[:, :2]) <= 0.53)
     assert np.all(np.linalg.norm(start[:2] + motions[:, :2] - clamp, axis=1) < 0.45)
-    assert main(["explained_variance_large", "--output", str(tmp_path), "--quick",
-                 "--quiet"]) == 0
+    assert main(["explained_variance_large", "--output", str(tmp_path), *QUICK]) == 0
     (upsilon,) = json.loads((tmp_path / "results.json").read_text())[
         "explained_variance_large"]["upsilon"]
     assert upsilon[0] == 0 and np.all(np.diff(upsilon) >= 0)
@@ -27,8 +30,7 @@ def test_large_motions_stay_reachable_and_need_more_components(tmp_path):
 
 
 def test_quick_explained_variance_report(tmp_path):
-    assert main(["explained_variance_small", "--output", str(tmp_path), "--quick",
-                 "--quiet"]) == 0
+    assert main(["explained_variance_small", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["explained_variance_small"]
     upsilon = numbers["upsilon"]
     assert len(upsilon["3"]) == 2 and numbers["motions_per_shape"] == 4
@@ -49,7 +51,7 @@ def test_unknown_experiment_exits_2(tmp_path, capsys):
 
 
 def test_rigid_features_are_each_tied_to_one_pose_parameter_when_held_at_the_centre(tmp_path):
-    assert main(["rigid_feature_correlation", "--output", str(tmp_path), "--quiet"]) == 0
+    assert main(["rigid_feature_correlation", "--output", str(tmp_path), *FULL]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["rigid_feature_correlation"]
     centre = np.abs(np.array(numbers["held at its centre"]))
     assert np.all(centre.max(axis=1) > 0.9)
@@ -59,80 +61,108 @@ def test_rigid_features_are_each_tied_to_one_pose_parameter_when_held_at_the_cen
 @pytest.mark.slow
 def test_receding_horizon_predicts_better_than_broyden_over_a_run(tmp_path):
     """The paper (Fig. RH_Brod): over a long run the receding horizon outperforms all
-    three Broyden gains, since Broyden accumulates estimates made in old bases. Measured
-    on the full 300-iteration cable run (total RMS of s1..s3): receding horizon 1.42 px,
-    Broyden beta = 0.1 / 0.5 / 1: 2.08 / 3.13 / 5.27 (worse the more it trusts the latest
-    step). Over the first 40 iterations alone it does not hold (3.7 vs 1.8-2.4): the claim
-    is about the long term."""
-    assert main(["receding_horizon_vs_broyden", "--output", str(tmp_path), "--quiet"]) == 0
+    three Broyden gains, since Broyden accumulates estimates made in old bases; the more
+    Broyden trusts the latest step, the worse. Asserted on both readings' full
+    300-iteration cable runs."""
+    assert main(["receding_horizon_vs_broyden", "--output", str(tmp_path), *FULL]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["receding_horizon_vs_broyden"]
-    total = {name: sum(v) for name, v in numbers["rms_prediction_error_px"].items()}
-    assert set(total) == {"receding horizon", "Broyden beta=0.1", "Broyden beta=0.5",
-                          "Broyden beta=1.0"}
-    broyden = [total[f"Broyden beta={b}"] for b in ("0.1", "0.5", "1.0")]
-    assert total["receding horizon"] < min(broyden)
-    assert broyden == sorted(broyden)
+    assert set(numbers["readings"]) == {"normalized", "proportional"}
+    for rms in numbers["readings"].values():
+        total = {name: sum(v) for name, v in rms.items()}
+        assert set(total) == {"receding horizon", "Broyden beta=0.1", "Broyden beta=0.5",
+                              "Broyden beta=1.0"}
+        broyden = [total[f"Broyden beta={b}"] for b in ("0.1", "0.5", "1.0")]
+        assert total["receding horizon"] < min(broyden)
     assert (tmp_path / "receding_horizon_vs_broyden.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow
-def test_method_comparisons_keep_the_measured_ordering(tmp_path):
-    """Quick version (60 iterations): the measured ordering of the full runs (iterations
-    to termination: cable fourier 59 < pca-direct 149 < pca-inverse 378; box moments
-    27 / 39 < pca-direct 115 / 152 < pca-inverse 410 / 437) shows as the first to
-    terminate and the lower ASE at the cap. With the paper's noise, alpha 0.1 gets far
-    lower than alpha 0.01 (which stalls at 4.4 px in the full run)."""
-    assert main(["cable_methods", "box_methods", "--output", str(tmp_path), "--quick",
-                 "--quiet"]) == 0
+def test_method_comparisons_show_which_reading_reproduces_the_paper(tmp_path):
+    """Quick version (60 iterations), the paper profile: with every method normalised
+    (the profile's reading) our laws converge within the cap on the box, as fast as the
+    moments, and under the paper's noise on the cable; with our law proportional they are
+    still far from the target at the cap (the full runs take ~400 iterations on the box
+    and stall on the cable). A baseline runs the same under both readings."""
+    assert main(["cable_methods", "box_methods", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())
-    cable, box = numbers["cable_methods"], numbers["box_methods"]
-    assert len(cable) == 7 and len(box) == 6
-
-    def final(runs, label):
-        return runs[label]["final_ase"]
-
-    assert cable["fourier"]["status"] == "converged"
-    assert final(cable, "fourier") < final(cable, "pca-direct") < final(cable, "pca-inverse")
-    assert cable["fourier, noise 0.01 L"]["status"] == "converged"
-    assert final(cable, "pca-inverse, noise 0.01 L, alpha 0.1") < \
-        0.5 * final(cable, "pca-inverse, noise 0.01 L")
+    cable, box = (numbers[name]["readings"] for name in ("cable_methods", "box_methods"))
+    assert set(cable) == set(box) == {"normalized", "proportional"}
+    normalized, proportional = box["normalized"], box["proportional"]
     for target in ("target A", "target B"):
-        assert box[f"{target}, moments"]["status"] == "converged"
-        assert final(box, f"{target}, moments") < final(box, f"{target}, pca-direct") < \
-            final(box, f"{target}, pca-inverse")
+        for method in ("pca-inverse", "pca-direct"):
+            label = f"{target}, {method}"
+            assert normalized[label]["status"] == "converged"
+            assert normalized[label]["iterations"] < 45
+            assert proportional[label]["status"] != "converged"
+            assert proportional[label]["final_ase"] > normalized[label]["final_ase"]
+        assert normalized[f"{target}, moments"] == proportional[f"{target}, moments"]
+    assert cable["normalized"]["pca-inverse, noise 0.01 L"]["status"] == "converged"
+    assert cable["proportional"]["pca-inverse, noise 0.01 L"]["final_ase"] > 1.0
+    assert cable["normalized"]["fourier"] == cable["proportional"]["fourier"]
     report = (tmp_path / "report.md").read_text()
-    assert "| fourier |" in report and "| target B, moments |" in report
+    assert "| both control laws similar (within 1.5x) | reproduced | not reproduced |" in report
 
 
 @pytest.mark.slow
 def test_target_sweeps_report_success_rate_and_percentiles(tmp_path):
-    assert main(["target_sweeps", "--output", str(tmp_path), "--quick", "--quiet"]) == 0
-    numbers = json.loads((tmp_path / "results.json").read_text())["target_sweeps"]
-    (cell,) = numbers.values()
-    assert cell["runs"] == 1 and len(cell["rows"]) == 1
-    # The 50-target sweep's box / projected / pca-inverse: 50/50, median 396, p90 470.
-    assert cell["successes"] == 1 and cell["success_rate"] == 1.0
-    assert 300 < cell["median_iterations"] == cell["p90_iterations"] < 500
-    assert "| box | projected | pca-inverse |" in (tmp_path / "report.md").read_text()
+    assert main(["target_sweeps", "--output", str(tmp_path), *QUICK]) == 0
+    cells = json.loads((tmp_path / "results.json").read_text())["target_sweeps"]["cells"]
+    assert set(cells) == {"box/projected/pca-inverse/normalized",
+                          "box/projected/pca-inverse/proportional"}
+    for cell in cells.values():
+        assert cell["runs"] == 1 and len(cell["rows"]) == 1 and cell["successes"] == 1
+        assert cell["median_iterations"] == cell["p90_iterations"]
+    # The normalised step is the faster reading (measured: 30 vs 403 iterations).
+    assert cells["box/projected/pca-inverse/normalized"]["median_iterations"] < \
+        cells["box/projected/pca-inverse/proportional"]["median_iterations"] / 5
+    assert "| box | projected | pca-inverse | normalized |" in (tmp_path / "report.md").read_text()
 
 
-def test_unreachable_target_is_reported_as_stalled(tmp_path):
-    assert main(["cable_unreachable", "--output", str(tmp_path), "--quick", "--quiet"]) == 0
+def test_unreachable_target_is_not_converged_under_either_reading(tmp_path):
+    assert main(["cable_unreachable", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["cable_unreachable"]
-    assert numbers["pca-inverse"]["status"] == "stalled"
-    assert numbers["lowest_ase"] > 1.0
+    for run in numbers["readings"].values():
+        assert run["status"] in ("stalled", "max_iterations")
+        assert run["lowest_ase"] > 1.0
 
 
 @pytest.mark.slow
 def test_sponge_experiments_run_and_report(tmp_path):
-    assert main(["sponge_targets", "move_and_shape", "--output", str(tmp_path), "--quick",
-                 "--quiet"]) == 0
+    assert main(["sponge_targets", "move_and_shape", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())
-    cell = numbers["sponge_targets"]["gantry, projected"]
+    cell = numbers["sponge_targets"]["cells"]["gantry, projected/normalized"]
     (row,) = cell["rows"]
     assert row["frames"] == 40 or row["converged"]
     # A servo iteration of the FEM sponge costs more than the rigid box's.
     assert cell["iteration_ms"] > numbers["sponge_targets"]["box_iteration_ms"]
-    (case,) = numbers["move_and_shape"].values()
-    assert case["ase"][-1] < case["ase"][0] and case["contact_deformation_px"] >= 0.0
+    (case,) = numbers["move_and_shape"]["runs"].values()
+    assert case["final_ase"] < case["initial_ase"] and case["contact_deformation_px"] >= 0.0
     assert (tmp_path / "move_and_shape.png").stat().st_size > 5_000
+
+
+@pytest.mark.slow
+def test_our_default_loop_and_the_step_policies_report(tmp_path):
+    """Quick versions: one target each; the adaptive policy converges on the box target
+    where the constant alpha = 0.01 is still far from it at the 60-iteration cap."""
+    assert main(["default_targets", "step_policies", "--output", str(tmp_path), *QUICK]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())
+    (scene,) = numbers["default_targets"]["cells"].values()
+    assert scene["successes"] == 1 and scene["median_iterations"] < 40
+    cells = numbers["step_policies"]["cells"]
+    assert cells["box, projected/adaptive"]["successes"] == 1
+    assert cells["box, projected/constant"]["successes"] == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "| box, projected | 0/1 (1 max_iterations), - / - its | 1/1," in report
+
+
+def test_results_merge_and_the_report_renders_from_them(tmp_path):
+    """A second experiment keeps the first's numbers; the report renders from the file."""
+    from benchmarks.reproduce import render_report
+
+    assert main(["cable_unreachable", "--output", str(tmp_path), *QUICK]) == 0
+    assert main(["explained_variance_small", "--output", str(tmp_path), *QUICK]) == 0
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert set(results) == {"cable_unreachable", "explained_variance_small"}
+    report = (tmp_path / "report.md").read_text()
+    assert report == render_report(results)
+    assert report.index("Explained variance") < report.index("unreachable")

@@ -155,8 +155,8 @@ def test_bad_target_is_a_clear_error():
         make_controller(latency=0.0)
 
 
-def linear_loop(c0, A, target_pose, tikhonov, method="pca-inverse"):
-    config = ServoConfig(tikhonov=tikhonov)
+def linear_loop(c0, A, target_pose, tikhonov, method="pca-inverse", step_policy="constant"):
+    config = ServoConfig(tikhonov=tikhonov, step_policy=step_policy)
     builder = DiagramBuilder()
     servo = builder.AddSystem(make_servo_diagram(config, method, object_length=0.3, seed=3))
     plant = builder.AddSystem(LinearContourPlant(c0, A))
@@ -183,6 +183,27 @@ def test_proposition_1_error_decays_by_one_minus_alpha_on_a_linear_plant(linear_
     assert status[M - 1] == ServoStatus.INITIALISING and status[M] == ServoStatus.SERVOING
     ratios = np.array(ase[M + 1:]) / np.array(ase[M:-1])
     np.testing.assert_allclose(ratios, 0.99, rtol=1e-6)
+
+
+def test_the_adaptive_policy_grows_alpha_by_its_factor_on_a_linear_plant(linear_object):
+    """The same linear plant: every step delivers the ASE decrease L_hat promised, so
+    alpha grows by adaptive_increase (1.5) from the paper's 0.01 each step, up to 1:
+    ASE_{i+1} / ASE_i = 1 - 0.01 x 1.5^j, then 0 (the target reached in one step)."""
+    c0, A = linear_object
+    diagram, servo, period = linear_loop(c0, A, np.array([0.06, -0.04, 0.25]), 1e-9,
+                                         step_policy="adaptive")
+    simulator = Simulator(diagram)
+    ase = []
+    for i in range(M + 16):
+        simulator.AdvanceTo((i + 0.5) * period)
+        ase.append(servo.GetOutputPort("ase").Eval(
+            servo.GetMyContextFromRoot(simulator.get_context()))[0])
+    ratios = np.array(ase[M + 1:]) / np.array(ase[M:-1])
+    alphas = np.minimum(0.01 * 1.5 ** np.arange(ratios.size), 1.0)
+    assert alphas[-1] == 1.0
+    converged = ratios.size - np.argmax(alphas[::-1] < 1.0)  # the first step at alpha 1
+    np.testing.assert_allclose(ratios[:converged], 1.0 - alphas[:converged], rtol=1e-6)
+    assert ase[M + converged + 1] < 1e-6 * ase[M]
 
 
 def test_paper_tikhonov_factor_only_slightly_slows_the_linear_decay(linear_object):
@@ -277,7 +298,7 @@ def test_servo_holds_while_contours_are_missing_and_resumes(linear_object):
     """A sensor that loses the object sends NaN: the servo holds still, says HOLDING,
     keeps its windows, and carries on with the same decay once contours return."""
     c0, A = linear_object
-    config = ServoConfig(tikhonov=1e-9)
+    config = ServoConfig(tikhonov=1e-9, step_policy="constant")
     builder = DiagramBuilder()
     servo = builder.AddSystem(make_servo_diagram(config, "pca-inverse", object_length=0.3,
                                                  seed=3))

@@ -99,7 +99,8 @@ def test_a_grasp_beyond_the_plate_is_a_handle_outside_the_contour():
 def test_script_writes_result_contract(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["--scenario", "box", "--seed", "0", "--target-offset", "0.02", "0", "0.05",
-                 "--max-iterations", "25", "--output", str(out), "--quiet"]) == 0
+                 "--max-iterations", "25", "--step-policy", "constant", "--output", str(out),
+                 "--quiet"]) == 0
     result = json.loads((out / "result.json").read_text())
     for key in ("scenario", "method", "seed", "iterations", "ase", "final_ase", "converged",
                 "status", "target_offset", "wall_time_s", "params"):
@@ -109,6 +110,8 @@ def test_script_writes_result_contract(tmp_path, capsys):
     assert result["status"] == "max_iterations" and not result["converged"]
     assert result["target_offset"] == [0.02, 0.0, 0.05]
     assert result["params"]["servo"]["gain"] == 0.01
+    assert result["overrides"] == ["--max-iterations 25", "--step-policy constant",
+                                   "--target-offset 0.02 0.0 0.05"]
     assert (out / "ase.png").stat().st_size > 10_000
 
 

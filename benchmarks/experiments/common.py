@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,25 +12,54 @@ from benchmarks.cluster import run_cases, run_job
 from diagrams.overrides import Override
 from diagrams.scenario import load_scenario
 
-#: The paper's loop: its termination rule on every frame, no recovery after a stall
-#: (the defaults, ``termination: robust`` and ``recoveries``, are beyond the paper).
-PAPER_LOOP = ("servo.termination=paper", "servo.recoveries=0")
+#: The two readings of the paper's "we also normalize the computed control action and
+#: then multiply by the same gain factor 0.01" (Sect. 5): for every method compared
+#: (``normalized``, the paper profile's) or for the baselines only (``proportional``, our
+#: law as eqs. one-step-ctrl / one-step-ctrl-inv write it). Servo experiments run both.
+READINGS = ("normalized", "proportional")
 #: A workspace the gantry can reach (wider than the arm's default box).
 GANTRY_WORKSPACE = ("workspace.lower=[-1.0, -1.0, -7.0]", "workspace.upper=[1.0, 1.0, 7.0]")
 
 
-@dataclass
-class ExperimentOutput:
-    markdown: str
-    numbers: dict
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of the reproduction: ``run(output, quick, progress)`` measures and
+    returns its numbers (figures go to ``output``); ``render(numbers)`` turns them into
+    the report's section, as (part name, markdown) pairs: the report, the docs and the
+    test that keeps them equal all render from the numbers in results.json."""
+
+    name: str
+    run: Callable[..., dict]
+    render: Callable[[dict], list[tuple[str, str]]]
 
 
-def paper_scenario(name: str, *settings: str, **kinds):
-    """``load_scenario`` with the paper's loop (``PAPER_LOOP``) and ``settings``
+def paper_scenario(name: str, *settings: str, control: str | None = None, **kinds):
+    """``load_scenario`` with the paper profile (``diagrams.profiles``), the reading
+    ``control`` of its normalisation (None: the profile's) and ``settings``
     (``KEY.PATH=VALUE``, as ``--set`` takes them) laid over it; ``kinds``: robot, sensor,
     method."""
-    overrides = [Override.set(text) for text in (*PAPER_LOOP, *settings)]
-    return load_scenario(name, overrides, **kinds)
+    texts = ("profile=paper", *(() if control is None else (f"servo.control={control}",)),
+             *settings)
+    return load_scenario(name, [Override.set(text) for text in texts], **kinds)
+
+
+def default_scenario(name: str, *settings: str, **kinds):
+    """``load_scenario`` with our default profile and ``settings``."""
+    return load_scenario(name, [Override.set(text) for text in settings], **kinds)
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    """A markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def count_fmt(value, digits: int = 0) -> str:
+    """A number for a table: "-" when there is none (NaN or None)."""
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "-"
+    return f"{value:.{digits}f}"
 
 
 def run_all(jobs: dict, progress: bool, desc: str) -> dict:
@@ -95,17 +125,19 @@ def plot_predictions(truth, predictions, path: Path) -> None:
     plt.close(fig)
 
 
-def compare_methods(title: str, runs: dict, path: Path, note: str) -> tuple[str, dict]:
-    """Markdown table + ASE figure for runs {label: result.json dict}."""
+def run_summary(result: dict) -> dict:
+    """What the report keeps of one run's result.json."""
+    return {"status": result["status"], "converged": result["converged"],
+            "iterations": result["iterations"], "initial_ase": result["ase"][0],
+            "final_ase": result["final_ase"], "final_pose_error": result["final_pose_error"]}
+
+
+def plot_runs(runs: dict, path: Path) -> None:
+    """ASE per iteration of runs {label: result.json dict}, log scale, the 1 px line."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    rows, numbers = [], {}
     for label, result in runs.items():
-        ax.semilogy(result["ase"], label=label, lw=1)
-        numbers[label] = {key: result[key] for key in ("status", "iterations", "final_ase",
-                                                        "final_pose_error")}
-        rows.append(f"| {label} | {result['status']} | {result['iterations']} | "
-                    f"{px(result['ase'][0], 2)} | {px(result['final_ase'])} |")
+        ax.semilogy([np.nan if a is None else a for a in result["ase"]], label=label, lw=1)
     ax.axhline(1.0, ls="--", c="k", lw=0.8)
     ax.set_xlabel("iteration")
     ax.set_ylabel("ASE (px)")
@@ -113,10 +145,13 @@ def compare_methods(title: str, runs: dict, path: Path, note: str) -> tuple[str,
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    markdown = "\n".join([f"## {title}", "", note, "",
-                           "| run | status | iterations | ASE_0 | final ASE |",
-                           "|---|---|---|---|---|", *rows, "", f"![ASE]({path.name})", ""])
-    return markdown, numbers
+
+
+def runs_table(runs: dict) -> str:
+    """The table of run summaries {label: run_summary}."""
+    return table(["run", "status", "iterations", "ASE_0", "final ASE"],
+                 [[label, run["status"], run["iterations"], px(run["initial_ase"], 2),
+                   px(run["final_ase"])] for label, run in runs.items()])
 
 
 def plot_terminated(runs: dict, path: Path) -> None:

@@ -1,6 +1,7 @@
-"""The paper's servo comparisons (Sect. 5): the cable and the box with both control
-laws against the baselines, an unreachable target; and, beyond the paper, sweeps of
-random targets."""
+"""The paper's servo comparisons (Sect. 5): the cable and the box with both control laws
+against the baselines, an unreachable target; and, beyond the paper, sweeps of random
+targets. Each runs the paper profile under both readings of its control normalisation
+(``READINGS``) and says which reproduces the paper's claims."""
 
 from __future__ import annotations
 
@@ -12,128 +13,239 @@ from tqdm import tqdm
 from benchmarks.cluster import scenario_job
 from benchmarks.experiments.common import (
     GANTRY_WORKSPACE,
-    ExperimentOutput,
-    compare_methods,
+    READINGS,
+    Experiment,
+    count_fmt,
     paper_scenario,
+    plot_runs,
     run_all,
+    run_summary,
+    runs_table,
+    table,
 )
 from diagrams.run import run
 from diagrams.station import record_contour_at
 
-
-def cable_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
-    """Paper Fig. sim_singlearm_DLO_ASE: the cable, one reachable target, both control laws
-    and the Fourier baseline; and with contour noise."""
-    jobs = {}
-    cases = [("pca-inverse", 0.0, 0.01, 0.0), ("pca-direct", 0.0, 0.01, 0.0),
-             ("fourier", 0.0, 0.01, 0.0), ("pca-inverse, noise 0.01 L", 2.77, 0.01, 0.0),
-             ("pca-inverse, noise 0.01 L, alpha 0.1", 2.77, 0.1, 0.0),
-             ("pca-inverse, noise 0.01 L, excitation 0.2", 2.77, 0.01, 0.2),
-             ("fourier, noise 0.01 L", 2.77, 0.01, 0.0)]
-    for label, noise, gain, excitation in cases:
-        scenario = paper_scenario(
-            "cable", f"contour_noise_px={noise!r}", f"servo.gain={gain!r}",
-            f"servo.excitation={excitation!r}", f"max_iterations={60 if quick else 1500}",
-            robot="gantry", method=label.split(",")[0])
-        jobs[label] = scenario_job(scenario, 0, (-0.08, 0.04, 0.5))
-    runs = run_all(jobs, progress, "cable_methods")
-    markdown, numbers = compare_methods(
-        "Cable, reachable target (paper Figs. sim_singlearm_DLO, cable_sim3)", runs,
-        output / "cable_methods.png",
-        "Gantry, projected sensor, target (-8 cm, 4 cm, 0.5 rad). Noise: white Gaussian, "
-        "sigma = 0.01 x the cable length in the image (0.5 m ~ 277 px -> 2.77 px), as the "
-        "paper's Fig. cable_sim3. Fourier baseline: first-order coefficients (6 features), "
-        "receding-horizon Jacobian, normalised control x a step of alpha x the cable length "
-        "per iteration (`--method fourier`). Excitation: a seeded random motion of up to "
-        "0.2 x the initial amplitudes added to every servo motion (not in the paper).")
-    return ExperimentOutput(markdown, numbers)
+CABLE_TARGET = (-0.08, 0.04, 0.5)
+#: sigma = 0.01 x the cable length in the image (0.5 m ~ 277 px), the paper's Fig. cable_sim3.
+PAPER_NOISE_PX = 2.77
+#: (label, method, contour noise px) of cable_methods.
+CABLE_CASES = (("pca-inverse", "pca-inverse", 0.0), ("pca-direct", "pca-direct", 0.0),
+               ("fourier", "fourier", 0.0),
+               ("pca-inverse, noise 0.01 L", "pca-inverse", PAPER_NOISE_PX),
+               ("fourier, noise 0.01 L", "fourier", PAPER_NOISE_PX))
+BOX_TARGETS = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
+BOX_METHODS = ("pca-inverse", "pca-direct", "moments")
 
 
-def box_methods(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+def _reading_jobs(cases, progress: bool, desc: str, output: Path) -> dict:
+    """{reading: {label: run_summary}} of cases {label: (scenario name, target offset,
+    settings, kinds)} under each reading; a baseline's runs are the same under both (it is
+    always normalised) and run once. The ASE figure shows the first reading's runs."""
+    jobs, labels = {}, {}
+    for control in READINGS:
+        for label, (name, offset, settings, kinds) in cases.items():
+            baseline = kinds.get("method") in ("fourier", "moments")
+            key = f"{label} | {'both' if baseline else control}"
+            labels[control, label] = key
+            if key not in jobs:
+                scenario = paper_scenario(name, *settings, control=control, **kinds)
+                jobs[key] = scenario_job(scenario, 0, offset)
+    results = run_all(jobs, progress, desc)
+    plot_runs({label: results[labels[READINGS[0], label]] for label in cases},
+              output / f"{desc}.png")
+    return {control: {label: run_summary(results[labels[control, label]])
+                      for label in cases} for control in READINGS}
+
+
+def cable_methods(output: Path, quick: bool, progress: bool) -> dict:
+    """Paper Fig. sim_singlearm_DLO_ASE and cable_sim3: the cable, one reachable target,
+    both control laws and the Fourier baseline, without and with contour noise."""
+    cap = f"max_iterations={60 if quick else 1500}"
+    cases = {label: ("cable", CABLE_TARGET, (cap, f"contour_noise_px={noise!r}"),
+                     {"robot": "gantry", "method": method})
+             for label, method, noise in CABLE_CASES}
+    return {"readings": _reading_jobs(cases, progress, "cable_methods", output)}
+
+
+def _converged(run: dict) -> bool:
+    return bool(run["converged"] and run["final_ase"] is not None and run["final_ase"] < 1.0)
+
+
+def _its(run: dict) -> float:
+    """Iterations to convergence (inf when it did not converge)."""
+    return run["iterations"] if _converged(run) else np.inf
+
+
+def cable_claims(runs: dict) -> list[tuple[str, bool]]:
+    """The paper's claims on the cable (its Fig. sim_singlearm_DLO_ASE and cable_sim3),
+    judged on one reading's runs."""
+    inverse, direct, fourier = (_its(runs[m]) for m in ("pca-inverse", "pca-direct", "fourier"))
+    return [("ours faster than Fourier (both laws)", bool(max(inverse, direct) < fourier)),
+            ("inverse faster than direct", bool(inverse < direct)),
+            ("ours converges under noise sigma = 0.01 L",
+             _converged(runs["pca-inverse, noise 0.01 L"]))]
+
+
+def _claims_table(claims: dict) -> str:
+    """{reading: [(claim, holds)]} as a table: claim | reading ..."""
+    names = [claim for claim, _ in next(iter(claims.values()))]
+    return table(["the paper's claim", *(f"{reading} control" for reading in claims)],
+                 [[name, *("reproduced" if dict(rows)[name] else "not reproduced"
+                           for rows in claims.values())] for name in names])
+
+
+def render_cable_methods(numbers: dict) -> list[tuple[str, str]]:
+    readings = numbers["readings"]
+    parts = [("title", "## Cable, reachable target (paper Figs. sim_singlearm_DLO, "
+                       "cable_sim3)"),
+             ("setup", "Gantry, projected sensor, target (-8 cm, 4 cm, 0.5 rad), the paper "
+                       "profile. Noise: white Gaussian, sigma = 0.01 x the cable length in "
+                       f"the image (0.5 m ~ 277 px -> {PAPER_NOISE_PX} px), as the paper's Fig. "
+                       "cable_sim3. Fourier baseline: first-order coefficients (6 features), "
+                       "receding-horizon Jacobian, normalised control x a step of alpha x the "
+                       "cable length per iteration, the same under both readings.")]
+    parts += [(f"table_{reading}", f"{reading} control:\n\n" + runs_table(runs))
+              for reading, runs in readings.items()]
+    parts += [("claims", _claims_table({reading: cable_claims(runs)
+                                        for reading, runs in readings.items()})),
+              ("figure", f"![ASE](cable_methods.png) ({READINGS[0]} control)")]
+    return parts
+
+
+def box_methods(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Fig. sim_singlearm_rigid_ASE: the box, two targets, both control laws and the
     image-moments baseline."""
-    jobs = {}
-    targets = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
-    for target in targets:
-        for method in ("pca-inverse", "pca-direct", "moments"):
-            scenario = paper_scenario("box", f"max_iterations={60 if quick else 3000}",
-                                      method=method)
-            jobs[f"{target}, {method}"] = scenario_job(scenario, 0, targets[target])
-    runs = run_all(jobs, progress, "box_methods")
-    markdown, numbers = compare_methods(
-        "Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)", runs,
-        output / "box_methods.png",
-        f"Gantry, projected sensor, targets {targets}. Image-moments baseline: centroid and "
-        "orientation, analytic interaction matrix from the calibrated camera, normalised "
-        "control x a step of alpha x the box length per iteration (`--method moments`).")
-    return ExperimentOutput(markdown, numbers)
+    cap = f"max_iterations={60 if quick else 3000}"
+    cases = {f"{target}, {method}": ("box", offset, (cap,), {"method": method})
+             for target, offset in BOX_TARGETS.items() for method in BOX_METHODS}
+    return {"readings": _reading_jobs(cases, progress, "box_methods", output)}
 
 
-def cable_unreachable(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+def box_claims(runs: dict) -> list[tuple[str, bool]]:
+    """The paper's claims on the box (its Fig. sim_singlearm_rigid_ASE): moments slightly
+    faster than ours, both our laws similar (within a factor 1.5), on both targets."""
+    faster, similar = True, True
+    for target in BOX_TARGETS:
+        inverse, direct, moments = (_its(runs[f"{target}, {m}"]) for m in BOX_METHODS)
+        faster &= bool(moments <= min(inverse, direct))
+        similar &= bool(np.isfinite(inverse) and np.isfinite(direct)
+                        and max(inverse, direct) <= 1.5 * min(inverse, direct))
+    return [("image moments slightly faster than ours", faster),
+            ("both control laws similar (within 1.5x)", similar)]
+
+
+def render_box_methods(numbers: dict) -> list[tuple[str, str]]:
+    readings = numbers["readings"]
+    parts = [("title", "## Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)"),
+             ("setup", f"Gantry, projected sensor, the paper profile, targets {BOX_TARGETS}. "
+                       "Image-moments baseline: centroid and orientation, analytic "
+                       "interaction matrix from the calibrated camera, normalised control x a "
+                       "step of alpha x the box length per iteration.")]
+    parts += [(f"table_{reading}", f"{reading} control:\n\n" + runs_table(runs))
+              for reading, runs in readings.items()]
+    parts += [("claims", _claims_table({reading: box_claims(runs)
+                                        for reading, runs in readings.items()})),
+              ("figure", f"![ASE](box_methods.png) ({READINGS[0]} control)")]
+    return parts
+
+
+def cable_unreachable(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Fig. cable_sim2: an unreachable target. The target is the contour of the
     same cable clamped 8 cm further along x: no motion of the held tip can give it."""
     quick_settings = ("max_iterations=80", "servo.stall_iterations=40") if quick else ()
-    scenario = paper_scenario("cable", *quick_settings, robot="gantry")
-    x, y, heading = scenario.object.left_tip
-    other = paper_scenario("cable", f"object.left_tip={[x + 0.08, y, heading]}",
-                           *GANTRY_WORKSPACE, robot="gantry")
-    target = record_contour_at(other, other.initial_pose_array())
-    with tqdm(total=1, desc="cable_unreachable", disable=not progress) as bar:
-        result = run(scenario, 0, (0.0, 0.0, 0.0), target_contour=target)
-        bar.update(1)
-    markdown, numbers = compare_methods(
-        "Cable, unreachable target (paper Fig. cable_sim2)", {"pca-inverse": result},
-        output / "cable_unreachable.png",
-        "Target: the contour of the same cable clamped 8 cm further along x (no tip "
-        "motion reaches it). The run stops when the best ASE has not improved by "
-        f"{100 * scenario.servo.stall_tolerance:g} % for {scenario.servo.stall_iterations} "
-        "iterations.")
-    lowest = float(np.min(result["ase"]))
-    markdown += (f"\nIt gets stuck at ASE {result['ase'][-1]:.2f} px (lowest {lowest:.2f}, "
-                 f"from {result['ase'][0]:.2f}), reported as {result['status']}. The paper: "
-                 "stuck in a local minimum.\n")
-    numbers["lowest_ase"] = lowest
-    return ExperimentOutput(markdown, numbers)
+    numbers, runs = {"readings": {}}, {}
+    for control in tqdm(READINGS, desc="cable_unreachable", disable=not progress):
+        scenario = paper_scenario("cable", *quick_settings, control=control, robot="gantry")
+        x, y, heading = scenario.object.left_tip
+        other = paper_scenario("cable", f"object.left_tip={[x + 0.08, y, heading]}",
+                               *GANTRY_WORKSPACE, robot="gantry")
+        target = record_contour_at(other, other.initial_pose_array())
+        runs[control] = run(scenario, 0, (0.0, 0.0, 0.0), target_contour=target)
+        ase = [a for a in runs[control]["ase"] if a is not None]
+        numbers["readings"][control] = {**run_summary(runs[control]),
+                                        "lowest_ase": float(np.min(ase)),
+                                        "last_ase": float(ase[-1])}
+        numbers["stall_iterations"] = scenario.servo.stall_iterations
+    plot_runs({f"pca-inverse ({control})": result for control, result in runs.items()},
+              output / "cable_unreachable.png")
+    return numbers
 
 
-SWEEP_CELLS = [  # (object, scenario, sensor, gain override, methods); all on the arm
-    ("box", "box", "projected", None, ("pca-inverse", "pca-direct", "moments")),
-    ("L-plate", "l_shape", "projected", None, ("pca-inverse", "pca-direct", "moments")),
-    ("cable", "cable", "projected", None, ("pca-inverse", "pca-direct", "fourier")),
-    ("box (handle)", "box_arm", "rendered", None, ("pca-inverse", "pca-direct", "moments")),
-    ("cable", "cable", "rendered", 0.1, ("pca-inverse", "pca-direct", "fourier")),
+def render_cable_unreachable(numbers: dict) -> list[tuple[str, str]]:
+    readings = numbers["readings"]
+    stuck = {reading: not _converged(run) for reading, run in readings.items()}
+    return [
+        ("title", "## Cable, unreachable target (paper Fig. cable_sim2)"),
+        ("setup", "Target: the contour of the same cable clamped 8 cm further along x (no tip "
+                  "motion reaches it); the paper profile. The run stops when the best ASE has "
+                  f"not improved by 1 % for {numbers['stall_iterations']} iterations."),
+        ("table", runs_table({f"pca-inverse, {reading} control": run
+                              for reading, run in readings.items()})),
+        ("verdict", " ".join(
+            f"{reading.capitalize()} control: stuck at ASE {run['last_ase']:.2f} px (lowest "
+            f"{run['lowest_ase']:.2f}, from {run['initial_ase']:.2f}), {run['status']}: the "
+            f"paper's local minimum {'reproduced' if stuck[reading] else 'not reproduced'}."
+            for reading, run in readings.items())),
+        ("figure", "![ASE](cable_unreachable.png)")]
+
+
+SWEEP_CELLS = [  # (object, scenario, sensor, methods); all on the arm
+    ("box", "box", "projected", ("pca-inverse", "pca-direct", "moments")),
+    ("L-plate", "l_shape", "projected", ("pca-inverse", "pca-direct", "moments")),
+    ("cable", "cable", "projected", ("pca-inverse", "pca-direct", "fourier")),
+    ("box (handle)", "box_arm", "rendered", ("pca-inverse", "pca-direct", "moments")),
+    ("cable", "cable", "rendered", ("pca-inverse", "pca-direct", "fourier")),
 ]
+#: Target bounds (max translation m, max rotation rad): the cable's, the plates'.
+SWEEP_BOUNDS = {"cable": (0.07, 0.5), "plate": (0.08, 0.35)}
 
 
-def target_sweeps(output: Path, quick: bool, progress: bool,
-                  targets: int = 50) -> ExperimentOutput:
+def target_sweeps(output: Path, quick: bool, progress: bool, targets: int = 50) -> dict:
     """Beyond the paper: per object, method and sensor, seeded random reachable targets
-    (+-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad), LWR arm. Success = the paper's
-    termination with final ASE < 1 px."""
+    (+-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad), the arm, the paper profile, both
+    readings (a baseline's cells run once). Success = the paper's termination with final
+    ASE < 1 px."""
     from benchmarks.target_sweep import run_sweep, summarize, sweep_offsets
 
+    del output
     cells = SWEEP_CELLS[:1] if quick else SWEEP_CELLS
     count = 1 if quick else targets
-    rows_md, numbers = [], {}
-    for label, name, sensor, gain, methods in tqdm(cells, desc="target_sweeps",
-                                                   disable=not progress):
-        bounds = (0.07, 0.5) if name == "cable" else (0.08, 0.35)
-        offsets = sweep_offsets(count, 2026, *bounds)
+    numbers = {"targets": count, "cells": {}}
+    for label, name, sensor, methods in tqdm(cells, desc="target_sweeps", disable=not progress):
+        offsets = sweep_offsets(count, 2026, *SWEEP_BOUNDS["cable" if name == "cable"
+                                                           else "plate"])
         for method in methods[:1] if quick else methods:
-            settings = () if gain is None else (f"servo.gain={gain!r}",)
-            scenario = paper_scenario(name, *settings, robot="arm", sensor=sensor,
-                                      method=method)
-            rows = run_sweep(scenario, offsets)
-            summary = summarize(rows)
-            numbers[f"{label}/{sensor}/{method}"] = {**summary, "rows": rows}
-            rows_md.append(
-                f"| {label} | {sensor} | {method} | {summary['successes']}/{summary['runs']} | "
-                f"{summary['median_iterations']:.0f} | {summary['p90_iterations']:.0f} | "
-                f"{summary['median_wall_s']:.1f} |")
-    markdown = "\n".join([
-        "## Random reachable targets (beyond the paper)", "",
-        f"{count} seeded targets per cell, LWR arm; alpha as in each scenario (rendered cable "
-        "0.1). Iterations include the M = 5 initialisation iterations.", "",
-        "| object | sensor | method | success | median its | p90 its | median wall s |",
-        "|---|---|---|---|---|---|---|", *rows_md, ""])
-    return ExperimentOutput(markdown, numbers)
+            baseline = method in ("fourier", "moments")
+            for control in READINGS[:1] if baseline else READINGS:
+                scenario = paper_scenario(name, control=control, robot="arm", sensor=sensor,
+                                          method=method)
+                rows = run_sweep(scenario, offsets)
+                numbers["cells"][f"{label}/{sensor}/{method}/{control}"] = {
+                    "object": label, "sensor": sensor, "method": method,
+                    "control": "both" if baseline else control, **summarize(rows),
+                    "rows": rows}
+    return numbers
+
+
+def render_target_sweeps(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["object"], cell["sensor"], cell["method"], cell["control"],
+             f"{cell['successes']}/{cell['runs']}", count_fmt(cell["median_iterations"]),
+             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_wall_s"], 1)]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## Random reachable targets (beyond the paper)"),
+        ("setup", f"{numbers['targets']} seeded targets per cell, the arm, the paper profile "
+                  "(alpha 0.01); a baseline moves the same under both readings. Success: "
+                  "the paper's termination with final ASE < 1 px; iterations of the "
+                  "successful runs, the M = 5 initialisation included."),
+        ("table", table(["object", "sensor", "method", "control", "success", "median its",
+                         "p90 its", "median wall s"], rows))]
+
+
+EXPERIMENTS = (
+    Experiment("cable_methods", cable_methods, render_cable_methods),
+    Experiment("box_methods", box_methods, render_box_methods),
+    Experiment("cable_unreachable", cable_unreachable, render_cable_unreachable),
+    Experiment("target_sweeps", target_sweeps, render_target_sweeps),
+)

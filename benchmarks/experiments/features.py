@@ -11,10 +11,12 @@ from tqdm import tqdm
 
 from benchmarks.experiments.common import (
     GANTRY_WORKSPACE,
-    ExperimentOutput,
+    READINGS,
+    Experiment,
     paper_scenario,
     plot_predictions,
     plot_shapes,
+    table,
 )
 from diagrams.run import run
 from diagrams.station import OpenLoop, make_station
@@ -28,10 +30,6 @@ PAPER_SMALL_MOTION = {  # Table "Explained variance for the 6 trials with small 
     2: (0.992, 0.995, 0.996, 0.997, 0.997, 0.994),
     3: (0.999, 0.999, 0.999, 0.999, 0.999, 0.999),
 }
-
-
-#: The paper's loop: its termination rule on every frame, no recovery after a stall
-#: (the defaults, ``termination: robust`` and ``recoveries``, are beyond the paper).
 
 
 def cable_contours_around(heading: float, curvature: float, motions: np.ndarray,
@@ -57,37 +55,43 @@ def cable_contours_around(heading: float, curvature: float, motions: np.ndarray,
     return np.column_stack(contours), initial
 
 
-def explained_variance_small(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+def explained_variance_small(output: Path, quick: bool, progress: bool) -> dict:
+    """Paper Table "Explained variance ... small motion" and Fig. test_k: six distinct
+    initial cable shapes; around each, M = 10 random motions of the held tip (+-5 % of the
+    length, +-5 deg); PCA of the contours; Upsilon(k) for k = 1, 2, 3."""
     shapes = CABLE_SHAPES[:2] if quick else CABLE_SHAPES
     num_motions = 4 if quick else 10
     amplitude = paper_scenario("cable").motion_amplitudes()  # +-5 % of the length, +-5 deg
     rng = np.random.default_rng(2020)
-    table, windows = {k: [] for k in (1, 2, 3)}, []
+    upsilon, windows = {k: [] for k in (1, 2, 3)}, []
     for heading, curvature in tqdm(shapes, desc="explained_variance_small", disable=not progress):
         motions = rng.uniform(-1.0, 1.0, size=(num_motions, 3)) * amplitude
         window, initial = cable_contours_around(heading, curvature, motions)
         eigenvalues = pca_subspace(window).eigenvalues
-        for k in table:
-            table[k].append(explained_variance(eigenvalues, k))
+        for k in upsilon:
+            upsilon[k].append(explained_variance(eigenvalues, k))
         windows.append((initial, window))
     plot_shapes(windows, output / "explained_variance_small.png")
-    header = "| k | " + " | ".join(f"trial {j + 1}" for j in range(len(shapes))) + " |"
-    rule = "|---" * (len(shapes) + 1) + "|"
-    rows = [f"| {k} | " + " | ".join(f"{v:.3f}" for v in table[k]) + " |" for k in table]
-    paper = [f"| {k} (paper) | " + " | ".join(f"{v:.3f}" for v in PAPER_SMALL_MOTION[k]
-                                             [:len(shapes)]) + " |" for k in table]
-    lowest = {k: min(table[k]) for k in table}
-    markdown = "\n".join([
-        "## Explained variance, small motions (paper Table 1, Fig. test_k)", "",
-        f"{len(shapes)} initial cable shapes (gantry, projected sensor), {num_motions} random "
-        "tip motions each (+-5 % of the length, +-5 deg), PCA of the contours.", "",
-        header, rule, *rows, *paper, "",
-        f"Lowest measured: Upsilon(1) = {lowest[1]:.3f}, Upsilon(2) = {lowest[2]:.3f}, "
-        f"Upsilon(3) = {lowest[3]:.3f}. The paper: k = 3 gives 0.999 in every trial.", "",
-        "![shapes](explained_variance_small.png)", ""])
-    return ExperimentOutput(markdown, {"upsilon": {str(k): v for k, v in table.items()},
-                                       "shapes": [list(s) for s in shapes],
-                                       "motions_per_shape": num_motions})
+    return {"upsilon": {str(k): v for k, v in upsilon.items()},
+            "shapes": [list(shape) for shape in shapes], "motions_per_shape": num_motions}
+
+
+def render_explained_variance_small(numbers: dict) -> list[tuple[str, str]]:
+    upsilon, trials = numbers["upsilon"], len(numbers["shapes"])
+    rows = [[k, *(f"{v:.3f}" for v in values)] for k, values in upsilon.items()]
+    rows += [[f"{k} (paper)", *(f"{v:.3f}" for v in PAPER_SMALL_MOTION[int(k)][:trials])]
+             for k in upsilon]
+    lowest = {k: min(values) for k, values in upsilon.items()}
+    return [
+        ("title", "## Explained variance, small motions (paper Table 1, Fig. test_k)"),
+        ("setup", f"{trials} initial cable shapes (gantry, projected sensor), "
+                  f"{numbers['motions_per_shape']} random tip motions each (+-5 % of the "
+                  "length, +-5 deg), PCA of the contours."),
+        ("table", table(["k", *(f"trial {j + 1}" for j in range(trials))], rows)),
+        ("verdict", f"Lowest measured: Upsilon(1) = {lowest['1']:.3f}, Upsilon(2) = "
+                    f"{lowest['2']:.3f}, Upsilon(3) = {lowest['3']:.3f}. The paper: k = 3 "
+                    "gives 0.999 in every trial."),
+        ("figure", "![shapes](explained_variance_small.png)")]
 
 
 PAPER_LARGE_MOTION = (0.0, 0.5444, 0.7218, 0.8927, 0.9919, 0.9990)  # Upsilon(0..5)
@@ -108,7 +112,7 @@ def large_motions(rng: np.random.Generator, count: int, start: np.ndarray, clamp
     return np.array(motions)
 
 
-def explained_variance_large(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+def explained_variance_large(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Table "Explained variance ... large motion" and Fig. large_movement: PCA of
     M = 10 cable shapes after large motions, Upsilon(k) for k = 0..5; three draws."""
     scenario = paper_scenario("cable", robot="gantry")
@@ -116,28 +120,34 @@ def explained_variance_large(output: Path, quick: bool, progress: bool) -> Exper
     start, clamp = scenario.initial_pose_array(), np.array(scenario.object.left_tip[:2])
     draws = (1,) if quick else (1, 2, 3)
     num_motions = 4 if quick else 10
-    table, windows, largest = [], [], []
+    upsilon, windows, largest = [], [], []
     for draw in tqdm(draws, desc="explained_variance_large", disable=not progress):
         motions = large_motions(np.random.default_rng(draw), num_motions, start, clamp, length)
         window, initial = cable_contours_around(heading, curvature, motions, settle=1.0,
                                                 ramp_steps=20)
         eigenvalues = pca_subspace(window).eigenvalues
-        table.append([explained_variance(eigenvalues, k) for k in range(6)])
+        upsilon.append([explained_variance(eigenvalues, k) for k in range(6)])
         windows.append((initial, window))
         largest.append(float(np.max(np.linalg.norm(motions[:, :2], axis=1)) / length))
     plot_shapes(windows[:1], output / "explained_variance_large.png")
-    rows = [f"| draw {d} (largest translation {100 * t:.0f} % of L) | "
-            + " | ".join(f"{v:.4f}" for v in row) + " |"
-            for d, row, t in zip(draws, table, largest, strict=True)]
-    markdown = "\n".join([
-        "## Explained variance, large motions (paper Table Explained_var_large)", "",
-        f"Gantry, projected sensor, the default cable shape; {num_motions} motions each "
-        "(rotation in [-pi/2, pi/2], translation up to 106 % of the length per axis, tip "
-        "kept within 0.9 L of the clamp; ramped over 0.5 s, settled 1 s), PCA of the shapes.",
-        "", "| | k = 0 | 1 | 2 | 3 | 4 | 5 |", "|---|---|---|---|---|---|---|", *rows,
-        "| paper | " + " | ".join(f"{v:.4f}" for v in PAPER_LARGE_MOTION) + " |", "",
-        "![shapes](explained_variance_large.png)", ""])
-    return ExperimentOutput(markdown, {"upsilon": table, "largest_translation": largest})
+    return {"upsilon": upsilon, "largest_translation": largest, "draws": list(draws),
+            "motions": num_motions}
+
+
+def render_explained_variance_large(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[f"draw {d} (largest translation {100 * t:.0f} % of L)",
+             *(f"{v:.4f}" for v in row)] for d, row, t in zip(
+                 numbers["draws"], numbers["upsilon"], numbers["largest_translation"],
+                 strict=True)]
+    rows.append(["paper", *(f"{v:.4f}" for v in PAPER_LARGE_MOTION)])
+    return [
+        ("title", "## Explained variance, large motions (paper Table Explained_var_large)"),
+        ("setup", f"Gantry, projected sensor, the default cable shape; {numbers['motions']} "
+                  "motions each (rotation in [-pi/2, pi/2], translation up to 106 % of the "
+                  "length per axis, tip kept within 0.9 L of the clamp; ramped over 0.5 s, "
+                  "settled 1 s), PCA of the shapes."),
+        ("table", table(["", "k = 0", "1", "2", "3", "4", "5"], rows)),
+        ("figure", "![shapes](explained_variance_large.png)")]
 
 
 PAPER_CORRELATION = ((-0.2819, -0.3343, 0.9887), (0.2607, -0.8547, -0.0465),
@@ -166,31 +176,38 @@ def feature_pose_correlation(grasp_point, seed: int = 7, num_motions: int = 10) 
                      for i in range(3)])
 
 
-def rigid_feature_correlation(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
+CORRELATION_GRASPS = {"held 12 cm from its centre": [-0.12, 0.0],
+                      "held at its centre": [0.0, 0.0]}
+
+
+def rigid_feature_correlation(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Table "Correlation", for the box held near its end (our scenario) and held at
     its centre."""
+    del output, quick
+    return {label: feature_pose_correlation(grasp).tolist() for label, grasp in tqdm(
+        CORRELATION_GRASPS.items(), desc="rigid_feature_correlation", disable=not progress)}
+
+
+def render_rigid_feature_correlation(numbers: dict) -> list[tuple[str, str]]:
     names = ("x", "y", "theta")
-    cases = {"held 12 cm from its centre": [-0.12, 0.0], "held at its centre": [0.0, 0.0]}
-    lines, numbers = ["## Rigid feature analysis (paper Table \"Correlation\")", "",
-                      "Box, 10 random motions (translation up to 15 % of the width, rotation "
-                      "in [-0.11, 0.09] rad); correlation of each PCA feature with the box "
-                      "pose (x, y, theta of the held point). Signs are arbitrary.", ""], {}
-    for label, grasp in tqdm(cases.items(), desc="rigid_feature_correlation",
-                             disable=not progress):
-        rho = feature_pose_correlation(grasp)
-        numbers[label] = rho.tolist()
-        lines += [f"{label}:", "", "| | x | y | theta | x (paper) | y (paper) | theta (paper) |",
-                  "|---" * 7 + "|"]
-        lines += [f"| s{i + 1} | " + " | ".join(f"{rho[i, j]:+.3f}" for j in range(3)) + " | "
-                  + " | ".join(f"{v:+.3f}" for v in PAPER_CORRELATION[i]) + " |"
-                  for i in range(3)]
+    parts = [("title", '## Rigid feature analysis (paper Table "Correlation")'),
+             ("setup", "Box, 10 random motions (translation up to 15 % of the width, rotation "
+                       "in [-0.11, 0.09] rad); correlation of each PCA feature with the box "
+                       "pose (x, y, theta of the held point). Signs are arbitrary.")]
+    for label in CORRELATION_GRASPS:
+        rho = np.asarray(numbers[label])
+        rows = [[f"s{i + 1}", *(f"{rho[i, j]:+.3f}" for j in range(3)),
+                 *(f"{v:+.3f}" for v in PAPER_CORRELATION[i])] for i in range(3)]
         tied = [f"s{i + 1}-{names[int(np.argmax(np.abs(rho[i])))]}" for i in range(3)
                 if np.max(np.abs(rho[i])) > 0.9]
-        lines += ["", f"Tied to one parameter (|rho| > 0.9): {', '.join(tied) or 'none'}.", ""]
-    lines += ["The paper finds each feature tied to one parameter. We see it when the box is "
-              "held at its centre; held near its end, a rotation also sweeps the box sideways "
-              "and the y and theta features mix.", ""]
-    return ExperimentOutput("\n".join(lines), numbers)
+        key = "end" if "12 cm" in label else "centre"
+        parts += [(f"table_{key}", f"{label}:\n\n" + table(
+            ["", "x", "y", "theta", "x (paper)", "y (paper)", "theta (paper)"], rows)),
+            (f"tied_{key}", f"Tied to one parameter (|rho| > 0.9): {', '.join(tied) or 'none'}.")]
+    parts.append(("verdict", "The paper finds each feature tied to one parameter. We see it "
+                             "when the box is held at its centre; held near its end, a rotation "
+                             "also sweeps the box sideways and the y and theta features mix."))
+    return parts
 
 
 def servo_log(scenario, target_offset, seed: int = 0):
@@ -230,34 +247,61 @@ def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
     return np.array(truth), {name: np.array(p) for name, p in predictions.items()}
 
 
-def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> ExperimentOutput:
-    """Paper Fig. RH_Brod: one-step prediction of (s1, s2, s3) along a cable servo run."""
+def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> dict:
+    """Paper Fig. RH_Brod: one-step prediction of (s1, s2, s3) along a cable servo run,
+    under each reading; the servo keeps moving after termination (no hold), so that the
+    window keeps learning for the whole run."""
     iterations = 40 if quick else 300
-    scenario = paper_scenario("cable", f"max_iterations={iterations}",
-                              f"post_termination_iterations={iterations}",
-                              "servo.stall_iterations=0", robot="gantry")
-    config = scenario.servo
-    with tqdm(total=1, desc="receding_horizon_vs_broyden", disable=not progress) as bar:
+    numbers = {"iterations": iterations, "readings": {}}
+    for control in tqdm(READINGS, desc="receding_horizon_vs_broyden", disable=not progress):
+        scenario = paper_scenario("cable", f"max_iterations={iterations}",
+                                  f"post_termination_iterations={iterations}",
+                                  "servo.stall_iterations=0", "servo.hold_on_convergence=false",
+                                  control=control, robot="gantry")
+        config = scenario.servo
         contours, poses = servo_log(scenario, np.array([-0.08, 0.04, 0.5]))
-        bar.update(1)
-    scale = scenario.motion_amplitudes()
-    gains = (0.1, 0.5, 1.0)
-    truth, predictions = one_step_predictions(contours, poses, config.window_size,
-                                              config.tikhonov, scale, gains)
-    rms = {name: np.sqrt(np.mean((p - truth) ** 2, axis=0)).tolist()
-           for name, p in predictions.items()}
-    plot_predictions(truth, predictions, output / "receding_horizon_vs_broyden.png")
-    rows = [f"| {name} | " + " | ".join(f"{v:.3f}" for v in values) + " |"
-            for name, values in rms.items()]
-    best = min(rms, key=lambda name: sum(rms[name]))
-    markdown = "\n".join([
-        "## Receding horizon vs Broyden (paper Fig. RH_Brod)", "",
-        f"Cable (gantry, projected sensor), pca-inverse servo run of {iterations} iterations "
-        "towards (-8 cm, 4 cm, 0.5 rad). At every iteration, the direct interaction matrix "
-        "from the receding window (eq. intMatEst) or updated by Broyden predicts s_{i+1}; the "
-        "truth is c_{i+1} projected in the same basis U_i. RMS prediction error (pixels):", "",
-        "| estimate | s1 | s2 | s3 |", "|---|---|---|---|", *rows, "",
-        f"Lowest total error: {best}. The paper: the receding horizon outperforms all three "
-        "Broyden gains.", "", "![predictions](receding_horizon_vs_broyden.png)", ""])
-    return ExperimentOutput(markdown, {"rms_prediction_error_px": rms,
-                                       "iterations": iterations})
+        truth, predictions = one_step_predictions(contours, poses, config.window_size,
+                                                  config.tikhonov, scenario.motion_amplitudes(),
+                                                  BROYDEN_GAINS)
+        numbers["readings"][control] = {
+            name: np.sqrt(np.mean((p - truth) ** 2, axis=0)).tolist()
+            for name, p in predictions.items()}
+        if control == READINGS[0]:
+            plot_predictions(truth, predictions, output / "receding_horizon_vs_broyden.png")
+    return numbers
+
+
+BROYDEN_GAINS = (0.1, 0.5, 1.0)
+
+
+def render_receding_horizon_vs_broyden(numbers: dict) -> list[tuple[str, str]]:
+    parts = [("title", "## Receding horizon vs Broyden (paper Fig. RH_Brod)"),
+             ("setup", f"Cable (gantry, projected sensor), pca-inverse servo run of "
+                       f"{numbers['iterations']} iterations towards (-8 cm, 4 cm, 0.5 rad), "
+                       "the paper profile, each reading of its control normalisation (the "
+                       "servo keeps moving after termination). At every iteration, the "
+                       "direct interaction matrix from the receding window (eq. intMatEst) or "
+                       "updated by Broyden predicts s_{i+1}; the truth is c_{i+1} projected "
+                       "in the same basis U_i. RMS prediction error (pixels):")]
+    for reading, rms in numbers["readings"].items():
+        best = min(rms, key=lambda name: sum(rms[name]))
+        parts += [(f"table_{reading}", f"{reading} control:\n\n" + table(
+            ["estimate", "s1", "s2", "s3"],
+            [[name, *(f"{v:.3f}" for v in values)] for name, values in rms.items()])),
+            (f"verdict_{reading}", f"Lowest total error ({reading}): {best}.")]
+    parts += [("paper", "The paper: the receding horizon outperforms all three Broyden gains."),
+              ("figure", f"![predictions](receding_horizon_vs_broyden.png) ({READINGS[0]} "
+                         "control)")]
+    return parts
+
+
+EXPERIMENTS = (
+    Experiment("explained_variance_small", explained_variance_small,
+               render_explained_variance_small),
+    Experiment("explained_variance_large", explained_variance_large,
+               render_explained_variance_large),
+    Experiment("rigid_feature_correlation", rigid_feature_correlation,
+               render_rigid_feature_correlation),
+    Experiment("receding_horizon_vs_broyden", receding_horizon_vs_broyden,
+               render_receding_horizon_vs_broyden),
+)

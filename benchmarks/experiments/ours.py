@@ -1,0 +1,155 @@
+"""Beyond the paper: our default loop (the adaptive step policy, the robust termination,
+the frame gate, recoveries) over seeded random targets in every scene, and the step
+policies side by side."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from benchmarks.experiments.common import Experiment, count_fmt, default_scenario, table
+
+#: Target bounds by object: (max translation m, max rotation rad).
+BOUNDS = {"plate": (0.08, 0.35), "cable": (0.07, 0.5), "sponge": (0.02, 0.2)}
+#: (label, scenario, robot, sensor, bounds) of default_targets.
+SCENES = (
+    ("box", "box", "gantry", "projected", "plate"),
+    ("box", "box", "arm", "projected", "plate"),
+    ("L-plate", "l_shape", "gantry", "projected", "plate"),
+    ("cable", "cable", "gantry", "projected", "cable"),
+    ("cable", "cable", "arm", "projected", "cable"),
+    ("box by a handle (`box_arm`)", "box_arm", "arm", "rendered", "plate"),
+    ("`box_arm_tilted`, tilted + rolled camera", "box_arm_tilted", "arm", "rendered", "plate"),
+    ("cable", "cable", "arm", "rendered", "cable"),
+    ("`cable_tilted`, tilted + rolled camera", "cable_tilted", "arm", "rendered", "cable"),
+    ("`box_marker`, marker tracking", "box_marker", "arm", "rendered", "plate"),
+    ("`cable_marker`, marker tracking", "cable_marker", "arm", "rendered", "cable"),
+    ("sponge", "sponge", "gantry", "projected", "sponge"),
+    ("sponge by a handle (`sponge_arm`)", "sponge_arm", "arm", "rendered", "sponge"),
+)
+
+
+def sweep_cell(scenario, offsets) -> dict:
+    """A sweep of ``scenario`` over target ``offsets``: its rows, ``summarize``'s figures
+    and the converged runs' median pose errors (mm, mrad)."""
+    from benchmarks.target_sweep import run_sweep, summarize
+
+    rows = run_sweep(scenario, offsets)
+    good = [row for row in rows if row["converged"] and row["final_ase"] < 1.0]
+    errors = np.array([row["final_pose_error"] for row in good]).reshape(-1, 3)
+    return {**summarize(rows), "rows": rows,
+            "median_position_error_mm": float(np.median(1e3 * np.hypot(*errors[:, :2].T)))
+            if good else float("nan"),
+            "median_rotation_error_mrad": float(np.median(1e3 * np.abs(errors[:, 2])))
+            if good else float("nan"),
+            "statuses": {status: sum(row["status"] == status for row in rows)
+                         for status in sorted({row["status"] for row in rows})}}
+
+
+def _failures(cell: dict) -> str:
+    """How the runs that did not succeed ended ("2 stalled, 1 lost"), or ""."""
+    failed = {status: n for status, n in cell["statuses"].items() if status != "converged"}
+    converged_above = cell["statuses"].get("converged", 0) - cell["successes"]
+    parts = [f"{n} {status}" for status, n in failed.items()]
+    if converged_above:
+        parts.append(f"{converged_above} converged above 1 px")
+    return f" ({', '.join(parts)})" if parts else ""
+
+
+def default_targets(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
+    """Our default loop in every scene: seeded random targets per scene (the plates
+    +-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad; the sponge +-2 cm, +-0.2 rad)."""
+    from benchmarks.target_sweep import sweep_offsets
+
+    del output
+    count = 1 if quick else targets
+    numbers = {"targets": count, "cells": {}}
+    for label, name, robot, sensor, bounds in tqdm(SCENES[:1] if quick else SCENES,
+                                                   desc="default_targets", disable=not progress):
+        settings = ("max_iterations=60",) if quick else ()
+        scenario = default_scenario(name, *settings, robot=robot, sensor=sensor)
+        numbers["cells"][f"{name}/{robot}/{sensor}"] = {
+            "scene": label, "robot": robot, "sensor": sensor,
+            **sweep_cell(scenario, sweep_offsets(count, 2026, *BOUNDS[bounds]))}
+    return numbers
+
+
+def render_default_targets(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["scene"], cell["robot"], cell["sensor"],
+             f"{cell['successes']}/{cell['runs']}{_failures(cell)}",
+             count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
+             count_fmt(cell["median_position_error_mm"], 1),
+             count_fmt(cell["median_rotation_error_mrad"]), count_fmt(cell["median_wall_s"], 1)]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## Our default loop in every scene (beyond the paper)"),
+        ("setup", f"{numbers['targets']} seeded targets per scene, the default profile (the "
+                  "adaptive step policy from alpha 0.01 or the scenario's, the robust "
+                  "termination behind the frame gate, 2 recoveries). Success: converged with "
+                  "final ASE < 1 px; iterations (the M = 5 initialisation included) and pose "
+                  "errors of the successful runs."),
+        ("table", table(["scene", "robot", "sensor", "success", "median its", "p90 its",
+                         "median position error mm", "median rotation error mrad",
+                         "median wall s"], rows))]
+
+
+#: (label, scenario, robot, sensor, bounds, targets, settings) of step_policies.
+POLICY_CELLS = (
+    ("box, projected", "box", "arm", "projected", "plate", 50, ()),
+    ("L-plate, projected", "l_shape", "arm", "projected", "plate", 50, ()),
+    ("cable, projected", "cable", "arm", "projected", "cable", 50, ()),
+    ("`box_arm`, rendered", "box_arm", "arm", "rendered", "plate", 20, ("max_iterations=600",)),
+    ("cable, rendered", "cable", "arm", "rendered", "cable", 20, ("max_iterations=600",)),
+    ("cable, gantry, projected, the paper's noise sigma = 0.01 L = 2.77 px", "cable", "gantry",
+     "projected", "cable", 20, ("contour_noise_px=2.77", "max_iterations=1500")),
+)
+POLICIES = ("constant", "adaptive")
+
+
+def step_policies(output: Path, quick: bool, progress: bool) -> dict:
+    """The step policies side by side, alpha = 0.01 for both, the default profile
+    otherwise."""
+    from benchmarks.target_sweep import sweep_offsets
+
+    del output
+    numbers = {"cells": {}}
+    cells = [(cell, policy) for cell in (POLICY_CELLS[:1] if quick else POLICY_CELLS)
+             for policy in POLICIES]
+    for (label, name, robot, sensor, bounds, count, settings), policy in tqdm(
+            cells, desc="step_policies", disable=not progress):
+        count = 1 if quick else count
+        settings = ("max_iterations=60",) if quick else settings
+        scenario = default_scenario(name, *settings, "servo.gain=0.01",
+                                    f"servo.step_policy={policy}", robot=robot, sensor=sensor)
+        numbers["cells"][f"{label}/{policy}"] = {
+            "cell": label, "policy": policy,
+            **sweep_cell(scenario, sweep_offsets(count, 2026, *BOUNDS[bounds]))}
+    return numbers
+
+
+def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
+    cells = numbers["cells"]
+    rows = []
+    for label in dict.fromkeys(cell["cell"] for cell in cells.values()):
+        row = [label]
+        for policy in POLICIES:
+            cell = cells[f"{label}/{policy}"]
+            row.append(f"{cell['successes']}/{cell['runs']}{_failures(cell)}, "
+                       f"{count_fmt(cell['median_iterations'])} / "
+                       f"{count_fmt(cell['p90_iterations'])} its")
+        rows.append(row)
+    return [
+        ("title", "## The step policies (beyond the paper)"),
+        ("setup", "alpha = 0.01 for both, the default profile otherwise; seeded targets "
+                  "(the plates +-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad), the arm but "
+                  "where the cell says; success: converged with final ASE < 1 px; median / "
+                  "p90 iterations of the successful runs."),
+        ("table", table(["cell", "constant alpha = 0.01", "adaptive"], rows))]
+
+
+EXPERIMENTS = (
+    Experiment("default_targets", default_targets, render_default_targets),
+    Experiment("step_policies", step_policies, render_step_policies),
+)
