@@ -20,11 +20,12 @@ import sys
 from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
-from benchmarks.experiments import comparisons, features, ours, sponge
+from benchmarks.experiments import comparisons, faults, features, ours, sponge
 from diagrams.cli import OneLineErrorParser, count, path_text, writable_directory
 from diagrams.results import strict_json, write_atomically
 
-EXPERIMENTS = {experiment.name: experiment for module in (features, comparisons, sponge, ours)
+EXPERIMENTS = {experiment.name: experiment
+               for module in (features, comparisons, sponge, ours, faults)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}

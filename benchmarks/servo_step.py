@@ -14,8 +14,10 @@ the loop, and the four scenes.
 * servo diagram step: one servo period through the Drake servo subdiagram (frame
   gate, PCA feature, estimator, controller), ports and caches included, on a new
   contour each time;
-* scenes: the box (gantry, projected), the cable (LWR, projected), the cable (LWR,
-  rendered, alpha 0.1) and box_arm (LWR, rendered): servo iterations per second of
+* scenes: the box (gantry, projected), the cable (arm, projected), the cable (arm,
+  rendered) and box_arm (arm, rendered), and with ``--gl`` the rendered ones again with
+  RenderEngineGl instead of RenderEngineVtk (an X display is needed: ``xvfb-run -a``):
+  servo iterations per second of
   ``diagrams.run.run`` (start-up excluded), the real-time factor (simulated time /
   wall time of the loop) and the start-up (scene build and target recording) to the
   first servo iteration.
@@ -27,6 +29,7 @@ the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
 ``iterations_per_s``, ``real_time_factor``, ``startup_s``).
 """
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -34,7 +37,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.experiments.common import table
 from diagrams.cli import OneLineErrorParser, count, path_text, writable_file
+from diagrams.overrides import Override
 from diagrams.results import write_json_atomically
 from diagrams.run import run
 from diagrams.scenario import load_scenario
@@ -45,11 +50,16 @@ from systems.local_target import local_target
 from systems.pca_feature import pca_subspace, project
 
 FRAME = 1.0 / 30.0
-#: (name, scenario, robot, sensor, gain override)
-SCENES = (("box, gantry, projected", "box", "gantry", "projected", None),
-          ("cable, LWR, projected", "cable", "lwr", "projected", None),
-          ("cable, LWR, rendered", "cable", "lwr", "rendered", 0.1),
-          ("box_arm, LWR, rendered", "box_arm", "lwr", "rendered", None))
+#: (name, scenario, robot, sensor, settings)
+SCENES = (("box, gantry, projected", "box", "gantry", "projected", ()),
+          ("cable, arm, projected", "cable", "arm", "projected", ()),
+          ("cable, arm, rendered (VTK)", "cable", "arm", "rendered", ()),
+          ("box_arm, arm, rendered (VTK)", "box_arm", "arm", "rendered", ()))
+#: With --gl (an X display: xvfb-run -a ...), the rendered scenes again with OpenGL.
+GL = ("camera.renderer_class=!RenderEngineGlParams {lights: [{type: point, frame: camera, "
+      "position: [0, 0, 0], intensity: 1.0}]}")
+GL_SCENES = (("cable, arm, rendered (GL)", "cable", "arm", "rendered", (GL,)),
+             ("box_arm, arm, rendered (GL)", "box_arm", "arm", "rendered", (GL,)))
 
 
 def core_data(K: int = 50, M: int = 5, seed: int = 0):
@@ -130,20 +140,48 @@ def servo_diagram_step_times(repeats: int) -> np.ndarray:
     return times[config.window_size + 1:]
 
 
-def scene_figures(scenario_name: str, robot: str, sensor: str, gain, iterations: int) -> dict:
-    """One run of ``iterations`` servo periods (servoing throughout): its rates."""
-    scenario = load_scenario(scenario_name, robot=robot, sensor=sensor)
-    if gain is not None:
-        scenario.servo.gain = gain
-    scenario.servo.hold_on_convergence = False  # keep servoing: time the whole step
-    scenario.servo.stall_iterations, scenario.servo.recoveries = 0, 0
-    scenario.servo.termination = "paper"
-    scenario.max_iterations = scenario.post_termination_iterations = iterations
+def scene_figures(scenario_name: str, robot: str, sensor: str, settings,
+                  iterations: int) -> dict:
+    """One run of ``iterations`` servo periods (servoing throughout: no hold, no stall,
+    the paper's termination rule): its rates."""
+    texts = (*settings, "servo.hold_on_convergence=false", "servo.stall_iterations=0",
+             "servo.recoveries=0", "servo.termination=paper", f"max_iterations={iterations}",
+             f"post_termination_iterations={iterations}")
+    scenario = load_scenario(scenario_name, [Override.set(text) for text in texts],
+                             robot=robot, sensor=sensor)
     result = run(scenario, 0)
     frames, loop = len(result["ase"]), result["servo_wall_time_s"]
     return {"iterations_per_s": frames / loop,
             "real_time_factor": frames * scenario.servo.period / loop,
             "startup_s": result["wall_time_s"] - loop, "iterations": frames}
+
+
+def machine() -> dict:
+    """When and on what the figures were taken: the date, the load average, the cores."""
+    return {"date": time.strftime("%Y-%m-%d %H:%M"), "load_average": os.getloadavg()[0],
+            "cores": os.cpu_count()}
+
+
+def render(figures: dict) -> list[tuple[str, str]]:
+    """The docs' tables of a ``--json`` file (``benchmarks.tables``)."""
+    core = [["servo core step, K = 50 (thin PCA, Tikhonov estimate, Algorithm 1, control "
+             "law)", f"{figures['core_step_us']:.0f} us", f"{figures['core_step_p90_us']:.0f} us"],
+            ["a minimal numpy version of the same math (`floor_step`)",
+             f"{figures['floor_step_us']:.0f} us", f"{figures['floor_step_p90_us']:.0f} us"],
+            ["core / floor", f"{figures['core_over_floor']:.2f}x", ""],
+            ["core step, K = 400 / K = 50",
+             f"{figures['k400_over_k50']:.2f}x ({figures['k400_core_step_us']:.0f} us)", ""],
+            ["servo diagram step (frame gate, PCA feature, estimator, controller, ports)",
+             f"{figures['servo_diagram_step_us']:.0f} us",
+             f"{figures['servo_diagram_step_p90_us']:.0f} us"]]
+    scenes = [[name, f"{scene['iterations_per_s']:.0f}", f"{scene['real_time_factor']:.2f}",
+               f"{scene['startup_s']:.2f} s"] for name, scene in figures["scenes"].items()]
+    when = figures["machine"]
+    return [("core", table(["figure", "median", "p90"], core)),
+            ("scenes", table(["scene", "iterations / s", "x real time (30 fps)",
+                               "start-up to the first iteration"], scenes)),
+            ("machine", f"Measured {when['date']} on {when['cores']} cores, load average "
+                        f"{when['load_average']:.1f} at the end.")]
 
 
 def summary(samples: np.ndarray) -> tuple[float, float]:
@@ -160,11 +198,17 @@ def main(argv=None) -> int:
                         help="servo iterations per scene (default 200)")
     parser.add_argument("--json", type=path_text, default=None, metavar="FILE",
                         help="also write the figures to FILE (JSON)")
+    parser.add_argument("--gl", action="store_true",
+                        help="also time the rendered scenes with RenderEngineGl (needs an X "
+                             "display: xvfb-run -a python -m benchmarks.servo_step --gl)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
         if args.json is not None:
             writable_file(args.json, "--json")
+        if args.gl and not os.environ.get("DISPLAY"):
+            raise ValueError("--gl renders with OpenGL, which needs an X display (DISPLAY is "
+                             "not set): run it under xvfb-run -a")
     except ValueError as error:
         parser.error(str(error))
     data50, data400 = core_data(50), core_data(400)
@@ -180,10 +224,11 @@ def main(argv=None) -> int:
                "k400_over_k50": float(np.median(core400) / np.median(core)),
                "servo_diagram_step_us": summary(diagram)[0],
                "servo_diagram_step_p90_us": summary(diagram)[1], "scenes": {}}
-    for name, scenario, robot, sensor, gain in tqdm(SCENES, desc="scenes",
-                                                    disable=args.quiet):
-        figures["scenes"][name] = scene_figures(scenario, robot, sensor, gain,
+    for name, scenario, robot, sensor, settings in tqdm(
+            SCENES + (GL_SCENES if args.gl else ()), desc="scenes", disable=args.quiet):
+        figures["scenes"][name] = scene_figures(scenario, robot, sensor, settings,
                                                 args.iterations)
+    figures["machine"] = machine()
     print(f"{'what':34} {'median':>10} {'p90':>10}")
     for label, key in (("servo core step (K = 50)", "core_step"),
                        ("numpy floor of the same math", "floor_step"),

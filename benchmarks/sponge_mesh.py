@@ -1,6 +1,6 @@
 """The sponge's mesh resolution: cost of a servo iteration and contour accuracy.
 
-    python -m benchmarks.sponge_mesh [--poses 3] [--output OUT.json]
+    python -m benchmarks.sponge_mesh [--poses 3] [--output OUT.json] [--set KEY.PATH=VALUE ...]
 
 For each resolution (cells along length, width, thickness) the `sponge` scenario's
 station (gantry, projected sensor) moves the gripper to the same seeded poses (within
@@ -11,15 +11,23 @@ servo iteration (1/30 s of simulated time, measured over 10 iterations held at t
 last pose). The default mesh is the coarsest within 0.5 px mean of the finest.
 """
 
-import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from diagrams.cli import OneLineErrorParser
+from benchmarks.experiments.common import table
+from diagrams.cli import (
+    OneLineErrorParser,
+    add_scenario_arguments,
+    count,
+    path_text,
+    scenario_overrides,
+    writable_file,
+)
+from diagrams.overrides import Override
+from diagrams.results import write_json_atomically
 from diagrams.scenario import load_scenario
 from diagrams.station import OpenLoop, make_station
 
@@ -27,12 +35,11 @@ RESOLUTIONS = ([4, 3, 1], [6, 4, 1], [6, 4, 2], [8, 5, 2], [8, 6, 1], [10, 7, 1]
                [12, 8, 2], [12, 8, 3])
 
 
-def contours_at(cells, poses: np.ndarray, settle: float = 0.6) -> tuple[np.ndarray, float]:
+def contours_at(cells, poses: np.ndarray, settle: float = 0.6,
+                overrides=()) -> tuple[np.ndarray, float]:
     """Settled contours (m x 2K) of the sponge meshed with ``cells`` at each pose, and the
     wall seconds of one servo iteration."""
-    scenario = load_scenario("sponge")
-    scenario.object.cells = list(cells)
-    scenario.validate()
+    scenario = load_scenario("sponge", [*overrides, Override.set(f"object.cells={list(cells)}")])
     loop = OpenLoop(make_station(scenario))
     contours = []
     for pose in poses:
@@ -46,18 +53,25 @@ def contours_at(cells, poses: np.ndarray, settle: float = 0.6) -> tuple[np.ndarr
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.sponge_mesh",
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("--poses", type=int, default=3)
-    parser.add_argument("--output", type=Path, default=None)
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--poses", type=count(1), default=3,
+                        help="seeded poses (default: 3)")
+    parser.add_argument("--output", type=path_text, default=None, metavar="FILE.json",
+                        help="also write the rows as JSON (default: none)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_scenario_arguments(parser)
     args = parser.parse_args(argv)
-    if args.poses < 1:
-        parser.error("--poses must be >= 1")
-    r0 = load_scenario("sponge").initial_pose_array()
+    try:
+        if args.output is not None:
+            writable_file(args.output, "--output")
+        overrides = scenario_overrides(args)
+        r0 = load_scenario("sponge", overrides).initial_pose_array()
+    except ValueError as error:
+        parser.error(str(error).splitlines()[0])
     rng = np.random.default_rng(2026)
     poses = r0 + rng.uniform(-1, 1, (args.poses, 3)) * [0.02, 0.02, 0.2]
     measured = {}
     for cells in tqdm(RESOLUTIONS[::-1], desc="sponge meshes", disable=args.quiet):
-        measured[tuple(cells)] = contours_at(cells, poses)
+        measured[tuple(cells)] = contours_at(cells, poses, overrides=overrides)
     reference = measured[tuple(RESOLUTIONS[-1])][0]
     rows = []
     for cells in RESOLUTIONS:
@@ -73,10 +87,22 @@ def main(argv=None) -> int:
               f"{row['max_px']:8.3f} {row['iteration_ms']:15.0f}")
     print(f"coarsest within 0.5 px mean of the finest: {default}")
     if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps({"rows": rows, "coarsest_within_0_5_px": default,
-                                           "poses": poses.tolist()}, indent=1))
+        write_json_atomically(args.output, {"rows": rows, "coarsest_within_0_5_px": default,
+                                            "poses": poses.tolist()})
     return 0
+
+
+def render(numbers: dict) -> list[tuple[str, str]]:
+    """The docs' table of an ``--output`` file (``benchmarks.tables``)."""
+    default = numbers["coarsest_within_0_5_px"]
+    rows = [[" x ".join(map(str, row["cells"])) + (" (default)" if row["cells"] == default
+                                                   else ""),
+             row["vertices"], f"{row['mean_px']:.2f}", f"{row['max_px']:.2f}",
+             f"{row['iteration_ms']:.0f}"] for row in numbers["rows"]]
+    return [("table", table(["cells", "vertices", "mean px", "max px", "ms / iteration"],
+                            rows)),
+            ("default", f"The default is the coarsest within 0.5 px mean of the finest: "
+                        f"{' x '.join(map(str, default))}.")]
 
 
 if __name__ == "__main__":

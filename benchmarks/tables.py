@@ -20,6 +20,7 @@ import re
 import sys
 from pathlib import Path
 
+from benchmarks import servo_step, sponge_mesh, vision_accuracy
 from benchmarks.reproduce import EXPERIMENTS, render_report
 from diagrams.cli import OneLineErrorParser
 
@@ -28,7 +29,8 @@ RESULTS = ROOT / "docs" / "results"
 MARKER = re.compile(r"(<!-- table: (\S+) (\S+) -->\n)(.*?)(<!-- end table -->)", re.DOTALL)
 #: Renderers of the results files other than results.json: file -> function(numbers)
 #: returning (part name, markdown) pairs for the section its key names.
-RENDERERS: dict = {}
+RENDERERS = {"speed.json": servo_step.render, "vision_accuracy.json": vision_accuracy.render,
+             "sponge_mesh.json": sponge_mesh.render}
 
 
 def rendered_part(file: str, key: str, cache: dict) -> str:
@@ -40,10 +42,12 @@ def rendered_part(file: str, key: str, cache: dict) -> str:
         cache[file] = json.loads(path.read_text())
     section, _, part = key.partition(".")
     numbers = cache[file]
-    if section not in numbers:
+    if file == "results.json" and section not in numbers:
         raise ValueError(f"docs table {file} {key}: {file} has no {section!r}")
-    render = EXPERIMENTS[section].render if file == "results.json" else RENDERERS[file]
-    parts = dict(render(numbers[section]))
+    if file == "results.json":
+        parts = dict(EXPERIMENTS[section].render(numbers[section]))
+    else:
+        parts = dict(RENDERERS[file](numbers))
     if part not in parts:
         raise ValueError(f"docs table {file} {key}: no part {part!r} (one of {sorted(parts)})")
     return parts[part]

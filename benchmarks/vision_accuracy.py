@@ -1,22 +1,32 @@
 """Rendered-and-extracted contours against the projected ground truth.
 
-    python -m benchmarks.vision_accuracy [--poses 12] [--robot gantry|lwr] [--objects ...]
-        [--tracking ideal|marker]
+    python -m benchmarks.vision_accuracy [--poses 12] [--robot gantry|arm] [--objects ...]
+        [--tracking ideal|marker] [--json FILE] [--set KEY.PATH=VALUE ...]
 
 For each object (box, L-plate, cable) and camera (top-down; tilted and rolled), the
-robot (default the gantry, which hides nothing; ``--robot lwr`` puts the arm between
+robot (default the gantry, which hides nothing; ``--robot arm`` puts the arm between
 camera and object as on the real set-up) visits seeded random poses; at each,
 after settling, the rendered image's extracted contour is compared point by point
-with the exact projection. Prints mean / median / max
-per-point error in pixels (640x480).
+with the exact projection. Prints mean / median / max per-point error in pixels
+(640x480) and, with ``--json``, writes them (``render`` makes the docs' table of them).
 """
 
 import sys
 
 import numpy as np
 
-from diagrams.cli import OneLineErrorParser
-from diagrams.scenario import load_scenario
+from benchmarks.experiments.common import table
+from diagrams.cli import (
+    OneLineErrorParser,
+    add_scenario_arguments,
+    count,
+    path_text,
+    scenario_overrides,
+    writable_file,
+)
+from diagrams.overrides import Override
+from diagrams.results import write_json_atomically
+from diagrams.scenario import ROBOT_ALIASES, ROBOTS, load_scenario
 from diagrams.station import OpenLoop, make_station
 from systems.contour_sampling import START_RULES
 
@@ -33,13 +43,16 @@ DEFAULT_OBJECTS = ("box", "l_shape", "cable")
 
 def point_errors(name: str, tilted: bool, poses: int, seed: int = 0,
                  robot: str | None = "gantry", tracking: str | None = None,
-                 contour_start: str = "ray") -> np.ndarray:
-    scenario = load_scenario(name, robot=robot, sensor="rendered")
-    scenario.contour_start = contour_start
+                 contour_start: str = "ray", overrides=()) -> np.ndarray:
+    settings = [f"contour_start={contour_start}"]
     if tracking is not None:
-        scenario.sensor.tracking = tracking
+        settings.append(f"sensor.tracking={tracking}")
     if tilted:
-        scenario.camera.position, scenario.camera.target, scenario.camera.up = TILTED[name]
+        settings += [f"camera.{key}={list(value)}"
+                     for key, value in zip(("position", "target", "up"), TILTED[name],
+                                           strict=True)]
+    scenario = load_scenario(name, [*(Override.set(text) for text in settings), *overrides],
+                             robot=robot, sensor="rendered")
     loop = OpenLoop(make_station(scenario))
     translation, rotation = RANGES[name]
     rng = np.random.default_rng(seed)
@@ -56,8 +69,9 @@ def point_errors(name: str, tilted: bool, poses: int, seed: int = 0,
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.vision_accuracy",
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("--poses", type=int, default=12)
-    parser.add_argument("--robot", choices=("gantry", "lwr"), default=None,
+    parser.add_argument("--poses", type=count(1), default=12,
+                        help="seeded poses per object and camera (default: 12)")
+    parser.add_argument("--robot", choices=sorted([*ROBOTS, *ROBOT_ALIASES]), default=None,
                         help="default: the gantry, or the scenario's for *_marker")
     parser.add_argument("--objects", nargs="+", choices=tuple(TILTED), default=DEFAULT_OBJECTS,
                         help="scenarios; box_marker and cable_marker: the LWR with the "
@@ -68,18 +82,49 @@ def main(argv=None) -> int:
     parser.add_argument("--contour-start", choices=START_RULES, default="ray",
                         help="where closed contours start: the paper's ray (default) or the "
                              "smooth harmonic start")
+    parser.add_argument("--json", type=path_text, default=None, metavar="FILE",
+                        help="also write the rows as JSON (default: none)")
+    add_scenario_arguments(parser)
     args = parser.parse_args(argv)
+    try:
+        if args.json is not None:
+            writable_file(args.json, "--json")
+        overrides = scenario_overrides(args)
+        for name in args.objects:  # every flag checked before anything is simulated
+            load_scenario(name, overrides, sensor="rendered")
+    except ValueError as error:
+        parser.error(str(error).splitlines()[0])
     print(f"{'object':8} {'camera':16} {'mean px':>8} {'median':>8} {'max':>8} {'lost':>5}")
+    rows = []
     for name in args.objects:
         for tilted in (False, True):
             robot = args.robot or (None if name.endswith("_marker") else "gantry")
             e = point_errors(name, tilted, args.poses, robot=robot, tracking=args.tracking,
-                             contour_start=args.contour_start)
+                             contour_start=args.contour_start, overrides=overrides)
             lost = int(np.isnan(e).sum() / 50)
             e = e[np.isfinite(e)]
-            print(f"{name:8} {'tilted + rolled' if tilted else 'top-down':16} "
-                  f"{e.mean():8.3f} {np.median(e):8.3f} {e.max():8.3f} {lost:5d}")
+            camera = "tilted and rolled" if tilted else "top-down"
+            rows.append({"object": name, "camera": camera, "robot": robot or "scenario's",
+                         "mean_px": float(e.mean()), "median_px": float(np.median(e)),
+                         "max_px": float(e.max()), "lost_frames": lost})
+            print(f"{name:8} {camera:16} {e.mean():8.3f} {np.median(e):8.3f} {e.max():8.3f} "
+                  f"{lost:5d}")
+    if args.json is not None:
+        write_json_atomically(args.json, {
+            "rows": rows, "poses": args.poses, "tracking": args.tracking or "scenario's",
+            "contour_start": args.contour_start})
     return 0
+
+
+def render(numbers: dict) -> list[tuple[str, str]]:
+    """The docs' table of a ``--json`` file (``benchmarks.tables``)."""
+    return [("table", table(["object", "robot", "camera", "mean px", "median px", "max px"],
+                            [[row["object"], row["robot"], row["camera"],
+                              f"{row['mean_px']:.2f}", f"{row['median_px']:.2f}",
+                              f"{row['max_px']:.2f}"] for row in numbers["rows"]])),
+            ("setup", f"{numbers['poses']} seeded poses per row, 640 x 480, per-point "
+                      f"error; tracking: {numbers['tracking']}; closed contours start by the "
+                      f"{numbers['contour_start']} rule.")]
 
 
 if __name__ == "__main__":

@@ -50,8 +50,11 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     frame the servo used (the termination frame when converged), ``final_ase_iteration``
     that frame; both None when no frame was usable."""
     statuses = [ServoStatus(int(code)) for code in status]
-    converged = termination_iteration is not None
-    iterations = termination_iteration + 1 if converged else len(ase)
+    terminated = termination_iteration is not None
+    # Converged: terminated on a frame below the threshold (the paper's rule can also be
+    # met on one above it, e.g. a garbage frame).
+    converged = terminated and statuses[termination_iteration] == ServoStatus.CONVERGED
+    iterations = termination_iteration + 1 if terminated else len(ase)
     if iterations:
         final_pose = np.asarray(poses[iterations - 1], dtype=float)
     else:  # nothing decided; nothing logged at all if stopped before the first instant
@@ -61,12 +64,11 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     num_coords = 2 * servo.num_samples
     used = [i for i, (a, code) in enumerate(zip(ase, statuses, strict=True))
             if np.isfinite(a) and code not in (ServoStatus.HOLDING, ServoStatus.LOST)]
-    final_iteration = termination_iteration if converged else (used[-1] if used else None)
+    final_iteration = termination_iteration if terminated else (used[-1] if used else None)
     final_ase = None if final_iteration is None else float(ase[final_iteration])
     last = statuses[-1] if statuses else ServoStatus.INITIALISING
-    outcome = "converged" if converged else {ServoStatus.STALLED: "stalled",
-                                             ServoStatus.LOST: "lost"}.get(
-                                                 last, "max_iterations")
+    outcome = "converged" if converged else "terminated_above_threshold" if terminated else {
+        ServoStatus.STALLED: "stalled", ServoStatus.LOST: "lost"}.get(last, "max_iterations")
     return {
         "scenario": scenario_name,
         "method": method,

@@ -93,13 +93,14 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     station = make_station(scenario, meshcat)
     station_system = builder.AddNamedSystem("station", station.diagram)
     measured = scenario.estimator_pose == "measured"
-    thing = scenario.object
+    held_kind = scenario.object
     servo = builder.AddNamedSystem("servo", make_servo_diagram(
         scenario.servo, scenario.method, scenario.object_length,
         scenario.initial_pose_array(), seed, measured_pose_input=measured,
         workspace=scenario.servo_workspace(),
-        closed_contour=thing.closed_contour, camera=station.camera,
-        plane_height=thing.contour_height()))
+        closed_contour=held_kind.closed_contour, camera=station.camera,
+        plane_height=held_kind.contour_height(),
+        camera_resolution_px=scenario.sensor.resolution_px))
     target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))
     contour = station_system.GetOutputPort("contour")
     if faults:
@@ -129,7 +130,7 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     for j, part in enumerate(companions):
         builder.AddNamedSystem(f"companion_{j}", part.diagram)
     if meshcat is not None:
-        show_target_contour(meshcat, station.camera, target_contour, thing.contour_height())
+        show_target_contour(meshcat, station.camera, target_contour, held_kind.contour_height())
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,

@@ -49,6 +49,8 @@ class Projected:
     kind: ClassVar[str] = "projected"
     #: alpha for a scenario switched to this sensor (the paper's)
     recommended_gain: ClassVar[float] = 0.01
+    #: the smallest image motion it shows (px per point): any (exact floats)
+    resolution_px: ClassVar[float] = 0.0
 
     def problems(self) -> list[str]:
         return []
@@ -73,6 +75,8 @@ class Rendered:
     #: the contour less than the extraction noise and the loop stalls (README "Noise and
     #: the gain")
     recommended_gain: ClassVar[float] = 0.1
+    #: the smallest image motion it shows (px per point): pixels flip at about half a pixel
+    resolution_px: ClassVar[float] = 0.5
     tracking: str = "ideal"
     # How the object is segmented (systems/segmentation.py): "" = the renders' defaults
     # (a dark cable; a blue plate or sponge), or dark | bright | auto |

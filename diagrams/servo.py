@@ -51,7 +51,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                        initial_pose=(0.0, 0.0, 0.0), seed: int = 0,
                        measured_pose_input: bool = False, workspace=None,
                        closed_contour: bool = True, camera: PinholeCamera | None = None,
-                       plane_height: float | None = None) -> Diagram:
+                       plane_height: float | None = None,
+                       camera_resolution_px: float = 0.5) -> Diagram:
     """Build the servo subdiagram.
 
     .. pydrake_system::
@@ -91,6 +92,9 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         camera, plane_height: the calibrated camera and the height of the object's
             plane, needed by the image-moments baseline only (our method and the
             Fourier baseline are uncalibrated).
+        camera_resolution_px: the smallest image motion the sensor shows (px per
+            contour point; 0 for an exact projection): repeated frames after a step the
+            camera should have seen are a camera that stopped responding, not rest.
     """
     config.validate()
     spec = servo_method(method)
@@ -116,7 +120,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         num_features = 3
     gate = builder.AddNamedSystem("frame_gate", FrameGate(config))
     controller = builder.AddNamedSystem("servo_controller", ServoController(
-        config, spec, num_features, object_length, initial_pose, workspace, seed))
+        config, spec, num_features, object_length, initial_pose, workspace, seed,
+        camera_resolution_px))
 
     builder.Connect(feature.get_feature_output_port(), controller.get_feature_input_port())
     builder.Connect(feature.get_latest_contour_output_port(),
@@ -127,6 +132,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     builder.Connect(gate.get_contour_output_port(), feature.get_contour_input_port())
     builder.Connect(gate.get_last_verdict_output_port(),
                     controller.get_frame_verdict_input_port())
+    builder.Connect(controller.get_expects_change_output_port(),
+                    gate.get_expects_change_input_port())
     target_input = builder.ExportInput(controller.get_target_contour_input_port(),
                                        "target_contour")
     builder.ConnectInput(target_input, gate.get_target_contour_input_port())

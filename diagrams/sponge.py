@@ -22,7 +22,7 @@ ordered from the ray grasp point -> centroid).
 """
 
 import hashlib
-import tempfile
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -63,6 +63,13 @@ MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLin
 SPONGE_CLEARANCE = 2e-4  # m
 TABLE_COLLISION_SIZE = (2.0, 2.0, 0.05)
 BOX_MARGIN = 1e-6  # m
+
+
+def cache_directory() -> Path:
+    """This user's cache of generated files: ``$XDG_CACHE_HOME/contour_servo``, else
+    ``~/.cache/contour_servo`` (not a fixed folder in /tmp, which users share)."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "contour_servo"
 
 
 @dataclass
@@ -158,10 +165,10 @@ class Sponge(LyingFlat):
             return Path(self.mesh_file)
         vertices, tets = self.mesh()
         key = hashlib.sha1(vertices.tobytes() + tets.tobytes()).hexdigest()[:16]
-        path = Path(tempfile.gettempdir()) / "contour_servo_meshes" / f"sponge_{key}.vtk"
+        path = cache_directory() / "meshes" / f"sponge_{key}.vtk"
         if not path.exists():
             path.parent.mkdir(parents=True, exist_ok=True)
-            staging = path.with_suffix(f".{id(self)}.tmp")
+            staging = path.with_suffix(f".{os.getpid()}.{id(self)}.tmp")
             write_vtk(staging, vertices, tets)
             staging.replace(path)
         return path
@@ -185,7 +192,12 @@ class Sponge(LyingFlat):
                            properties=proximity)
         geometry.set_proximity_properties(proximity)
         # Illustration: Meshcat; perception: the rendered camera (RenderEngineVtk).
-        geometry.set_illustration_properties(MakePhongIllustrationProperties(OBJECT_RGBA))
+        illustration = MakePhongIllustrationProperties(OBJECT_RGBA)
+        # Drake's MeshcatVisualizer cannot draw a volume mesh (it warned about mesh file
+        # types on every replay): it skips geometry accepted by another visualizer, and
+        # DeformableMeshVisualizer draws the deforming surface instead.
+        illustration.AddProperty("meshcat", "accepting", "deformable_mesh_visualizer")
+        geometry.set_illustration_properties(illustration)
         perception = PerceptionProperties()
         perception.AddProperty("phong", "diffuse", Rgba(*OBJECT_RGBA))
         geometry.set_perception_properties(perception)

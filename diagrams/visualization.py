@@ -2,9 +2,11 @@
 
 Drake's ``MeshcatVisualizer`` draws the plant. ``ContourVisualizer`` draws, as the
 paper's figures do, the target contour (red, static line) and the current contour
-(blue, K small spheres whose poses are published every servo period, so that they
-are also animated in a saved recording). Contours are pixels; for display only they
-are back-projected through the simulated camera onto the plane of the object.
+(K small spheres whose poses are published every servo period, so that they are also
+animated in a saved recording): yellow, not the paper's blue, which would vanish on
+the blue plates and sponge (the debug frames draw it so too). Contours are pixels; for
+display only they are back-projected through the simulated camera onto the plane of the
+object.
 """
 
 import numpy as np
@@ -24,7 +26,7 @@ from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 from systems.camera_model import PinholeCamera
 
 TARGET_RGBA = Rgba(0.9, 0.1, 0.1, 1.0)
-CURRENT_RGBA = Rgba(0.1, 0.3, 1.0, 1.0)
+CURRENT_RGBA = Rgba(1.0, 0.8, 0.0, 1.0)
 _LIFT = 0.004  # m above the object's top, so contours are not hidden by it
 CONTOURS_PATH = "contours"
 

@@ -19,8 +19,13 @@ pose). Its verdict per frame (``FrameVerdict``):
   changed, e.g. the camera was nudged: holding forever would deadlock);
 * NEW: passed on.
 
-With ``termination: paper`` only MISSING frames are withheld (the paper's loop,
-which a sensor's NaN frames cannot reach anyway). The Context holds the previous
+With ``termination: paper`` no frame is an outlier and the paper's loop uses every
+frame it gets, repeated ones too, but one: a frame that repeats the previous one after
+a step the camera should have seen (the controller's ``expects_change``) is a camera that
+did not respond, no measurement, withheld under either rule (a frozen camera would
+otherwise meet the paper's ASE_{i+1} >= ASE_i at once, or fill the window with one
+contour paired with different poses). The controller tells a scene at rest from a frozen
+camera by the verdict (``last_verdict``) and its own last step. The Context holds the previous
 frame, the accepted ASE history, the outlier run and the counts of each verdict.
 """
 
@@ -53,10 +58,10 @@ def judge_frame(contour: np.ndarray, previous: np.ndarray, ase: float,
     before this frame."""
     if not np.all(np.isfinite(contour)):
         return FrameVerdict.MISSING
-    if config.termination == "paper":
-        return FrameVerdict.NEW
     if np.array_equal(contour, previous):
         return FrameVerdict.DUPLICATE
+    if config.termination == "paper":
+        return FrameVerdict.NEW
     known = history[np.isfinite(history)]
     if known.size and outlier_run < config.outlier_run:
         limit = config.outlier_ratio * float(np.median(known)) + config.outlier_floor_px
@@ -74,12 +79,14 @@ class FrameGate(LeafSystem):
         input_ports:
         - contour
         - target_contour
+        - expects_change (optional)
         output_ports:
         - contour
         - counts
         - last_verdict
 
-    ``contour`` out is the frame (2K) when its verdict (``verdict()``) is NEW, else NaN
+    ``contour`` out is the frame (2K) when its verdict (``verdict()``) is NEW (or, in the
+    paper's loop, DUPLICATE), else NaN
     (direct feedthrough: the frame is judged against the Context's previous frame and
     history, which the gate's own update at the same instant then advances, its ASE
     computed once for both); ``counts`` the frames
@@ -95,12 +102,15 @@ class FrameGate(LeafSystem):
         n_coords = 2 * config.num_samples
         self._contour_port = self.DeclareVectorInputPort("contour", n_coords)
         self._target_port = self.DeclareVectorInputPort("target_contour", n_coords)
+        # The controller's: the last step should change this frame (optional: no).
+        self._expects_port = self.DeclareVectorInputPort("expects_change", 1)
         self._previous_state = self.DeclareDiscreteState(np.full(n_coords, np.nan))
         self._history_state = self.DeclareDiscreteState(np.full(GATE_HISTORY, np.nan))
         self._outlier_run_state = self.DeclareDiscreteState(1)
         self._counts_state = self.DeclareDiscreteState(len(FrameVerdict))
         self._last_state = self.DeclareDiscreteState([float(FrameVerdict.MISSING)])
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._advance)
+        self._robust = config.termination == "robust"
         inputs = {self._contour_port.ticket(), self._target_port.ticket()}
         judged = inputs | {self.discrete_state_ticket(s) for s in (
             self._previous_state, self._history_state, self._outlier_run_state)}
@@ -108,7 +118,8 @@ class FrameGate(LeafSystem):
             "verdict", object_cache_producer(self._calc_verdict_cache), judged)
         verdict = {self._verdict_cache.ticket()}
         self._out_port = self.DeclareVectorOutputPort(
-            "contour", n_coords, self._calc_contour, verdict | {self._contour_port.ticket()})
+            "contour", n_coords, self._calc_contour,
+            verdict | {self._contour_port.ticket(), self._expects_port.ticket()})
         self._counts_port = self.DeclareStateOutputPort("counts", self._counts_state)
         self._last_port = self.DeclareStateOutputPort("last_verdict", self._last_state)
 
@@ -117,6 +128,9 @@ class FrameGate(LeafSystem):
 
     def get_target_contour_input_port(self):
         return self._target_port
+
+    def get_expects_change_input_port(self):
+        return self._expects_port
 
     def get_contour_output_port(self):
         return self._out_port
@@ -152,7 +166,10 @@ class FrameGate(LeafSystem):
         value.set_value((verdict, ase))
 
     def _calc_contour(self, context, output: BasicVector):
-        if self.verdict(context) == FrameVerdict.NEW:
+        verdict = self.verdict(context)
+        frozen = verdict == FrameVerdict.DUPLICATE and (self._robust or (
+            self._expects_port.HasValue(context) and self._expects_port.Eval(context)[0] > 0.5))
+        if verdict == FrameVerdict.NEW or (verdict == FrameVerdict.DUPLICATE and not frozen):
             output.SetFromVector(self._contour_port.Eval(context))
         else:
             output.SetFromVector(np.full(output.size(), np.nan))

@@ -58,7 +58,6 @@ from systems.frame_gate import FrameVerdict
 from systems.local_target import LocalTarget, local_target
 from systems.servo_config import ServoConfig, ServoMethod
 from systems.termination import (
-    STATIC,
     at_rest,
     robust_termination_met,
     stall_met,
@@ -86,8 +85,16 @@ class ServoStatus(enum.IntEnum):
     LOST = 7
     #: the stall detector fired: a fresh burst of M random motions rebuilds the window
     RECOVERING = 8
+    #: the termination rule was met on a frame at or above the ASE threshold (the paper's
+    #: rule can be, e.g. on a garbage frame): the run ends, not converged
+    TERMINATED_ABOVE_THRESHOLD = 9
 
 
+#: Statuses of a servo whose termination rule was met (the run ends after it).
+TERMINATED = (ServoStatus.CONVERGED, ServoStatus.TERMINATED_ABOVE_THRESHOLD)
+
+#: The image motion (px per contour point) below which a planned step is no motion.
+REST_PX = 1e-6
 #: Statuses of a servo that moved by its control law.
 _MOVING = (ServoStatus.SERVOING, ServoStatus.MOTION_LIMITED, ServoStatus.WORKSPACE_LIMITED)
 
@@ -113,6 +120,11 @@ class ServoState:
     holding_run: int = 0  # frames in a row without a usable contour
     gain: float = 0.0  # alpha_i of the step policy
     promised: float = 0.0  # the ASE decrease the last step promised (adaptive policy)
+    # How far (px, RMS per contour point) the last step should move the contour in the
+    # image: the law's planned feature change (inf for a random motion, 0 for a hold).
+    # A frame that then repeats the previous one bit for bit is a scene at rest only if
+    # this is below the camera's resolution; else the camera did not respond.
+    planned_px: float = 0.0
 
 
 class ServoController(LeafSystem):
@@ -137,6 +149,7 @@ class ServoController(LeafSystem):
         - status
         - ase
         - local_target
+        - expects_change
 
     Inputs come from ``PcaFeature`` (``feature``, ``basis``, ``mean_contour``,
     ``latest_contour``, ``contour_valid``: when the last frame had no usable contour
@@ -171,7 +184,8 @@ class ServoController(LeafSystem):
     """
 
     def __init__(self, config: ServoConfig, method: ServoMethod, num_features: int,
-                 object_length: float, initial_pose, workspace, seed: int):
+                 object_length: float, initial_pose, workspace, seed: int,
+                 camera_resolution_px: float = 0.5):
         """``config``: the servo parameters (alpha, Algorithm 1's epsilon, eta_max and
         norm, termination, stall, motion limit, excitation, period and latency);
         ``method``: the local target of Algorithm 1 (PCA) or the feature stage's target
@@ -180,7 +194,10 @@ class ServoController(LeafSystem):
         ``initial_pose``: r_0; ``workspace``: a ``PlanarWorkspace`` (or what
         ``PlanarWorkspace.of`` takes: None, unbounded; (lower, upper) box of planar poses;
         (lower, upper, reach centre, reach radius)); ``seed``: of the initial motions and
-        the excitation."""
+        the excitation; ``camera_resolution_px``: the smallest image motion (px per contour
+        point) the sensor shows (0: any motion changes the contour, e.g. an exact
+        projection; a camera's pixels: about half a pixel), which tells a servo at rest
+        from a camera that stopped responding."""
         super().__init__()
         config = config.validated_copy()
         self._config = config
@@ -201,6 +218,12 @@ class ServoController(LeafSystem):
         self._robust = config.termination == "robust"
         self._adaptive = config.step_policy == "adaptive"
         self._static_frames = max(3, config.lost_frames // 2)
+        if not (np.isfinite(camera_resolution_px) and camera_resolution_px >= 0):
+            raise ValueError(f"camera resolution must be finite and >= 0 px, got "
+                             f"{camera_resolution_px}")
+        # An image motion below a micro-pixel is round-off, not motion (a servo whose law
+        # has decayed to a fixed point): its repeated frames are rest, not a frozen camera.
+        self._resolution = max(float(camera_resolution_px), REST_PX)
         n_coords = 2 * self._K
 
         self._feature_port = self.DeclareVectorInputPort("feature", num_features)
@@ -254,6 +277,10 @@ class ServoController(LeafSystem):
         self._ase_port = field_output("ase", 1, lambda s: [s.ase])
         self._local_target_port = field_output("local_target", num_features,
                                                lambda s: s.local_target)
+        # Whether the last step should change the next frame (the frame gate's input: a
+        # repeat of the previous frame is then a camera that did not respond, no frame).
+        self._expects_change_port = field_output(
+            "expects_change", 1, lambda s: [float(s.planned_px > self._resolution)])
 
     # Port accessors.
     def get_feature_input_port(self):
@@ -297,6 +324,9 @@ class ServoController(LeafSystem):
 
     def get_local_target_output_port(self):
         return self._local_target_port
+
+    def get_expects_change_output_port(self):
+        return self._expects_change_port
 
     # Context access.
     def state(self, context) -> ServoState:
@@ -363,15 +393,18 @@ class ServoController(LeafSystem):
 
     def _hold(self, previous: ServoState, draft: ServoState, status: ServoStatus,
               holding_run: int = 0) -> ServoState:
-        """Stay at r_i."""
+        """Stay at r_i (a step of no motion: the next frame may repeat this one)."""
+        if status not in (ServoStatus.HOLDING, ServoStatus.LOST):
+            draft = dataclasses.replace(draft, planned_px=0.0)
         return self._decided(previous, draft, status, previous.pose, holding_run=holding_run)
 
     def _move(self, previous: ServoState, draft: ServoState, motion: np.ndarray,
               status: ServoStatus) -> ServoState:
         """A motion that is not the control law's (initialisation, recovery), within the
-        workspace."""
+        workspace: a random one of the initial amplitudes, which the camera sees."""
         command = self._workspace.clamp(previous.pose + motion, previous.pose)
-        return self._decided(previous, draft, status, command)
+        return self._decided(previous, dataclasses.replace(draft, planned_px=np.inf), status,
+                             command)
 
     def _decided(self, previous: ServoState, draft: ServoState, status: ServoStatus,
                  command: np.ndarray, target: np.ndarray | None = None,
@@ -386,7 +419,7 @@ class ServoController(LeafSystem):
                 previous, frame=frame, holding=True, holding_run=holding_run,
                 status=ServoStatus.LOST if status == ServoStatus.LOST else previous.status)
         terminated = previous.termination_frame
-        if status == ServoStatus.CONVERGED and terminated < 0:
+        if status in TERMINATED and terminated < 0:
             terminated = previous.frame
         return dataclasses.replace(
             draft, pose=command, motion=command - previous.pose, status=status,
@@ -404,7 +437,7 @@ class ServoController(LeafSystem):
                 return self._hold(previous, previous, ServoStatus.CONVERGED)
             return self._stuck(previous, previous)
         lost = held >= self._config.lost_frames and previous.status not in (
-            ServoStatus.CONVERGED, ServoStatus.STALLED)
+            *TERMINATED, ServoStatus.STALLED)
         return self._hold(previous, previous,
                           ServoStatus.LOST if lost else ServoStatus.HOLDING, holding_run=held)
 
@@ -431,21 +464,28 @@ class ServoController(LeafSystem):
             met = i > self._M and termination_met(previous.ase, ase, threshold)
         draft = dataclasses.replace(draft, history=np.concatenate([previous.history[1:],
                                                                     [ase]]))
-        converged = previous.status == ServoStatus.CONVERGED or met
+        # Once met, the phase stays; a first meeting on a frame at or above the threshold
+        # (the paper's rule can be met so) is not convergence.
+        terminated = previous.status if previous.status in TERMINATED else (
+            (ServoStatus.CONVERGED if ase < threshold else
+             ServoStatus.TERMINATED_ABOVE_THRESHOLD) if met else None)
         recovering = previous.recovery_start >= 0 and i < previous.recovery_start + self._M
-        if recovering and not converged:
+        if recovering and terminated is None:
             return self._recovery(previous, draft)
-        if not converged and (previous.status == ServoStatus.STALLED or stall_met(
+        if terminated is None and (previous.status == ServoStatus.STALLED or stall_met(
                 i, previous.best_iteration, self._M, config.stall_iterations)):
             return self._stuck(previous, draft)
-        if converged and config.hold_on_convergence:
-            return self._hold(previous, draft, ServoStatus.CONVERGED)
-        return self._servo_motion(context, previous, draft, contour, target, converged)
+        if terminated is not None and config.hold_on_convergence:
+            return self._hold(previous, draft, terminated)
+        return self._servo_motion(context, previous, draft, contour, target, terminated)
 
     def _servo_motion(self, context, previous: ServoState, draft: ServoState,
-                      contour: np.ndarray, target: np.ndarray, converged: bool) -> ServoState:
+                      contour: np.ndarray, target: np.ndarray,
+                      terminated: ServoStatus | None) -> ServoState:
         """The control law's step towards Algorithm 1's local target (or the baseline's
-        feature target), with the step policy's gain, excitation and limits."""
+        feature target), with the step policy's gain, excitation and limits;
+        ``terminated``: the phase if the termination was met (the servo keeps moving after
+        it without ``hold_on_convergence``)."""
         config = self._config
         feature = np.asarray(self._feature_port.Eval(context))
         if self._local_target:
@@ -460,21 +500,26 @@ class ServoController(LeafSystem):
         gain = self._step_gain(context, previous, draft.ase, feature - target_i.feature)
         if self._normalized_step is None:
             motion = control_motion(G, feature, target_i.feature, gain)
+            planned = gain * float(np.linalg.norm(feature - target_i.feature))
         else:
             motion = normalized_control_motion(G, feature, target_i.feature,
                                                self._normalized_step, self._amplitudes)
+            direction = float(np.linalg.norm(G @ (feature - target_i.feature) /
+                                             self._amplitudes))
+            planned = self._normalized_step * float(np.linalg.norm(
+                feature - target_i.feature)) / direction if direction > 0 else 0.0
         if config.excitation > 0:
             motion = motion + excitation_motion(self._seed, previous.iteration,
                                                 config.excitation, self._amplitudes)
-        status = ServoStatus.CONVERGED if converged else ServoStatus.SERVOING
-        if self._robust and not converged and at_rest(motion, self._amplitudes):
+        status = ServoStatus.SERVOING if terminated is None else terminated
+        if self._robust and terminated is None and at_rest(motion, self._amplitudes):
             # A fixed point: no motion will change the next frame. Below the threshold
             # the ASE has stopped decreasing (terminated); above it the servo is stuck.
             if draft.ase >= config.ase_threshold:
                 return self._stuck(previous, draft)
             if config.hold_on_convergence:
                 return self._hold(previous, draft, ServoStatus.CONVERGED)
-            status, converged = ServoStatus.CONVERGED, True
+            status = terminated = ServoStatus.CONVERGED
         limited_motion, limited = limit_motion(motion, self._motion_limit)
         pose = previous.pose
         command = self._workspace.clamp(pose + limited_motion, pose)
@@ -482,12 +527,18 @@ class ServoController(LeafSystem):
         size = float(np.linalg.norm(motion))
         promised = gain / max(target_i.eta, 1) * draft.ase * (
             float(np.linalg.norm(command - pose)) / size if size > 0 else 0.0)
-        if not converged:
+        if terminated is None:
             if np.any(command != pose + limited_motion):
                 status = ServoStatus.WORKSPACE_LIMITED
             elif limited:
                 status = ServoStatus.MOTION_LIMITED
-        draft = dataclasses.replace(draft, gain=gain, promised=promised)
+        # The image motion it plans, as executed (limited, clamped), per contour point; a
+        # motion at rest (the law at a fixed point: an estimate decayed to round-off) none.
+        executed = command - pose
+        planned *= 0.0 if at_rest(executed, self._amplitudes) else \
+            float(np.linalg.norm(executed)) / size
+        draft = dataclasses.replace(draft, gain=gain, promised=promised,
+                                    planned_px=planned / np.sqrt(self._K))
         return self._decided(previous, draft, status, command, target_i.feature)
 
     def _step_gain(self, context, previous: ServoState, ase: float,
@@ -525,16 +576,19 @@ class ServoController(LeafSystem):
 
     def _scene_at_rest(self, context, held: int, previous: ServoState) -> bool:
         """Robust loop: ``static_frames`` repeated frames in a row (the frame gate's
-        DUPLICATE) after a servo motion below ``STATIC`` x the initial amplitudes. A camera
-        that repeats a frame now and then does not do it 15 times in a row; a servo whose
-        step no longer changes the image would otherwise wait for a new frame forever."""
+        DUPLICATE) after a servo step the camera cannot resolve (its planned image motion
+        at most the camera resolution). A camera that repeats a frame now and then does
+        not do it 15 times in a row; a servo whose step no longer changes the image would
+        otherwise wait for a new frame forever. After a step the camera should have seen,
+        repeated frames are a camera that stopped responding, not rest: the servo holds
+        (and is lost after ``lost_frames``)."""
         if not (self._robust and self._verdict_port.HasValue(context)) or \
                 previous.iteration <= self._M or previous.status not in _MOVING:
             return False
         if self._verdict_port.Eval(context)[0] != FrameVerdict.DUPLICATE or \
                 held < self._static_frames:
             return False
-        return bool(np.all(np.abs(previous.motion) <= STATIC * self._amplitudes))
+        return previous.planned_px <= self._resolution
 
     def _decide(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(

@@ -40,8 +40,6 @@ def robust_termination_met(history: np.ndarray, ase: float, threshold: float = 1
 
 #: A servo motion below this fraction of the initial amplitudes (every coordinate) is rest.
 REST = 1e-9
-#: ... and one below this fraction may leave a rendered image unchanged (a pixel or so).
-STATIC = 0.05
 
 
 def at_rest(motion: np.ndarray, amplitudes: np.ndarray) -> bool:

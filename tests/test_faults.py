@@ -10,12 +10,14 @@ import sys
 import numpy as np
 import pytest
 
+from diagrams.overrides import Override
 from diagrams.results import write_json_atomically
 from diagrams.run import RunInterrupted, run
 from diagrams.scenario import load_scenario
 from systems.fault_injector import Fault, FaultInjector, inject
 from systems.frame_gate import FrameGate, FrameVerdict
 from systems.servo_config import ServoConfig
+from systems.servo_controller import ServoStatus
 from systems.termination import robust_termination_met, termination_met
 from tests.conftest import advance_periodic
 
@@ -53,7 +55,7 @@ def test_the_gate_passes_new_frames_and_withholds_missing_repeated_and_outlier_o
 def test_outliers_in_a_row_are_a_new_level_and_the_paper_loop_gates_nothing():
     """After outlier_run outliers in a row the scene changed (a nudged camera): the next
     one is passed on, else the servo would hold forever. termination: paper passes
-    every finite frame, repeated or not (the paper's loop)."""
+    every finite frame, repeated or not (the paper's loop), and still says a repeat."""
     far = [TARGET + 200.0 + j for j in range(4)]
     gate, context = gate_after([TARGET + 3.0, *far[:3]])
     assert gate.verdict(context) == FrameVerdict.OUTLIER
@@ -61,9 +63,11 @@ def test_outliers_in_a_row_are_a_new_level_and_the_paper_loop_gates_nothing():
     assert gate.verdict(context) == FrameVerdict.NEW
     assert gate.counts(context)["outlier"] == 3
     paper = ServoConfig(termination="paper")
-    for frames in ([TARGET, TARGET], [TARGET + 3.0, TARGET + 300.0]):
+    for frames, verdict in (([TARGET, TARGET], FrameVerdict.DUPLICATE),
+                            ([TARGET + 3.0, TARGET + 300.0], FrameVerdict.NEW)):
         gate, context = gate_after(frames, paper)
-        assert gate.verdict(context) == FrameVerdict.NEW
+        assert gate.verdict(context) == verdict
+        np.testing.assert_array_equal(gate.get_contour_output_port().Eval(context), frames[-1])
 
 
 def test_one_frame_cannot_meet_the_robust_rule_but_meets_the_papers():
@@ -269,45 +273,56 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_run(tmp_path, ca
 
 #: The fault matrix on the box (gantry, projected, pca-inverse, robust termination):
 #: each fault's expected outcome, as measured (README "Faults and bad input").
-FAULT_OUTCOMES = {
-    "nan:0.1": "converged", "nan-points:3": "lost", "garbage:0.05": "converged",
-    "repeat:0.3": "converged", "stale:2": "lost", "nudge:20@100": "converged",
-    "freeze@100": "lost", "lose@100": "lost", "reverse": "stalled",
-}
-
-
-def pose_error(result):
-    error = np.asarray(result["final_pose_error"])
-    return np.hypot(error[0], error[1]), abs(error[2])
-
-
 @pytest.mark.slow
-def test_no_fault_ends_in_a_false_converged():
-    """Each fault converges (final ASE < 1 px, pose error within 3x the clean run's) or
-    ends in the truthful status; never converged with a final ASE >= 1 px or a pose error
-    5x the clean run's (a nudged camera moves the image-space target: judged in the image)."""
-    scenario = load_scenario("box")
-    offset = (0.05, 0.03, 0.2)
-    clean = run(scenario, seed=0, target_offset=offset)
-    assert clean["status"] == "converged"
-    xy, theta = pose_error(clean)
-    for spec, expected in FAULT_OUTCOMES.items():
-        result = run(scenario, seed=0, target_offset=offset, faults=[Fault.parse(spec)])
-        assert result["status"] == expected, (spec, result["status"], result["final_ase"])
-        if result["converged"]:
-            assert result["final_ase"] < 1.0, spec
-            if not spec.startswith("nudge"):
-                e_xy, e_theta = pose_error(result)
-                assert e_xy <= 3 * xy and e_theta <= 3 * theta, (spec, e_xy, e_theta)
-        json.dumps(result, allow_nan=False)
+def test_the_fault_matrix_is_truthful(tmp_path):
+    """Every fault on the box, both rules, both step policies (the reproduction's
+    ``fault_matrix``, reduced to the box): never converged unless the final ASE is below
+    1 px and the pose within 3x the clean run's (a nudged camera judged in the image); a
+    frozen or lost camera ends lost whenever the run had not converged before it."""
+    from benchmarks.reproduce import main
+
+    assert main(["fault_matrix", "--output", str(tmp_path), "--quick", "--quiet",
+                 "--workers", "0"]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())["fault_matrix"]
+    assert numbers["runs"] == 48 and numbers["truthful"] == 48
+    for row in numbers["rows"]:
+        if row["case"].startswith(("freeze at 30", "freeze at 60", "lose")):
+            assert row["status"] == "lost", row
+        if row["fault"] == "garbage:0.05" and row["rule"] == "paper's rule" and \
+                row["policy"] == "constant":
+            # The paper's rule is met on a garbage frame: it ends the run, not converged.
+            assert row["status"] == "terminated_above_threshold" and row["final_ase"] > 5.0
+    assert "48 of 48 runs judged truthful." in (tmp_path / "report.md").read_text()
 
 
-@pytest.mark.slow
-def test_the_paper_loop_is_fooled_where_the_robust_one_is_not():
-    """The paper's rule on every frame: 5 % garbage frames end it as converged far above
-    1 px (the robust loop converges for real: the test above)."""
-    scenario = load_scenario("box")
-    scenario.servo.termination, scenario.servo.recoveries = "paper", 0
-    result = run(scenario, seed=0, target_offset=(0.05, 0.03, 0.2),
-                 faults=[Fault.parse("garbage:0.05")])
-    assert result["converged"] and result["final_ase"] > 5.0
+@pytest.mark.parametrize("termination", ["robust", "paper"])
+def test_a_frozen_camera_is_not_convergence(termination):
+    """The issue's case: the box 3 cm from its target, the camera freezes while the
+    constant alpha = 0.01 servo still moves (ASE 0.96 px): not at rest, not converged
+    (both rules), but lost, the box where the camera froze."""
+    settings = ["servo.step_policy=constant", f"servo.termination={termination}",
+                "servo.recoveries=0"]
+    scenario = load_scenario("box", [Override.set(text) for text in settings])
+    result = run(scenario, seed=3, target_offset=(-0.04, 0.05, -0.15),
+                 faults=[Fault.parse("freeze@95")])
+    assert result["status"] == "lost" and not result["converged"]
+    assert result["frames"]["duplicate"] >= scenario.servo.lost_frames
+
+
+def test_a_servo_at_rest_is_told_from_a_frozen_camera():
+    """The controller's planned image motion: a repeated frame after a step the camera
+    resolves is a frozen camera (expects_change 1); after a step below the camera's
+    resolution, or no step, it is rest (0)."""
+    from tests.test_servo_controller import fixed_controller_context, make_controller
+
+    for resolution, expected in ((0.0, 1.0), (1e3, 0.0)):
+        controller = make_controller(camera_resolution_px=resolution)
+        contour = np.linspace(100, 200, 100)
+        context = fixed_controller_context(controller, contour, contour + 5.0, 6,
+                                           ServoStatus.SERVOING, 1.0)
+        controller.get_interaction_matrix_inverse_input_port().FixValue(context,
+                                                                        np.full(9, 1e-3))
+        step = controller.step(context)
+        assert step.planned_px > 0.0
+        controller.set_state(context, step)
+        assert controller.get_expects_change_output_port().Eval(context)[0] == expected

@@ -23,10 +23,11 @@ from tests.conftest import LinearContourPlant, advance_periodic
 K, k, M = 50, 3, 5
 
 
-def make_controller(initial_pose=(0.0, 0.0, 0.0), workspace=None, seed=0, **config):
+def make_controller(initial_pose=(0.0, 0.0, 0.0), workspace=None, seed=0,
+                    camera_resolution_px=0.5, **config):
     """A PCA servo controller for a 30 cm object (initial motions +-15 mm, +-5 deg)."""
     return ServoController(ServoConfig(num_samples=K, **config), SERVO_METHODS["pca-inverse"],
-                           k, 0.3, initial_pose, workspace, seed)
+                           k, 0.3, initial_pose, workspace, seed, camera_resolution_px)
 
 
 def test_ase_is_the_paper_formula():

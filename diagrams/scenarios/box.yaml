@@ -1,6 +1,7 @@
 # Rigid box (flat plate, 30 x 10 cm) held near one end by the planar gantry,
 # seen from 1 m above by a 640x480, 60 deg camera looking straight down
-# (the paper's numerical simulation, Sect. 5). Paper defaults for the servo.
+# (the paper's numerical simulation, Sect. 5). The paper's servo parameters (K, M, k, alpha, epsilon, lambda); our default loop
+# around them (profile: default; --profile paper for the paper's).
 # The base of the other box scenarios.
 name: box
 method: pca-inverse

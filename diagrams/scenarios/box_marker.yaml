@@ -3,7 +3,7 @@
 # plate) by the KUKA LWR IV with an L-shaped tool whose finger puts the gripper 12 cm
 # from the flange axis, so the wrist hides neither the plate nor the green marker
 # over the grasp point; the rendered camera 1 m above, the contour extractor, and the
-# end-effector's pixel from the detected marker. alpha 0.1 (README "Noise and the gain").
+# end-effector's pixel from the detected marker. alpha 0.1 (docs/vision.md "Noise and the gain").
 base: box_arm
 name: box_marker
 sensor: !Rendered

@@ -3,7 +3,7 @@
 # tilted about 40 deg and rolled. The servo is uncalibrated: nothing changes but
 # the gain. alpha = 0.1 instead of the paper's 0.01: with alpha = 0.01 each
 # iteration moves the contour by ~0.2 px, below the extraction noise (~0.35 px), the
-# window carries no information and the servo stalls (measured, see README).
+# window carries no information and the servo stalls (docs/vision.md "Noise and the gain").
 base: box
 name: box_tilted
 sensor: !Rendered {}

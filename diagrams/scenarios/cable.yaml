@@ -1,8 +1,8 @@
 # The default scenario: a 50 cm cable lying on the table, left tip clamped on the
 # far side of the workspace, right tip held by the KUKA LWR IV arm (paper Sect. 5-6),
 # seen from 1 m above by a 640x480, 60 deg camera. The cable lies beyond the gripper,
-# so the arm does not pass between the camera and the cable. Paper defaults for the
-# servo (with the rendered sensor, --gain 0.1: see README "Noise and the gain").
+# so the arm does not pass between the camera and the cable. The paper's servo
+# parameters, our default loop around them (--profile paper for the paper's).
 # The base of the other cable scenarios.
 name: cable
 method: pca-inverse

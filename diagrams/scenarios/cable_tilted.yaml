@@ -1,7 +1,7 @@
 # The default `cable` scene seen by the rendered camera from the front, tilted and
 # rolled (not above the workspace, not aligned with the table): the servo is
 # uncalibrated, nothing changes but the gain (alpha 0.1: the paper's 0.01 stalls on
-# rendered contours, see README "Noise and the gain").
+# rendered contours, see docs/vision.md "Noise and the gain").
 base: cable
 name: cable_tilted
 sensor: !Rendered {}

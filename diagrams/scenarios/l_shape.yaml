@@ -1,5 +1,5 @@
 # A non-symmetric rigid object: an L-shaped plate (25 x 20 cm bounding box, 6 cm legs),
-# held near the end of its long leg by the planar gantry (--robot lwr for the arm).
+# held near the end of its long leg by the planar gantry (--robot arm for the arm).
 name: l_shape
 robot: !Gantry {}
 object: !LPlate
