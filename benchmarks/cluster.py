@@ -16,7 +16,7 @@ other (the serial reference: results are the same for the same seeds).
 
 Workers are plain processes with one thread each (the servo's matrices are tiny; the
 BLAS threads are set by ``systems``, see its docstring). Starting a cluster on several
-machines: README "Scaling out".
+machines: docs/performance.md "Sweeps on Dask".
 """
 
 from __future__ import annotations
@@ -29,6 +29,25 @@ from tqdm import tqdm
 
 DEFAULT_WORKERS = 2
 _active: list = []  # the clients of the enclosing sweep_cluster blocks (innermost last)
+_owned: set = set()  # ids of the clients whose LocalCluster this module started
+#: Our workers' memory policy. pydrake never frees a diagram that holds a Python
+#: LeafSystem (drake#23930: their callbacks form reference cycles through C++), so a worker
+#: grows by each run's diagram (measured: 2 MB per projected box run, 11 MB per rendered
+#: one). Dask's default pauses a worker at 80 % of its limit, and a paused worker with
+#: nothing to spill waits forever (a reproduction hung so, both workers paused at 9.4 GB):
+#: no pausing or spilling; a worker past 90 % is restarted by its nanny and its case
+#: retried; and ``run_cases`` restarts our workers after each sweep.
+WORKER_MEMORY = {"distributed.worker.memory.target": False,
+                 "distributed.worker.memory.spill": False,
+                 "distributed.worker.memory.pause": False,
+                 "distributed.worker.memory.terminate": 0.9}
+
+
+def worker_memory_limit(workers: int) -> int:
+    """Bytes per worker: 80 % of this machine's memory shared among them."""
+    import psutil
+
+    return int(0.8 * psutil.virtual_memory().total / max(workers, 1))
 
 
 @contextlib.contextmanager
@@ -43,29 +62,34 @@ def sweep_cluster(workers: int | None = DEFAULT_WORKERS, scheduler: str | None =
         finally:
             _active.pop()
         return
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    if scheduler is not None:
+    with contextlib.ExitStack() as stack:
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as error:
+                raise ValueError(f"--scheduler {scheduler}: no Dask scheduler there "
+                                 f"({' '.join(str(error).split())})") from None
+        else:
+            if workers < 0:
+                raise ValueError(f"--workers must be >= 0, got {workers}")
+            # For the cluster's life: its nannies start (and restart) workers with it.
+            stack.enter_context(dask.config.set(WORKER_MEMORY))
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=logging.ERROR,
+                memory_limit=worker_memory_limit(workers)))
+            client = Client(cluster)
+            _owned.add(id(client))
+        _active.append(client)
         try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as error:
-            raise ValueError(f"--scheduler {scheduler}: no Dask scheduler there "
-                             f"({' '.join(str(error).split())})") from None
-        cluster = None
-    else:
-        if workers < 0:
-            raise ValueError(f"--workers must be >= 0, got {workers}")
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster)
-    _active.append(client)
-    try:
-        yield client
-    finally:
-        _active.pop()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+            yield client
+        finally:
+            _active.pop()
+            _owned.discard(id(client))
+            client.close()
 
 
 def add_cluster_arguments(parser) -> None:
@@ -77,7 +101,7 @@ def add_cluster_arguments(parser) -> None:
                              "in this process)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="an existing Dask cluster's scheduler (tcp://host:8786) "
-                             "instead of a LocalCluster (README 'Scaling out')")
+                             "instead of a LocalCluster (docs/performance.md, Sweeps on Dask)")
 
 
 def scenario_job(scenario, seed: int, target_offset=None, **options) -> dict:
@@ -139,6 +163,8 @@ def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases")
                 error = future.exception()
                 text = "".join(traceback.format_exception_only(type(error), error)).strip()
                 rows.append(_error_row(job, f"worker failed: {text}"))
+        if id(client) in _owned:  # what the cases' diagrams leaked goes with the workers
+            client.restart()
         return rows
     finally:
         bar.close()

@@ -15,9 +15,10 @@ def cable_points(path=PATH, samples=400) -> np.ndarray:
     return np.column_stack([np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])])
 
 
-def photo(dark_edge=False, crossing=False, seed=0) -> np.ndarray:
+def photo(dark_edge=False, crossing=False, seed=0, cable=(62, 62, 68)) -> np.ndarray:
     """A light, wood-textured table under a lighting gradient with a highlight, a dark
-    (not black) cable, and optionally a dark table edge or a red cable crossing it."""
+    (not black) cable (``cable``: its RGB), and optionally a dark table edge or a red
+    cable crossing it."""
     rng = np.random.default_rng(seed)
     v, u = np.mgrid[0:480, 0:640]
     grain = 12 * np.sin(u / 9.0 + 3 * np.sin(v / 40.0)) + rng.normal(0, 4, (480, 640))
@@ -25,7 +26,7 @@ def photo(dark_edge=False, crossing=False, seed=0) -> np.ndarray:
     if dark_edge:
         image[:, :40] = (30, 25, 20)  # the table's dark edge, larger than the cable
     image = np.ascontiguousarray(np.clip(image, 0, 255).astype(np.uint8))
-    cv2.polylines(image, [np.round(cable_points()).astype(np.int32)], False, (62, 62, 68), 9)
+    cv2.polylines(image, [np.round(cable_points()).astype(np.int32)], False, cable, 9)
     cv2.polylines(image, [np.round(cable_points()[150:190]).astype(np.int32) + [0, -2]],
                   False, (140, 140, 145), 2)  # a highlight along the insulation
     if crossing:

@@ -26,7 +26,13 @@ import numpy as np
 from scipy.interpolate import splev, splprep
 from tqdm import tqdm
 
-from diagrams.cli import OneLineErrorParser
+from diagrams.cli import (
+    OneLineErrorParser,
+    path_text,
+    show_progress,
+    writable_directory,
+    writable_file,
+)
 from diagrams.results import write_json_atomically
 from systems.contour_extractor import centre_line_of, extract_open_contour
 from systems.geodesic import geodesic_centre_line
@@ -39,14 +45,23 @@ HUES = (("red", 0, 8), ("orange", 8, 20), ("yellow", 20, 35), ("green", 35, 85),
         ("blue", 85, 130), ("purple", 130, 165), ("red", 165, 181))
 
 
-def read_cables(text: str) -> list[np.ndarray]:
-    """Control points (K, 2) per cable from an Ariadne ``NNNNN.txt``."""
+def read_cables(text: str, name: str = "labels") -> list[np.ndarray]:
+    """Control points (K, 2) per cable from an Ariadne ``NNNNN.txt`` (``name``: for the
+    message); a ValueError naming the line when one is not ``K x0 y0 ... xK yK``."""
     cables = []
-    for line in text.splitlines():
-        values = [float(v) for v in line.split()]
-        if values:
-            count = int(values[0])
-            cables.append(np.array(values[1:1 + 2 * count]).reshape(count, 2))
+    for number, line in enumerate(text.splitlines(), start=1):
+        try:
+            values = np.array([float(v) for v in line.split()])
+        except ValueError:
+            raise ValueError(f"{name} line {number}: not numbers") from None
+        if not values.size:
+            continue
+        count = values[0]
+        if not (np.all(np.isfinite(values)) and count == int(count) and
+                2 <= count <= 10_000 and values.size == 1 + 2 * int(count)):
+            raise ValueError(f"{name} line {number}: expected K x0 y0 ... xK yK (K a whole "
+                             "number of control points, 2 to 10000, all finite)")
+        cables.append(values[1:].reshape(int(count), 2))
     return cables
 
 
@@ -112,7 +127,7 @@ def run(dataset: Path, segmentation: Segmentation, output: Path | None,
         if bgr is None:
             raise ValueError(f"unreadable image {path}")
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        cables = read_cables(path.with_suffix(".txt").read_text())
+        cables = read_cables(path.with_suffix(".txt").read_text(), str(path.with_suffix(".txt")))
         masks = [cv2.imread(str(path.with_name(f"{path.stem}_mask_{n}.png")), 0)
                  for n in range(len(cables))]
         masks = [np.zeros(rgb.shape[:2], np.uint8) if m is None else
@@ -177,14 +192,20 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", type=Path, required=True,
                         help="folder with the Ariadne-format images (downloaded by you)")
-    parser.add_argument("--output", type=Path, default=None)
+    parser.add_argument("--output", type=path_text, default=None,
+                        help="folder for results.json and overlays/ (default: none)")
     parser.add_argument("--method", choices=("geodesic", "mask"), default="geodesic",
                         help="geodesic: the cheapest path between the ends on the colour "
                              "model (default); mask: segmentation, the blob, its sides")
     parser.add_argument("--segmentation", default="auto",
                         help="mask method: dark | bright | auto | hsv:H1,S1,V1,H2,S2,V2 "
                              "(default auto)")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--json", type=path_text, default=None, metavar="FILE",
+                        help="also write the summary alone (no per-image records) to FILE, "
+                             "for the docs' table (benchmarks.tables)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--check", action="store_true",
+                        help="check the flags and the dataset folder, extract nothing")
     args = parser.parse_args(argv)
     try:
         segmentation = Segmentation.parse(args.segmentation)
@@ -192,8 +213,14 @@ def main(argv=None) -> int:
             raise ValueError(f"--dataset {args.dataset}: no NNNNN.jpg with its NNNNN.txt "
                              "below it (the Ariadne format)")
         if args.output is not None:
-            args.output.mkdir(parents=True, exist_ok=True)
-        records, summary = run(args.dataset, segmentation, args.output, not args.quiet,
+            writable_directory(args.output, "--output")
+        if args.json is not None:
+            writable_file(args.json, "--json")
+        if args.check:
+            print(f"would extract the cables of {len(images_in(args.dataset))} images below "
+                  f"{args.dataset} ({args.method})")
+            return 0
+        records, summary = run(args.dataset, segmentation, args.output, show_progress(args.quiet),
                                args.method)
     except (ValueError, OSError) as error:
         parser.exit(2, f"{parser.prog}: error: {' '.join(str(error).split())}\n")
@@ -205,7 +232,36 @@ def main(argv=None) -> int:
                               {"method": args.method, "segmentation": args.segmentation,
                                "records": records,
                                "summary": summary})
+    if args.json is not None:
+        write_json_atomically(args.json, {
+            "dataset": args.dataset.resolve().name, "method": args.method,
+            "segmentation": args.segmentation, "images": len(images_in(args.dataset)),
+            "summary": summary})
     return 0
+
+
+GROUPS = (("uncrossed_dark", "dark, uncrossed"), ("crossed_dark", "dark, crossed"),
+          ("uncrossed_coloured", "coloured, uncrossed"), ("crossed_coloured", "coloured, crossed"))
+
+
+def render(numbers: dict) -> list[tuple[str, str]]:
+    """The docs' table of a ``--json`` file (``benchmarks.tables``): per group of cables,
+    the first frame's (the whole image searched) and the tracked frame's (the true mask's
+    neighbourhood as region of interest) counts."""
+    from benchmarks.experiments.common import table
+
+    rows = []
+    for key, name in GROUPS:
+        for mode, label in (("first_frame", "first frame"), ("tracked_roi", "tracked")):
+            rates = numbers["summary"][key][mode]
+            median = rates["median_mean_px"]
+            rows.append([name, label, rates["cables"], rates["ok_within_10px"],
+                         rates["ok_beyond_10px"], rates["rejected"], rates["lost"],
+                         "-" if median is None else f"{median:.2f}"])
+    return [("table", table(["cables", "frame", "n", "ok within 10 px", "ok beyond 10 px",
+                             "rejected", "lost", "median mean px (ok)"], rows)),
+            ("setup", f"{numbers['images']} images of `{numbers['dataset']}`, method "
+                      f"{numbers['method']} (segmentation {numbers['segmentation']}).")]
 
 
 if __name__ == "__main__":

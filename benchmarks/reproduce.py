@@ -21,7 +21,13 @@ from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
 from benchmarks.experiments import comparisons, faults, features, ours, sponge
-from diagrams.cli import OneLineErrorParser, count, path_text, writable_directory
+from diagrams.cli import (
+    OneLineErrorParser,
+    count,
+    path_text,
+    show_progress,
+    writable_directory,
+)
 from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
@@ -64,6 +70,9 @@ def main(argv=None) -> int:
     parser.add_argument("--sweep-targets", type=count(1), default=50,
                         help="targets per cell of target_sweeps (default: 50)")
     add_cluster_arguments(parser)  # the sweeps' and method comparisons' cases
+    parser.add_argument("--check", action="store_true",
+                        help="check the flags and the output folder, list what would run, "
+                             "measure nothing")
     args = parser.parse_args(argv)
     unknown = sorted(set(args.names) - set(EXPERIMENTS))
     if unknown:
@@ -74,6 +83,10 @@ def main(argv=None) -> int:
         results = json.loads(previous.read_text()) if previous.is_file() else {}
     except (ValueError, OSError) as error:
         parser.error(f"--output {args.output}: {' '.join(str(error).split())}")
+    if args.check:
+        print("would measure: " + ", ".join(args.names or list(EXPERIMENTS)) +
+              f"; merge into {args.output / 'results.json'}")
+        return 0
     with contextlib.ExitStack() as stack:
         try:  # one client for everything
             stack.enter_context(sweep_cluster(args.workers, args.scheduler))
@@ -82,8 +95,8 @@ def main(argv=None) -> int:
         for name in args.names or list(EXPERIMENTS):
             dest, keyword = OPTIONS.get(name, (None, None))
             options = {keyword: getattr(args, dest)} if dest else {}
-            results[name] = EXPERIMENTS[name].run(args.output, args.quick, not args.quiet,
-                                                  **options)
+            results[name] = EXPERIMENTS[name].run(args.output, args.quick,
+                                                  show_progress(args.quiet), **options)
             write_results(args.output, results)  # what is measured is kept
     print(f"report: {args.output / 'report.md'}")
     return 0

@@ -38,7 +38,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.experiments.common import table
-from diagrams.cli import OneLineErrorParser, count, path_text, writable_file
+from diagrams.cli import OneLineErrorParser, count, path_text, show_progress, writable_file
 from diagrams.overrides import Override
 from diagrams.results import write_json_atomically
 from diagrams.run import run
@@ -201,7 +201,9 @@ def main(argv=None) -> int:
     parser.add_argument("--gl", action="store_true",
                         help="also time the rendered scenes with RenderEngineGl (needs an X "
                              "display: xvfb-run -a python -m benchmarks.servo_step --gl)")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--check", action="store_true",
+                        help="check the flags and the scenes' scenarios, time nothing")
     args = parser.parse_args(argv)
     try:
         if args.json is not None:
@@ -209,6 +211,13 @@ def main(argv=None) -> int:
         if args.gl and not os.environ.get("DISPLAY"):
             raise ValueError("--gl renders with OpenGL, which needs an X display (DISPLAY is "
                              "not set): run it under xvfb-run -a")
+        if args.check:
+            for _, name, robot, sensor, settings in SCENES + (GL_SCENES if args.gl else ()):
+                load_scenario(name, [Override.set(text) for text in settings], robot=robot,
+                              sensor=sensor)
+            print("would time the core step, the servo diagram step and the scenes: " +
+                  ", ".join(scene[0] for scene in SCENES + (GL_SCENES if args.gl else ())))
+            return 0
     except ValueError as error:
         parser.error(str(error))
     data50, data400 = core_data(50), core_data(400)
@@ -224,8 +233,9 @@ def main(argv=None) -> int:
                "k400_over_k50": float(np.median(core400) / np.median(core)),
                "servo_diagram_step_us": summary(diagram)[0],
                "servo_diagram_step_p90_us": summary(diagram)[1], "scenes": {}}
+    scenes = SCENES + (GL_SCENES if args.gl else ())
     for name, scenario, robot, sensor, settings in tqdm(
-            SCENES + (GL_SCENES if args.gl else ()), desc="scenes", disable=args.quiet):
+            scenes, desc="scenes", disable=not show_progress(args.quiet)):
         figures["scenes"][name] = scene_figures(scenario, robot, sensor, settings,
                                                 args.iterations)
     figures["machine"] = machine()

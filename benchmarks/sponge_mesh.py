@@ -23,7 +23,9 @@ from diagrams.cli import (
     add_scenario_arguments,
     count,
     path_text,
+    print_check,
     scenario_overrides,
+    show_progress,
     writable_file,
 )
 from diagrams.overrides import Override
@@ -64,13 +66,18 @@ def main(argv=None) -> int:
         if args.output is not None:
             writable_file(args.output, "--output")
         overrides = scenario_overrides(args)
-        r0 = load_scenario("sponge", overrides).initial_pose_array()
+        sponge = load_scenario("sponge", overrides)
+        r0 = sponge.initial_pose_array()
     except ValueError as error:
         parser.error(str(error).splitlines()[0])
+    if args.check:
+        print_check(sponge, [override.origin for override in overrides])
+        return 0
     rng = np.random.default_rng(2026)
     poses = r0 + rng.uniform(-1, 1, (args.poses, 3)) * [0.02, 0.02, 0.2]
     measured = {}
-    for cells in tqdm(RESOLUTIONS[::-1], desc="sponge meshes", disable=args.quiet):
+    quiet = not show_progress(args.quiet)
+    for cells in tqdm(RESOLUTIONS[::-1], desc="sponge meshes", disable=quiet):
         measured[tuple(cells)] = contours_at(cells, poses, overrides=overrides)
     reference = measured[tuple(RESOLUTIONS[-1])][0]
     rows = []

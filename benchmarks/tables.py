@@ -20,21 +20,46 @@ import re
 import sys
 from pathlib import Path
 
-from benchmarks import servo_step, sponge_mesh, vision_accuracy
+from benchmarks import real_images, servo_step, sponge_mesh, vision_accuracy
 from benchmarks.reproduce import EXPERIMENTS, render_report
 from diagrams.cli import OneLineErrorParser
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 MARKER = re.compile(r"(<!-- table: (\S+) (\S+) -->\n)(.*?)(<!-- end table -->)", re.DOTALL)
-#: Renderers of the results files other than results.json: file -> function(numbers)
-#: returning (part name, markdown) pairs for the section its key names.
-RENDERERS = {"speed.json": servo_step.render, "vision_accuracy.json": vision_accuracy.render,
-             "sponge_mesh.json": sponge_mesh.render}
+#: Renderers of the results files other than results.json, by the start of the file's
+#: name: function(numbers) returning (part name, markdown) pairs.
+RENDERERS = {"speed": servo_step.render, "vision_accuracy": vision_accuracy.render,
+             "sponge_mesh": sponge_mesh.render, "real_images": real_images.render}
+
+
+def ranges_table() -> str:
+    """Every parameter's range, from the config classes' ``RANGES`` (not a results file:
+    the code is the source)."""
+    from benchmarks.experiments.common import table
+    from diagrams.cable import Cable
+    from diagrams.gantry import Gantry
+    from diagrams.kuka_arm import Arm, ContactArm
+    from diagrams.objects import Box
+    from diagrams.rendering import CameraConfig
+    from diagrams.scenario import Scenario
+    from diagrams.sponge import Sponge
+    from systems.ranges import range_rows
+    from systems.servo_config import ServoConfig
+
+    rows = [row for kind, prefix in (
+        (Scenario, ""), (ServoConfig, "servo."), (CameraConfig, "camera."),
+        (Gantry, "robot: !Gantry "), (Arm, "robot: !Arm "), (ContactArm, "contact_arm."),
+        (Box, "object: !Box / !LPlate "), (Cable, "object: !Cable "),
+        (Sponge, "object: !Sponge ")) for row in range_rows(kind, prefix)]
+    return table(["parameter", "range", "why / unit"], rows)
 
 
 def rendered_part(file: str, key: str, cache: dict) -> str:
-    """The markdown of ``key`` (``section.part``) of results file ``file``."""
+    """The markdown of ``key`` (``section.part``) of results file ``file`` (``code``: of
+    the code itself, e.g. ``code ranges.table``)."""
+    if file == "code" and key == "ranges.table":
+        return ranges_table()
     if file not in cache:
         path = RESULTS / file
         if not path.is_file():
@@ -47,7 +72,12 @@ def rendered_part(file: str, key: str, cache: dict) -> str:
     if file == "results.json":
         parts = dict(EXPERIMENTS[section].render(numbers[section]))
     else:
-        parts = dict(RENDERERS[file](numbers))
+        render = next((render for prefix, render in RENDERERS.items()
+                       if file.startswith(prefix)), None)
+        if render is None:
+            raise ValueError(f"docs table {file} {key}: no renderer for {file} (one of "
+                             f"{sorted(RENDERERS)})")
+        parts = dict(render(numbers))
     if part not in parts:
         raise ValueError(f"docs table {file} {key}: no part {part!r} (one of {sorted(parts)})")
     return parts[part]

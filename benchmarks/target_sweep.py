@@ -22,16 +22,25 @@ from benchmarks.cluster import (
     sweep_cluster,
 )
 from diagrams.cli import (
+    MAX_SEED,
     OneLineErrorParser,
     add_scenario_arguments,
     count,
     finite,
     path_text,
+    print_check,
     scenario_overrides,
+    show_progress,
     writable_file,
 )
 from diagrams.results import write_json_atomically
-from diagrams.scenario import ROBOT_ALIASES, ROBOTS, SENSORS, builtin_scenarios, load_scenario
+from diagrams.scenario import (
+    ROBOT_ALIASES,
+    ROBOTS,
+    SENSORS,
+    builtin_scenarios,
+    resolve_scenario,
+)
 from diagrams.sensors import TRACKINGS
 from systems.servo_config import SERVO_METHODS, STEP_POLICIES
 
@@ -114,7 +123,7 @@ def _parser() -> OneLineErrorParser:
                         help="servo method (default: pca-inverse)")
     parser.add_argument("--targets", type=count(1), default=10,
                         help="number of seeded targets (default: 10)")
-    parser.add_argument("--seed", type=count(0), default=2026,
+    parser.add_argument("--seed", type=count(0, MAX_SEED), default=2026,
                         help="seed of the target draw (default: 2026)")
     parser.add_argument("--max-translation", type=finite, default=0.08,
                         help="largest target translation per axis, metres (default: 0.08)")
@@ -150,17 +159,21 @@ def main(argv=None) -> int:
             writable_file(args.output, "--output")
         if args.contour_noise is not None and args.contour_noise < 0:
             raise ValueError(f"--contour-noise must be >= 0 px, got {args.contour_noise}")
-        scenario = load_scenario(args.scenario, scenario_overrides(args), robot=args.robot,
-                                 sensor=args.sensor)
+        scenario, applied = resolve_scenario(args.scenario, scenario_overrides(args),
+                                             robot=args.robot, sensor=args.sensor)
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error).splitlines()[0])
+    if args.check:
+        print_check(scenario, applied)
+        print(f"# {args.targets} targets: each run costs at most the above")
+        return 0
     offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
     with contextlib.ExitStack() as stack:
         try:
             stack.enter_context(sweep_cluster(args.workers, args.scheduler))
         except ValueError as error:
             parser.error(str(error))
-        rows = run_sweep(scenario, offsets, progress=not args.quiet)
+        rows = run_sweep(scenario, offsets, progress=show_progress(args.quiet))
     print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'ASE_0':>6} {'status':>15} {'iters':>6} "
           f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'limited':>7} {'wall s':>6}")
     for row in rows:

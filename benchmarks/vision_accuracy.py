@@ -21,6 +21,7 @@ from diagrams.cli import (
     add_scenario_arguments,
     count,
     path_text,
+    print_check,
     scenario_overrides,
     writable_file,
 )
@@ -90,10 +91,14 @@ def main(argv=None) -> int:
         if args.json is not None:
             writable_file(args.json, "--json")
         overrides = scenario_overrides(args)
-        for name in args.objects:  # every flag checked before anything is simulated
-            load_scenario(name, overrides, sensor="rendered")
+        # every flag checked before anything is simulated
+        scenarios = [load_scenario(name, overrides, sensor="rendered") for name in args.objects]
     except ValueError as error:
         parser.error(str(error).splitlines()[0])
+    if args.check:
+        for scenario in scenarios:
+            print_check(scenario, [override.origin for override in overrides])
+        return 0
     print(f"{'object':8} {'camera':16} {'mean px':>8} {'median':>8} {'max':>8} {'lost':>5}")
     rows = []
     for name in args.objects:

@@ -39,6 +39,7 @@ from diagrams.cable_geometry import (
 from diagrams.objects import OBJECT_CLEARANCE, HeldObject
 from systems.appearance import CABLE_RGBA
 from systems.contour_sensor import ContourModel
+from systems.ranges import Range, range_problems
 
 
 @dataclass
@@ -76,6 +77,20 @@ class Cable:
     # the 50 sweep targets (it stalled instead of converging).
     max_reach_fraction: float = 1.05
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "length": Range(0, 5, "m", open_low=True),
+        "radius": Range(0, 0.1, "m", open_low=True),
+        "num_segments": Range(2, 200, "segments: each adds a joint and a spring to every plant "
+                                      "step"),
+        "bending_stiffness": Range(0, 1e3, "N m^2", open_low=True),
+        "linear_density": Range(0, 100, "kg/m", open_low=True),
+        "tip_mass": Range(0, 10, "kg"),
+        "relaxation_time": Range(1e-4, 1, "s"),
+        "left_tip": Range(-10, 10, "m, m, rad"),
+        "initial_curvature": Range(-1e3, 1e3, "1/m"),
+        "grasp_yaw": Range(-10, 10, "rad"),
+    }
+
     @property
     def characteristic_length(self) -> float:
         return float(self.length)
@@ -106,21 +121,12 @@ class Cable:
         return 0.0, 0.0
 
     def problems(self) -> list[str]:
-        problems = []
-        values = (self.length, self.radius, self.bending_stiffness, self.linear_density,
-                  self.relaxation_time)
-        if not (all(np.isfinite(v) and v > 0 for v in values) and self.tip_mass >= 0):
-            problems.append("cable length, radius, stiffness, density, relaxation time must "
-                            "be finite and > 0, tip_mass >= 0")
-        if self.num_segments < 2:
-            problems.append(f"cable needs at least 2 segments, got {self.num_segments}")
-        if len(self.left_tip) != 3 or not np.all(np.isfinite(self.left_tip)):
-            problems.append("cable left_tip needs 3 finite values (x, y, heading)")
+        problems = range_problems(self, "object.")
+        if len(self.left_tip) != 3:
+            problems.append("cable left_tip needs 3 values (x, y, heading)")
         if not (0.0 < self.max_reach_fraction <= 1.1 or self.max_reach_fraction == np.inf):
             problems.append("cable max_reach_fraction must be in (0, 1.1], or .inf (no "
                             "reach clamp, the paper profile's)")
-        if not (np.isfinite(self.initial_curvature) and np.isfinite(self.grasp_yaw)):
-            problems.append("cable initial_curvature and grasp_yaw must be finite")
         return problems
 
     def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int,

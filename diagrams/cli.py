@@ -2,7 +2,9 @@
 
 import argparse
 import math
+import os
 import re
+import sys
 import tempfile
 from pathlib import Path
 
@@ -45,11 +47,27 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario-text", action="append", default=[], metavar="YAML",
                         help="a YAML mapping laid over the scenario, as a scenario file's "
                              "base: overlay is (e.g. 'servo: {gain: 0.1}'; repeatable)")
+    parser.add_argument("--check", action="store_true",
+                        help="load and validate everything, print the resolved scenario, "
+                             "what was laid over it and the run's estimated cost, simulate "
+                             "nothing (exit 0 if it would run)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                         dest="set_values",
                         help="one scenario value (YAML), e.g. servo.gain=0.1, "
                              "robot.base_yaw=0.2, 'robot=!Gantry {}' (repeatable; after "
                              "--scenario-text)")
+
+
+def print_check(scenario, applied=()) -> None:
+    """``--check``'s report: the resolved scenario (YAML), the overrides, the cost."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    print(f"# scenario {scenario.name}, resolved ({len(applied)} overrides)")
+    for origin in applied:
+        print(f"#   {origin}")
+    print(yaml_dump_typed(scenario), end="")
+    print("# estimated cost: " + ", ".join(f"{key} {value}"
+                                           for key, value in scenario.cost().items()))
 
 
 #: Flags that are sugar for ``--set``: (argparse dest, scenario key).
@@ -80,15 +98,26 @@ def scenario_overrides(args: argparse.Namespace) -> list[Override]:
     return overrides
 
 
-def count(minimum: int = 0):
-    """argparse type: a whole number >= ``minimum`` (the message names the bound)."""
+def show_progress(quiet: bool) -> bool:
+    """Progress bars only on a terminal (a log file would get a carriage return per
+    update) and not with ``--quiet``."""
+    return not quiet and sys.stderr.isatty()
+
+
+#: The largest seed: Drake's random generators and numpy's seed sequences take 32 bits.
+MAX_SEED = 2**32 - 1
+
+
+def count(minimum: int = 0, maximum: int = 10**9):
+    """argparse type: a whole number in [``minimum``, ``maximum``] (the message names the
+    bound)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        if not minimum <= value <= maximum:
+            raise argparse.ArgumentTypeError(f"must be in [{minimum}, {maximum}], got {value}")
         return value
     return parse
 
@@ -105,9 +134,14 @@ def finite(text: str) -> float:
 
 
 def path_text(text: str) -> Path:
-    """argparse type: a non-empty path (an empty one would silently mean '.')."""
+    """argparse type: a non-empty path (an empty one would silently mean '.') whose names
+    the file system can hold (255 bytes each, 4096 in all)."""
     if not text.strip():
         raise argparse.ArgumentTypeError("must not be empty")
+    if len(os.fsencode(text)) > 4096 or any(len(os.fsencode(part)) > 255
+                                             for part in Path(text).parts):
+        raise argparse.ArgumentTypeError("a name longer than the file system allows (255 "
+                                         "bytes a name, 4096 a path)")
     return Path(text)
 
 

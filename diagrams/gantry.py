@@ -31,6 +31,7 @@ from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
 from systems.appearance import MARKER_RADIUS, MARKER_RGBA
+from systems.ranges import Range, range_problems
 
 GRIPPER_MASS = 0.2  # kg
 _LINK_SIZE = 0.05  # m, inertia shape of carriages and gripper
@@ -48,6 +49,15 @@ class Gantry:
     min_translational_stiffness: float = 2e4  # N/m, floor of the x, y position gains
     min_rotational_stiffness: float = 500.0  # N m / rad, floor of the theta position gain
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "natural_frequency": Range(0, 1e4, "rad/s: a stiffer loop than the 1 ms step resolves "
+                                           "rings", open_low=True),
+        "damping_ratio": Range(0, 10, "", open_low=True),
+        "carriage_mass": Range(0, 1e3, "kg", open_low=True),
+        "min_translational_stiffness": Range(0, 1e9, "N/m", open_low=True),
+        "min_rotational_stiffness": Range(0, 1e9, "N m/rad", open_low=True),
+    }
+
     @property
     def occlusion_radius(self) -> float:
         """How far (m) from the grasp point the robot may hide the object from a camera
@@ -55,12 +65,7 @@ class Gantry:
         return MARKER_RADIUS
 
     def problems(self) -> list[str]:
-        values = (self.natural_frequency, self.damping_ratio, self.carriage_mass,
-                  self.min_translational_stiffness, self.min_rotational_stiffness)
-        if not all(np.isfinite(v) and v > 0 for v in values):
-            return ["gantry natural_frequency, damping_ratio, carriage_mass and stiffness "
-                    "floors must be finite and > 0"]
-        return []
+        return range_problems(self, "robot.")
 
     def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
                payload_inertia_zz: float, marker_height: float) -> "GantryRobot":

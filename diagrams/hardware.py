@@ -20,6 +20,7 @@ The arm must be at the scenario's initial pose when the station starts: differen
 IK starts from that configuration (the measured joints only feed ``gripper_pose``).
 """
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -37,10 +38,11 @@ from pydrake.manipulation import (
 )
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages, PixelType
 
 from diagrams.kuka_arm import KukaArm
+from diagrams.lcm_guard import REASONS, LcmMessageGuard, ReadyGate, check_image, check_status
 from diagrams.rendering import add_rendered_camera
 from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_contour_visualizer
@@ -73,6 +75,9 @@ class Lcm:
     status_channel: str = "IIWA_STATUS"
     image_channel: str = "DRAKE_RGBD_CAMERA_IMAGES"
     command_period: float = 0.005  # s between command messages (the driver's 200 Hz)
+    # s the servo waits for the arm's first valid status (the run then ends
+    # no_robot_status, with no pose: none is made up)
+    status_timeout: float = 2.0
 
     def problems(self, robot) -> list[str]:
         problems = []
@@ -81,8 +86,10 @@ class Lcm:
         if not all((self.lcm_bus, self.command_channel, self.status_channel,
                     self.image_channel)):
             problems.append("driver !Lcm needs an lcm_bus and the three channel names")
-        if not self.command_period > 0:
-            problems.append("driver command_period must be > 0 s")
+        if not 0 < self.command_period <= 1:
+            problems.append("driver command_period must be in (0, 1] s")
+        if not 0 < self.status_timeout <= 600:
+            problems.append("driver status_timeout must be in (0, 600] s")
         return problems
 
     def make_station(self, scenario, meshcat: Meshcat | None, tracking: bool) -> Station:
@@ -131,20 +138,32 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
         use_cpp_serializer=True))
     builder.Connect(sender.get_output_port(), command.get_input_port())
 
-    status = builder.AddNamedSystem("iiwa_status_subscriber", LcmSubscriberSystem.Make(
-        driver.status_channel, lcmt_iiwa_status, lcm, use_cpp_serializer=True))
+    # Every message checked before Drake's receivers see it (diagrams.lcm_guard).
+    model = arm.gravity_model()
+    lower, upper = model.GetPositionLowerLimits(), model.GetPositionUpperLimits()
+    status = builder.AddNamedSystem("iiwa_status_guard", LcmMessageGuard(
+        lcm, driver.status_channel, lcmt_iiwa_status,
+        lambda message: check_status(message, 7, lower, upper)))
     receiver = builder.AddNamedSystem("iiwa_status_receiver", IiwaStatusReceiver(7))
-    builder.Connect(status.get_output_port(), receiver.get_input_port())
-    kinematics = builder.AddNamedSystem("gripper_pose", JointsPlanarPose(
-        arm.gravity_model(), arm.controller_gripper))
+    builder.Connect(status.get_message_output_port(), receiver.get_input_port())
+    kinematics = builder.AddNamedSystem("gripper_pose_kinematics", JointsPlanarPose(
+        model, arm.controller_gripper))
     builder.Connect(receiver.get_position_measured_output_port(),
                     kinematics.get_positions_input_port())
-    builder.ExportOutput(kinematics.get_pose_output_port(), "gripper_pose")
+    # No pose, and no contour, before the arm's first valid status: nothing made up.
+    pose = _gated(builder, "gripper_pose", kinematics.get_pose_output_port(),
+                  status.get_received_output_port())
+    builder.ExportOutput(pose, "gripper_pose")
+    builder.ExportOutput(status.get_received_output_port(), "robot_status_received")
 
-    images = builder.AddNamedSystem("image_subscriber", LcmSubscriberSystem.Make(
-        driver.image_channel, lcmt_image_array, lcm, use_cpp_serializer=True))
+    images = builder.AddNamedSystem("image_guard", LcmMessageGuard(
+        lcm, driver.image_channel, lcmt_image_array, check_image))
     decoder = builder.AddNamedSystem("image_decoder", LcmImageArrayToImages())
-    builder.Connect(images.get_output_port(), decoder.image_array_t_input_port())
+    builder.Connect(images.get_message_output_port(), decoder.image_array_t_input_port())
+    dropped = builder.AddNamedSystem("lcm_dropped", Multiplexer([len(REASONS)] * 2))
+    builder.Connect(status.get_dropped_output_port(), dropped.get_input_port(0))
+    builder.Connect(images.get_dropped_output_port(), dropped.get_input_port(1))
+    builder.ExportOutput(dropped.get_output_port(), "lcm_dropped")
     camera = scenario.camera.make_camera()
     # The ideal tracker, from the measured pose and the calibrated camera; the clamp of
     # an open contour is where it was installed.
@@ -157,6 +176,8 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
         pixels.get_end_points_output_port(), held_kind.closed_contour,
         scenario.servo.num_samples, scenario.servo.period, gripper_occlusion_px(scenario, camera),
         scenario.contour_start)
+    ports = dataclasses.replace(ports, contour=_gated(
+        builder, "contour_until_ready", ports.contour, status.get_received_output_port()))
     contour = export_sensor(builder, ports, scenario)
     if meshcat is not None:
         add_contour_visualizer(builder, meshcat, camera, contour, scenario.servo.period,
@@ -164,6 +185,14 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     diagram = builder.Build()
     diagram.set_name(f"hardware_station_{scenario.name}")
     return Station(scenario, diagram, camera, arm)
+
+
+def _gated(builder: DiagramBuilder, name: str, value, ready):
+    """``value`` through a ``ReadyGate`` opened by ``ready``; returns its output."""
+    gate = builder.AddNamedSystem(name, ReadyGate(value.size()))
+    builder.Connect(value, gate.get_input_port(0))
+    builder.Connect(ready, gate.get_input_port(1))
+    return gate.get_output_port()
 
 
 def make_simulated_arm(scenario) -> Station:

@@ -41,6 +41,7 @@ from systems.planar_pose import (
     PlanarPoseToTransform,
     planar_to_transform,
 )
+from systems.ranges import Range, range_problems
 
 TOOL_MASS = 0.5  # kg
 FINGER_CLEARANCE = 0.004  # m, between the marker disc and the finger above it
@@ -75,6 +76,20 @@ class Arm:
     seed_configuration: list[float] = field(
         default_factory=lambda: [0.0, 1.02, 0.0, -1.555, 0.0, 0.566, 0.0])
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "base_position": Range(-10, 10, "m"),
+        "base_yaw": Range(-10, 10, "rad"),
+        "tool_length": Range(0, 1, "m", open_low=True),
+        "tool_reach": Range(-1, 1, "m"),
+        "diff_ik_time_step": Range(1e-4, 0.1, "s"),
+        "velocity_limit_fraction": Range(0, 1, "of the joints' limits", open_low=True),
+        "joint_centering_gain": Range(0, 1e3, ""),
+        "position_gains": Range(0, 1e8, "N m/rad", open_low=True),
+        "joint_inertia_estimates": Range(0, 1e3, "kg m^2", open_low=True),
+        "damping_ratio": Range(0, 10, "", open_low=True),
+        "seed_configuration": Range(-10, 10, "rad"),
+    }
+
     @property
     def occlusion_radius(self) -> float:
         """How far (m) from the grasp point the arm may hide the object from a camera
@@ -90,24 +105,13 @@ class Arm:
         problems = []
         if self.model not in ARMS:
             problems.append(f"arm model must be one of {sorted(ARMS)}, got {self.model!r}")
-        if len(self.base_position) != 3 or not np.all(np.isfinite(self.base_position)):
-            problems.append("arm base_position needs 3 finite values (x, y, z)")
-        if not (np.isfinite(self.tool_length) and self.tool_length > 0):
-            problems.append("arm tool_length must be finite and > 0")
-        if not (np.isfinite(self.tool_reach) and np.isfinite(self.base_yaw)):
-            problems.append("arm tool_reach and base_yaw must be finite")
-        if not (self.diff_ik_time_step > 0 and 0 < self.velocity_limit_fraction <= 1
-                and self.joint_centering_gain >= 0 and self.damping_ratio > 0):
-            problems.append("arm diff_ik_time_step and damping_ratio must be > 0, "
-                            "velocity_limit_fraction in (0, 1], joint_centering_gain >= 0")
+        if len(self.base_position) != 3:
+            problems.append("arm base_position needs 3 values (x, y, z)")
         vectors = (self.position_gains, self.seed_configuration, self.joint_inertia_estimates)
-        if any(len(v) != 7 or not np.all(np.isfinite(v)) for v in vectors):
+        if any(len(v) != 7 for v in vectors):
             problems.append("arm gains, inertia estimates and seed configuration need 7 "
-                            "finite values")
-        elif not (np.all(np.asarray(self.position_gains) > 0)
-                  and np.all(np.asarray(self.joint_inertia_estimates) > 0)):
-            problems.append("arm position gains and inertia estimates must be > 0")
-        return problems
+                            "values")
+        return problems + range_problems(self, "robot.")
 
     def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
                payload_inertia_zz: float, marker_height: float) -> "KukaArm":
@@ -341,13 +345,17 @@ class ContactArm:
     tool_length: float = 0.15  # m, flange to the post's end
     friction: float = 0.5
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "base_position": Range(-10, 10, "m"), "base_yaw": Range(-10, 10, "rad"),
+        "post_xy": Range(-10, 10, "m"), "post_gap": Range(0, 0.5, "m"),
+        "tool_length": Range(0, 1, "m", open_low=True), "friction": Range(0, 10, ""),
+    }
+
     def problems(self) -> list[str]:
         if self.model not in ARMS or len(self.base_position) != 3 or len(self.post_xy) != 2:
             return [f"contact_arm needs a model in {sorted(ARMS)}, a base_position (3) and "
                     "a post_xy (2)"]
-        if not (self.tool_length > 0 and self.post_gap >= 0 and self.friction >= 0):
-            return ["contact_arm tool_length must be > 0, post_gap and friction >= 0"]
-        return []
+        return range_problems(self, "contact_arm.")
 
     def add_to(self, plant: MultibodyPlant) -> "LockedArm":
         config = Arm(model=self.model, base_position=list(self.base_position),

@@ -23,6 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel, planar_outline_model, rectangle_vertices
+from systems.ranges import Range, range_problems
 
 OBJECT_CLEARANCE = 0.002  # m between the table top and the object's underside
 
@@ -81,6 +82,15 @@ class _Plate(LyingFlat):
     grasp_point: list[float] = field(default_factory=lambda: [-0.12, 0.0])  # object frame, m
     handle_width: float = 0.02  # m, when the grasp point is off the plate
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "length": Range(0, 2, "m, a plate the table holds", open_low=True),
+        "width": Range(0, 2, "m", open_low=True),
+        "thickness": Range(0, 0.5, "m", open_low=True),
+        "mass": Range(0, 100, "kg, what the robots' gains carry", open_low=True),
+        "grasp_point": Range(-2, 2, "m in the object frame"),
+        "handle_width": Range(0, 0.5, "m", open_low=True),
+    }
+
     def pieces(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The plate as axis-aligned rectangles: (centre xy, size xy) each."""
         raise NotImplementedError
@@ -111,11 +121,11 @@ class _Plate(LyingFlat):
                 np.array([abs(grasp[0] - end), self.handle_width]))
 
     def problems(self) -> list[str]:
-        values = (self.length, self.width, self.thickness, self.mass, self.handle_width)
-        if not all(np.isfinite(v) and v > 0 for v in values):
-            return ["object dimensions, mass and handle width must be finite and > 0"]
-        if len(self.grasp_point) != 2 or not np.all(np.isfinite(self.grasp_point)):
-            return ["object grasp_point needs 2 finite values (x, y in the object frame)"]
+        if len(self.grasp_point) != 2:
+            return ["object grasp_point needs 2 values (x, y in the object frame)"]
+        problems = range_problems(self, "object.")
+        if problems:
+            return problems
         try:
             self.handle()
         except ValueError as error:

@@ -134,6 +134,8 @@ def apply_overrides(scenario, overrides, schema: type):
         try:
             scenario = yaml_load_typed(schema=schema, data=text, defaults=scenario)
         except (AssertionError, RuntimeError, TypeError, ValueError) as error:
-            detail = " ".join(str(error).split()) or "an entry has the wrong shape"
+            detail = " ".join(str(error).split())
+            if " " not in detail:  # Drake's reader can say as little as the bad value
+                detail = f"{detail or 'a value'} has the wrong type or shape for that field"
             raise ValueError(f"{override.origin}: {detail}") from None
     return scenario

@@ -13,8 +13,8 @@ rate and no frame of latency is added.
 """
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
-import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.geometry import (
     LightParameter,
@@ -29,6 +29,7 @@ from pydrake.systems.sensors import ApplyCameraConfig, RgbdSensor
 from pydrake.systems.sensors import CameraConfig as DrakeCameraConfig
 
 from systems.camera_model import PinholeCamera, look_at
+from systems.ranges import Range, range_problems
 
 #: Camera intrinsics by name: (width, height, horizontal field of view in degrees).
 CAMERA_PRESETS = {
@@ -64,6 +65,15 @@ class CameraConfig:
     renderer_class: RenderEngineVtkParams | RenderEngineGlParams = field(
         default_factory=_camera_light)
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "width": Range(16, 8192, "px"), "height": Range(16, 8192, "px"),
+        "horizontal_fov_deg": Range(0, 179, "degrees", open_low=True),
+        "position": Range(-100, 100, "m"), "target": Range(-100, 100, "m"),
+        "up": Range(-1e3, 1e3, ""),
+    }
+    #: The most pixels a rendered frame may have (an image of RGBA bytes and its depth).
+    MAX_PIXELS: ClassVar[int] = 4096 * 4096
+
     def intrinsics(self) -> tuple[int, int, float]:
         """(width, height, horizontal field of view in degrees)."""
         if self.preset:
@@ -97,11 +107,14 @@ class CameraConfig:
             return [f"camera preset must be one of {sorted(CAMERA_PRESETS)}, got "
                     f"{self.preset!r}"]
         vectors = (self.position, self.target, self.up)
-        if any(len(v) != 3 or not np.all(np.isfinite(v)) for v in vectors):
-            return ["camera position, target and up need 3 finite values each"]
-        if not (self.width > 0 and self.height > 0 and 0 < self.horizontal_fov_deg < 180):
-            return ["camera width and height must be > 0, horizontal_fov_deg in (0, 180)"]
-        return []
+        if any(len(v) != 3 for v in vectors):
+            return ["camera position, target and up need 3 values each"]
+        problems = range_problems(self, "camera.")
+        if not problems and self.width * self.height > self.MAX_PIXELS:
+            problems.append(f"camera {self.width} x {self.height} has more than "
+                            f"{self.MAX_PIXELS} pixels (4096 x 4096): a rendered frame would "
+                            "not fit in memory")
+        return problems
 
 
 #: The LCM bus of systems that publish nothing here (a camera, the visualizer): a null

@@ -1,8 +1,8 @@
 """What a run reports: the ``result.json`` schema, the ASE plot and the debug frames.
 
 ``summarize`` turns the signals Drake logged at every sampling instant (see
-``diagrams.run``) into the ``result.json`` dictionary; README "The script and its
-results" documents every field.
+``diagrams.run``) into the ``result.json`` dictionary; docs/user-guide.md "Outputs"
+documents every field.
 """
 
 import json

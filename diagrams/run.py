@@ -24,6 +24,8 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 from tqdm import tqdm
 
+from diagrams.lcm_guard import REASONS
+from diagrams.outputs import interrupt_reason
 from diagrams.results import save_debug_frame, summarize, write_atomically
 from diagrams.scenario import Scenario, scenario_as_dict
 from diagrams.servo import make_servo_diagram
@@ -150,6 +152,10 @@ def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int)
     period, cap = scenario.servo.period, scenario.max_iterations
     after = scenario.post_termination_iterations
     ase_port = loop.diagram.GetOutputPort("ase")
+    # A real arm: the run waits for its first valid status, then ends (no pose made up).
+    status_port = loop.diagram.GetOutputPort("robot_status_received") \
+        if loop.diagram.HasOutputPort("robot_status_received") else None
+    status_timeout = getattr(scenario.driver, "status_timeout", np.inf)
 
     def monitor(root):
         time_now = root.get_time()
@@ -169,6 +175,9 @@ def _monitor(loop: ClosedLoop, bar, debug_frames: Path | None, debug_every: int)
         if phase in (ServoStatus.STALLED, ServoStatus.LOST) or frame >= cap or (
                 terminated is not None and frame > terminated + after):
             return EventStatus.ReachedTermination(controller, phase.name.lower())
+        if status_port is not None and time_now >= status_timeout and \
+                status_port.Eval(root)[0] == 0:
+            return EventStatus.ReachedTermination(controller, "no robot status")
         return EventStatus.Succeeded()
 
     return monitor
@@ -184,6 +193,19 @@ def _debug_frame(loop: ClosedLoop, root, iteration: int, directory: Path) -> Non
                      loop.target_contour, diagram.GetOutputPort("contour").Eval(root),
                      iteration, status, float(diagram.GetOutputPort("ase").Eval(root)[0]),
                      Path(directory) / f"frame_{iteration:05d}.png")
+
+
+def _lcm_record(result: dict, diagram, root) -> None:
+    """A real arm's bus in the result: the valid statuses, the messages dropped per reason
+    (``diagrams.lcm_guard``); a run that never heard the arm says so and has no pose."""
+    received = int(diagram.GetOutputPort("robot_status_received").Eval(root)[0])
+    dropped = diagram.GetOutputPort("lcm_dropped").Eval(root).reshape(2, -1)
+    result["lcm"] = {"statuses_received": received, "dropped": {
+        channel: {reason: int(n) for reason, n in zip(REASONS, counts, strict=True)}
+        for channel, counts in zip(("status", "image"), dropped, strict=True)}}
+    if received == 0:
+        result.update(status="no_robot_status", converged=False, final_pose=None,
+                      final_pose_error=None, pose=[None] * len(result["pose"]))
 
 
 def run(scenario: Scenario, seed: int = 0, target_offset=None,
@@ -241,6 +263,10 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     except (KeyboardInterrupt, Exception) as error:  # the result so far is kept
         failure = error
     finally:
+        # The monitor closes over the loop; held in C++, that cycle is invisible to Python's
+        # garbage collector and would keep every run's diagram alive (a sweep's workers grew
+        # by 11 MB per rendered run).
+        simulator.clear_monitor()
         if bar is not None:  # a run that ended early ends at 100 %, not at n / cap
             bar.total = bar.n
             bar.refresh()
@@ -265,6 +291,8 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         frames={v.name.lower(): int(counts[v]) for v in FrameVerdict},
         recoveries=loop.controller.recoveries(controller_context))
     result["faults"] = [str(fault) for fault in faults]
+    if loop.diagram.HasOutputPort("robot_status_received"):
+        _lcm_record(result, loop.diagram, root)
     if log_contours:
         result["contour"] = loop.log("contour", root).tolist()
     result.update(wall_time_s=time.perf_counter() - start, servo_wall_time_s=servo_wall,
@@ -272,7 +300,7 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     if failure is not None:
         interrupted = isinstance(failure, KeyboardInterrupt)
         result["status"] = "interrupted" if interrupted else "error"
-        result["error"] = "interrupted (Ctrl-C)" if interrupted else \
+        result["error"] = f"interrupted ({interrupt_reason(failure)})" if interrupted else \
             f"{type(failure).__name__}: {' '.join(str(failure).split())}"
         raise RunInterrupted(result, failure) from failure
     return result

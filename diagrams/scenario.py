@@ -18,7 +18,9 @@ defaults=base)``), so shared blocks are written once.
 """
 
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
@@ -38,11 +40,16 @@ from diagrams.sensors import Projected, Rendered
 from diagrams.simulated import Simulated
 from diagrams.sponge import Sponge
 from systems.contour_sampling import START_RULES
+from systems.ranges import Range, range_problems
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
 from systems.workspace import PlanarWorkspace
 
-SCENARIO_DIR = Path(__file__).parent / "scenarios"
+# The built-in scenarios: package data of this package (in a clone and in a wheel).
+SCENARIO_DIR = Path(str(resources.files(__package__) / "scenarios"))
 ESTIMATOR_POSES = ("commanded", "measured")
+#: Plant steps: the shortest one, and the most in one servo period (what a run can afford).
+MIN_TIME_STEP = 1e-5  # s
+MAX_STEPS_PER_PERIOD = 1000
 ROBOTS = {"gantry": Gantry, "arm": Arm}
 SENSORS = {"projected": Projected, "rendered": Rendered}
 
@@ -75,6 +82,23 @@ def _default_visualization() -> VisualizationConfig:
     return VisualizationConfig(lcm_bus=NO_LCM, publish_period=1.0 / 30.0,
                                publish_proximity=False, publish_contacts=False,
                                publish_inertia=False)
+
+
+#: The choices of Drake's MultibodyPlantConfig (multibody/plant/multibody_plant_config.h).
+PLANT_CHOICES = {"contact_model": ("point", "hydroelastic", "hydroelastic_with_fallback"),
+                 "discrete_contact_approximation": ("", "tamsi", "sap", "similar", "lagged"),
+                 "contact_surface_representation": ("triangle", "polygon")}
+
+
+def _plant_problems(plant: MultibodyPlantConfig) -> list[str]:
+    """The plant config's values Drake would refuse when the station is built."""
+    problems = [f"plant.{name} must be one of {choices}, got {getattr(plant, name)!r}"
+                for name, choices in PLANT_CHOICES.items() if getattr(plant, name) not in choices]
+    for name in ("penetration_allowance", "stiction_tolerance"):
+        value = getattr(plant, name)
+        if not (np.isfinite(value) and 0 < value <= 1):
+            problems.append(f"plant.{name} must be in (0, 1], got {value}")
+    return problems
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
@@ -120,6 +144,15 @@ class Scenario:
     max_iterations: int = 3000  # servo iterations before giving up
     post_termination_iterations: int = 20  # iterations recorded after termination
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "contour_noise_px": Range(0, 100, "px per coordinate"),
+        "initial_pose": Range(-10, 10, "m, m, rad"),
+        "target_offset": Range(-2 * np.pi, 2 * np.pi, "m, m, rad from the initial pose"),
+        "settle_time": Range(0, 60, "s", open_low=True),
+        "max_iterations": Range(2, 100000, "servo iterations"),
+        "post_termination_iterations": Range(0, 10000, "iterations"),
+    }
+
     def problems(self) -> list[str]:
         problems = [*self.servo.problems(), *self.robot.problems(), *self.object.problems(),
                     *self.sensor.problems(), *self.driver.problems(self.robot),
@@ -133,8 +166,7 @@ class Scenario:
         if self.contour_start not in START_RULES:
             problems.append(f"contour_start must be one of {START_RULES}, got "
                             f"{self.contour_start!r}")
-        if not (np.isfinite(self.contour_noise_px) and self.contour_noise_px >= 0):
-            problems.append("contour_noise_px must be finite and >= 0")
+        problems += range_problems(self, "")
         if self.estimator_pose not in ESTIMATOR_POSES:
             problems.append(f"estimator_pose must be one of {ESTIMATOR_POSES}, got "
                             f"{self.estimator_pose!r}")
@@ -151,10 +183,10 @@ class Scenario:
             problems.append(
                 "marker tracking on the arm needs an L-shaped tool (|robot.tool_reach| >= "
                 "0.07 m): from above, the LWR's wrist hides the marker on a straight tool")
-        if len(self.initial_pose) != 3 or not np.all(np.isfinite(self.initial_pose)):
-            problems.append("initial_pose needs 3 finite values (x, y, theta)")
-        if len(self.target_offset) != 3 or not np.all(np.isfinite(self.target_offset)):
-            problems.append("target_offset needs 3 finite values (dx, dy, dtheta)")
+        if len(self.initial_pose) != 3:
+            problems.append("initial_pose needs 3 values (x, y, theta)")
+        if len(self.target_offset) != 3:
+            problems.append("target_offset needs 3 values (dx, dy, dtheta)")
         if self.contact_arm is not None:
             problems += self.contact_arm.problems()
         if self.driver.kind == "lcm":
@@ -165,15 +197,20 @@ class Scenario:
         if self.visualization.lcm_bus != NO_LCM:
             problems.append("visualization.lcm_bus: the simulation publishes no LCM (leave "
                             "it out)")
+        problems += _plant_problems(self.plant)
+        if not (np.isfinite(self.visualization.publish_period) and
+                0 < self.visualization.publish_period <= 10):
+            problems.append("visualization.publish_period must be in (0, 10] s")
         step = self.plant.time_step
-        if not (np.isfinite(step) and 0 < step <= self.servo.period):
-            problems.append("plant time_step must be > 0 and no longer than the servo period")
+        if not (np.isfinite(step) and MIN_TIME_STEP <= step <= self.servo.period):
+            problems.append(f"plant time_step must be in [{MIN_TIME_STEP:g}, the servo period "
+                            f"{self.servo.period:g}] s, got {step:g}")
+        elif self.servo.period / step > MAX_STEPS_PER_PERIOD:
+            problems.append(f"{self.servo.period / step:.0f} plant steps per servo period "
+                            f"(time_step {step:g} s) is more than {MAX_STEPS_PER_PERIOD}: a "
+                            "run would take hours")
         if self.max_iterations <= self.servo.window_size:
             problems.append("max_iterations must exceed the M initialisation iterations")
-        if not (np.isfinite(self.settle_time) and self.settle_time > 0) or \
-                self.post_termination_iterations < 0:
-            problems.append("settle_time must be finite and > 0, "
-                            "post_termination_iterations >= 0")
         if not self.camera.problems() and not self.object.problems():
             height = self.object.contour_height()
             position, target = np.asarray(self.camera.position), np.asarray(self.camera.target)
@@ -193,6 +230,26 @@ class Scenario:
             raise ValueError(f"invalid scenario {self.name!r}: the initial pose "
                              f"{np.round(self.initial_pose_array(), 4).tolist()} is outside the "
                              "workspace (its box, or the held object's reach)")
+
+    def cost(self) -> dict:
+        """What a run of this scenario may cost, at most (``max_iterations``): plant steps,
+        the FEM mesh, the cable's segments, the rendered frame, and a rough wall time from
+        per-step and per-frame costs measured on a 2-core machine (docs/performance.md)."""
+        steps_per_iteration = self.servo.period / self.plant.time_step
+        steps = (self.max_iterations + 1) * steps_per_iteration
+        vertices = int(np.prod(np.add(self.object.cells, 1))) if self.object.kind == "sponge" \
+            else 0
+        segments = getattr(self.object, "num_segments", 0)
+        width, height, _ = self.camera.intrinsics()
+        pixels = width * height if self.sensor.kind == "rendered" else 0
+        # Rough costs: a plant step of the rigid box ~0.1 ms, + 0.02 ms per cable segment,
+        # + 0.1 ms per FEM vertex; a rendered frame ~70 ns per pixel (VTK, software).
+        step_s = 1e-4 + 2e-5 * segments + 1e-4 * vertices
+        wall = steps * step_s + (self.max_iterations + 1) * 7e-8 * pixels
+        return {"plant_steps_per_iteration": int(round(steps_per_iteration)),
+                "plant_steps_at_most": int(round(steps)), "fem_vertices": vertices,
+                "cable_segments": segments, "rendered_pixels_per_frame": pixels,
+                "rough_wall_time_at_most_s": round(wall, 1)}
 
     def with_overrides(self, overrides) -> "Scenario":
         """A copy with ``overrides`` (``diagrams.overrides.Override``) laid over it,

@@ -72,7 +72,7 @@ class Rendered:
 
     kind: ClassVar[str] = "rendered"
     #: alpha for a scenario switched to this sensor: with the paper's 0.01 each step moves
-    #: the contour less than the extraction noise and the loop stalls (README "Noise and
+    #: the contour less than the extraction noise and the loop stalls (docs/vision.md "Noise and
     #: the gain")
     recommended_gain: ClassVar[float] = 0.1
     #: the smallest image motion it shows (px per point): pixels flip at about half a pixel
@@ -83,7 +83,7 @@ class Rendered:
     # hsv:H1,S1,V1,H2,S2,V2 (closed contours: hsv only).
     segmentation: str = ""
     # Open contours: "mask" (the segmented blob's sides) or "geodesic" (the cheapest path
-    # between the known ends; slower, for real light: README "Vision").
+    # between the known ends; slower, for real light: docs/vision.md).
     extraction: str = "mask"
 
     def problems(self) -> list[str]:

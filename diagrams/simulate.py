@@ -12,26 +12,33 @@ Writes ``DIR/result.json`` and ``DIR/ase.png`` (ASE per iteration, blue before
 termination, red after, dashed line at the threshold, as the paper's figures).
 """
 
+import os
+import signal
+import sys
+
+if __name__ == "__main__":  # a Ctrl-C while the modules below load: exit 130, no traceback
+    signal.signal(signal.SIGINT, lambda signum, frame: os._exit(128 + signum))
+
 import argparse
 import json
 import logging
-import sys
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from diagrams.cli import (
+    MAX_SEED,
     OneLineErrorParser,
     add_scenario_arguments,
     count,
     finite,
     path_text,
+    print_check,
     scenario_overrides,
-    writable_directory,
-    writable_file,
+    show_progress,
 )
-from diagrams.results import plot_ase, write_json_atomically
+from diagrams.outputs import RunOutputs, interrupt_reason, interrupts
 from diagrams.run import RunInterrupted, run
 from diagrams.scenario import (
     ROBOT_ALIASES,
@@ -47,6 +54,11 @@ from systems.servo_config import SERVO_METHODS, STEP_POLICIES, TERMINATIONS
 
 def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
     try:
+        if not path.is_file():
+            raise ValueError("not a file" if path.exists() else "no such file")
+        if path.stat().st_size > 64 * num_samples * 2 + 1024:  # 2K numbers as JSON
+            raise ValueError(f"{path.stat().st_size} bytes is more than 2K = "
+                             f"{2 * num_samples} numbers take")
         contour = np.asarray(json.loads(path.read_text()), dtype=float)
     except (OSError, ValueError, TypeError) as error:
         raise ValueError(f"--target-contour {path}: {' '.join(str(error).split())}") from None
@@ -60,8 +72,7 @@ def _fault(text: str) -> Fault:
     try:
         return Fault.parse(text)
     except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error).removeprefix(f"--fault {text!r}: ")) \
-            from None
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--fault ")) from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -80,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--gain", type=finite, default=None, metavar="ALPHA",
                         help="control gain alpha (default: the scenario's, paper 0.01; "
                              "--sensor rendered on a projected scenario brings 0.1, since "
-                             "with image noise 0.05-0.1 is needed, see README)")
+                             "with image noise 0.05-0.1 is needed, see docs/vision.md)")
     parser.add_argument("--contour-noise", type=finite, default=None, metavar="PX",
                         help="std (pixels) of white Gaussian noise added to every contour "
                              "coordinate each frame, seeded by --seed (default: the "
@@ -105,7 +116,7 @@ def _parser() -> argparse.ArgumentParser:
                              "update of the direct matrix, beta = servo.broyden_gain), and the "
                              "paper's baselines fourier (first-order Fourier coefficients) and "
                              "moments (image moments, analytic matrix; closed contours only)")
-    parser.add_argument("--seed", type=count(0), default=0,
+    parser.add_argument("--seed", type=count(0, MAX_SEED), default=0,
                         help="seed of the initial random motions (default: 0)")
     parser.add_argument("--target-offset", type=finite, nargs=3, default=None,
                         metavar=("DX", "DY", "DTHETA"),
@@ -148,7 +159,7 @@ def _parser() -> argparse.ArgumentParser:
                         metavar="KIND:ARG",
                         help="inject a camera fault between sensor and servo (repeatable, "
                              f"seeded by --seed): {FAULT_HELP}; FRAME counts sampling "
-                             "instants from 0 (README 'Faults and bad input')")
+                             "instants from 0 (docs/user-guide.md, Faults)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_scenario_arguments(parser)
     return parser
@@ -162,9 +173,26 @@ def main(argv=None) -> int:
                                              robot=args.robot, sensor=args.sensor)
         target_contour = None if args.target_contour is None else \
             _read_target_contour(args.target_contour, scenario.servo.num_samples)
-        _prepare_outputs(args)
+        outputs = RunOutputs(args.output, args.record, args.debug_frames)
     except (FileNotFoundError, ValueError, RuntimeError) as error:
         parser.error(str(error).splitlines()[0])
+    if args.check:
+        print_check(scenario, applied)
+        return 0
+    try:
+        with outputs, interrupts():
+            return _simulate(parser, args, scenario, applied, target_contour, outputs)
+    except ValueError as error:  # the lock, or an unwritable result: one line
+        parser.exit(1 if str(error).startswith("cannot write") else 2,
+                    f"{parser.prog}: error: {str(error).splitlines()[0]}\n")
+    except KeyboardInterrupt as stop:  # before the servo started, or in a second signal
+        parser.exit(128 + getattr(stop, "signum", 2),
+                    f"{parser.prog}: interrupted ({interrupt_reason(stop)}) before the servo "
+                    "started; nothing written\n")
+
+
+def _simulate(parser, args, scenario, applied, target_contour, outputs: RunOutputs) -> int:
+    """The run of ``main``, its outputs locked and its signals raised as interrupts."""
     for origin in applied:
         if "(implied by" in origin:
             print(f"note: {origin}", flush=True)
@@ -183,23 +211,22 @@ def main(argv=None) -> int:
         # Live: watched in Meshcat, or a real arm (its time is the wall clock's).
         live = args.meshcat or scenario.driver.kind != "simulated"
         result = run(scenario, args.seed, scenario.target_offset, target_contour=target_contour,
-                     progress=not args.quiet, meshcat=meshcat, record=args.record,
-                     realtime_rate=1.0 if live else 0.0, debug_frames=args.debug_frames,
+                     progress=show_progress(args.quiet), meshcat=meshcat, record=args.record,
+                     realtime_rate=1.0 if live else 0.0, debug_frames=outputs.staged_frames,
                      faults=args.fault)
     except ValueError as error:  # an unreachable or invisible target, an impossible pose
         parser.error(str(error).splitlines()[0])
+    except RuntimeError as error:  # Drake refused to build or start the simulation
+        parser.exit(1, f"{parser.prog}: error: {' '.join(str(error).split())}\n")
     except RunInterrupted as stop:  # the result so far is written, then one line
         stop.result["overrides"] = applied
-        _write(stop.result, args.output)
-        interrupted = stop.result["status"] == "interrupted"
-        parser.exit(130 if interrupted else 1,
-                    f"{parser.prog}: {stop.result['error']} at iteration "
-                    f"{len(stop.result['ase'])}; partial result in {args.output}\n")
-    except KeyboardInterrupt:
-        parser.exit(130, f"{parser.prog}: interrupted (Ctrl-C) before the servo started; "
-                         "nothing written\n")
+        outputs.commit(stop.result)
+        code = 128 + getattr(stop.cause, "signum", 2) \
+            if stop.result["status"] == "interrupted" else 1
+        parser.exit(code, f"{parser.prog}: {stop.result['error']} at iteration "
+                          f"{len(stop.result['ase'])}; partial result in {args.output}\n")
     result["overrides"] = applied
-    _write(result, args.output)
+    outputs.commit(result)
     final = "none" if result["final_ase"] is None else f"{result['final_ase']:.3f} px"
     print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "
           f"after {result['iterations']} iterations, final ASE {final}, "
@@ -212,32 +239,6 @@ def main(argv=None) -> int:
         except (EOFError, KeyboardInterrupt):
             pass
     return 0
-
-
-OUTPUTS = ("result.json", "ase.png")
-
-
-def _prepare_outputs(args) -> None:
-    """Every output path checked before the simulation; a previous run's results in the
-    same folders removed, so that none is left looking current."""
-    writable_directory(args.output, "--output")
-    for name in OUTPUTS:
-        if (args.output / name).is_dir():
-            raise ValueError(f"--output {args.output}: {name} there is a directory")
-    if args.record is not None:
-        writable_file(args.record, "--record")
-    if args.debug_frames is not None:
-        writable_directory(args.debug_frames, "--debug-frames")
-        for old in args.debug_frames.glob("frame_*.png"):
-            old.unlink()
-    for name in OUTPUTS:
-        (args.output / name).unlink(missing_ok=True)
-
-
-def _write(result: dict, output: Path) -> None:
-    """result.json, then ase.png, each atomically."""
-    write_json_atomically(output / "result.json", result)
-    plot_ase(result, output / "ase.png")
 
 
 if __name__ == "__main__":

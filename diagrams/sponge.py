@@ -55,6 +55,7 @@ from diagrams.sponge_mesh import (
 from diagrams.visualization import DeformableMeshVisualizer
 from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel
+from systems.ranges import Range, range_problems
 
 MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
              "linear_corotated": MaterialModel.kLinearCorotated,
@@ -102,6 +103,25 @@ class Sponge(LyingFlat):
     clamp_point: list[float] = field(default_factory=lambda: [0.04, 0.0])
     clamp_length: float = 0.02
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "length": Range(0, 1, "m", open_low=True),
+        "width": Range(0, 1, "m", open_low=True),
+        "thickness": Range(0, 0.5, "m", open_low=True),
+        "youngs_modulus": Range(1e2, 1e8, "Pa: stiffer than a hard rubber the FEM step "
+                                          "cannot resolve"),
+        "poissons_ratio": Range(0, 0.499, "below incompressible", open_low=True),
+        "mass_density": Range(1, 1e4, "kg/m^3"),
+        "mass_damping": Range(0, 1e4, "1/s"),
+        "stiffness_damping": Range(0, 1, "s"),
+        "friction": Range(0, 10, ""),
+        "cells": Range(1, 64, "cells per side"),
+        "grasp_length": Range(0, 1, "m", open_low=True),
+        "clamp_length": Range(0, 1, "m", open_low=True),
+    }
+    #: FEM vertices beyond which a servo iteration costs minutes (measured: 468 vertices
+    #: about 1.5 s per 1/30 s simulated; docs/scene.md).
+    MAX_VERTICES: ClassVar[int] = 3000
+
     def payload(self) -> tuple[float, float]:
         """A 14 g sponge: negligible against the robot's gains."""
         return 0.0, 0.0
@@ -128,20 +148,20 @@ class Sponge(LyingFlat):
         return np.flatnonzero(inside)
 
     def problems(self) -> list[str]:
-        values = (self.length, self.width, self.thickness, self.youngs_modulus,
-                  self.mass_density, self.grasp_length)
-        if not all(np.isfinite(v) and v > 0 for v in values):
-            return ["sponge sizes, youngs_modulus, mass_density and grasp_length must be "
-                    "finite and > 0"]
-        if not 0 < self.poissons_ratio < 0.5:
-            return [f"sponge poissons_ratio must be in (0, 0.5), got {self.poissons_ratio}"]
+        problems = range_problems(self, "object.")
+        if problems:
+            return problems
         if self.material not in MATERIALS:
             return [f"sponge material must be one of {sorted(MATERIALS)}, got "
                     f"{self.material!r}"]
         if not (self.mass_damping >= 0 and self.stiffness_damping >= 0 and self.friction >= 0):
             return ["sponge damping coefficients and friction must be >= 0"]
-        if len(self.cells) != 3 or min(self.cells) < 1:
-            return [f"sponge cells needs 3 counts >= 1 (x, y, z), got {self.cells}"]
+        if len(self.cells) != 3:
+            return [f"sponge cells needs 3 counts (x, y, z), got {self.cells}"]
+        vertices = int(np.prod(np.add(self.cells, 1)))
+        if not self.mesh_file and vertices > self.MAX_VERTICES:
+            return [f"sponge cells {self.cells} make {vertices} FEM vertices, more than "
+                    f"{self.MAX_VERTICES} (an iteration would cost minutes)"]
         if len(self.grasp_point) != 2 or len(self.clamp_point) not in (0, 2) or \
                 len(self.jaws_point) not in (0, 2):
             return ["sponge grasp_point needs 2 values, clamp_point and jaws_point 2 or none"]

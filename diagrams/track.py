@@ -1,15 +1,17 @@
 """Run the contour extraction on a recording, before putting a robot behind it.
 
-    python -m diagrams.track --video FILE --scenario NAME [--ends U1 V1 U2 V2]
-        [--segmentation dark|bright|auto|hsv:H1,S1,V1,H2,S2,V2] --output DIR
+    python -m diagrams.track --video FILE|DEVICE --scenario NAME [--ends U1 V1 U2 V2]
+        [--segmentation dark|bright|auto|hsv:H1,S1,V1,H2,S2,V2] [--frames N] --output DIR
 
 The scenario says what is tracked (an open contour, a cable: ``--ends`` are its two
 known ends; a closed one: the first pair is the grasp point) and K. The video (any
-frame size) is read by ``systems.video_source.VideoImageSource`` at the servo period
-and extracted by the scenario's extractor, the station's very stages, in a Drake
-simulation. Writes ``DIR/frames.json`` (one record per frame: ``frame``, ``status``,
-``contour`` as [u1, v1, ..., uK, vK] or null) and ``DIR/frames/frame_NNNNN.png`` (the
-frame with the contour: green when ok; the known points in yellow).
+frame size), or a camera device (``--video 0``: its index, read live and drained to the
+newest frame; ``--frames`` of them), is read by ``systems.video_source.VideoImageSource``
+at the servo period and extracted by the scenario's extractor, the station's very stages,
+in a Drake simulation. Writes ``DIR/frames.json`` (one record per frame: ``frame``,
+``status``, ``contour`` as [u1, v1, ..., uK, vK] or null) and, for a file,
+``DIR/frames/frame_NNNNN.png`` (the frame with the contour: green when ok; the known points
+in yellow).
 """
 
 import sys
@@ -21,7 +23,15 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from diagrams.cli import OneLineErrorParser
+from diagrams.cli import (
+    OneLineErrorParser,
+    add_scenario_arguments,
+    count,
+    path_text,
+    print_check,
+    scenario_overrides,
+    writable_directory,
+)
 from diagrams.results import write_json_atomically
 from diagrams.scenario import load_scenario
 from systems.appearance import BLUE_HSV
@@ -34,10 +44,15 @@ from systems.image_stage import ExtractionStatus
 from systems.segmentation import Segmentation
 from systems.video_source import VideoImageSource
 
+#: Frames tracked from a camera device (a stream has no end) unless --frames says.
+DEVICE_FRAMES = 300
 
-def track(video: Path, scenario, ends: np.ndarray, segmentation: Segmentation | None,
-          end_tolerance: float, method: str = "mask") -> list[dict]:
-    """Per-frame records of the extraction on ``video``."""
+
+def track(video, scenario, ends: np.ndarray, segmentation: Segmentation | None,
+          end_tolerance: float, method: str = "mask", max_frames: int | None = None
+          ) -> list[dict]:
+    """Per-frame records of the extraction on ``video`` (a file's path, or a device index)
+    for its frames, at most ``max_frames`` (a device: that many, 300 if None)."""
     K, period = scenario.servo.num_samples, scenario.servo.period
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("video", VideoImageSource(str(video), period))
@@ -69,7 +84,9 @@ def track(video: Path, scenario, ends: np.ndarray, segmentation: Segmentation | 
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
-    frames = source.frame_count or 100_000
+    frames = source.frame_count or DEVICE_FRAMES
+    if max_frames is not None:
+        frames = min(frames, max_frames)
     simulator.AdvanceTo(frames / source.fps + period)
     root = simulator.get_context()
     contour_log = contours.FindLog(root).data().T
@@ -108,7 +125,11 @@ def annotate(video: Path, records: list[dict], ends: np.ndarray, closed: bool,
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m diagrams.track",
                                 description=__doc__.splitlines()[0])
-    parser.add_argument("--video", type=Path, required=True, help="a video file")
+    parser.add_argument("--video", required=True, metavar="FILE|DEVICE",
+                        help="a video file, or a camera device's index (0, 1, ...: read live)")
+    parser.add_argument("--frames", type=count(1), default=None, metavar="N",
+                        help=f"frames to track (default: the whole file; a device: "
+                             f"{DEVICE_FRAMES})")
     parser.add_argument("--scenario", default="cable", help="what is tracked (default cable)")
     parser.add_argument("--ends", type=float, nargs="+", default=None,
                         metavar="U V", help="the known pixels: a cable's two ends (U1 V1 U2 "
@@ -122,30 +143,39 @@ def main(argv=None) -> int:
     parser.add_argument("--end-tolerance", type=float, default=15.0, metavar="PX",
                         help="how far a known end may lie from the segmented cable (a "
                              "gripper or a connector hides it; default 15)")
-    parser.add_argument("--output", type=Path, required=True)
+    parser.add_argument("--output", type=path_text, required=True, metavar="DIR",
+                        help="where frames.json and (for a file) the annotated "
+                             "frames/frame_NNNNN.png go")
+    add_scenario_arguments(parser)
     args = parser.parse_args(argv)
+    device = args.video.isdigit()
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario, scenario_overrides(args))
         needed = 2 if scenario.object.closed_contour else 4
         if args.ends is None or len(args.ends) != needed or not np.all(np.isfinite(args.ends)):
             raise ValueError(f"--ends needs {needed} finite pixel coordinates for "
                              f"{scenario.name} ({'grasp point' if needed == 2 else 'two ends'})")
-        if not args.video.is_file():
-            raise ValueError(f"--video {args.video}: no such file")
+        if not device and not Path(args.video).is_file():
+            raise ValueError(f"--video {args.video}: no such file (a device is its index)")
         segmentation = None if args.segmentation is None else \
             Segmentation.parse(args.segmentation)
         ends = np.asarray(args.ends, dtype=float)
-        args.output.mkdir(parents=True, exist_ok=True)
+        writable_directory(args.output, "--output")
         if not args.end_tolerance > 0:
             raise ValueError("--end-tolerance must be > 0 px")
-        records = track(args.video, scenario, ends, segmentation, args.end_tolerance,
-                        args.extraction)
+        if args.check:
+            print_check(scenario)
+            return 0
+        video = int(args.video) if device else Path(args.video)
+        records = track(video, scenario, ends, segmentation, args.end_tolerance,
+                        args.extraction, args.frames)
     except (ValueError, FileNotFoundError, OSError) as error:
         parser.error(" ".join(str(error).split()))
     write_json_atomically(args.output / "frames.json", {"video": str(args.video),
                                                         "frames": records})
-    annotate(args.video, records, ends, scenario.object.closed_contour,
-             args.output / "frames", scenario.servo.period)
+    if not device:  # a device's frames are gone: only a file is read again
+        annotate(Path(args.video), records, ends, scenario.object.closed_contour,
+                 args.output / "frames", scenario.servo.period)
     ok = sum(record["status"] == "ok" for record in records)
     print(f"{len(records)} frames, {ok} ok -> {args.output}")
     return 0

@@ -33,6 +33,13 @@ FAULT_KINDS = {  # kind: (takes a value, takes a frame)
     "repeat": (True, False), "stale": (True, False), "nudge": (True, True),
     "freeze": (False, True), "lose": (False, True), "reverse": (False, False),
 }
+#: Bounds of a fault's argument: a frame within any run (max_iterations' range), the
+#: frames a stale camera may lag (its buffer is allocated: N x 2K), points of a contour,
+#: a nudge within any image.
+MAX_FRAME = 100_000
+MAX_STALE = 300
+MAX_SAMPLES = 2000
+MAX_NUDGE_PX = 10_000
 _SYNTAX = re.compile(r"^(?P<kind>[a-z-]+)(?::(?P<value>[^@]+))?(?:@(?P<frame>.+))?$")
 FAULT_HELP = ("nan:P, nan-points:N, garbage:P, repeat:P, stale:N, nudge:PX@FRAME, "
               "freeze@FRAME, lose@FRAME, reverse")
@@ -75,13 +82,18 @@ class Fault:
         return fault
 
     def problem(self) -> str | None:
-        if not np.isfinite(self.value) or self.frame < 0:
-            return "ARG must be finite and FRAME >= 0"
+        if not np.isfinite(self.value) or not 0 <= self.frame <= MAX_FRAME:
+            return f"ARG must be finite and FRAME in [0, {MAX_FRAME}]"
         if self.kind in ("nan", "garbage", "repeat") and not 0 <= self.value <= 1:
             return "P must be a probability in [0, 1]"
-        if self.kind in ("nan-points", "stale") and (
-                self.value < 1 or self.value != int(self.value)):
-            return "N must be a whole number >= 1"
+        if self.kind == "nan-points" and not (
+                1 <= self.value <= MAX_SAMPLES and self.value == int(self.value)):
+            return f"N must be a whole number in [1, {MAX_SAMPLES}] (contour points)"
+        if self.kind == "stale" and not (
+                1 <= self.value <= MAX_STALE and self.value == int(self.value)):
+            return f"N must be a whole number of frames in [1, {MAX_STALE}]"
+        if self.kind == "nudge" and not abs(self.value) <= MAX_NUDGE_PX:
+            return f"PX must be within +-{MAX_NUDGE_PX} px (beyond any image)"
         return None
 
 

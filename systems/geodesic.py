@@ -8,7 +8,9 @@ around the ends) follows the cable through breaks in its colour (highlights, sha
 and across other cables, where a mask would be cut. It is the centre line: resampled by
 Algorithm 2 to K points. Honest status: ``contour_rejected`` when more than
 ``background_limit`` of the path runs through background-like pixels (p > 0.5): the
-path had to leave the cable (it is hidden, or the ends are not its ends).
+path had to leave the cable (it is hidden, or the ends are not its ends); or when the
+cable's sides are hardly more background-like than its centre line (``side_contrast``
+below ``MIN_SIDE_CONTRAST``): the colour model cannot tell it from its surroundings.
 
 The cheapest path hugs the inside of bends (a shortcut within the cable's width); each
 sample is then moved, along the path's normal, to the middle of the cable's cross-section
@@ -31,6 +33,13 @@ FLOOR = 0.02  # cost of a perfect cable pixel: keeps the path short
 STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))
 REACH = 20.0  # px either side of a sample searched for the cable's cross-section
 CROSS_SECTION_SPREAD = 1.5
+#: How much more background-like than the centre line the cable's two sides must be (the
+#: median over the samples of the larger side's p minus the centre's, 4 px beyond half the
+#: cable's width): below it the colour model cannot tell this cable from what lies around
+#: it, and the path may cut through that (measured on the Ariadne photographs: every path
+#: ok but more than 10 px off had a contrast below 0.37, pale cables on the pale cloth and
+#: a blue cable on a blue-and-green print; 7 of 111 right ones were below 0.4).
+MIN_SIDE_CONTRAST = 0.4
 
 
 def unlikeness(rgb: np.ndarray, ends: np.ndarray) -> np.ndarray | None:
@@ -96,6 +105,25 @@ def cross_sections(p: np.ndarray, points: np.ndarray, reach: float = REACH,
     return np.where(inside[:, mid], 0.5 * (start + stop), 0.0), width, normal
 
 
+def side_contrast(p: np.ndarray, points: np.ndarray) -> float:
+    """The median over ``points`` of how much more background-like (p) the cable's more
+    background-like side is than the point itself, 4 px beyond half the cable's median
+    width (the cross-sections at ``points``)."""
+    _, width, normal = cross_sections(p, points)
+    plain = np.isfinite(width) & (width > 0)
+    half = 0.5 * float(np.median(width[plain])) if plain.any() else 0.0
+    image = p.astype(np.float32)
+
+    def sampled(xy):
+        xy = xy.astype(np.float32).reshape(1, -1, 2)
+        return cv2.remap(image, xy[..., 0], xy[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)[0]
+
+    sides = np.maximum(sampled(points + (half + 4.0) * normal),
+                       sampled(points - (half + 4.0) * normal))
+    return float(np.median(sides - sampled(points)))
+
+
 def centred(p: np.ndarray, points: np.ndarray) -> np.ndarray:
     """The polyline moved to the middle of the cable where its cross-section is plain
     (ends kept: they are the known ends), resampled to as many points again."""
@@ -144,7 +172,10 @@ def geodesic_centre_line(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
     along = p[path[:, 1].astype(int), path[:, 0].astype(int)]
     if np.mean(along > 0.5) > background_limit:
         return nothing, ExtractionStatus.CONTOUR_REJECTED, roi
-    centre = centred(p, resample_polyline(path, num_samples, closed=False)) + [u0, v0]
+    centre = centred(p, resample_polyline(path, num_samples, closed=False))
+    if side_contrast(p, centre) < MIN_SIDE_CONTRAST:
+        return nothing, ExtractionStatus.CONTOUR_REJECTED, roi
+    centre += [u0, v0]
     path += [u0, v0]
     mask = np.zeros((h, w), np.uint8)
     cv2.polylines(mask, [np.round(path).astype(np.int32)], False, 255, 2 * roi_dilation + 1)

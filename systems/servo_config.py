@@ -13,8 +13,11 @@ The method (``pca-inverse``, ``pca-direct``, ``pca-broyden``, ``fourier``,
 
 import copy
 from dataclasses import dataclass, fields
+from typing import ClassVar
 
 import numpy as np
+
+from systems.ranges import Range, range_problems
 
 PSI_NORMS = ("l1", "l2")
 TERMINATIONS = ("robust", "paper")
@@ -121,12 +124,39 @@ class ServoConfig:
     # seeded random motions rebuilds the window, up to this many times; then STALLED.
     recoveries: int = 2
 
+    RANGES: ClassVar[dict[str, Range]] = {
+        "num_samples": Range(3, MAX_SAMPLES, "more samples than a camera's outline carries"),
+        "window_size": Range(1, 100, "a receding window; M + 1 contours of 2K coordinates"),
+        "num_features": Range(1, 100, "k <= M: the window of M + 1 contours has M components"),
+        "gain": Range(0, 10, "alpha", open_low=True),
+        "adaptive_gain_max": Range(0, 10, "alpha's ceiling", open_low=True),
+        "local_target_eta_max": Range(1, 1e6, "the cap of Algorithm 1's scan"),
+        "tikhonov": Range(0, 1e6, "lambda, in units of the initial amplitudes squared"),
+        "fourier_order": Range(1, 20, "6 features per order"),
+        "period": Range(1e-3, 1.0, "one camera frame"),
+        "init_translation_fraction": Range(0, 1, "of the object length", open_low=True),
+        "init_rotation_deg": Range(0, 90, "degrees", open_low=True),
+        "excitation": Range(0, 10, "x the initial amplitudes"),
+        "motion_limit_factor": Range(0, np.inf, "x the initial amplitudes (.inf: none)",
+                                     open_low=True),
+        "ase_threshold": Range(0, 1000, "pixels", open_low=True),
+        "termination_median": Range(1, 100, "frames"),
+        "outlier_run": Range(1, 100, "frames"),
+        "lost_frames": Range(1, 10000, "frames"),
+        "stall_iterations": Range(0, 100000, "iterations (0: off)"),
+        "recoveries": Range(0, 100, "bursts"),
+    }
+
     def problems(self) -> list[str]:
         """What is wrong with these values (empty when they are valid)."""
         floats = {f.name: getattr(self, f.name) for f in fields(self)
                   if f.type is float and f.name != "motion_limit_factor"}
         problems = [f"{name} must be finite, got {value}" for name, value in floats.items()
                     if not np.isfinite(value)]
+        problems += range_problems(self, "servo.")
+        if self.num_features > self.window_size:
+            problems.append(f"num_features k = {self.num_features} needs a window of M >= k "
+                            f"contour differences (window_size M = {self.window_size})")
         if problems:
             return problems
         checks = [

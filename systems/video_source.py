@@ -1,11 +1,17 @@
 """A camera stream as an image source: ``cv2.VideoCapture`` (a device index or a video
 file) behind an ``ImageRgba8U`` output, sampled at the servo period."""
 
+import os
+
 import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
+
+# FFmpeg's own log lines ("moov atom not found") before our one-line message: silenced
+# (read when OpenCV's FFmpeg backend starts, on the first capture).
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
 
 def to_rgba_image(rgb: np.ndarray) -> ImageRgba8U:

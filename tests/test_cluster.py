@@ -39,8 +39,28 @@ def test_a_local_cluster_gives_the_serial_rows_and_reports_a_failed_worker():
     assert "worker failed" in failed[1]["error"]
 
 
+def _worker_state(_):
+    import os
+
+    import dask
+
+    return os.getpid(), dask.config.get("distributed.worker.memory.pause")
+
+
+@pytest.mark.slow
+def test_our_workers_never_pause_and_are_fresh_after_each_sweep():
+    """pydrake keeps every diagram with a Python LeafSystem alive (drake#23930), so a
+    worker grows run after run: our workers never pause on memory (a paused worker with
+    nothing to spill waited forever) and are restarted after each sweep."""
+    with sweep_cluster(1):
+        (first,) = run_cases(_worker_state, [0])
+        (second,) = run_cases(_worker_state, [0])
+    assert first[1] is False and second[1] is False
+    assert first[0] != second[0]  # a new worker process
+
+
 @pytest.mark.parametrize("argv, message", [
-    (["--gain", "nan"], "finite"), (["--targets", "0"], ">= 1"),
+    (["--gain", "nan"], "finite"), (["--targets", "0"], "must be in [1, "),
     (["--contour-noise", "-1"], "--contour-noise"), (["--output", "/proc/1/x.json"], "--output"),
 ])
 def test_target_sweep_bad_input_exits_2_with_one_line(capsys, argv, message):

@@ -3,9 +3,9 @@ results never lost, one-line errors (issue 12)."""
 
 import json
 import os
-import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -193,42 +193,106 @@ def simulate(capsys, *args) -> tuple[int, str]:
     return done.value.code, capsys.readouterr().err
 
 
-def test_the_script_writes_the_partial_result_on_ctrl_c(tmp_path):
-    """SIGINT mid-run: status interrupted in result.json, exit 130, one line; the
-    previous run's files are replaced, not left looking current."""
+def start_long_run(out: Path, frames: Path, *extra):
+    """The script on a long run (the constant alpha = 0.01 on rendered contours stalls
+    after hundreds of iterations), once it is servoing: its 11th debug frame staged."""
     import signal
     import time
 
-    out = tmp_path / "out"
-    out.mkdir()
-    (out / "result.json").write_text('{"status": "converged"}')
-    # alpha 0.01 on rendered contours: a long run (it stalls), so the signal lands mid-run.
-    process = subprocess.Popen([sys.executable, "-m", "diagrams.simulate", "--scenario", "box",
-                                "--sensor", "rendered", "--gain", "0.01", "--output", str(out)],
-                               stderr=subprocess.PIPE,
-                               # A background shell starts jobs with SIGINT ignored, and a
-                               # Python started so never raises KeyboardInterrupt: restore.
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    seen, deadline = b"", time.time() + 90  # until the progress bar shows a rate: servoing
-    while time.time() < deadline and not re.search(rb"\d+it/s", seen) and \
-            process.poll() is None:
-        seen += os.read(process.stderr.fileno(), 4096)  # what there is
+    process = subprocess.Popen(
+        [sys.executable, "-m", "diagrams.simulate", "--scenario", "box", "--sensor", "rendered",
+         "--gain", "0.01", "--step-policy", "constant", "--output", str(out), "--debug-frames",
+         str(frames), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        # A background shell starts jobs with SIGINT ignored, and a Python started so never
+        # raises KeyboardInterrupt: restore it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 90
+    while time.time() < deadline and process.poll() is None and \
+            not list(frames.glob(".staging-*/frame_00010.png")):
+        time.sleep(0.05)
     assert process.poll() is None, "the run ended before it could be interrupted"
-    process.send_signal(signal.SIGINT)
+    return process
+
+
+@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_mid_run_writes_the_partial_result(tmp_path, signum):
+    """Ctrl-C, SIGTERM or SIGHUP mid-run: status interrupted in result.json, exit 128 +
+    the signal, one line naming it; the previous run's files replaced by the new set."""
+    import signal
+
+    out, frames = tmp_path / "out", tmp_path / "frames"
+    out.mkdir()
+    frames.mkdir()
+    (out / "result.json").write_text('{"status": "converged"}')
+    (frames / "frame_99999.png").write_bytes(b"old")
+    process = start_long_run(out, frames)
+    number = getattr(signal, signum)
+    process.send_signal(number)
     _, stderr = process.communicate(timeout=60)
-    stderr = (seen + stderr).decode()
-    assert process.returncode == 130, stderr
+    stderr = stderr.decode()
+    assert process.returncode == 128 + number, stderr
+    reason = "Ctrl-C" if signum == "SIGINT" else signum
     last = stderr.strip().splitlines()[-1]
-    assert last.startswith("python -m diagrams.simulate: interrupted (Ctrl-C) at iteration")
+    assert last.startswith(f"python -m diagrams.simulate: interrupted ({reason}) at iteration")
     assert "Traceback" not in stderr
     result = json.loads((out / "result.json").read_text())
-    assert result["status"] == "interrupted" and result["iterations"] > 0
+    assert result["status"] == "interrupted" and result["iterations"] > 10
     assert (out / "ase.png").is_file()
+    written = sorted(path.name for path in frames.iterdir())
+    assert written[0] == "frame_00000.png" and "frame_99999.png" not in written
+    assert not list(out.glob(".staging-*")) and not list(frames.glob(".staging-*"))
+
+
+def test_a_killed_run_leaves_the_previous_result_and_a_second_run_is_refused(tmp_path):
+    """The previous run's files are replaced only by a complete new set: a run killed
+    outright (no chance to write) leaves them; two runs on one folder: the second refuses
+    with one line while the first holds the folder."""
+    import signal
+
+    out, frames = tmp_path / "out", tmp_path / "frames"
+    out.mkdir()
+    frames.mkdir()
+    (out / "result.json").write_text('{"status": "converged"}')
+    process = start_long_run(out, frames)
+    second = subprocess.run([sys.executable, "-m", "diagrams.simulate", "--scenario", "box",
+                             "--output", str(out)], capture_output=True, text=True)
+    assert second.returncode == 2
+    assert second.stderr.strip().endswith("choose another folder")
+    assert len(second.stderr.strip().splitlines()) == 1
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    assert json.loads((out / "result.json").read_text()) == {"status": "converged"}
+
+
+def test_signals_are_held_while_the_results_are_written():
+    """A second Ctrl-C while the result is written: the write finishes, then the run ends
+    as interrupted."""
+    import signal
+
+    from diagrams.outputs import Interrupted, held_signals
+
+    done = []
+    with pytest.raises(Interrupted) as stopped:
+        with held_signals():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append(True)  # not interrupted here
+    assert done == [True] and stopped.value.signum == signal.SIGINT
+
+
+def test_the_replay_cannot_overwrite_the_results(tmp_path, capsys):
+    from diagrams.simulate import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--scenario", "box", "--output", str(tmp_path), "--record",
+              str(tmp_path / "result.json")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "give the replay another name" in err
 
 
 @pytest.mark.parametrize("args, message", [
     (["--gain", "inf"], "--gain: must be finite"),
-    (["--seed", "-1"], "--seed: must be >= 0"),
+    (["--seed", "-1"], "--seed: must be in [0, 4294967295]"),
     (["--fault", "nan:2"], "probability"),
     (["--output", ""], "--output: must not be empty"),
     (["--output", "/proc/x"], "cannot write there"),
@@ -248,9 +312,9 @@ def test_bad_command_lines_are_one_line_errors_before_any_simulation(tmp_path, c
     ("servo: 3", "is every section a mapping"),
     ("servo: {gain: 0.1", "not valid YAML"),
     ("servo: !!python/object/apply:os.system ['true']", "not valid YAML"),
-    ("servo: {num_samples: 100000}", "num_samples K must be <= 2000"),
+    ("servo: {num_samples: 100000}", "servo.num_samples must be in \\[3, 2000\\]"),
     ("servo: {period: .inf}", "period must be finite"),
-    ("settle_time: .inf", "settle_time must be finite"),
+    ("settle_time: .inf", "settle_time must be in \\(0, 60\\]"),
     ("camera: {position: [0.5, 0, -0.5]}", "above the object's plane"),
     ("workspace: {lower: [.nan, -1, -3], upper: [1, 1, 3]}", "workspace"),
 ])
@@ -271,8 +335,46 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_run(tmp_path, ca
         assert code == 2 and message in stderr
 
 
+def test_a_folder_gone_or_a_full_disk_at_the_end_is_one_line_and_exit_1(tmp_path, capsys,
+                                                                         monkeypatch):
+    """The output folder deleted during the run, or the disk full when the results are
+    written: one line naming the path, exit 1, no traceback; a full disk leaves the
+    previous result in place (the new set is written beside it first)."""
+    import errno
+    import shutil
+
+    import diagrams.outputs as outputs_module
+    import diagrams.simulate as simulate_module
+
+    args = ("--scenario", "box", "--max-iterations", "8", "--seed", "0")
+    gone = tmp_path / "gone"
+
+    def run_then_delete(*a, **k):
+        result = run(*a, **k)
+        shutil.rmtree(gone)
+        return result
+
+    monkeypatch.setattr(simulate_module, "run", run_then_delete)
+    code, stderr = simulate(capsys, *args, "--output", str(gone))
+    assert code == 1 and stderr.count("\n") == 1 and f"cannot write the results to {gone}" \
+        in stderr and "No such file" in stderr
+    monkeypatch.setattr(simulate_module, "run", run)
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "result.json").write_text('{"previous": true}')
+
+    def no_space(result, path):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(outputs_module, "plot_ase", no_space)
+    code, stderr = simulate(capsys, *args, "--output", str(full))
+    assert code == 1 and stderr.count("\n") == 1 and "No space left on device" in stderr
+    assert json.loads((full / "result.json").read_text()) == {"previous": True}
+    assert sorted(p.name for p in full.iterdir()) == [".lock", "result.json"]
+
+
 #: The fault matrix on the box (gantry, projected, pca-inverse, robust termination):
-#: each fault's expected outcome, as measured (README "Faults and bad input").
+#: each fault's expected outcome, as measured (docs/results.md "Faults").
 @pytest.mark.slow
 def test_the_fault_matrix_is_truthful(tmp_path):
     """Every fault on the box, both rules, both step policies (the reproduction's
@@ -326,3 +428,43 @@ def test_a_servo_at_rest_is_told_from_a_frozen_camera():
         assert step.planned_px > 0.0
         controller.set_state(context, step)
         assert controller.get_expects_change_output_port().Eval(context)[0] == expected
+
+
+@pytest.mark.parametrize("module, argv", [
+    ("diagrams.simulate", ["--scenario", "cable"]),
+    ("benchmarks.target_sweep", ["--scenario", "box"]),
+    ("benchmarks.reproduce", []),
+    ("benchmarks.vision_accuracy", ["--objects", "box"]),
+    ("benchmarks.sponge_mesh", []),
+    ("benchmarks.servo_step", []),
+])
+def test_check_validates_and_simulates_nothing(tmp_path, module, argv, capsys):
+    """--check on every script: exit 0, a report, no output written (an existing result
+    untouched)."""
+    import importlib
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.json").write_text("old")
+    extra = {"diagrams.simulate": ["--output", str(out)],
+             "benchmarks.reproduce": ["--output", str(out)]}.get(module, [])
+    assert importlib.import_module(module).main([*argv, *extra, "--check"]) == 0
+    assert capsys.readouterr().out.strip()
+    assert (out / "result.json").read_text() == "old"
+    assert sorted(path.name for path in out.iterdir()) == ["result.json"]
+
+
+def test_ctrl_c_while_the_script_loads_exits_130_quietly():
+    """A Ctrl-C before the heavy imports are done (here: at once) ends without a
+    traceback, exit 130."""
+    import signal
+    import time
+
+    process = subprocess.Popen([sys.executable, "-m", "diagrams.simulate", "--help"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(0.3)  # inside the pydrake imports (they take a second or more)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode in (130, 0), stderr  # 0: it was already done
+    assert b"Traceback" not in stderr

@@ -47,7 +47,8 @@ def test_the_hardware_station_has_the_simulated_stations_ports():
     simulated = make_station(load_scenario("box_marker")).diagram
     names = {simulated.get_output_port(i).get_name() for i in range(simulated.num_output_ports())}
     assert {hardware.get_output_port(i).get_name()
-            for i in range(hardware.num_output_ports())} == names - {"true_contour"}
+            for i in range(hardware.num_output_ports())} == \
+        names - {"true_contour"} | {"robot_status_received", "lcm_dropped"}
     assert hardware.get_input_port(0).get_name() == "pose_command"
     assert shared_lcm(DrakeLcmParams(lcm_url="memq://")) is \
         shared_lcm(DrakeLcmParams(lcm_url="memq://"))
@@ -90,3 +91,84 @@ def test_joints_planar_pose_is_the_arms_forward_kinematics():
     context = system.CreateDefaultContext()
     system.get_positions_input_port().FixValue(context, q)
     np.testing.assert_allclose(system.get_pose_output_port().Eval(context), pose, atol=1e-5)
+
+
+def _status(q, utime):
+    from drake import lcmt_iiwa_status
+
+    message = lcmt_iiwa_status()
+    message.utime, message.num_joints = utime, len(q)
+    for field in ("joint_position_measured", "joint_position_commanded", "joint_position_ipo",
+                  "joint_velocity_estimated", "joint_torque_measured", "joint_torque_commanded",
+                  "joint_torque_external"):
+        setattr(message, field, list(q) if "position" in field else [0.0] * len(q))
+    return message.encode()
+
+
+def _image(width, height, data_size, pixel_format=None, utime=1):
+    from drake import lcmt_image, lcmt_image_array
+
+    image = lcmt_image()
+    image.width, image.height, image.row_stride = width, height, 4 * width
+    image.data = bytes(data_size)
+    image.size = len(image.data)
+    image.pixel_format = lcmt_image.PIXEL_FORMAT_RGBA if pixel_format is None else pixel_format
+    image.channel_type = lcmt_image.CHANNEL_TYPE_UINT8
+    image.compression_method = lcmt_image.COMPRESSION_METHOD_NOT_COMPRESSED
+    array = lcmt_image_array()
+    array.header.utime, array.num_images, array.images = utime, 1, [image]
+    return array.encode()
+
+
+def test_bad_messages_on_the_bus_are_dropped_and_counted_never_a_crash():
+    """Messages from the bus are input: a status of 6 joints, NaN positions, out of limits,
+    garbage bytes on the status and the image channels, an image whose data is shorter
+    than its size or of a label format, time stamps that repeat or go back: each dropped
+    and counted, the station survives, no pose before the first valid status, and the
+    valid status after them is taken."""
+    from pydrake.systems.analysis import Simulator
+
+    from diagrams.lcm_guard import REASONS
+
+    scenario = lcm_twin(load_scenario("box_arm"), url="memq://guard")
+    station = make_station(scenario)
+    lcm = shared_lcm(DrakeLcmParams(lcm_url="memq://guard"))
+    driver = scenario.driver
+    q = station.robot.solve_configuration(scenario.initial_pose_array())
+    bad_statuses = [_status(q[:6], 1), _status([np.nan] * 7, 2), _status(q + 10.0, 3),
+                    b"\x00\x01garbage"]
+    bad_images = [b"garbage bytes", _image(64, 48, 100), _image(64, 48, 64 * 48 * 4, 7)]
+    context = station.create_context()
+    simulator = Simulator(station.diagram, context)
+    station.diagram.GetInputPort("pose_command").FixValue(context,
+                                                          scenario.initial_pose_array())
+    for message in bad_statuses:
+        lcm.Publish(driver.status_channel, message)
+    for message in bad_images:
+        lcm.Publish(driver.image_channel, message)
+    simulator.AdvanceTo(0.2)
+    assert np.all(np.isnan(station.diagram.GetOutputPort("gripper_pose").Eval(context)))
+    assert np.all(np.isnan(station.diagram.GetOutputPort("contour").Eval(context)))
+    lcm.Publish(driver.status_channel, _status(q, 10))
+    lcm.Publish(driver.status_channel, _status(q, 10))  # repeated: stale
+    lcm.Publish(driver.status_channel, _status(q, 5))  # back in time: stale
+    simulator.AdvanceTo(0.4)
+    dropped = station.diagram.GetOutputPort("lcm_dropped").Eval(context).reshape(2, -1)
+    counts = {channel: dict(zip(REASONS, row, strict=True))
+              for channel, row in zip(("status", "image"), dropped, strict=True)}
+    assert counts["status"] == {"undecodable": 1, "malformed": 1, "not_finite": 1,
+                                "out_of_limits": 1, "stale": 2}
+    assert counts["image"]["undecodable"] == 1 and counts["image"]["malformed"] == 2
+    assert station.diagram.GetOutputPort("robot_status_received").Eval(context)[0] == 1
+    np.testing.assert_allclose(station.diagram.GetOutputPort("gripper_pose").Eval(context),
+                               scenario.initial_pose_array(), atol=1e-5)
+
+
+def test_no_arm_on_the_bus_is_no_pose_and_says_so(tmp_path):
+    """No status ever: the run ends no_robot_status, with no final pose (none made up)."""
+    scenario = lcm_twin(load_scenario("box_arm"), url="memq://nobody")
+    target = np.linspace(100.0, 200.0, 100)
+    result = run(scenario, 0, (0.0, 0.0, 0.0), target_contour=target)
+    assert result["status"] == "no_robot_status" and not result["converged"]
+    assert result["final_pose"] is None and result["final_pose_error"] is None
+    assert result["lcm"]["statuses_received"] == 0

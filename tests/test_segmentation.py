@@ -90,7 +90,7 @@ def test_the_real_image_benchmark_reads_the_ariadne_format(tmp_path, capsys):
     NNNNN_mask_N.png): one record per cable, with its status, distances, crossing, colour."""
     import json
 
-    from benchmarks.real_images import main
+    from benchmarks.real_images import main, render
 
     folder = tmp_path / "dataset" / "part"
     folder.mkdir(parents=True)
@@ -103,8 +103,12 @@ def test_the_real_image_benchmark_reads_the_ariadne_format(tmp_path, capsys):
     cv2.polylines(mask, [np.round(cable_points()).astype(np.int32)], False, 255, 9)
     cv2.imwrite(str(folder / "00000_mask_0.png"), mask)
     assert main(["--dataset", str(tmp_path / "dataset"), "--output", str(tmp_path / "out"),
-                 "--quiet"]) == 0
+                 "--json", str(tmp_path / "summary.json"), "--quiet"]) == 0
     results = json.loads((tmp_path / "out" / "results.json").read_text())
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["summary"] == results["summary"] and "records" not in summary
+    table = dict(render(summary))["table"]
+    assert "| dark, uncrossed | first frame | 1 | 1 | 0 | 0 | 0 |" in table
     (record,) = results["records"]
     assert record["status"] == "ok" and record["max_px"] < 5.0 and not record["crossed"]
     assert record["color"] == "dark" and record["tracked"]["status"] == "ok"
@@ -149,6 +153,24 @@ def test_the_geodesic_centre_line_follows_the_cable_through_a_crossing():
     hidden[150:260, 230:370] = hidden[20:130, 230:370]  # table pasted over the middle
     contour, status, _ = geodesic_centre_line(hidden, ENDS, K)
     assert status == ExtractionStatus.CONTOUR_REJECTED and np.all(np.isnan(contour))
+
+
+def test_a_cable_the_colour_model_cannot_tell_from_the_table_is_rejected():
+    """A pale cable on the pale table (RGB 180, 160, 125 against 205, 180, 140 with a
+    grain of 12): the cheapest path is cheap through the table too and runs more than
+    10 px off the cable; its sides are hardly more table-like than its centre line, so it
+    is rejected rather than ok. A mid-brown one the model still tells apart stays ok."""
+    from systems.geodesic import MIN_SIDE_CONTRAST, geodesic_centre_line, side_contrast
+
+    contour, status, _ = geodesic_centre_line(photo(cable=(180, 160, 125)), ENDS, K)
+    assert status == ExtractionStatus.CONTOUR_REJECTED and np.all(np.isnan(contour))
+    contour, status, _ = geodesic_centre_line(photo(cable=(150, 130, 105)), ENDS, K)
+    assert status == ExtractionStatus.OK and distance_to_truth(contour).max() < 8.0
+    p = np.ones((60, 100))
+    p[24:36, :] = 0.0
+    points = np.column_stack([np.arange(10.0, 90.0, 10.0), np.full(8, 29.5)])
+    assert side_contrast(p, points) == pytest.approx(1.0)  # a band on a plain backdrop
+    assert side_contrast(np.zeros((60, 100)), points) < MIN_SIDE_CONTRAST  # nothing around
 
 
 def test_a_cross_section_puts_a_sample_back_in_the_middle_of_the_cable():

@@ -461,7 +461,7 @@ def test_with_the_paper_s_noise_the_adaptive_policy_converges_where_alpha_stalls
     2.77 px: the paper's alpha = 0.01 stalls (its steps drown in the noise, even after
     the robust loop's recoveries); the adaptive policy, whose gain keeps each planned
     feature change 2 noise levels large, converges below 1 px (20 random targets:
-    constant 7/20, adaptive 20/20; README)."""
+    constant 7/20, adaptive 20/20; docs/results.md)."""
     from diagrams.run import run
     from diagrams.scenario import load_scenario
 
@@ -478,7 +478,7 @@ def test_with_the_paper_s_noise_the_adaptive_policy_converges_where_alpha_stalls
 
 def test_the_adaptive_step_policy_converges_in_far_fewer_iterations():
     """The box, default target: the paper's constant alpha = 0.01 needs 508 iterations
-    (measured, README); the adaptive policy converges in under a tenth of that."""
+    (measured, docs/results.md); the adaptive policy converges in under a tenth of that."""
     from diagrams.run import run
     from diagrams.scenario import load_scenario
 

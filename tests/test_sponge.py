@@ -169,7 +169,7 @@ def test_the_sponge_rests_on_the_table_and_follows_the_gripper():
 
 @pytest.mark.parametrize("yaml, message", [
     ("object: !Sponge {youngs_modulus: -1.0}", "youngs_modulus"),
-    ("object: !Sponge {poissons_ratio: 0.5}", "poissons_ratio must be in (0, 0.5)"),
+    ("object: !Sponge {poissons_ratio: 0.5}", "poissons_ratio must be in (0, 0.499]"),
     ("object: !Sponge {mesh_file: /no/such/sponge.vtk}", "mesh file"),
     ("object: !Sponge {grasp_point: [0.3, 0.0]}", "captures no mesh vertex"),
     ("object: !Sponge {cells: [0, 4, 2]}", "cells"),

@@ -214,7 +214,7 @@ def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
 @pytest.mark.slow
 def test_rendered_cable_closed_loop_converges_with_the_gantry():
     scenario = load_scenario("cable", robot="gantry", sensor="rendered")
-    scenario.servo.gain = 0.1  # image noise: see README "Noise and the gain"
+    scenario.servo.gain = 0.1  # image noise: see docs/vision.md "Noise and the gain"
     result = run(scenario, seed=0, target_offset=(-0.08, 0.04, 0.5))
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["ase"][0] > 1.0
