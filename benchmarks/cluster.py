@@ -131,6 +131,20 @@ def _error_row(job, error: str) -> dict:
     return {"status": "error", "error": error, "job": repr(job)}
 
 
+#: s a restarted worker may take to come back (a busy 2-core machine: measured > 120 s,
+#: Dask's default wait, while other processes shared the cores).
+RESTART_TIMEOUT = 900.0
+
+
+def restart_workers(client) -> None:
+    """Restart ``client``'s workers and wait for as many to come back (up to
+    ``RESTART_TIMEOUT``): Dask's own wait inside ``restart`` gives up after 120 s, which
+    ended a reproduction on a loaded machine."""
+    workers = len(client.scheduler_info()["workers"])
+    client.restart(wait_for_workers=False)
+    client.wait_for_workers(workers, timeout=RESTART_TIMEOUT)
+
+
 def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases") -> list:
     """``[function(job) for job in jobs]`` on the sweep's cluster, in order; a case that
     fails is an error row. ``function`` must be importable by the workers (a module-level
@@ -164,7 +178,7 @@ def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases")
                 text = "".join(traceback.format_exception_only(type(error), error)).strip()
                 rows.append(_error_row(job, f"worker failed: {text}"))
         if id(client) in _owned:  # what the cases' diagrams leaked goes with the workers
-            client.restart()
+            restart_workers(client)
         return rows
     finally:
         bar.close()

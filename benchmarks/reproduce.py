@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
-from benchmarks.experiments import comparisons, faults, features, ours, sponge
+from benchmarks.experiments import comparisons, faults, features, ours, spatial, sponge
 from diagrams.cli import (
     OneLineErrorParser,
     count,
@@ -31,7 +31,7 @@ from diagrams.cli import (
 from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
-               for module in (features, comparisons, sponge, ours, faults)
+               for module in (features, comparisons, sponge, ours, faults, spatial)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}

@@ -5,7 +5,9 @@ the loop, and the four scenes.
 
 * core step: PCA of the window + interaction matrix estimate + local target
   (Algorithm 1) + control law, K = 50, M = 5, k = n = 3, on realistic data (the pure
-  numpy functions the LeafSystems call), and its growth from K = 50 to K = 400;
+  numpy functions the LeafSystems call), its growth from K = 50 to K = 400, and the
+  spatial core step (m = 6, an RGB-D contour of 3K, M = 8, k = 6, the poses' twists on
+  SO(3)) against the planar one;
 * floor: a minimal numpy version of the same math (numpy's thin SVD and solve,
   Algorithm 1 in the window's span with the residual norm, the control law), nothing
   else: the yardstick of the core step (which calls LAPACK directly for the SVD and
@@ -24,7 +26,8 @@ the loop, and the four scenes.
 
 Prints medians and p90 (scenes: one run each, a mean over its iterations) and writes
 the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
-``core_over_floor``, ``core_step_p90_us``, ``k400_over_k50``,
+``core_over_floor``, ``core_step_p90_us``, ``k400_over_k50``, ``spatial_core_step_us``,
+``spatial_over_planar``,
 ``servo_diagram_step_us``, ``servo_diagram_step_p90_us``, per scene
 ``iterations_per_s``, ``real_time_factor``, ``startup_s``).
 """
@@ -48,13 +51,16 @@ from systems.control_law import control_motion
 from systems.interaction_matrix_estimator import estimate_inverse_interaction_matrix
 from systems.local_target import local_target
 from systems.pca_feature import pca_subspace, project
+from systems.pose_space import PLANAR, SPATIAL
 
 FRAME = 1.0 / 30.0
 #: (name, scenario, robot, sensor, settings)
 SCENES = (("box, gantry, projected", "box", "gantry", "projected", ()),
           ("cable, arm, projected", "cable", "arm", "projected", ()),
           ("cable, arm, rendered (VTK)", "cable", "arm", "rendered", ()),
-          ("box_arm, arm, rendered (VTK)", "box_arm", "arm", "rendered", ()))
+          ("box_arm, arm, rendered (VTK)", "box_arm", "arm", "rendered", ()),
+          ("plate_6dof, arm, projected, RGB-D", "plate_6dof", "arm", "projected",
+           ("servo.contour=rgbd",)))
 #: With --gl (an X display: xvfb-run -a ...), the rendered scenes again with OpenGL.
 GL = ("camera.renderer_class=!RenderEngineGlParams {lights: [{type: point, frame: camera, "
       "position: [0, 0, 0], intensity: 1.0}]}")
@@ -72,11 +78,28 @@ def core_data(K: int = 50, M: int = 5, seed: int = 0):
     return window, poses, target
 
 
-def core_step(window, poses, target, k: int = 3) -> np.ndarray:
-    """The servo's functions, as the LeafSystems call them."""
+def spatial_core_data(K: int = 50, M: int = 8, seed: int = 0):
+    """The same for m = 6 and an RGB-D contour (3K): a window of M+1 contours of a linear
+    object, its spatial poses (position and unit quaternion, 7 x (M+1)), a target."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(scale=300.0, size=(3 * K, 6))
+    poses = [np.array([0.5, 0.0, 0.1, 0.0, 1.0, 0.0, 0.0])]
+    for _ in range(M):
+        poses.append(SPATIAL.step(poses[-1], rng.uniform(-1, 1, 6) * SPATIAL.amplitudes(
+            0.015, 0.087)))
+    poses = np.column_stack(poses)
+    twists = np.concatenate([np.zeros((6, 1)), np.cumsum(SPATIAL.differences(poses), axis=1)],
+                            axis=1)
+    window = 300.0 + A @ twists + rng.normal(scale=0.2, size=(3 * K, M + 1))
+    target = 300.0 + A @ np.array([0.02, -0.01, 0.03, 0.2, -0.15, 0.1])
+    return window, poses, target, 6, SPATIAL
+
+
+def core_step(window, poses, target, k: int = 3, space=PLANAR) -> np.ndarray:
+    """The servo's functions, as the LeafSystems call them (``space``: the poses')."""
     subspace = pca_subspace(window)
     S = project(subspace, window, k)
-    G = estimate_inverse_interaction_matrix(S[:, 1:] - S[:, :-1], poses[:, 1:] - poses[:, :-1],
+    G = estimate_inverse_interaction_matrix(S[:, 1:] - S[:, :-1], space.differences(poses),
                                             0.01)
     s_star = local_target(subspace.basis, subspace.mean, window[:, -1], target, k).feature
     return control_motion(G, S[:, -1], s_star, 0.01)
@@ -171,6 +194,10 @@ def render(figures: dict) -> list[tuple[str, str]]:
             ["core / floor", f"{figures['core_over_floor']:.2f}x", ""],
             ["core step, K = 400 / K = 50",
              f"{figures['k400_over_k50']:.2f}x ({figures['k400_core_step_us']:.0f} us)", ""],
+            ["core step, m = 6 with an RGB-D contour (3K = 150, M = 8, k = 6, the twists on "
+             "SO(3))", f"{figures['spatial_core_step_us']:.0f} us",
+             f"{figures['spatial_core_step_p90_us']:.0f} us"],
+            ["core step, m = 6 RGB-D / planar", f"{figures['spatial_over_planar']:.2f}x", ""],
             ["servo diagram step (frame gate, PCA feature, estimator, controller, ports)",
              f"{figures['servo_diagram_step_us']:.0f} us",
              f"{figures['servo_diagram_step_p90_us']:.0f} us"]]
@@ -220,17 +247,20 @@ def main(argv=None) -> int:
             return 0
     except ValueError as error:
         parser.error(str(error))
-    data50, data400 = core_data(50), core_data(400)
+    data50, data400, spatial = core_data(50), core_data(400), spatial_core_data(50)
     calls = (lambda: core_step(*data50), lambda: floor_step(*data50),
-             lambda: core_step(*data400))
+             lambda: core_step(*data400), lambda: core_step(*spatial))
     timed(calls, 300)  # warm up (first calls, clock frequency)
-    core, floor, core400 = timed(calls, args.repeats).T
+    core, floor, core400, core6 = timed(calls, args.repeats).T
     diagram = servo_diagram_step_times(args.repeats // 4)
     figures = {"core_step_us": summary(core)[0], "core_step_p90_us": summary(core)[1],
                "floor_step_us": summary(floor)[0], "floor_step_p90_us": summary(floor)[1],
                "core_over_floor": float(np.median(core) / np.median(floor)),
                "k400_core_step_us": summary(core400)[0],
                "k400_over_k50": float(np.median(core400) / np.median(core)),
+               "spatial_core_step_us": summary(core6)[0],
+               "spatial_core_step_p90_us": summary(core6)[1],
+               "spatial_over_planar": float(np.median(core6) / np.median(core)),
                "servo_diagram_step_us": summary(diagram)[0],
                "servo_diagram_step_p90_us": summary(diagram)[1], "scenes": {}}
     scenes = SCENES + (GL_SCENES if args.gl else ())
@@ -245,7 +275,9 @@ def main(argv=None) -> int:
                        ("servo diagram step (ports)", "servo_diagram_step")):
         print(f"{label:34} {figures[key + '_us']:8.0f}us {figures[key + '_p90_us']:8.0f}us")
     print(f"core / floor {figures['core_over_floor']:.2f}x; K = 400 / K = 50 "
-          f"{figures['k400_over_k50']:.2f}x ({figures['k400_core_step_us']:.0f} us)")
+          f"{figures['k400_over_k50']:.2f}x ({figures['k400_core_step_us']:.0f} us); "
+          f"m = 6, RGB-D / planar {figures['spatial_over_planar']:.2f}x "
+          f"({figures['spatial_core_step_us']:.0f} us)")
     print(f"{'scene':34} {'it/s':>8} {'x real time':>12} {'start-up s':>11}")
     for name, scene in figures["scenes"].items():
         print(f"{name:34} {scene['iterations_per_s']:8.1f} {scene['real_time_factor']:12.2f} "

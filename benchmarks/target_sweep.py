@@ -50,10 +50,13 @@ ROW_KEYS = ("seed", "target_offset", "converged", "status", "iterations", "final
 
 
 def sweep_offsets(count: int, seed: int, max_translation: float,
-                  max_rotation: float) -> np.ndarray:
+                  max_rotation: float, dimension: int = 3) -> np.ndarray:
+    """``count`` seeded target offsets, uniform within the bounds per axis: planar (dx,
+    dy, dtheta) or, ``dimension`` 6, spatial (dx, dy, dz, droll, dpitch, dyaw)."""
     rng = np.random.default_rng(seed)
-    bounds = np.array([max_translation, max_translation, max_rotation])
-    return rng.uniform(-1.0, 1.0, size=(count, 3)) * bounds
+    translations, rotations = (2, 1) if dimension == 3 else (3, 3)
+    bounds = np.array([max_translation] * translations + [max_rotation] * rotations)
+    return rng.uniform(-1.0, 1.0, size=(count, dimension)) * bounds
 
 
 def sweep_row(job: dict) -> dict:
@@ -78,7 +81,7 @@ def failed_row(seed: int, offset, status: str, error: str) -> dict:
     """A case that did not run (``invalid`` target, or ``error``: its worker failed)."""
     return {"seed": seed, "target_offset": list(offset), "converged": False,
             "status": status, "iterations": 0, "final_ase": float("nan"),
-            "final_pose_error": [float("nan")] * 3, "motion_limited_iterations": 0,
+            "final_pose_error": [float("nan")] * len(offset), "motion_limited_iterations": 0,
             "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
             "initial_ase": float("nan"), "servo_wall_time_s": 0.0, "frames": 0,
             "error": error}

@@ -76,7 +76,7 @@ FLAG_KEYS = (("profile", "profile"), ("method", "method"), ("gain", "servo.gain"
              ("estimator_pose", "estimator_pose"), ("tracking", "sensor.tracking"),
              ("max_iterations", "max_iterations"), ("termination", "servo.termination"),
              ("step_policy", "servo.step_policy"), ("control", "servo.control"),
-             ("recoveries", "servo.recoveries"),
+             ("recoveries", "servo.recoveries"), ("contour", "servo.contour"),
              ("target_offset", "target_offset"))
 
 

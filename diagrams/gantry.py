@@ -31,9 +31,12 @@ from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
 from systems.appearance import MARKER_RADIUS, MARKER_RGBA
+from systems.pose_space import PLANAR, PoseSpace
 from systems.ranges import Range, range_problems
 
 GRIPPER_MASS = 0.2  # kg
+SPATIAL_NEEDS_AN_ARM = ("the gantry moves in the plane (x, y, theta): a spatial servo "
+                        "(servo.motion_dimension 6) needs robot: !Arm {...}")
 _LINK_SIZE = 0.05  # m, inertia shape of carriages and gripper
 
 
@@ -68,7 +71,11 @@ class Gantry:
         return range_problems(self, "robot.")
 
     def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
-               payload_inertia_zz: float, marker_height: float) -> "GantryRobot":
+               payload_inertia_zz: float, marker_height: float,
+               pose_space: PoseSpace = PLANAR) -> "GantryRobot":
+        """The gantry in ``plant``: planar poses only (its joints are x, y, theta)."""
+        if pose_space.spatial:
+            raise ValueError(SPATIAL_NEEDS_AN_ARM)
         return GantryRobot.add_to(plant, self, height, payload_mass, payload_inertia_zz,
                                   marker_height)
 

@@ -48,7 +48,7 @@ from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_contour_visualizer
 from diagrams.world import add_projected_sensor, add_world, gripper_occlusion_px
 from systems.contour_sensor import KinematicPixels
-from systems.planar_pose import JointsPlanarPose
+from systems.gripper_pose import JointsPose
 
 #: How long before the servo's sampling instant a camera frame is taken and sent
 #: (transport latency); the servo then samples the newest frame.
@@ -127,7 +127,8 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     lcm = shared_lcm(scenario.lcm_buses[driver.lcm_bus])
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
-    arm = KukaArm(scenario.robot, None, None, None, held_kind.rest_height())
+    space = scenario.servo.pose_space
+    arm = KukaArm(scenario.robot, None, None, None, held_kind.rest_height(), space)
     pose_input, joint_positions = arm.add_differential_ik(builder)
     builder.ExportInput(pose_input, "pose_command")
     sender = builder.AddNamedSystem("iiwa_command_sender", IiwaCommandSender(
@@ -146,8 +147,8 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
         lambda message: check_status(message, 7, lower, upper)))
     receiver = builder.AddNamedSystem("iiwa_status_receiver", IiwaStatusReceiver(7))
     builder.Connect(status.get_message_output_port(), receiver.get_input_port())
-    kinematics = builder.AddNamedSystem("gripper_pose_kinematics", JointsPlanarPose(
-        model, arm.controller_gripper))
+    kinematics = builder.AddNamedSystem("gripper_pose_kinematics", JointsPose(
+        model, arm.controller_gripper, space))
     builder.Connect(receiver.get_position_measured_output_port(),
                     kinematics.get_positions_input_port())
     # No pose, and no contour, before the arm's first valid status: nothing made up.
@@ -169,7 +170,10 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     # an open contour is where it was installed.
     height = held_kind.contour_height() if held_kind.closed_contour else held_kind.rest_height()
     clamp = None if held_kind.closed_contour else [*held_kind.left_tip[:2], height]
-    pixels = builder.AddNamedSystem("known_pixels", KinematicPixels(camera, height, clamp))
+    if space.spatial:  # the contour plane's offset from the gripper point, along its z
+        height -= held_kind.rest_height()
+    pixels = builder.AddNamedSystem("known_pixels", KinematicPixels(camera, height, clamp,
+                                                                    space))
     builder.Connect(kinematics.get_pose_output_port(), pixels.get_gripper_pose_input_port())
     ports = scenario.sensor.add_extraction(
         builder, decoder.color_image_output_port(), pixels.get_grasp_point_output_port(),

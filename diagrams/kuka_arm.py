@@ -1,7 +1,8 @@
-"""The KUKA arm option: a 7-DoF arm under planar end-effector control.
+"""The KUKA arm option: a 7-DoF arm under planar or spatial end-effector control.
 
-The planar pose command r = (x, y, theta) becomes the gripper pose
-``X_WG = [RotZ(theta), (x, y, height)]`` (tool pointing down), tracked by
+The pose command r becomes the gripper pose X_WG (``systems.gripper_pose``): planar,
+r = (x, y, theta) is ``X_WG = [RotZ(theta), (x, y, height)]`` (tool pointing down);
+spatial, r = (x, y, z, qw, qx, qy, qz) is X_WG itself. It is tracked by
 Drake's ``DifferentialInverseKinematicsIntegrator`` (joint position and
 velocity limits respected) on a controller model of the arm alone; its joint
 positions (differentiated into a desired state) drive the plant's PD-controlled
@@ -36,11 +37,8 @@ from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscrete
 
 from diagrams.arm_models import ARMS, model_path
 from systems.appearance import MARKER_RADIUS, MARKER_RGBA, TOOL_RGBA
-from systems.planar_pose import (
-    FramePlanarPose,
-    PlanarPoseToTransform,
-    planar_to_transform,
-)
+from systems.gripper_pose import FramePose, PoseToTransform, pose_to_transform
+from systems.pose_space import PLANAR, PoseSpace
 from systems.ranges import Range, range_problems
 
 TOOL_MASS = 0.5  # kg
@@ -52,8 +50,8 @@ MARKER_CLEAR_REACH = 0.07  # m
 
 @dataclass
 class Arm:
-    """Scenario kind ``robot: !Arm {...}``: a 7-DoF KUKA arm under planar end-effector
-    control (differential IK)."""
+    """Scenario kind ``robot: !Arm {...}``: a 7-DoF KUKA arm under planar or spatial
+    end-effector control (differential IK)."""
 
     kind: ClassVar[str] = "arm"
     model: str = "lwr4"  # lwr4 (KUKA LWR IV, as in the paper) | iiwa14
@@ -114,10 +112,12 @@ class Arm:
         return problems + range_problems(self, "robot.")
 
     def add_to(self, plant: MultibodyPlant, height: float, payload_mass: float,
-               payload_inertia_zz: float, marker_height: float) -> "KukaArm":
-        """The arm in ``plant``; its PD gains do not depend on the payload."""
+               payload_inertia_zz: float, marker_height: float,
+               pose_space: PoseSpace = PLANAR) -> "KukaArm":
+        """The arm in ``plant``, commanded in ``pose_space``; its PD gains do not depend
+        on the payload."""
         del payload_mass, payload_inertia_zz
-        return KukaArm.add_to(plant, self, height, marker_height)
+        return KukaArm.add_to(plant, self, height, marker_height, pose_space)
 # X_FG: gripper frame G (z up when the tool points down) from the flange frame F.
 _R_FG = RotationMatrix.MakeYRotation(np.pi)
 
@@ -199,17 +199,19 @@ class KukaArm:
     model_instance: ModelInstanceIndex
     tool: RigidBody
     gripper_frame: Frame
-    height: float
+    height: float  # of planar poses' gripper plane
+    pose_space: PoseSpace = PLANAR
     controller_plant: MultibodyPlant | None = None
     diff_ik: DifferentialInverseKinematicsIntegrator | None = None
     interpolator: StateInterpolatorWithDiscreteDerivative | None = None
     controller_gripper: Frame | None = None
 
     @staticmethod
-    def add_to(plant: MultibodyPlant, config: Arm, height: float,
-               marker_height: float) -> "KukaArm":
+    def add_to(plant: MultibodyPlant, config: Arm, height: float, marker_height: float,
+               pose_space: PoseSpace = PLANAR) -> "KukaArm":
         """Add the arm to ``plant`` (before Finalize) with PD gains on its actuators;
-        ``marker_height``: of the marker disc above the gripper point (L-shaped tool)."""
+        ``marker_height``: of the marker disc above the gripper point (L-shaped tool);
+        ``pose_space``: what its pose commands are (planar at ``height``, or spatial)."""
         instance, tool, gripper = _add_arm_model(plant, config, "arm", marker_height)
         kp = np.asarray(config.position_gains, dtype=float)
         inertia = np.asarray(config.joint_inertia_estimates, dtype=float)
@@ -220,7 +222,7 @@ class KukaArm:
                      if plant.get_joint_actuator(index).model_instance() == instance]
         for i, actuator in enumerate(actuators):
             actuator.set_controller_gains(PdControllerGains(p=kp[i], d=kd[i]))
-        return KukaArm(config, instance, tool, gripper, height)
+        return KukaArm(config, instance, tool, gripper, height, pose_space)
 
     @property
     def gripper_body(self) -> RigidBody:
@@ -228,7 +230,7 @@ class KukaArm:
 
     def connect_pose_command(self, builder: DiagramBuilder, plant: MultibodyPlant) -> InputPort:
         """Add differential IK, interpolation and gravity compensation; returns the
-        input port that takes the planar pose command r = (x, y, theta)."""
+        input port that takes the pose command r (planar or spatial)."""
         pose_input, joint_positions = self.add_differential_ik(builder)
         builder.Connect(plant.get_state_output_port(self.model_instance),
                         self.diff_ik.GetInputPort("robot_state"))
@@ -237,7 +239,7 @@ class KukaArm:
 
     def add_differential_ik(self, builder: DiagramBuilder) -> tuple[InputPort, OutputPort]:
         """Differential IK on a controller model of the arm alone: returns the input that
-        takes the planar pose command and the output of joint position commands (one
+        takes the pose command and the output of joint position commands (one
         every ``diff_ik_time_step``). Also what a real arm is commanded with."""
         controller = MultibodyPlant(0.0)
         _, _, gripper = _add_arm_model(controller, self.config, "arm")
@@ -256,8 +258,8 @@ class KukaArm:
         diff_ik = builder.AddNamedSystem("arm_diff_ik", DifferentialInverseKinematicsIntegrator(
             controller, gripper, self.config.diff_ik_time_step, params,
             log_only_when_result_state_changes=True))
-        to_transform = builder.AddNamedSystem("arm_planar_pose", PlanarPoseToTransform(
-            self.height))
+        to_transform = builder.AddNamedSystem("arm_pose_to_transform", PoseToTransform(
+            self.height, self.pose_space))
         builder.Connect(to_transform.get_output_port(), diff_ik.GetInputPort("X_AE_desired"))
         self.controller_plant, self.diff_ik, self.controller_gripper = controller, diff_ik, gripper
         return to_transform.get_input_port(), diff_ik.get_output_port()
@@ -288,18 +290,18 @@ class KukaArm:
         return self.controller_plant
 
     def connect_gripper_pose(self, builder: DiagramBuilder, plant: MultibodyPlant) -> OutputPort:
-        """The measured planar pose of the gripper frame (yaw in (-pi, pi])."""
+        """The measured pose of the gripper frame (planar: yaw in (-pi, pi])."""
         gripper = self.gripper_frame
-        pose = builder.AddNamedSystem("arm_gripper_pose", FramePlanarPose(
-            int(gripper.body().index()), gripper.GetFixedPoseInBodyFrame()))
+        pose = builder.AddNamedSystem("arm_gripper_pose", FramePose(
+            int(gripper.body().index()), gripper.GetFixedPoseInBodyFrame(), self.pose_space))
         builder.Connect(plant.get_body_poses_output_port(), pose.get_body_poses_input_port())
         return pose.get_pose_output_port()
 
     def solve_configuration(self, pose) -> np.ndarray:
-        """Joint positions putting the gripper at planar pose r (global IK near the seed)."""
+        """Joint positions putting the gripper at pose r (global IK near the seed)."""
         controller = self.gravity_model()
         ik = InverseKinematics(controller)
-        X_WG = planar_to_transform(pose, self.height)
+        X_WG = pose_to_transform(pose, self.height, self.pose_space)
         world = controller.world_frame()
         ik.AddPositionConstraint(self.controller_gripper, np.zeros(3), world,
                                  X_WG.translation() - 1e-6, X_WG.translation() + 1e-6)
@@ -310,13 +312,15 @@ class KukaArm:
         ik.prog().SetInitialGuess(ik.q(), seed)
         result = Solve(ik.prog())
         if not result.is_success():
-            raise ValueError(
-                f"the arm cannot reach the planar pose {np.round(pose, 4).tolist()} "
-                f"(x, y, theta) with the tool pointing down: move the object or the arm base")
+            readable = np.round(self.pose_space.readable(pose), 4).tolist()
+            what = "(x, y, z, roll, pitch, yaw)" if self.pose_space.spatial else \
+                "(x, y, theta) with the tool pointing down"
+            raise ValueError(f"the arm cannot reach the {self.pose_space.name} pose {readable} "
+                             f"{what}: move the object or the arm base")
         return result.GetSolution(ik.q())
 
     def initialize(self, plant: MultibodyPlant | None, root_context, pose) -> None:
-        """Put the arm at rest with the gripper at planar pose r, controllers in agreement
+        """Put the arm at rest with the gripper at pose r, controllers in agreement
         (``plant`` None: a real arm, only the controllers are set; the arm must be
         there)."""
         q0 = self.solve_configuration(pose)

@@ -132,6 +132,20 @@ class _Plate(LyingFlat):
             return [str(error)]
         return []
 
+    def lowest_height(self, X_WG: RigidTransform) -> float:
+        """The lowest z (m) of the plate, handle included, held by a gripper at X_WG (the
+        table top is z = 0)."""
+        grasp = np.asarray(self.grasp_point, dtype=float)
+        handle = self.handle()
+        pieces = self.pieces() + ([] if handle is None else [handle])
+        signs = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5)
+                          for sz in (-0.5, 0.5)])
+        corners = np.vstack([np.column_stack([centre[0] - grasp[0] + signs[:, 0] * size[0],
+                                              centre[1] - grasp[1] + signs[:, 1] * size[1],
+                                              signs[:, 2] * self.thickness])
+                             for centre, size in pieces])
+        return float(np.min(X_WG.multiply(corners.T)[2]))
+
     def payload(self) -> tuple[float, float]:
         """Mass (kg) and moment of inertia about the table normal through the grasp
         (kg m^2), for robots that tune their gains to what they carry."""

@@ -89,8 +89,9 @@ class CameraConfig:
         """"gl" or "vtk"."""
         return "gl" if isinstance(self.renderer_class, RenderEngineGlParams) else "vtk"
 
-    def drake_config(self, name: str = "camera") -> DrakeCameraConfig:
-        """The same camera as Drake's ``CameraConfig`` (colour only, published nowhere)."""
+    def drake_config(self, name: str = "camera", depth: bool = False) -> DrakeCameraConfig:
+        """The same camera as Drake's ``CameraConfig`` (colour, and depth with ``depth``:
+        an RGB-D contour; published nowhere)."""
         camera = self.make_camera()
         info = camera.camera_info()
         return DrakeCameraConfig(
@@ -100,7 +101,7 @@ class CameraConfig:
             clipping_near=CLIPPING[0], clipping_far=CLIPPING[1],
             z_near=DEPTH_RANGE[0], z_far=DEPTH_RANGE[1], X_PB=Transform(camera.X_WC),
             renderer_name=f"contour_servo_{self.renderer}", renderer_class=self.renderer_class,
-            name=name, rgb=True, depth=False, show_rgb=False, lcm_bus=NO_LCM)
+            name=name, rgb=True, depth=depth, show_rgb=False, lcm_bus=NO_LCM)
 
     def problems(self) -> list[str]:
         if self.preset and self.preset not in CAMERA_PRESETS:
@@ -129,10 +130,11 @@ def no_lcm_buses(builder: DiagramBuilder):
 
 
 def add_rendered_camera(builder: DiagramBuilder, config: CameraConfig, plant: MultibodyPlant,
-                        scene_graph: SceneGraph, lcm_buses, name: str = "camera") -> RgbdSensor:
+                        scene_graph: SceneGraph, lcm_buses, name: str = "camera",
+                        depth: bool = False) -> RgbdSensor:
     """An RgbdSensor fixed in the world at the camera's pose (eye-to-hand), from
     ``config.drake_config`` through Drake's ``ApplyCameraConfig``; ``lcm_buses``: the
-    builder's (``no_lcm_buses``)."""
-    ApplyCameraConfig(config.drake_config(name), builder, lcm_buses=lcm_buses, plant=plant,
+    builder's (``no_lcm_buses``); ``depth``: it renders a depth image too (when read)."""
+    ApplyCameraConfig(config.drake_config(name, depth), builder, lcm_buses=lcm_buses, plant=plant,
                       scene_graph=scene_graph)
     return builder.GetMutableSubsystemByName(f"rgbd_sensor_{name}")

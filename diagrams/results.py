@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from systems.pose_space import PLANAR, PoseSpace
 from systems.servo_controller import ServoStatus
 
 
@@ -21,20 +22,30 @@ def wrap_angle(angle):
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations: int) -> dict:
-    """How well the robot reached each commanded pose by the next sampling instant
-    (mm for x-y, mrad for theta): max and median, initialisation and servo phases apart."""
-    error = reached - commanded
-    error[:, 2] = wrap_angle(error[:, 2])
-    xy_mm, theta_mrad = 1e3 * np.hypot(error[:, 0], error[:, 1]), 1e3 * np.abs(error[:, 2])
+def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations: int,
+                    space: PoseSpace = PLANAR) -> dict:
+    """How well the robot reached each commanded pose by the next sampling instant: max
+    and median, initialisation and servo phases apart. Planar: mm in x-y, mrad in theta;
+    spatial: mm of the position, mrad of the rotation's angle."""
+    if space.spatial:
+        errors = np.array([space.error(r, c) for r, c in zip(reached, commanded, strict=True)
+                           ]).reshape(-1, 6)
+        names = ("position_mm", "rotation_mrad")
+        distance = 1e3 * np.linalg.norm(errors[:, :3], axis=1)
+        angle = 1e3 * np.linalg.norm(errors[:, 3:], axis=1)
+    else:
+        error = reached - commanded
+        error[:, 2] = wrap_angle(error[:, 2])
+        names = ("xy_mm", "theta_mrad")
+        distance, angle = 1e3 * np.hypot(error[:, 0], error[:, 1]), 1e3 * np.abs(error[:, 2])
     summary = {}
     for phase, rows in (("initialisation", slice(0, init_iterations)),
                         ("servoing", slice(init_iterations, None))):
-        if xy_mm[rows].size:
-            summary[phase] = {"xy_mm_max": float(xy_mm[rows].max()),
-                              "xy_mm_median": float(np.median(xy_mm[rows])),
-                              "theta_mrad_max": float(theta_mrad[rows].max()),
-                              "theta_mrad_median": float(np.median(theta_mrad[rows]))}
+        if distance[rows].size:
+            summary[phase] = {f"{names[0]}_max": float(distance[rows].max()),
+                              f"{names[0]}_median": float(np.median(distance[rows])),
+                              f"{names[1]}_max": float(angle[rows].max()),
+                              f"{names[1]}_median": float(np.median(angle[rows]))}
     return summary
 
 
@@ -48,7 +59,10 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     entry: the initial pose first). ``frames``: the frame gate's counts per verdict;
     ``recoveries``: re-excitations after a stall. ``final_ase`` is the ASE of the last
     frame the servo used (the termination frame when converged), ``final_ase_iteration``
-    that frame; both None when no frame was usable."""
+    that frame; both None when no frame was usable. Spatial poses (``servo``'s motion
+    dimension 6) are reported as (x, y, z, roll, pitch, yaw) and their errors per axis
+    (m; the rotation a world-frame rotation vector, rad)."""
+    space = servo.pose_space
     statuses = [ServoStatus(int(code)) for code in status]
     terminated = termination_iteration is not None
     # Converged: terminated on a frame below the threshold (the paper's rule can also be
@@ -58,9 +72,14 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     if iterations:
         final_pose = np.asarray(poses[iterations - 1], dtype=float)
     else:  # nothing decided; nothing logged at all if stopped before the first instant
-        final_pose = np.asarray(poses[0] if len(poses) else np.full(3, np.nan), dtype=float)
-    pose_error = final_pose - target_pose
-    pose_error[2] = wrap_angle(pose_error[2])
+        final_pose = np.asarray(poses[0] if len(poses) else np.full(space.size, np.nan),
+                                dtype=float)
+    if space.spatial:
+        pose_error = space.error(final_pose, target_pose) if np.all(np.isfinite(final_pose)) \
+            else np.full(6, np.nan)
+    else:
+        pose_error = final_pose - target_pose
+        pose_error[2] = wrap_angle(pose_error[2])
     num_coords = 2 * servo.num_samples
     used = [i for i, (a, code) in enumerate(zip(ase, statuses, strict=True))
             if np.isfinite(a) and code not in (ServoStatus.HOLDING, ServoStatus.LOST)]
@@ -93,16 +112,28 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "recoveries": recoveries,
         "frames": frames or {},
         "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
-                                          servo.window_size),
+                                          servo.window_size, space),
         "status": outcome,
         "target_offset": np.asarray(target_offset).tolist(),
-        "target_pose": np.asarray(target_pose).tolist(),
-        "final_pose": final_pose.tolist(),
+        "target_pose": readable_poses(space, target_pose).tolist(),
+        "final_pose": readable_poses(space, final_pose).tolist(),
         "final_pose_error": pose_error.tolist(),
-        "pose": np.asarray(poses).tolist(),
-        "pose_command": np.asarray(commands).tolist(),
+        "pose": readable_poses(space, poses).tolist(),
+        "pose_command": readable_poses(space, commands).tolist(),
         "params": params,
     }
+
+
+def readable_poses(space: PoseSpace, poses) -> np.ndarray:
+    """Pose vectors (one, or one per row) as people read them: planar ones as they are,
+    spatial ones as (x, y, z, roll, pitch, yaw); NaN rows stay NaN."""
+    poses = np.asarray(poses, dtype=float)
+    if not space.spatial:
+        return poses
+    rows = poses.reshape(-1, space.size)
+    readable = np.array([space.readable(row) if np.all(np.isfinite(row)) else
+                         np.full(6, np.nan) for row in rows]).reshape(-1, 6)
+    return readable.reshape(6) if poses.ndim == 1 else readable
 
 
 def strict_json(value):

@@ -89,8 +89,10 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     ``seed``)."""
     K = scenario.servo.num_samples
     target_contour = np.asarray(target_contour, dtype=float)
-    if target_contour.shape != (2 * K,) or not np.all(np.isfinite(target_contour)):
-        raise ValueError(f"target contour must be {2 * K} finite pixel coordinates")
+    size = scenario.servo.contour_size
+    if target_contour.shape != (size,) or not np.all(np.isfinite(target_contour)):
+        kind = "3K: an RGB-D" if size == 3 * K else "2K: a 2-D"
+        raise ValueError(f"target contour must be {size} finite numbers ({kind} contour's)")
     builder = DiagramBuilder()
     station = make_station(scenario, meshcat)
     station_system = builder.AddNamedSystem("station", station.diagram)
@@ -108,7 +110,7 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     if faults:
         injector = builder.AddNamedSystem("fault_injector", FaultInjector(
             faults, K, (station.camera.width, station.camera.height), scenario.servo.period,
-            seed))
+            seed, scenario.servo.coordinates_per_sample))
         builder.Connect(contour, injector.get_contour_input_port())
         contour = injector.get_contour_output_port()
     builder.Connect(contour, servo.GetInputPort("contour"))
@@ -132,7 +134,8 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     for j, part in enumerate(companions):
         builder.AddNamedSystem(f"companion_{j}", part.diagram)
     if meshcat is not None:
-        show_target_contour(meshcat, station.camera, target_contour, held_kind.contour_height())
+        show_target_contour(meshcat, station.camera, target_contour, held_kind.contour_height(),
+                            scenario.servo.depth_weight if size == 3 * K else None)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,
@@ -189,8 +192,10 @@ def _debug_frame(loop: ClosedLoop, root, iteration: int, directory: Path) -> Non
     if diagram.HasOutputPort("color_image"):
         image = np.asarray(diagram.GetOutputPort("color_image").Eval(root).data)
     status = ServoStatus(int(diagram.GetOutputPort("status").Eval(root)[0]))
+    image_part = 2 * loop.scenario.servo.num_samples  # an RGB-D contour's (u, v)
     save_debug_frame(image, (camera.width, camera.height), loop.scenario.object.closed_contour,
-                     loop.target_contour, diagram.GetOutputPort("contour").Eval(root),
+                     loop.target_contour[:image_part],
+                     diagram.GetOutputPort("contour").Eval(root)[:image_part],
                      iteration, status, float(diagram.GetOutputPort("ase").Eval(root)[0]),
                      Path(directory) / f"frame_{iteration:05d}.png")
 
@@ -238,9 +243,12 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
     start = time.perf_counter()
     target_offset = np.asarray(scenario.target_offset if target_offset is None
                                else target_offset, dtype=float)
-    if target_offset.shape != (3,) or not np.all(np.isfinite(target_offset)):
-        raise ValueError("target offset must be three finite numbers: dx dy dtheta")
-    target_pose = scenario.initial_pose_array() + target_offset
+    space = scenario.servo.pose_space
+    if target_offset.shape != (space.dimension,) or not np.all(np.isfinite(target_offset)):
+        names = "dx dy dz droll dpitch dyaw" if space.spatial else "dx dy dtheta"
+        raise ValueError(f"target offset of a {space.name} scenario must be "
+                         f"{space.dimension} finite numbers: {names}")
+    target_pose = scenario.target_pose(target_offset)
     if target_contour is None:
         if scenario.driver.kind != "simulated":
             raise ValueError("with a real arm the target contour is given (record it with "

@@ -29,7 +29,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.visualization import VisualizationConfig
 
 from diagrams.cable import Cable
-from diagrams.gantry import Gantry
+from diagrams.gantry import SPATIAL_NEEDS_AN_ARM, Gantry
 from diagrams.hardware import Lcm, lcm_bus_problems
 from diagrams.kuka_arm import Arm, ContactArm
 from diagrams.objects import Box, LPlate
@@ -40,9 +40,10 @@ from diagrams.sensors import Projected, Rendered
 from diagrams.simulated import Simulated
 from diagrams.sponge import Sponge
 from systems.contour_sampling import START_RULES
+from systems.pose_space import normalized_quaternion, quaternion_product, rpy_quaternion
 from systems.ranges import Range, range_problems
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
-from systems.workspace import PlanarWorkspace
+from systems.workspace import PlanarWorkspace, SpatialWorkspace
 
 # The built-in scenarios: package data of this package (in a clone and in a wheel).
 SCENARIO_DIR = Path(str(resources.files(__package__) / "scenarios"))
@@ -51,25 +52,43 @@ ESTIMATOR_POSES = ("commanded", "measured")
 MIN_TIME_STEP = 1e-5  # s
 MAX_STEPS_PER_PERIOD = 1000
 ROBOTS = {"gantry": Gantry, "arm": Arm}
+#: The object kinds a spatial servo moves (rigid plates).
+SPATIAL_OBJECTS = ("box", "l_shape")
 SENSORS = {"projected": Projected, "rendered": Rendered}
 
 
 @dataclass
 class WorkspaceConfig:
-    """Box of reachable planar poses: commands are clamped into it (and flagged)."""
+    """Where the servo may command the robot: commands are clamped into it (and flagged).
+    Planar servos: a box of poses (x, y, theta). Spatial ones (servo.motion_dimension 6):
+    a box of gripper positions (x, y, z), a largest tilt from the initial orientation's
+    vertical, and a range of yaw (the twist about world z) about the initial one."""
 
     # Default: what the LWR (base at x = -0.55 m) reaches with the tool down; the gantry
     # reaches more.
-    lower: list[float] = field(default_factory=lambda: [-0.3, -0.3, -1.5])  # x, y, theta
+    lower: list[float] = field(default_factory=lambda: [-0.3, -0.3, -1.5])  # x, y, theta | z
     upper: list[float] = field(default_factory=lambda: [0.15, 0.3, 2.0])
+    max_tilt: float = 0.6  # rad, spatial only
+    yaw_lower: float = -1.5  # rad from the initial yaw, spatial only
+    yaw_upper: float = 1.5
 
-    def problems(self) -> list[str]:
+    RANGES: ClassVar[dict[str, Range]] = {
+        "max_tilt": Range(0, np.pi, "rad from the initial orientation", open_low=True),
+        "yaw_lower": Range(-np.pi, np.pi, "rad from the initial yaw"),
+        "yaw_upper": Range(-np.pi, np.pi, "rad from the initial yaw"),
+    }
+
+    def problems(self, spatial: bool = False) -> list[str]:
         lower, upper = np.asarray(self.lower, float), np.asarray(self.upper, float)
         if lower.shape != (3,) or upper.shape != (3,) or np.any(np.isnan(lower)) or \
                 np.any(np.isnan(upper)) or np.any(lower >= upper):
-            return ["workspace lower/upper need 3 numbers each (x, y, theta; not NaN, "
+            axes = "x, y, z" if spatial else "x, y, theta"
+            return [f"workspace lower/upper need 3 numbers each ({axes}; not NaN, "
                     ".inf allowed: unbounded), lower < upper"]
-        return []
+        problems = range_problems(self, "workspace.")
+        if not self.yaw_lower < self.yaw_upper:
+            problems.append("workspace yaw_lower must be below yaw_upper")
+        return problems
 
     def contains(self, pose) -> bool:
         pose = np.asarray(pose, dtype=float)
@@ -135,8 +154,14 @@ class Scenario:
     # LCM buses by name (Drake's DrakeLcmParams; null: none), for a driver: !Lcm.
     lcm_buses: dict[str, DrakeLcmParams | None] = field(
         default_factory=lambda: {"default": DrakeLcmParams()})
-    initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # rigid only
-    # The target: initial pose + this offset (m, m, rad), unless the script is given one.
+    # Rigid objects: the gripper's initial pose, planar (x, y, theta) or, for a spatial
+    # servo (servo.motion_dimension 6), (x, y, z, roll, pitch, yaw) of the gripper frame
+    # (z up when the tool points down: roll = pitch = 0 holds a plate flat).
+    initial_pose: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # The target: the initial pose moved by this offset, unless the script is given one:
+    # planar (dx, dy, dtheta; m, rad); spatial (dx, dy, dz, droll, dpitch, dyaw): the
+    # position moved by (dx, dy, dz), the orientation turned by RollPitchYaw(droll, dpitch,
+    # dyaw) in the world frame.
     target_offset: list[float] = field(default_factory=lambda: [-0.08, 0.04, 0.5])
     # A second arm fixed in the workspace, the contact of "move and shape" (None: none).
     contact_arm: ContactArm | None = None
@@ -146,17 +171,18 @@ class Scenario:
 
     RANGES: ClassVar[dict[str, Range]] = {
         "contour_noise_px": Range(0, 100, "px per coordinate"),
-        "initial_pose": Range(-10, 10, "m, m, rad"),
-        "target_offset": Range(-2 * np.pi, 2 * np.pi, "m, m, rad from the initial pose"),
+        "initial_pose": Range(-10, 10, "m and rad"),
+        "target_offset": Range(-2 * np.pi, 2 * np.pi, "m and rad from the initial pose"),
         "settle_time": Range(0, 60, "s", open_low=True),
         "max_iterations": Range(2, 100000, "servo iterations"),
         "post_termination_iterations": Range(0, 10000, "iterations"),
     }
 
     def problems(self) -> list[str]:
+        spatial = self.servo.motion_dimension == 6
         problems = [*self.servo.problems(), *self.robot.problems(), *self.object.problems(),
                     *self.sensor.problems(), *self.driver.problems(self.robot),
-                    *self.camera.problems(), *self.workspace.problems()]
+                    *self.camera.problems(), *self.workspace.problems(spatial)]
         if self.method not in SERVO_METHODS:
             problems.append(f"method must be one of {sorted(SERVO_METHODS)}, got "
                             f"{self.method!r}")
@@ -170,7 +196,8 @@ class Scenario:
         if self.estimator_pose not in ESTIMATOR_POSES:
             problems.append(f"estimator_pose must be one of {ESTIMATOR_POSES}, got "
                             f"{self.estimator_pose!r}")
-        elif self.estimator_pose == "measured" and not self.workspace.problems() and not (
+        elif self.estimator_pose == "measured" and not spatial and \
+                not self.workspace.problems() and not (
                 -np.pi < self.workspace.lower[2] and self.workspace.upper[2] < np.pi):
             problems.append("estimator_pose 'measured' reads the gripper's yaw in (-pi, pi]: "
                             "keep the workspace's theta range inside it")
@@ -183,10 +210,9 @@ class Scenario:
             problems.append(
                 "marker tracking on the arm needs an L-shaped tool (|robot.tool_reach| >= "
                 "0.07 m): from above, the LWR's wrist hides the marker on a straight tool")
-        if len(self.initial_pose) != 3:
-            problems.append("initial_pose needs 3 values (x, y, theta)")
-        if len(self.target_offset) != 3:
-            problems.append("target_offset needs 3 values (dx, dy, dtheta)")
+        problems += self._pose_problems(spatial)
+        if self.servo.contour == "rgbd":
+            problems += self._rgbd_problems()
         if self.contact_arm is not None:
             problems += self.contact_arm.problems()
         if self.driver.kind == "lcm":
@@ -220,6 +246,44 @@ class Scenario:
             elif not target[2] < position[2]:
                 problems.append("the camera must look down at the table (camera target "
                                 "below its position)")
+        return problems
+
+    def _pose_problems(self, spatial: bool) -> list[str]:
+        """The initial pose and target offset against the motion dimension; what a
+        spatial servo needs (an arm, a rigid plate, a PCA or Fourier method)."""
+        if not spatial:
+            return [message for values, message in (
+                (self.initial_pose, "initial_pose needs 3 values (x, y, theta)"),
+                (self.target_offset, "target_offset needs 3 values (dx, dy, dtheta)"))
+                if len(values) != 3]
+        problems = [message for values, message in (
+            (self.initial_pose, "initial_pose of a spatial servo needs 6 values (x, y, z, "
+                                "roll, pitch, yaw)"),
+            (self.target_offset, "target_offset of a spatial servo needs 6 values (dx, dy, "
+                                 "dz, droll, dpitch, dyaw)")) if len(values) != 6]
+        if self.robot.kind != "arm":
+            problems.append(SPATIAL_NEEDS_AN_ARM)
+        if self.object.kind not in SPATIAL_OBJECTS:
+            problems.append(f"a spatial servo moves a rigid plate (object kinds "
+                            f"{SPATIAL_OBJECTS}), got {self.object.kind!r}: cables and "
+                            "sponges are planar")
+        if self.method in SERVO_METHODS and SERVO_METHODS[self.method].feature == "moments":
+            problems.append("the image-moments baseline is planar: a spatial servo needs a "
+                            "PCA or Fourier method")
+        return problems
+
+    def _rgbd_problems(self) -> list[str]:
+        """What an RGB-D contour needs: a plate, a PCA method, a simulated camera."""
+        problems = []
+        if self.object.kind not in SPATIAL_OBJECTS:
+            problems.append(f"an RGB-D contour (servo.contour rgbd) needs a rigid plate "
+                            f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}")
+        if self.method in SERVO_METHODS and SERVO_METHODS[self.method].feature != "pca":
+            problems.append("an RGB-D contour needs a PCA method (pca-inverse, pca-direct, "
+                            "pca-broyden): the baselines' features are of the 2-D outline")
+        if self.driver.kind == "lcm":
+            problems.append("an RGB-D contour over LCM needs a depth image channel, which "
+                            "the !Lcm driver does not read yet: use servo.contour 2d")
         return problems
 
     def validate(self) -> None:
@@ -264,15 +328,33 @@ class Scenario:
         return self.object.characteristic_length
 
     def initial_pose_array(self) -> np.ndarray:
-        """Initial planar gripper pose r_0: given for rigid objects, the end of the initial
-        arc for a cable."""
+        """Initial gripper pose r_0: planar, given for rigid objects, the end of the initial
+        arc for a cable; spatial, the given position and roll-pitch-yaw as position and
+        unit quaternion (x, y, z, qw, qx, qy, qz)."""
+        if self.servo.pose_space.spatial:
+            pose = np.asarray(self.initial_pose, dtype=float)
+            return np.concatenate([pose[:3], rpy_quaternion(pose[3:])])
         return self.object.initial_gripper_pose(self.initial_pose)
 
-    def servo_workspace(self) -> PlanarWorkspace:
+    def target_pose(self, target_offset) -> np.ndarray:
+        """The initial pose moved by ``target_offset`` (see ``target_offset``)."""
+        offset = np.asarray(target_offset, dtype=float)
+        initial = self.initial_pose_array()
+        if not self.servo.pose_space.spatial:
+            return initial + offset
+        turned = quaternion_product(rpy_quaternion(offset[3:]), initial[3:])
+        return np.concatenate([initial[:3] + offset[:3], normalized_quaternion(turned)])
+
+    def servo_workspace(self) -> PlanarWorkspace | SpatialWorkspace:
         """Where the servo may command the robot: the workspace box and the held object's
-        reach (a cable's: ``Cable.reach``)."""
-        return PlanarWorkspace.of((self.workspace.lower, self.workspace.upper,
-                                   *self.object.reach()))
+        reach (a cable's: ``Cable.reach``); spatial, the box of positions, the tilt and
+        the yaw range about the initial orientation."""
+        workspace = self.workspace
+        if self.servo.pose_space.spatial:
+            return SpatialWorkspace.of((workspace.lower, workspace.upper, workspace.max_tilt,
+                                        workspace.yaw_lower, workspace.yaw_upper),
+                                       self.initial_pose_array()[3:])
+        return PlanarWorkspace.of((workspace.lower, workspace.upper, *self.object.reach()))
 
     def workspace_contains(self, pose) -> bool:
         return self.servo_workspace().contains(np.asarray(pose, dtype=float))

@@ -7,14 +7,18 @@ add themselves to the station through ``add_to``, which returns the ports the
 station exports.
 """
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
-from diagrams.rendering import CameraConfig, add_rendered_camera
+from diagrams.rendering import DEPTH_RANGE, CameraConfig, add_rendered_camera
 from systems.appearance import BLUE_HSV
+from systems.contour_depth import ImageContourDepth, PlaneContourDepth
 from systems.contour_extractor import (
     END_TOLERANCE,
     EXTRACTION_METHODS,
@@ -57,10 +61,29 @@ class Projected:
 
     def add_to(self, builder: DiagramBuilder, world, camera_config: CameraConfig,
                projected: ProjectedContourSensor, period: float,
-               gripper_occlusion_px: float) -> SensorPorts:
-        del builder, world, camera_config, period, gripper_occlusion_px
+               gripper_occlusion_px: float, depth: bool = False) -> SensorPorts:
+        del builder, world, camera_config, period, gripper_occlusion_px, depth
         return SensorPorts(projected.get_visible_contour_output_port(),
                            projected.get_status_output_port(), {})
+
+    @staticmethod
+    def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,
+                  projected: ProjectedContourSensor, servo) -> SensorPorts:
+        """The RGB-D contour: ``ports``' contour and each sample's exact depth (the
+        plate's outline plane, ``PlaneContourDepth``)."""
+        model = projected.contour_model
+        heights = model.p_BQ[:, 2]
+        if model.deformable_id is not None or np.unique(model.body_indices).size != 1 or \
+                np.ptp(heights) > 0:
+            raise ValueError("an RGB-D contour from the projected sensor needs an outline in "
+                             "one plane of one body (a plate)")
+        depth = builder.AddNamedSystem("contour_depth", PlaneContourDepth(
+            projected.camera, servo.num_samples, servo.depth_weight,
+            int(model.body_indices[0]), RigidTransform([0.0, 0.0, float(heights[0])])))
+        builder.Connect(ports.contour, depth.get_contour_input_port())
+        builder.Connect(world.plant.get_body_poses_output_port(),
+                        depth.get_body_poses_input_port())
+        return dataclasses.replace(ports, contour=depth.get_rgbd_contour_output_port())
 
 
 @dataclass
@@ -101,16 +124,35 @@ class Rendered:
 
     def add_to(self, builder: DiagramBuilder, world, camera_config: CameraConfig,
                projected: ProjectedContourSensor, period: float,
-               gripper_occlusion_px: float) -> SensorPorts:
-        """The rendered camera in ``world`` (``diagrams.world.World``) and the vision."""
+               gripper_occlusion_px: float, depth: bool = False) -> SensorPorts:
+        """The rendered camera in ``world`` (``diagrams.world.World``) and the vision;
+        ``depth``: the camera also renders a depth image (the extra ``depth_image``)."""
         rgbd = add_rendered_camera(builder, camera_config, world.plant, world.scene_graph,
-                                   world.lcm_buses)
-        return self.add_extraction(builder, rgbd.color_image_output_port(),
-                                   projected.get_grasp_point_output_port(),
-                                   projected.get_end_points_output_port(),
-                                   projected.contour_model.closed,
-                                   projected.contour_model.num_samples, period,
-                                   gripper_occlusion_px, projected.contour_model.start_rule)
+                                   world.lcm_buses, depth=depth)
+        ports = self.add_extraction(builder, rgbd.color_image_output_port(),
+                                    projected.get_grasp_point_output_port(),
+                                    projected.get_end_points_output_port(),
+                                    projected.contour_model.closed,
+                                    projected.contour_model.num_samples, period,
+                                    gripper_occlusion_px, projected.contour_model.start_rule)
+        if depth:
+            ports.extra["depth_image"] = rgbd.depth_image_32F_output_port()
+        return ports
+
+    @staticmethod
+    def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,
+                  projected: ProjectedContourSensor, servo) -> SensorPorts:
+        """The RGB-D contour: ``ports``' contour and the depth image at each sample
+        (``ImageContourDepth``: holes repaired or the frame rejected); the extra
+        ``invalid_depths`` counts the samples without a valid depth."""
+        del world
+        depth = builder.AddNamedSystem("contour_depth", ImageContourDepth(
+            servo.num_samples, servo.depth_weight, projected.contour_model.closed,
+            DEPTH_RANGE))
+        builder.Connect(ports.contour, depth.get_contour_input_port())
+        builder.Connect(ports.extra["depth_image"], depth.get_depth_image_input_port())
+        extra = {**ports.extra, "invalid_depths": depth.get_invalid_depths_output_port()}
+        return SensorPorts(depth.get_rgbd_contour_output_port(), ports.status, extra)
 
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,

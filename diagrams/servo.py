@@ -73,12 +73,15 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         - frame_counts
 
     Args:
-        config: the servo parameters (validated here).
+        config: the servo parameters (validated here); its ``motion_dimension`` m (3
+            planar, 6 spatial: world-frame twists integrated on SO(3), ``pose_command``
+            and ``pose`` then carry position and unit quaternion, 7 values).
         method: one of ``SERVO_METHODS`` (pca-inverse, pca-direct, pca-broyden,
             fourier, moments): which stages are wired.
         object_length: characteristic length of the object (m), which scales the
             initial random motions (paper: +- 5 % of it).
-        initial_pose: planar pose r_0 (x, y, theta) the robot starts at.
+        initial_pose: the pose r_0 the robot starts at: planar (x, y, theta), or
+            spatial (x, y, z, qw, qx, qy, qz) when ``config.motion_dimension`` is 6.
         seed: seed of the initial random motions.
         measured_pose_input: if True, the estimator's pose window is fed from a
             ``pose`` input port (the measured end-effector pose); otherwise from
@@ -100,7 +103,13 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     spec = servo_method(method)
     if not (np.isfinite(object_length) and object_length > 0):
         raise ValueError(f"object length must be finite and > 0 m, got {object_length}")
+    if spec.feature != "pca" and config.contour == "rgbd":
+        raise ValueError("an RGB-D contour needs a PCA method: the baselines' features are "
+                         "of the 2-D outline")
     if spec.feature == "moments":
+        if config.pose_space.spatial:
+            raise ValueError("the image-moments baseline is planar (its analytic interaction "
+                             "matrix has x, y, theta columns): use a PCA or Fourier method")
         if not closed_contour:
             raise ValueError(MOMENTS_NEED_A_CLOSED_CONTOUR)
         if camera is None or plane_height is None:

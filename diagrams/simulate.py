@@ -49,7 +49,7 @@ from diagrams.scenario import (
 )
 from diagrams.sensors import TRACKINGS
 from systems.fault_injector import FAULT_HELP, Fault
-from systems.servo_config import SERVO_METHODS, STEP_POLICIES, TERMINATIONS
+from systems.servo_config import CONTOURS, SERVO_METHODS, STEP_POLICIES, TERMINATIONS
 
 
 def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
@@ -118,11 +118,13 @@ def _parser() -> argparse.ArgumentParser:
                              "moments (image moments, analytic matrix; closed contours only)")
     parser.add_argument("--seed", type=count(0, MAX_SEED), default=0,
                         help="seed of the initial random motions (default: 0)")
-    parser.add_argument("--target-offset", type=finite, nargs=3, default=None,
-                        metavar=("DX", "DY", "DTHETA"),
-                        help="target = initial pose + offset: metres, metres, radians "
-                             "(default: the scenario's target_offset, -0.08 0.04 0.5 unless "
-                             "it says otherwise)")
+    parser.add_argument("--target-offset", type=finite, nargs="+", default=None,
+                        metavar="D",
+                        help="target = initial pose moved by the offset: DX DY DTHETA (m, m, "
+                             "rad) for a planar scenario, DX DY DZ DROLL DPITCH DYAW for a "
+                             "spatial one (servo.motion_dimension 6: plate_6dof) (default: "
+                             "the scenario's target_offset, -0.08 0.04 0.5 unless it says "
+                             "otherwise)")
     parser.add_argument("--target-contour", type=Path, default=None, metavar="FILE.json",
                         help="the target contour, a JSON list of 2K pixel coordinates "
                              "[u1, v1, ..., uK, vK], instead of recording it at the target "
@@ -140,6 +142,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug-frames", type=path_text, default=None, metavar="DIR",
                         help="save every 10th iteration's camera view with the current "
                              "(yellow) and target (red) contours to DIR/frame_*.png")
+    parser.add_argument("--contour", choices=CONTOURS, default=None,
+                        help="the servo's contour: 2d (u, v per sample, the paper) or rgbd "
+                             "(and the depth at each sample, weighted by servo.depth_weight "
+                             "px/m; a plate, a PCA method) (default: the scenario's, 2d)")
     parser.add_argument("--step-policy", choices=STEP_POLICIES, default=None,
                         help="constant: the paper's alpha every step; adaptive (beyond the "
                              "paper): alpha grows while the steps deliver what L_hat "

@@ -31,15 +31,20 @@ class Simulated:
         builder.ExportOutput(world.robot.connect_gripper_pose(builder, plant), "gripper_pose")
         camera = scenario.camera.make_camera()
         projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
+        servo = scenario.servo
+        rgbd = servo.contour == "rgbd"
         ports = scenario.sensor.add_to(builder, world, scenario.camera, projected,
-                                       scenario.servo.period if tracking else None,
-                                       gripper_occlusion_px(scenario, camera))
+                                       servo.period if tracking else None,
+                                       gripper_occlusion_px(scenario, camera), depth=rgbd)
+        if rgbd:
+            ports = scenario.sensor.add_depth(builder, world, ports, projected, servo)
         contour = export_sensor(builder, ports, scenario)
         builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
         if meshcat is not None:
             height = scenario.object.contour_height()
             add_visualization(builder, world, scenario.visualization, meshcat, camera,
-                              contour, scenario.servo.period, height)
+                              contour, servo.period, height,
+                              servo.depth_weight if rgbd else None)
             held.visualize(builder, plant, meshcat, scenario.servo.period)
         diagram = builder.Build()
         diagram.set_name(f"station_{scenario.name}")

@@ -26,7 +26,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder, Gain, RandomSource
 
 from systems.camera_model import PinholeCamera
+from systems.gripper_pose import pose_to_transform
 from systems.image_stage import ExtractionStatus
+from systems.pose_space import SPATIAL
 
 
 @dataclass
@@ -148,11 +150,17 @@ def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
     pose = np.asarray(pose, dtype=float)
     if not scenario.workspace_contains(pose):
         space = scenario.servo_workspace()
-        reach = "" if not np.isfinite(space.reach_radius) else (
+        reach = "" if not np.isfinite(getattr(space, "reach_radius", np.inf)) else (
             f" or beyond {space.reach_radius:.3f} m of {np.round(space.reach_center, 4).tolist()}"
             " (the held object's reach)")
         raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
                          f"box {scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
+    if scenario.servo.pose_space.spatial:
+        lowest = scenario.object.lowest_height(pose_to_transform(pose, 0.0, SPATIAL))
+        if lowest < 0:
+            raise ValueError(f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} "
+                             f"(x, y, z, roll, pitch, yaw) puts the plate {-1e3 * lowest:.0f} mm "
+                             "into the table: lift it or tilt it less")
     # No frame tracking while it settles: nothing is rendered until the one look.
     loop = OpenLoop(make_station(scenario, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)

@@ -5,8 +5,9 @@ paper's figures do, the target contour (red, static line) and the current contou
 (K small spheres whose poses are published every servo period, so that they are also
 animated in a saved recording): yellow, not the paper's blue, which would vanish on
 the blue plates and sponge (the debug frames draw it so too). Contours are pixels; for
-display only they are back-projected through the simulated camera onto the plane of the
-object.
+display only they are back-projected through the simulated camera: an RGB-D contour with
+its own depths (in 3-D, a tilted plate's outline where it is), a 2-D one onto the plane of
+the object at rest.
 """
 
 import numpy as np
@@ -43,6 +44,21 @@ def back_project(camera: PinholeCamera, contour: np.ndarray, height: float) -> n
     return origin + rays_W * scale[:, None]
 
 
+def contour_points(camera: PinholeCamera, contour: np.ndarray, height: float,
+                   depth_weight: float | None = None) -> np.ndarray:
+    """World points (K, 3) of a contour for display: an RGB-D one (``depth_weight`` given:
+    u, v of K samples, then weight x depth) back-projected at its depths, a 2-D one onto
+    the plane z = ``height``."""
+    contour = np.asarray(contour, dtype=float)
+    if depth_weight is None:
+        return back_project(camera, contour, height)
+    K = contour.size // 3
+    uv, depth = contour[:2 * K].reshape(-1, 2), contour[2 * K:] / depth_weight
+    points_C = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx * depth,
+                                (uv[:, 1] - camera.cy) / camera.fy * depth, depth])
+    return points_C @ camera.X_WC.rotation().matrix().T + camera.X_WC.translation()
+
+
 class ContourVisualizer(LeafSystem):
     """Publishes the current contour to Meshcat (as K spheres, animated in recordings).
 
@@ -54,12 +70,15 @@ class ContourVisualizer(LeafSystem):
     """
 
     def __init__(self, meshcat: Meshcat, camera: PinholeCamera, num_samples: int,
-                 height: float, period: float, prefix: str = CONTOURS_PATH):
+                 height: float, period: float, prefix: str = CONTOURS_PATH,
+                 depth_weight: float | None = None):
+        """``depth_weight``: the contour is RGB-D (3K), drawn at its depths."""
         super().__init__()
         self._meshcat, self._camera, self._height = meshcat, camera, height + _LIFT
-        self._prefix = prefix
+        self._prefix, self._depth_weight = prefix, depth_weight
         self._K = num_samples
-        self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
+        self._contour_port = self.DeclareVectorInputPort(
+            "contour", (2 if depth_weight is None else 3) * num_samples)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
         radius = 0.0035
         for j in range(num_samples):
@@ -69,7 +88,7 @@ class ContourVisualizer(LeafSystem):
         contour = self._contour_port.Eval(context)
         if not np.all(np.isfinite(contour)):
             return
-        points = back_project(self._camera, contour, self._height)
+        points = contour_points(self._camera, contour, self._height, self._depth_weight)
         t = context.get_time()
         for j, p in enumerate(points):
             self._meshcat.SetTransform(f"{self._prefix}/current/{j}", RigidTransform(p), t)
@@ -102,27 +121,31 @@ def add_camera_frame(meshcat: Meshcat, camera: PinholeCamera, path: str = "camer
 
 
 def show_target_contour(meshcat: Meshcat, camera: PinholeCamera, target_contour,
-                        contour_height: float) -> None:
-    """The target contour as a red line on the object's plane."""
-    points = back_project(camera, target_contour, contour_height + _LIFT)
+                        contour_height: float, depth_weight: float | None = None) -> None:
+    """The target contour as a red line on the object's plane (an RGB-D one,
+    ``depth_weight``: at its depths)."""
+    points = contour_points(camera, target_contour, contour_height + _LIFT, depth_weight)
     meshcat.SetLine(f"{CONTOURS_PATH}/target", points.T, 3.0, TARGET_RGBA)
 
 
 def add_visualization(builder: DiagramBuilder, world, config: VisualizationConfig,
                       meshcat: Meshcat, camera: PinholeCamera, contour_port: OutputPort,
-                      period: float, contour_height: float) -> None:
+                      period: float, contour_height: float,
+                      depth_weight: float | None = None) -> None:
     """The plant of ``world`` (``diagrams.world.World``) in Meshcat through Drake's
     ``ApplyVisualizationConfig`` (``config``: the scenario's ``visualization``), plus the
     camera frame and ``contour_port`` (what the servo sees), drawn at ``contour_height``,
-    the height of the observed outline."""
+    the height of the observed outline (an RGB-D contour, ``depth_weight``: at its
+    depths)."""
     ApplyVisualizationConfig(config, builder, lcm_buses=world.lcm_buses, plant=world.plant,
                              scene_graph=world.scene_graph, meshcat=meshcat)
-    add_contour_visualizer(builder, meshcat, camera, contour_port, period, contour_height)
+    add_contour_visualizer(builder, meshcat, camera, contour_port, period, contour_height,
+                           depth_weight)
 
 
 def add_contour_visualizer(builder: DiagramBuilder, meshcat: Meshcat, camera: PinholeCamera,
                            contour_port: OutputPort, period: float,
-                           contour_height: float) -> None:
+                           contour_height: float, depth_weight: float | None = None) -> None:
     """The camera frame and the contour ``contour_port`` (without the plant: a real arm)."""
     add_camera_frame(meshcat, camera)
     # A viewpoint in front of and above the table, far enough back to see both the
@@ -132,8 +155,10 @@ def add_contour_visualizer(builder: DiagramBuilder, meshcat: Meshcat, camera: Pi
     meshcat.SetCameraPose(middle + [0.55, -0.95, 0.35], middle)
     meshcat.SetProperty("/Grid", "visible", False)
     meshcat.SetProperty("/Axes", "visible", False)  # the world triad is not the camera's
+    per_sample = 2 if depth_weight is None else 3
     viz = builder.AddNamedSystem("contour_visualizer", ContourVisualizer(
-        meshcat, camera, contour_port.size() // 2, contour_height, period))
+        meshcat, camera, contour_port.size() // per_sample, contour_height, period,
+        depth_weight=depth_weight))
     builder.Connect(contour_port, viz.get_input_port())
 
 

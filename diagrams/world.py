@@ -45,7 +45,8 @@ def add_world(builder: DiagramBuilder, scenario) -> World:
     held_kind = scenario.object
     height = held_kind.rest_height()
     marker_height = held_kind.contour_height() - height + 0.001
-    robot = scenario.robot.add_to(plant, height, *held_kind.payload(), marker_height)
+    robot = scenario.robot.add_to(plant, height, *held_kind.payload(), marker_height,
+                                  scenario.servo.pose_space)
     held = held_kind.add_to(plant, robot.gripper_frame, scenario.servo.num_samples,
                             scenario.initial_pose_array())
     fixtures = () if scenario.contact_arm is None else (scenario.contact_arm.add_to(plant),)
@@ -70,7 +71,8 @@ def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,
 
 def gripper_occlusion_px(scenario, camera: PinholeCamera) -> float:
     """The robot's occlusion radius around the grasp point, in pixels at the start."""
-    x, y, _ = scenario.initial_pose_array()
-    grasp = np.array([x, y, scenario.object.contour_height()])
+    pose = scenario.initial_pose_array()
+    grasp = pose[:3] if scenario.servo.pose_space.spatial else \
+        np.array([pose[0], pose[1], scenario.object.contour_height()])
     depth = float(np.linalg.norm(grasp - camera.X_WC.translation()))
     return camera.fx * scenario.robot.occlusion_radius / depth

@@ -25,6 +25,7 @@ from pydrake.systems.framework import LeafSystem
 from systems.camera_model import PinholeCamera
 from systems.contour_sampling import closed_contour_samples, open_contour_samples
 from systems.image_stage import ExtractionStatus
+from systems.pose_space import PLANAR, PoseSpace, rotation_matrix
 
 
 @dataclass(frozen=True)
@@ -248,16 +249,19 @@ class KinematicPixels(LeafSystem):
         - grasp_point
         - end_points
 
-    The grasp point is the gripper's (x, y) at ``height`` (the object's contour plane);
+    The grasp point is the gripper's (x, y) at ``height`` (the object's contour plane)
+    for a planar pose; for a spatial one (``space``: position and unit quaternion) the
+    point ``height`` along the gripper's z from its origin (the contour plane's offset).
     ``clamp_point`` the world point of the clamped end (None: a closed contour, and the
     first end is NaN).
     """
 
-    def __init__(self, camera: PinholeCamera, height: float, clamp_point):
+    def __init__(self, camera: PinholeCamera, height: float, clamp_point,
+                 space: PoseSpace = PLANAR):
         super().__init__()
-        self._camera, self._height = camera, float(height)
+        self._camera, self._height, self._space = camera, float(height), space
         self._clamp = None if clamp_point is None else np.asarray(clamp_point, dtype=float)
-        self._pose_port = self.DeclareVectorInputPort("gripper_pose", 3)
+        self._pose_port = self.DeclareVectorInputPort("gripper_pose", space.size)
         self._grasp_port = self.DeclareVectorOutputPort(
             "grasp_point", 2, lambda context, output: output.SetFromVector(
                 self._gripper_pixel(context)), {self._pose_port.ticket()})
@@ -274,8 +278,12 @@ class KinematicPixels(LeafSystem):
         return self._ends_port
 
     def _gripper_pixel(self, context) -> np.ndarray:
-        x, y, _ = self._pose_port.Eval(context)
-        return self._camera.project(np.array([[x, y, self._height]]))[0]
+        pose = self._pose_port.Eval(context)
+        if self._space.spatial:
+            point = pose[:3] + rotation_matrix(pose[3:])[:, 2] * self._height
+        else:
+            point = np.array([pose[0], pose[1], self._height])
+        return self._camera.project(point[None, :])[0]
 
     def _calc_ends(self, context, output):
         clamp = np.full(2, np.nan) if self._clamp is None else \

@@ -14,21 +14,27 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 
-def average_sample_error(contour: np.ndarray, target: np.ndarray) -> float:
-    """ASE = ||c - c*||_2 / 2K (paper eq. ASE), pixels: the frame gate's and the
-    controller's measure of a contour against the target."""
-    return float(np.linalg.norm(contour - target) / contour.size)
+def average_sample_error(contour: np.ndarray, target: np.ndarray,
+                         num_samples: int | None = None) -> float:
+    """ASE = ||c - c*||_2 / 2K (paper eq. ASE), pixels, on the (u, v) part of the contours
+    (their first 2K entries, K = ``num_samples``; all of them when None): an RGB-D
+    contour's depths are not in it. The frame gate's and the controller's measure of a
+    contour against the target."""
+    n = contour.size if num_samples is None else 2 * num_samples
+    return float(np.linalg.norm(contour[:n] - target[:n]) / n)
 
 
-def check_contour(contour: np.ndarray, num_samples: int) -> bool:
-    """Whether ``contour`` is usable; raise a readable error if it is not a c (2K,) at all.
+def check_contour(contour: np.ndarray, num_samples: int, per_sample: int = 2) -> bool:
+    """Whether ``contour`` is usable; raise a readable error if it is not a c of
+    ``per_sample`` x K entries at all (2: u, v; 3: and the weighted depths).
 
     A contour with NaN or infinite coordinates is how sensors say "no contour this
     frame" (object lost, contour rejected): it is not an error, it is skipped.
     """
-    if contour.shape != (2 * num_samples,):
+    if contour.shape != (per_sample * num_samples,):
+        layout = "[u1, v1, ..., uK, vK]" + (", d1, ..., dK" if per_sample == 3 else "")
         raise ValueError(
-            f"contour must have 2K = {2 * num_samples} entries [u1, v1, ..., uK, vK], "
+            f"contour must have {per_sample}K = {per_sample * num_samples} entries {layout}, "
             f"got shape {contour.shape}")
     return bool(np.all(np.isfinite(contour)))
 
@@ -36,19 +42,21 @@ def check_contour(contour: np.ndarray, num_samples: int) -> bool:
 class ContourWindow(LeafSystem):
     """Base of the feature stages: the contour input and the window state.
 
-    Input ``contour`` (2K). Outputs ``latest_contour`` c_i (2K, NaN before the
+    Input ``contour`` (2K; 3K with ``per_sample`` 3, an RGB-D contour). Outputs
+    ``latest_contour`` c_i (the same size, NaN before the
     first sample), ``window_count`` (0 ... M+1) and ``contour_valid`` (1 if the
     last sampled contour entered the window, 0 if it was skipped).
     """
 
-    def __init__(self, num_samples: int, window_size: int, period: float):
+    def __init__(self, num_samples: int, window_size: int, period: float,
+                 per_sample: int = 2):
         super().__init__()
         if num_samples < 2 or window_size < 1:
             raise ValueError("a contour window needs K >= 2 samples and M >= 1")
         if period <= 0:
             raise ValueError(f"servo period must be positive, got {period}")
-        self._K, self._M = num_samples, window_size
-        n_coords = 2 * num_samples
+        self._K, self._M, self._per_sample = num_samples, window_size, per_sample
+        self._n = n_coords = per_sample * num_samples
         self._contour_port = self.DeclareVectorInputPort("contour", n_coords)
         self._window_state = self.DeclareDiscreteState(n_coords * (window_size + 1))
         self._count_state = self.DeclareDiscreteState(1)
@@ -78,7 +86,7 @@ class ContourWindow(LeafSystem):
         """The filled part of Gamma_i (2K x count), oldest contour first."""
         count = self.window_count(context)
         flat = context.get_discrete_state(self._window_state).get_value()
-        columns = flat.reshape(self._M + 1, 2 * self._K).T
+        columns = flat.reshape(self._M + 1, self._n).T
         return columns[:, self._M + 1 - count:]
 
     def window_count(self, context) -> int:
@@ -86,12 +94,12 @@ class ContourWindow(LeafSystem):
 
     def _sample(self, context, discrete_state):
         contour = np.asarray(self._contour_port.Eval(context), dtype=float)
-        valid = check_contour(contour, self._K)
+        valid = check_contour(contour, self._K, self._per_sample)
         discrete_state.get_mutable_vector(self._valid_state).SetFromVector([float(valid)])
         if not valid:  # keep the window as it is: the servo holds until contours return
             return
         rows = context.get_discrete_state(self._window_state).get_value().reshape(
-            self._M + 1, 2 * self._K)
+            self._M + 1, self._n)
         shifted = np.vstack([rows[1:], contour[None, :]])
         discrete_state.get_mutable_vector(self._window_state).SetFromVector(shifted.ravel())
         count = min(self.window_count(context) + 1, self._M + 1)
@@ -99,7 +107,7 @@ class ContourWindow(LeafSystem):
 
     def _calc_latest(self, context, output: BasicVector):
         if self.window_count(context) == 0:
-            output.SetFromVector(np.full(2 * self._K, np.nan))
+            output.SetFromVector(np.full(self._n, np.nan))
             return
         output.SetFromVector(self.window(context)[:, -1])
 

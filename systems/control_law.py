@@ -52,14 +52,14 @@ def limit_motion(motion: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, boo
     return motion / ratio, True
 
 
-def initialization_motions(seed: int, window_size: int, translation_amplitude: float,
-                           rotation_amplitude: float) -> np.ndarray:
-    """M seeded random planar motions (M x 3): uniform in +-a_t, +-a_t, +-a_theta."""
-    if translation_amplitude < 0 or rotation_amplitude < 0:
+def initialization_motions(seed: int, window_size: int, amplitudes) -> np.ndarray:
+    """M seeded random motions (M x m): uniform in +- the amplitudes per DoF (planar:
+    a_t, a_t, a_theta; spatial: a_t x 3, a_theta x 3)."""
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    if np.any(amplitudes < 0):
         raise ValueError("initialisation motion amplitudes must be >= 0")
     rng = np.random.default_rng(seed)
-    amplitude = np.array([translation_amplitude, translation_amplitude, rotation_amplitude])
-    return rng.uniform(-1.0, 1.0, size=(window_size, 3)) * amplitude
+    return rng.uniform(-1.0, 1.0, size=(window_size, amplitudes.size)) * amplitudes
 
 
 def recovery_motion(seed: int, attempt: int, j: int, amplitudes: np.ndarray) -> np.ndarray:

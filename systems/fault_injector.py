@@ -98,12 +98,16 @@ class Fault:
 
 
 def inject(faults, contour: np.ndarray, frame: int, past: np.ndarray, previous: np.ndarray,
-           frozen: np.ndarray, seed: int, image_size) -> np.ndarray:
-    """The frame the servo receives (2K): ``contour`` the sensor's, ``past`` the sensor's
-    previous frames (rows, newest last, NaN before any), ``previous`` the frame delivered
-    last, ``frozen`` the frame delivered at a freeze's frame (NaN before)."""
+           frozen: np.ndarray, seed: int, image_size, num_samples: int | None = None
+           ) -> np.ndarray:
+    """The frame the servo receives: ``contour`` the sensor's (2K; or 3K, an RGB-D
+    contour of ``num_samples`` K: the faults act on its (u, v) and on the depths of the
+    points they touch), ``past`` the sensor's previous frames (rows, newest last, NaN
+    before any), ``previous`` the frame delivered last, ``frozen`` the frame delivered at
+    a freeze's frame (NaN before)."""
     c = np.array(contour, dtype=float)
-    K = c.size // 2
+    K = c.size // 2 if num_samples is None else num_samples
+    depths = c.size > 2 * K
     for j, fault in enumerate(faults):
         rng = np.random.default_rng([seed, frame, j])
         kind, value = fault.kind, fault.value
@@ -113,20 +117,23 @@ def inject(faults, contour: np.ndarray, frame: int, past: np.ndarray, previous: 
             points = rng.choice(K, size=min(int(value), K), replace=False)
             c[2 * points] = np.nan
             c[2 * points + 1] = np.nan
+            if depths:
+                c[2 * K + points] = np.nan
         elif kind == "garbage" and rng.random() < value:
-            c = (rng.random((K, 2)) * np.asarray(image_size, dtype=float)).ravel()
+            c[:2 * K] = (rng.random((K, 2)) * np.asarray(image_size, dtype=float)).ravel()
         elif kind == "repeat" and rng.random() < value and np.all(np.isfinite(previous)):
             c = previous.copy()
         elif kind == "stale":
             c = past[-int(value)].copy()
         elif kind == "nudge" and frame >= fault.frame:
-            c[0::2] += value
+            c[0:2 * K:2] += value
         elif kind == "freeze" and frame > fault.frame:
             c = frozen.copy()
         elif kind == "lose" and frame >= fault.frame:
             c[:] = np.nan
         elif kind == "reverse":
-            c = c.reshape(K, 2)[::-1].ravel()
+            c[:2 * K] = c[:2 * K].reshape(K, 2)[::-1].ravel()
+            c[2 * K:] = c[2 * K:][::-1]
     return c
 
 
@@ -146,11 +153,13 @@ class FaultInjector(LeafSystem):
     the sensor's recent frames, the frame delivered and a freeze's frame.
     """
 
-    def __init__(self, faults, num_samples: int, image_size, period: float, seed: int):
+    def __init__(self, faults, num_samples: int, image_size, period: float, seed: int,
+                 per_sample: int = 2):
+        """``per_sample``: 2 for a 2-D contour, 3 for an RGB-D one."""
         super().__init__()
         self._faults = tuple(faults)
-        self._seed, self._size = seed, tuple(image_size)
-        n = 2 * num_samples
+        self._seed, self._size, self._K = seed, tuple(image_size), num_samples
+        n = per_sample * num_samples
         depth = max([int(f.value) for f in self._faults if f.kind == "stale"] + [1])
         self._n, self._depth = n, depth
         self._freeze = next((f.frame for f in self._faults if f.kind == "freeze"), None)
@@ -177,7 +186,8 @@ class FaultInjector(LeafSystem):
                       int(self._value(context, self._frame_state)[0]),
                       self._value(context, self._past_state).reshape(self._depth, self._n),
                       self._value(context, self._previous_state),
-                      self._value(context, self._frozen_state), self._seed, self._size)
+                      self._value(context, self._frozen_state), self._seed, self._size,
+                      self._K)
 
     def _calc(self, context, output: BasicVector):
         output.SetFromVector(self._delivered(context))

@@ -99,7 +99,7 @@ class FrameGate(LeafSystem):
         super().__init__()
         config = config.validated_copy()
         self._config = config
-        n_coords = 2 * config.num_samples
+        n_coords = config.contour_size
         self._contour_port = self.DeclareVectorInputPort("contour", n_coords)
         self._target_port = self.DeclareVectorInputPort("target_contour", n_coords)
         # The controller's: the last step should change this frame (optional: no).
@@ -156,9 +156,10 @@ class FrameGate(LeafSystem):
         contour = np.asarray(self._contour_port.Eval(context), dtype=float)
         target = np.asarray(self._target_port.Eval(context), dtype=float)
         if contour.shape != target.shape:
-            raise ValueError(f"contour must have 2K = {target.size} entries, got "
+            raise ValueError(f"contour must have {target.size} entries (the target's), got "
                              f"{contour.size}")
-        ase = average_sample_error(contour, target)  # once per frame: judge and history
+        # Once per frame: judge and history.
+        ase = average_sample_error(contour, target, self._config.num_samples)
         verdict = judge_frame(contour, self._state(context, self._previous_state), ase,
                               self._state(context, self._history_state),
                               int(self._state(context, self._outlier_run_state)[0]),

@@ -48,7 +48,6 @@ from systems.servo_config import ServoConfig, ServoMethod
 
 METHODS = ("receding_horizon", "broyden")
 ESTIMATES = ("direct", "inverse")
-NUM_DOF = 3  # planar motions: x, y, theta
 
 
 def tikhonov_least_squares(dY: np.ndarray, dX: np.ndarray, tikhonov: float) -> np.ndarray:
@@ -109,14 +108,17 @@ class InteractionMatrixEstimator(LeafSystem):
         - interaction_matrix_inverse
 
     ``projected_window`` is S_i from ``PcaFeature`` (k x (M+1), column-major,
-    oldest first). ``pose`` is the end-effector planar pose r (n), commanded or
-    measured; it is appended to the pose window every ``period`` at the same
-    instants the PCA feature samples the contour, so the two windows stay paired.
+    oldest first). ``pose`` is the end-effector pose r (planar, 3; or spatial, 7:
+    position and unit quaternion), commanded or measured; it is appended to the pose
+    window every ``period`` at the same instants the PCA feature samples the contour,
+    so the two windows stay paired.
     ``contour`` (optional) is the same contour the PCA feature samples: when it
     is NaN (no contour this frame) both skip the instant.
     Outputs are L_hat (k x n) and L_hat_+ (n x k), column-major, recomputed from
     the current S_i each period (direct feedthrough from ``projected_window``
-    only). With fewer than two samples both are zero.
+    only). With fewer than two samples both are zero. The motions are the pose space's
+    differences of consecutive poses (n = m: planar r_{j+1} - r_j; spatial the
+    world-frame twist from r_j to r_{j+1}).
     """
 
     def __init__(self, config: ServoConfig, method: ServoMethod, num_features: int,
@@ -125,7 +127,8 @@ class InteractionMatrixEstimator(LeafSystem):
         ``pseudo_inverse_rcond``, ``normalize_motions`` and the ``period``; ``method``:
         receding horizon or Broyden, direct or inverse estimate; ``num_features``: k of
         the feature stage; ``object_length`` scales the motions (the initial motion
-        amplitudes, ``ServoConfig.motion_amplitudes``) when ``normalize_motions``."""
+        amplitudes, ``ServoConfig.motion_amplitudes``) when ``normalize_motions``. The
+        config's ``motion_dimension`` picks the poses (planar or spatial) and m."""
         super().__init__()
         config = config.validated_copy()
         if method.estimator not in METHODS:
@@ -135,22 +138,24 @@ class InteractionMatrixEstimator(LeafSystem):
             raise ValueError(f"estimate must be one of {ESTIMATES}, got {method.estimate!r}")
         if num_features < 1:
             raise ValueError(f"the estimator needs k >= 1 features, got {num_features}")
-        num_dof, window_size = NUM_DOF, config.window_size
+        pose_space = config.pose_space
+        num_dof, window_size = pose_space.dimension, config.window_size
         scale = config.motion_amplitudes(object_length) if config.normalize_motions \
             else np.ones(num_dof)
+        self._space, pose_size = pose_space, pose_space.size
         self._scale, self._rcond = scale, config.pseudo_inverse_rcond
         self._k, self._n, self._M = num_features, num_dof, window_size
         self._method, self._estimate = method.estimator, method.estimate
         self._tikhonov, self._gain = config.tikhonov, config.broyden_gain
-        num_contour_coordinates, period = 2 * config.num_samples, config.period
+        num_contour_coordinates, period = config.contour_size, config.period
         n_cols = window_size + 1
 
         self._projected_window_port = self.DeclareVectorInputPort(
             "projected_window", num_features * n_cols)
-        self._pose_port = self.DeclareVectorInputPort("pose", num_dof)
+        self._pose_port = self.DeclareVectorInputPort("pose", pose_size)
         # Sampled with the pose only to know whether the PCA feature keeps this instant.
         self._contour_port = self.DeclareVectorInputPort("contour", num_contour_coordinates)
-        self._poses_state = self.DeclareDiscreteState(num_dof * n_cols)
+        self._poses_state = self.DeclareDiscreteState(pose_size * n_cols)
         self._count_state = self.DeclareDiscreteState(1)
         # Broyden memory: the estimated matrix (direct k x n or inverse n x k) and
         # whether it has been initialised.
@@ -198,17 +203,17 @@ class InteractionMatrixEstimator(LeafSystem):
         return J / self._scale[None, :] if which == "direct" else J * self._scale[:, None]
 
     def pose_window(self, context) -> np.ndarray:
-        """The filled part of R_i (n x count), oldest first."""
+        """The filled part of R_i (pose size x count), oldest first."""
         count = int(context.get_discrete_state(self._count_state).get_value()[0])
         flat = context.get_discrete_state(self._poses_state).get_value()
-        return flat.reshape(self._M + 1, self._n).T[:, self._M + 1 - count:]
+        return flat.reshape(self._M + 1, self._space.size).T[:, self._M + 1 - count:]
 
     def _differences(self, context) -> tuple[np.ndarray, np.ndarray]:
         R = self.pose_window(context)
         count = R.shape[1]
         S = np.asarray(self._projected_window_port.Eval(context)).reshape(
             self._k, self._M + 1, order="F")[:, self._M + 1 - count:]
-        return S[:, 1:] - S[:, :-1], (R[:, 1:] - R[:, :-1]) / self._scale[:, None]
+        return S[:, 1:] - S[:, :-1], self._space.differences(R) / self._scale[:, None]
 
     def _receding_horizon(self, dS, dR) -> np.ndarray:
         """The chosen estimate (direct L_hat or inverse L_hat_+) from the window."""
@@ -246,7 +251,7 @@ class InteractionMatrixEstimator(LeafSystem):
             if count == self._M + 1:
                 discrete_state.get_mutable_vector(self._broyden_ready_state).SetFromVector([1.0])
         rows = context.get_discrete_state(self._poses_state).get_value().reshape(
-            self._M + 1, self._n)
+            self._M + 1, self._space.size)
         discrete_state.get_mutable_vector(self._poses_state).SetFromVector(
             np.vstack([rows[1:], pose[None, :]]).ravel())
         discrete_state.get_mutable_vector(self._count_state).SetFromVector(

@@ -154,9 +154,10 @@ class PcaFeature(ContourWindow):
 
     def __init__(self, config: ServoConfig):
         config = config.validated_copy()
-        super().__init__(config.num_samples, config.window_size, config.period)
+        super().__init__(config.num_samples, config.window_size, config.period,
+                         config.coordinates_per_sample)
         num_features = self._k = config.num_features
-        n_coords, n_cols = 2 * config.num_samples, config.window_size + 1
+        n_coords, n_cols = config.contour_size, config.window_size + 1
         self._full = config.local_target_norm == "l1"
         self._basis_columns = n_coords if self._full else min(n_coords, n_cols)
         state_tickets = self._window_tickets
@@ -203,7 +204,7 @@ class PcaFeature(ContourWindow):
     # Event and calc callbacks.
     def _calc_subspace(self, context, value):
         count = self.window_count(context)
-        n, m = 2 * self._K, self._basis_columns
+        n, m = self._n, self._basis_columns
         if count == 0:
             value.set_value(Subspace(np.zeros(n), np.eye(n, m), np.zeros(m)))
             return
@@ -242,4 +243,4 @@ class PcaFeature(ContourWindow):
 
     def _calc_window_noise(self, context, output: BasicVector):
         output.SetFromVector([window_noise(self.subspace(context).eigenvalues, self._k,
-                                           2 * self._K, self.window_count(context))])
+                                           self._n, self.window_count(context))])

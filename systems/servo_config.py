@@ -17,6 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from systems.pose_space import POSE_SPACES, PoseSpace, pose_space
 from systems.ranges import Range, range_problems
 
 PSI_NORMS = ("l1", "l2")
@@ -24,6 +25,9 @@ TERMINATIONS = ("robust", "paper")
 STEP_POLICIES = ("constant", "adaptive")
 CONTROLS = ("proportional", "normalized")
 MAX_SAMPLES = 2000  # K: more samples than a camera's outline carries
+#: The contours a servo takes: "2d", (u, v) per sample (2K); "rgbd", (u, v) per sample
+#: then the depth of each one, weighted into pixels (3K: systems/contour_depth.py).
+CONTOURS = ("2d", "rgbd")
 MOMENTS_NEED_A_CLOSED_CONTOUR = (
     "the image-moments baseline needs a closed contour (a rigid object's outline); a "
     "cable's contour is open: use pca-inverse, pca-direct, pca-broyden or fourier")
@@ -63,6 +67,14 @@ class ServoConfig:
     """Parameters of the servo (paper defaults, Sect. 6 'Experiments')."""
 
     num_samples: int = 50  # K, contour samples
+    # m: 3 = planar motions (x, y, theta; the paper's experiments), 6 = spatial ones (a
+    # world-frame twist: x, y, z and a rotation vector; systems/pose_space.py).
+    motion_dimension: int = 3
+    # The contour (CONTOURS): "2d" (the paper) or "rgbd" (u, v of each sample, then its
+    # depth along the camera's axis times depth_weight, px per m: no intrinsics, as the
+    # paper; the ASE and its threshold stay on (u, v)).
+    contour: str = "2d"
+    depth_weight: float = 500.0
     window_size: int = 5  # M, receding window (and number of initial motions)
     num_features: int = 3  # k = n
     gain: float = 0.01  # alpha
@@ -129,6 +141,7 @@ class ServoConfig:
         "window_size": Range(1, 100, "a receding window; M + 1 contours of 2K coordinates"),
         "num_features": Range(1, 100, "k <= M: the window of M + 1 contours has M components"),
         "gain": Range(0, 10, "alpha", open_low=True),
+        "depth_weight": Range(0, 1e5, "px per m of depth", open_low=True),
         "adaptive_gain_max": Range(0, 10, "alpha's ceiling", open_low=True),
         "local_target_eta_max": Range(1, 1e6, "the cap of Algorithm 1's scan"),
         "tikhonov": Range(0, 1e6, "lambda, in units of the initial amplitudes squared"),
@@ -209,6 +222,11 @@ class ServoConfig:
             (self.outlier_floor_px >= 0, "outlier_floor_px must be >= 0"),
             (self.outlier_run >= 1, "outlier_run must be >= 1"),
 
+            (self.motion_dimension in POSE_SPACES,
+             f"motion_dimension m must be one of {sorted(POSE_SPACES)} (planar, spatial), "
+             f"got {self.motion_dimension}"),
+            (self.contour in CONTOURS,
+             f"contour must be one of {CONTOURS}, got {self.contour!r}"),
             (self.lost_frames >= 1, "lost_frames must be >= 1"),
             (self.recoveries >= 0, "recoveries must be >= 0"),
             (self.num_samples <= MAX_SAMPLES,
@@ -227,13 +245,29 @@ class ServoConfig:
         self.validate()
         return copy.copy(self)
 
+    @property
+    def coordinates_per_sample(self) -> int:
+        """2 for a 2-D contour (u, v), 3 for an RGB-D one (u, v, weighted depth)."""
+        return 3 if self.contour == "rgbd" else 2
+
+    @property
+    def contour_size(self) -> int:
+        """The contour vector's length: 2K, or 3K for an RGB-D contour."""
+        return self.coordinates_per_sample * self.num_samples
+
+    @property
+    def pose_space(self) -> PoseSpace:
+        """The poses and motions of m = ``motion_dimension`` (``systems.pose_space``)."""
+        return pose_space(self.motion_dimension)
+
     def motion_amplitudes(self, object_length: float) -> np.ndarray:
-        """The initial random motions' amplitudes (a_t, a_t, a_theta): m, m, rad. They
-        also scale the estimator's motions, the motion limit and the baselines' step."""
+        """The initial random motions' amplitudes per DoF: (a_t, a_t, a_theta) planar,
+        (a_t, a_t, a_t, a_theta, a_theta, a_theta) spatial; m and rad. They also scale the
+        estimator's motions, the motion limit and the baselines' step."""
         if not (np.isfinite(object_length) and object_length > 0):
             raise ValueError(f"object length must be finite and > 0 m, got {object_length}")
         translation = self.init_translation_fraction * object_length
-        return np.array([translation, translation, np.radians(self.init_rotation_deg)])
+        return self.pose_space.amplitudes(translation, np.radians(self.init_rotation_deg))
 
     @property
     def normalized_step(self) -> float:

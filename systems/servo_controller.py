@@ -63,7 +63,7 @@ from systems.termination import (
     stall_met,
     termination_met,
 )
-from systems.workspace import PlanarWorkspace
+from systems.workspace import PlanarWorkspace, SpatialWorkspace
 
 
 class ServoStatus(enum.IntEnum):
@@ -157,7 +157,7 @@ class ServoController(LeafSystem):
     contours return; ``window_noise``: the window's contour noise, the adaptive step
     policy's gain floor), the ``InteractionMatrixEstimator``
     (``interaction_matrix_inverse``, m x k column-major) and the final target
-    contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians),
+    contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians; or spatial),
     ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
     first decision), ``local_target`` s*_i.
 
@@ -197,24 +197,27 @@ class ServoController(LeafSystem):
         the excitation; ``camera_resolution_px``: the smallest image motion (px per contour
         point) the sensor shows (0: any motion changes the contour, e.g. an exact
         projection; a camera's pixels: about half a pixel), which tells a servo at rest
-        from a camera that stopped responding."""
+        from a camera that stopped responding. The config's ``motion_dimension`` picks the
+        poses: planar (x, y, theta) moved by planar motions, or spatial ones (position and
+        unit quaternion, moved by world-frame twists; ``workspace`` then a
+        ``SpatialWorkspace`` or what its ``of`` takes)."""
         super().__init__()
         config = config.validated_copy()
         self._config = config
+        self._space = pose_space = config.pose_space
         self._amplitudes = config.motion_amplitudes(object_length)
         self._motion_limit = config.motion_limit_factor * self._amplitudes
         self._local_target = method.feature == "pca"
         normalized = method.normalized_control or config.control == "normalized"
         self._normalized_step = config.normalized_step if normalized else None
         self._seed = seed
-        initial_pose = np.asarray(initial_pose, dtype=float)
-        if initial_pose.shape != (3,) or not np.all(np.isfinite(initial_pose)):
-            raise ValueError(f"initial pose must be finite (x, y, theta), got {initial_pose}")
-        self._workspace = PlanarWorkspace.of(workspace)
+        initial_pose = pose_space.validated(initial_pose)
+        self._workspace = SpatialWorkspace.of(workspace, initial_pose[3:]) if \
+            pose_space.spatial else PlanarWorkspace.of(workspace)
         if not self._workspace.contains(initial_pose):
             raise ValueError(f"initial pose {initial_pose} is outside the workspace")
         self._K, self._k, self._M = config.num_samples, num_features, config.window_size
-        self._m = initial_pose.size
+        self._m = pose_space.dimension
         self._robust = config.termination == "robust"
         self._adaptive = config.step_policy == "adaptive"
         self._static_frames = max(3, config.lost_frames // 2)
@@ -224,7 +227,7 @@ class ServoController(LeafSystem):
         # An image motion below a micro-pixel is round-off, not motion (a servo whose law
         # has decayed to a fixed point): its repeated frames are rest, not a frozen camera.
         self._resolution = max(float(camera_resolution_px), REST_PX)
-        n_coords = 2 * self._K
+        n_coords = config.contour_size
 
         self._feature_port = self.DeclareVectorInputPort("feature", num_features)
         if self._local_target:
@@ -248,13 +251,13 @@ class ServoController(LeafSystem):
 
         history = config.termination_median if self._robust else 1
         self._layout = RecordLayout(ServoState, {
-            "pose": self._m, "local_target": num_features, "history": history,
+            "pose": pose_space.size, "local_target": num_features, "history": history,
             "motion": self._m})
         self._initial_state = ServoState(
             pose=initial_pose, local_target=np.zeros(num_features),
             history=np.full(history, np.nan), gain=config.gain, motion=np.zeros(self._m))
         self._state_index = self.DeclareDiscreteState(self._layout.pack(self._initial_state))
-        motions = initialization_motions(seed, self._M, *self._amplitudes[1:])
+        motions = initialization_motions(seed, self._M, self._amplitudes)
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, config.latency, self._decide)
 
@@ -271,7 +274,7 @@ class ServoController(LeafSystem):
                 output.SetFromVector(value_of(self.state(context)))
             return self.DeclareVectorOutputPort(name, size, calc, {state_ticket})
 
-        self._command_port = field_output("pose_command", self._m, lambda s: s.pose)
+        self._command_port = field_output("pose_command", pose_space.size, lambda s: s.pose)
         self._status_port = field_output("status", 1, lambda s: [float(
             ServoStatus.HOLDING if s.holding and s.status != ServoStatus.LOST else s.status)])
         self._ase_port = field_output("ase", 1, lambda s: [s.ase])
@@ -373,7 +376,7 @@ class ServoController(LeafSystem):
 
     def set_initial_pose(self, context, pose) -> None:
         self.set_state(context, dataclasses.replace(
-            self.state(context), pose=np.asarray(pose, dtype=float)))
+            self.state(context), pose=self._space.validated(pose)))
 
     def set_progress(self, context, iteration: int, phase: ServoStatus, ase: float) -> None:
         """Put the servo at ``iteration`` in ``phase`` with ASE_{i-1} = ``ase`` (to start
@@ -402,7 +405,8 @@ class ServoController(LeafSystem):
               status: ServoStatus) -> ServoState:
         """A motion that is not the control law's (initialisation, recovery), within the
         workspace: a random one of the initial amplitudes, which the camera sees."""
-        command = self._workspace.clamp(previous.pose + motion, previous.pose)
+        command = self._workspace.clamp(self._space.step(previous.pose, motion),
+                                        previous.pose)
         return self._decided(previous, dataclasses.replace(draft, planned_px=np.inf), status,
                              command)
 
@@ -422,7 +426,8 @@ class ServoController(LeafSystem):
         if status in TERMINATED and terminated < 0:
             terminated = previous.frame
         return dataclasses.replace(
-            draft, pose=command, motion=command - previous.pose, status=status,
+            draft, pose=command, motion=self._space.difference(previous.pose, command),
+            status=status,
             iteration=previous.iteration + 1, frame=frame, holding=False, holding_run=0,
             termination_frame=terminated,
             local_target=np.zeros(self._k) if target is None else target)
@@ -446,12 +451,13 @@ class ServoController(LeafSystem):
         contour = np.asarray(self._latest_port.Eval(context))
         target = np.asarray(self._target_port.Eval(context))
         if target.shape != contour.shape or not np.all(np.isfinite(target)):
-            raise ValueError("the target contour must be 2K finite pixel coordinates")
+            raise ValueError("the target contour must be finite pixel coordinates, as many "
+                             "as the contour's")
         if not np.all(np.isfinite(contour)):
             raise RuntimeError("the servo controller decided before any contour was sampled: "
                                "its latency must be > 0 after the PCA feature's sampling")
         i, config, threshold = previous.iteration, self._config, self._config.ase_threshold
-        ase = average_sample_error(contour, target)
+        ase = average_sample_error(contour, target, self._K)
         draft = dataclasses.replace(previous, ase=ase)
         if ase < previous.best_ase * (1.0 - config.stall_tolerance):
             draft = dataclasses.replace(draft, best_ase=ase, best_iteration=i)
@@ -522,19 +528,20 @@ class ServoController(LeafSystem):
             status = terminated = ServoStatus.CONVERGED
         limited_motion, limited = limit_motion(motion, self._motion_limit)
         pose = previous.pose
-        command = self._workspace.clamp(pose + limited_motion, pose)
+        unclamped = self._space.step(pose, limited_motion)
+        command = self._workspace.clamp(unclamped, pose)
+        executed = self._space.difference(pose, command)
         # The linear model's promise: the step moves gain / eta of the way to c*.
         size = float(np.linalg.norm(motion))
         promised = gain / max(target_i.eta, 1) * draft.ase * (
-            float(np.linalg.norm(command - pose)) / size if size > 0 else 0.0)
+            float(np.linalg.norm(executed)) / size if size > 0 else 0.0)
         if terminated is None:
-            if np.any(command != pose + limited_motion):
+            if np.any(command != unclamped):
                 status = ServoStatus.WORKSPACE_LIMITED
             elif limited:
                 status = ServoStatus.MOTION_LIMITED
         # The image motion it plans, as executed (limited, clamped), per contour point; a
         # motion at rest (the law at a fixed point: an estimate decayed to round-off) none.
-        executed = command - pose
         planned *= 0.0 if at_rest(executed, self._amplitudes) else \
             float(np.linalg.norm(executed)) / size
         draft = dataclasses.replace(draft, gain=gain, promised=promised,

@@ -18,14 +18,22 @@ class LinearContourPlant(LeafSystem):
     orthonormal basis U of range(A) is U^T A, so Proposition 1 can be checked exactly.
     """
 
-    def __init__(self, c0: np.ndarray, A: np.ndarray):
+    def __init__(self, c0: np.ndarray, A: np.ndarray, origin: np.ndarray | None = None):
+        """``origin``: a spatial pose (7); the contour is then c0 + A d, d the world-frame
+        twist from ``origin`` to the pose (A: 2K x 6)."""
         super().__init__()
         self.c0, self.A = np.asarray(c0, float), np.asarray(A, float)
-        self._pose = self.DeclareVectorInputPort("pose", 3)
-        self.DeclareVectorOutputPort(
-            "contour", self.c0.size,
-            lambda context, out: out.SetFromVector(self.c0 + self.A @ self._pose.Eval(context)),
-            {self._pose.ticket()})
+        self._origin = origin
+        self._pose = self.DeclareVectorInputPort("pose", 3 if origin is None else 7)
+        self.DeclareVectorOutputPort("contour", self.c0.size, self._calc,
+                                     {self._pose.ticket()})
+
+    def _calc(self, context, out):
+        from systems.pose_space import SPATIAL
+
+        pose = self._pose.Eval(context)
+        coordinates = pose if self._origin is None else SPATIAL.difference(self._origin, pose)
+        out.SetFromVector(self.c0 + self.A @ coordinates)
 
 
 @pytest.fixture

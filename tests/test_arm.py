@@ -89,13 +89,13 @@ def test_unreachable_pose_is_a_clear_error_not_a_crash():
         scenario.validate()
 
 
-def test_frame_planar_pose_system_fix_value_eval():
+def test_frame_pose_system_fix_value_eval():
     from pydrake.math import RigidTransform, RotationMatrix
 
-    from systems.planar_pose import FramePlanarPose
+    from systems.gripper_pose import FramePose
 
     X_BF = RigidTransform(RotationMatrix.MakeYRotation(np.pi), [0.0, 0.0, 0.1])
-    system = FramePlanarPose(1, X_BF)
+    system = FramePose(1, X_BF)
     context = system.CreateDefaultContext()
     X_WB = RigidTransform(RotationMatrix.MakeZRotation(0.3) @ RotationMatrix.MakeYRotation(np.pi),
                           [0.2, -0.1, 0.5])

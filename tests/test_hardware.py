@@ -12,7 +12,7 @@ from diagrams.run import run
 from diagrams.scenario import load_scenario
 from diagrams.station import make_station, record_contour_at
 from systems.contour_sensor import KinematicPixels
-from systems.planar_pose import JointsPlanarPose
+from systems.gripper_pose import JointsPose
 
 
 def lcm_twin(scenario, url="memq://"):
@@ -40,6 +40,27 @@ def test_the_servo_converges_through_lcm_as_it_does_directly():
     assert result["holding_iterations"] == 1  # the first frame: no image had arrived yet
     # The status channel closed the loop: the measured pose is where the servo ended.
     assert np.linalg.norm(np.subtract(result["final_pose"], reference["final_pose"])[:2]) < 0.01
+
+
+@pytest.mark.slow
+def test_a_spatial_servo_runs_through_lcm_as_it_does_directly():
+    """plate_6dof with the rendered camera: full 6-DoF gripper poses commanded through the
+    arm's differential IK over LCM, the measured pose (forward kinematics of the reported
+    joints) in the estimator; it converges as the direct run does (measured: direct 86
+    iterations, 8.8 mm and 15 mrad from the target; through LCM 170 iterations, 12.6 mm
+    and 25 mrad: the rendered contour's own bias)."""
+    direct = load_scenario("plate_6dof", [Override.set("max_iterations=300")],
+                           sensor="rendered")
+    offset = np.array(direct.target_offset)
+    target = record_contour_at(direct, direct.target_pose(offset))
+    reference = run(direct, 0, offset, target_contour=target)
+    hardware = lcm_twin(direct)
+    result = run(hardware, 0, offset, target_contour=target,
+                 companions=[make_simulated_arm(hardware)])
+    assert reference["converged"] and result["converged"]
+    assert len(result["final_pose"]) == 6
+    for error in (np.array(reference["final_pose_error"]), np.array(result["final_pose_error"])):
+        assert np.linalg.norm(error[:3]) < 0.015 and np.abs(error[3:]).max() < 0.04
 
 
 def test_the_hardware_station_has_the_simulated_stations_ports():
@@ -82,12 +103,12 @@ def test_kinematic_pixels_project_the_gripper_and_the_clamp():
     assert np.all(np.isnan(closed.get_end_points_output_port().Eval(closed_context)[:2]))
 
 
-def test_joints_planar_pose_is_the_arms_forward_kinematics():
+def test_joints_pose_is_the_arms_forward_kinematics():
     station = make_station(load_scenario("box", robot="lwr"))
     arm = station.robot
     pose = np.array([0.03, -0.05, 0.4])
     q = arm.solve_configuration(pose)
-    system = JointsPlanarPose(arm.gravity_model(), arm.controller_gripper)
+    system = JointsPose(arm.gravity_model(), arm.controller_gripper)
     context = system.CreateDefaultContext()
     system.get_positions_input_port().FixValue(context, q)
     np.testing.assert_allclose(system.get_pose_output_port().Eval(context), pose, atol=1e-5)

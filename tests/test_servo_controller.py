@@ -95,9 +95,9 @@ def test_control_law_and_seeded_initial_motions():
     G = np.diag([0.1, 0.2, 0.3])
     np.testing.assert_allclose(control_motion(G, np.ones(3), np.zeros(3), 0.01),
                                [-0.001, -0.002, -0.003])
-    a = initialization_motions(0, M, 0.015, 0.087)
-    np.testing.assert_array_equal(a, initialization_motions(0, M, 0.015, 0.087))
-    assert not np.allclose(a, initialization_motions(1, M, 0.015, 0.087))
+    a = initialization_motions(0, M, [0.015, 0.015, 0.087])
+    np.testing.assert_array_equal(a, initialization_motions(0, M, [0.015, 0.015, 0.087]))
+    assert not np.allclose(a, initialization_motions(1, M, [0.015, 0.015, 0.087]))
     assert a.shape == (M, 3)
     assert np.all(np.abs(a[:, :2]) <= 0.015) and np.all(np.abs(a[:, 2]) <= 0.087)
 

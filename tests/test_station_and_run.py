@@ -117,7 +117,13 @@ def test_script_writes_result_contract(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--scenario", "nope"], "no scenario"),
-    (["--target-offset", "1", "2"], "expected 3 arguments"),
+    (["--target-offset", "1", "2"], "target_offset needs 3 values"),
+    (["--scenario", "plate_6dof", "--target-offset", "0.01", "0", "0.1"],
+     "target_offset of a spatial servo needs 6 values"),
+    (["--scenario", "box", "--target-offset", "0.01", "0", "0", "0", "0", "0.1"],
+     "target_offset needs 3 values"),
+    (["--scenario", "plate_6dof", "--robot", "gantry"], "needs robot: !Arm"),
+    (["--scenario", "plate_6dof", "--method", "moments"], "image-moments baseline is planar"),
     (["--target-offset", "nan", "0", "0"], "finite"),
     (["--method", "magic"], "invalid choice"),
     (["--max-iterations", "2"], "max_iterations"),

@@ -1,0 +1,229 @@
+"""RGB-D contours: the 2-D contour (u, v per sample) and the depth at each sample.
+
+An RGB-D contour is c = (u_1, v_1, ..., u_K, v_K, w d_1, ..., w d_K): the 2-D contour
+first (so its first 2K entries are what every 2-D consumer reads: the ASE, the frame
+gate's judgement, the displays), then each sample's depth d_j along the camera's optical
+axis (metres, what a depth camera measures) times a weight w in pixels per metre (the
+scenario's ``servo.depth_weight``). The servo stays uncalibrated: no intrinsics, only one
+more number per sample.
+
+Two sources of depth:
+
+* ``PlaneContourDepth``: exact, for the projected sensor. The outline of a plate lies in
+  one plane of one body; each sample's ray meets that plane at its depth.
+* ``ImageContourDepth``: from a depth image (Drake's ``RgbdSensor``, ``ImageDepth32F``).
+  Each sample reads the nearest valid depth in a small window around its pixel (a sample
+  lies on the silhouette's edge, where half the pixels are the background behind the
+  object: the nearest depth is the object's). A sample with no valid depth there (holes,
+  out of range) is repaired from its neighbours along the contour; a frame with more
+  than ``max_invalid_fraction`` of its samples invalid is rejected (NaN: the servo
+  holds, as for any missing contour), never NaN in a contour the servo uses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageDepth32F
+
+from systems._framework import object_cache_producer
+from systems.camera_model import PinholeCamera
+
+#: px around a sample in which its depth is looked for (a 5 x 5 window).
+DEPTH_WINDOW_RADIUS = 2
+#: The most samples of a frame whose depth may be repaired from their neighbours.
+MAX_INVALID_FRACTION = 0.25
+
+
+def rgbd_contour(contour: np.ndarray, depths: np.ndarray | None, weight: float) -> np.ndarray:
+    """(u, v per sample, then weight x depth per sample); all NaN when the 2-D contour or
+    the depths are missing (None or not finite)."""
+    contour = np.asarray(contour, dtype=float)
+    num_samples = contour.size // 2
+    if depths is None or not (np.all(np.isfinite(contour)) and np.all(np.isfinite(depths))):
+        return np.full(3 * num_samples, np.nan)
+    return np.concatenate([contour, weight * np.asarray(depths, dtype=float)])
+
+
+def plane_depths(camera: PinholeCamera, uv: np.ndarray, point_W: np.ndarray,
+                 normal_W: np.ndarray) -> np.ndarray | None:
+    """Depth along the camera's axis (m) at which each pixel's ray (N x 2) meets the plane
+    through ``point_W`` with normal ``normal_W``; None when a ray misses it (parallel, or
+    the plane behind the camera)."""
+    X_CW = camera.X_WC.inverse()
+    R_CW = X_CW.rotation().matrix()
+    normal, point = R_CW @ normal_W, X_CW.multiply(np.asarray(point_W, dtype=float))
+    rays = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
+                            (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
+    facing = rays @ normal
+    if np.any(np.abs(facing) < 1e-12):
+        return None
+    depths = float(normal @ point) / facing
+    return depths if np.all(depths > 0) else None
+
+
+def sampled_depths(depth_image: np.ndarray, uv: np.ndarray, near: float, far: float,
+                   radius: int = DEPTH_WINDOW_RADIUS) -> np.ndarray:
+    """The nearest depth in [near, far] (m) within ``radius`` px of each sample's pixel in
+    a depth image (H x W); NaN where there is none (a hole, out of range, off the
+    image)."""
+    image = np.asarray(depth_image, dtype=float).reshape(depth_image.shape[0],
+                                                         depth_image.shape[1])
+    height, width = image.shape
+    valid = np.isfinite(image) & (image >= near) & (image <= far)
+    masked = np.where(valid, image, np.inf)
+    depths = np.full(len(uv), np.nan)
+    for j, (u, v) in enumerate(np.rint(uv).astype(int)):
+        rows = slice(max(v - radius, 0), min(v + radius + 1, height))
+        columns = slice(max(u - radius, 0), min(u + radius + 1, width))
+        window = masked[rows, columns]
+        if window.size and np.isfinite(window.min()):
+            depths[j] = window.min()
+    return depths
+
+
+def repaired_depths(depths: np.ndarray, closed: bool,
+                    max_invalid_fraction: float = MAX_INVALID_FRACTION) -> np.ndarray | None:
+    """``depths`` with each NaN replaced by linear interpolation between its nearest valid
+    neighbours along the contour (around it, for a closed contour); None when more than
+    ``max_invalid_fraction`` of them, or all, are NaN."""
+    depths = np.asarray(depths, dtype=float)
+    invalid = ~np.isfinite(depths)
+    if not invalid.any():
+        return depths
+    if invalid.all() or invalid.mean() > max_invalid_fraction:
+        return None
+    index = np.arange(depths.size)
+    good = index[~invalid]
+    if closed:  # around the contour: the valid samples repeated one period either side
+        n = depths.size
+        known = np.concatenate([good - n, good, good + n])
+        values = np.tile(depths[good], 3)
+    else:
+        known, values = good, depths[good]
+    repaired = depths.copy()
+    repaired[invalid] = np.interp(index[invalid], known, values)
+    return repaired
+
+
+class PlaneContourDepth(LeafSystem):
+    """The exact RGB-D contour of an outline that lies in one plane of one body.
+
+    .. pydrake_system::
+
+        name: PlaneContourDepth
+        input_ports:
+        - contour
+        - body_poses
+        output_ports:
+        - rgbd_contour
+
+    ``contour``: the 2-D contour (2K, NaN: none); ``body_poses``: the plant's. The plane
+    is ``X_BP``'s xy plane in body ``body_index`` (its z the normal). ``rgbd_contour``
+    (3K) as in the module; NaN when the contour is, or a ray misses the plane.
+    """
+
+    def __init__(self, camera: PinholeCamera, num_samples: int, weight: float,
+                 body_index: int, X_BP: RigidTransform):
+        super().__init__()
+        if not (np.isfinite(weight) and weight > 0):
+            raise ValueError(f"the depth weight must be finite and > 0 px/m, got {weight}")
+        self._camera, self._weight = camera, float(weight)
+        self._body, self._X_BP = int(body_index), X_BP
+        self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
+        self._poses_port = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()]))
+        self._output_port = self.DeclareVectorOutputPort(
+            "rgbd_contour", 3 * num_samples, self._calc,
+            {self._contour_port.ticket(), self._poses_port.ticket()})
+
+    def get_contour_input_port(self):
+        return self._contour_port
+
+    def get_body_poses_input_port(self):
+        return self._poses_port
+
+    def get_rgbd_contour_output_port(self):
+        return self._output_port
+
+    def _calc(self, context, output):
+        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
+        depths = None
+        if np.all(np.isfinite(contour)):
+            X_WP = self._poses_port.Eval(context)[self._body].multiply(self._X_BP)
+            depths = plane_depths(self._camera, contour.reshape(-1, 2), X_WP.translation(),
+                                  X_WP.rotation().matrix()[:, 2])
+        output.SetFromVector(rgbd_contour(contour, depths, self._weight))
+
+
+class ImageContourDepth(LeafSystem):
+    """The RGB-D contour from a depth image.
+
+    .. pydrake_system::
+
+        name: ImageContourDepth
+        input_ports:
+        - contour
+        - depth_image
+        output_ports:
+        - rgbd_contour
+        - invalid_depths
+
+    ``contour``: the 2-D contour (2K, NaN: none) extracted from the colour image of the
+    same camera; ``depth_image``: ``ImageDepth32F`` (m; Drake's ``RgbdSensor``
+    ``depth_image_32f``). ``rgbd_contour`` (3K) as in the module; ``invalid_depths`` how
+    many samples had no valid depth in their window (repaired, or the frame rejected).
+    """
+
+    def __init__(self, num_samples: int, weight: float, closed: bool, depth_range,
+                 max_invalid_fraction: float = MAX_INVALID_FRACTION):
+        super().__init__()
+        near, far = (float(value) for value in depth_range)
+        if not (np.isfinite(weight) and weight > 0):
+            raise ValueError(f"the depth weight must be finite and > 0 px/m, got {weight}")
+        if not 0 < near < far:
+            raise ValueError(f"the depth range must be 0 < near < far m, got {depth_range}")
+        self._weight, self._closed, self._range = float(weight), bool(closed), (near, far)
+        self._max_invalid = float(max_invalid_fraction)
+        self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
+        self._depth_port = self.DeclareAbstractInputPort(
+            "depth_image", AbstractValue.Make(ImageDepth32F()))
+        tickets = {self._contour_port.ticket(), self._depth_port.ticket()}
+        self._depths_cache = self.DeclareCacheEntry(
+            "sampled depths", object_cache_producer(self._calc_depths), tickets)
+        self._output_port = self.DeclareVectorOutputPort(
+            "rgbd_contour", 3 * num_samples, self._calc, {self._depths_cache.ticket()})
+        self._invalid_port = self.DeclareVectorOutputPort(
+            "invalid_depths", 1, self._calc_invalid, {self._depths_cache.ticket()})
+
+    def get_contour_input_port(self):
+        return self._contour_port
+
+    def get_depth_image_input_port(self):
+        return self._depth_port
+
+    def get_rgbd_contour_output_port(self):
+        return self._output_port
+
+    def get_invalid_depths_output_port(self):
+        return self._invalid_port
+
+    def _calc_depths(self, context, value):
+        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
+        if not np.all(np.isfinite(contour)):
+            value.set_value(np.full(contour.size // 2, np.nan))
+            return
+        image = self._depth_port.Eval(context).data
+        value.set_value(sampled_depths(image, contour.reshape(-1, 2), *self._range))
+
+    def _calc(self, context, output):
+        contour = self._contour_port.Eval(context)
+        depths = repaired_depths(self._depths_cache.Eval(context), self._closed,
+                                 self._max_invalid)
+        output.SetFromVector(rgbd_contour(contour, depths, self._weight))
+
+    def _calc_invalid(self, context, output):
+        output.SetFromVector([float(np.count_nonzero(~np.isfinite(
+            self._depths_cache.Eval(context))))])

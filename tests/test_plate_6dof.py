@@ -1,0 +1,140 @@
+"""The spatial servo on a station: RGB-D contours (exact, and from depth images with
+holes), the plate_6dof scenario and its bad input, closed loops with the projected sensor."""
+
+import json
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.sensors import ImageDepth32F
+
+from diagrams.overrides import Override
+from diagrams.run import run
+from diagrams.scenario import load_scenario
+from diagrams.simulate import main
+from diagrams.station import OpenLoop, make_station, record_contour_at
+from systems.camera_model import PinholeCamera
+from systems.contour_depth import (
+    ImageContourDepth,
+    plane_depths,
+    repaired_depths,
+    rgbd_contour,
+    sampled_depths,
+)
+from systems.pose_space import SPATIAL
+
+K = 50
+
+
+def rgbd(*settings):
+    return load_scenario("plate_6dof", [Override.set(text) for text in
+                                        ("servo.contour=rgbd", *settings)])
+
+
+def test_plane_depths_are_the_depths_of_the_points_that_project_there():
+    camera = PinholeCamera.from_fov(640, 480, 60.0, RigidTransform(
+        RotationMatrix.MakeXRotation(2.5), [0.3, -0.4, 0.8]))
+    normal = RotationMatrix.MakeYRotation(0.3).matrix()[:, 2]
+    # Points on the tilted plane through (0.2, 0.1, 0.1), and their depths along the axis.
+    in_plane = np.linalg.svd(normal[None, :])[2][1:]
+    points = np.array([0.2, 0.1, 0.1]) + np.random.default_rng(0).uniform(
+        -0.1, 0.1, (20, 2)) @ in_plane
+    X_CW = camera.X_WC.inverse()
+    depths = (points @ X_CW.rotation().matrix().T + X_CW.translation())[:, 2]
+    found = plane_depths(camera, camera.project(points), np.array([0.2, 0.1, 0.1]), normal)
+    np.testing.assert_allclose(found, depths, rtol=1e-12)
+
+
+def test_depths_come_from_the_nearest_valid_pixel_and_holes_are_repaired_or_rejected():
+    image = np.full((40, 60), 1.0)
+    image[10:20, 10:20] = 0.7  # the object, in front of the table
+    image[30:, :] = np.inf  # out of range
+    uv = np.array([[9.0, 15.0], [30.0, 35.0], [40.0, 5.0]])  # an edge, a hole, the table
+    np.testing.assert_array_equal(sampled_depths(image, uv, 0.1, 3.0), [0.7, np.nan, 1.0])
+    assert np.array_equal(repaired_depths(np.array([1.0, np.nan, 3.0, 4.0]), closed=True,
+                                          max_invalid_fraction=0.25), [1.0, 2.0, 3.0, 4.0])
+    # Around a closed contour the last sample's neighbours are the first and the one before.
+    assert repaired_depths(np.array([2.0, 1.0, 3.0, np.nan]), True, 0.25)[-1] == 2.5
+    assert repaired_depths(np.array([1.0, np.nan, np.nan, 4.0]), True, 0.25) is None
+    assert np.all(np.isnan(rgbd_contour(np.zeros(2 * K), None, 500.0)))
+
+
+def test_a_depth_image_with_holes_everywhere_is_a_rejected_frame_never_nan_in_a_contour():
+    system = ImageContourDepth(K, 500.0, True, (0.06, 4.9))
+    context = system.CreateDefaultContext()
+    angles = np.linspace(0, 2 * np.pi, K, endpoint=False)
+    contour = np.column_stack([320 + 50 * np.cos(angles), 240 + 40 * np.sin(angles)]).ravel()
+    system.get_contour_input_port().FixValue(context, contour)
+    holes = ImageDepth32F(640, 480)  # every pixel 0: no valid depth
+    system.get_depth_image_input_port().FixValue(context, holes)
+    assert np.all(np.isnan(system.get_rgbd_contour_output_port().Eval(context)))
+    assert system.get_invalid_depths_output_port().Eval(context)[0] == K
+    full = ImageDepth32F(640, 480)
+    full.mutable_data[:] = 0.9
+    full.mutable_data[240, 370] = np.inf  # one hole, under one sample only
+    system.get_depth_image_input_port().FixValue(context, full)
+    out = system.get_rgbd_contour_output_port().Eval(context)
+    np.testing.assert_array_equal(out[:2 * K], contour)
+    np.testing.assert_allclose(out[2 * K:], 500.0 * 0.9, rtol=1e-6)
+
+
+def test_the_plate_6dof_target_is_the_initial_pose_turned_in_the_world_frame():
+    scenario = load_scenario("plate_6dof")
+    assert scenario.servo.pose_space is SPATIAL
+    pose = scenario.target_pose([0.01, 0.0, 0.02, 0.0, 0.2, 0.0])
+    np.testing.assert_allclose(pose[:3], np.array(scenario.initial_pose[:3]) + [0.01, 0, 0.02])
+    np.testing.assert_allclose(SPATIAL.readable(pose)[3:], [0.0, 0.2, 0.0], atol=1e-12)
+    loop = OpenLoop(make_station(scenario, tracking=False))
+    assert np.abs(SPATIAL.error(loop.read("gripper_pose"),
+                                scenario.initial_pose_array())).max() < 1e-4
+    loop.move_to(pose, 1.0)  # the arm reaches a tilted pose through differential IK
+    error = SPATIAL.error(loop.read("gripper_pose"), pose)
+    assert np.abs(error[:3]).max() < 3e-4 and np.abs(error[3:]).max() < 2e-3
+
+
+def test_a_tilt_beyond_the_workspace_or_into_the_table_is_a_clear_error():
+    scenario = load_scenario("plate_6dof")
+    with pytest.raises(ValueError, match="outside the workspace"):
+        record_contour_at(scenario, scenario.target_pose([0, 0, 0, 0.9, 0, 0]))
+    with pytest.raises(ValueError, match="into the table"):
+        record_contour_at(scenario, scenario.target_pose([0, 0, -0.05, 0, 0.3, 0]))
+
+
+def test_plate_6dof_runs_from_the_cli_and_reports_readable_poses(tmp_path):
+    """The scenario's own target (lift 3 cm, shift, tilt 0.15 / -0.1 rad, turn 0.2 rad),
+    the 2-D contour, the projected sensor: converged below the 0.1 px threshold (measured:
+    43 iterations, 0.08 mm and 0.3 mrad from the target: the arm's own sag)."""
+    out = tmp_path / "plate"
+    assert main(["--scenario", "plate_6dof", "--output", str(out), "--quiet"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "converged" and result["final_ase"] < 0.1
+    assert len(result["target_offset"]) == len(result["final_pose"]) == 6
+    np.testing.assert_allclose(result["target_pose"][3:], [0.15, -0.1, 0.2], atol=1e-9)
+    error = np.array(result["final_pose_error"])
+    assert np.linalg.norm(error[:3]) < 1e-3 and np.abs(error[3:]).max() < 5e-3
+    assert set(result["tracking_error"]["servoing"]) == {
+        "position_mm_max", "position_mm_median", "rotation_mrad_max", "rotation_mrad_median"}
+    assert result["tracking_error"]["servoing"]["position_mm_median"] < 1.0
+
+
+def test_the_rgbd_contour_servos_the_plate_too():
+    """The same target with the RGB-D contour (the exact depth at each sample): converged
+    (measured: 29 iterations, 2.0 mm and 6.8 mrad from the target)."""
+    result = run(rgbd())
+    error = np.array(result["final_pose_error"])
+    assert result["status"] == "converged" and result["final_ase"] < 0.1
+    assert np.linalg.norm(error[:3]) < 4e-3 and np.abs(error[3:]).max() < 0.015
+
+
+@pytest.mark.slow
+def test_the_measured_pose_window_is_what_makes_the_spatial_servo_accurate():
+    """The same target, the 2-D contour: with the commanded poses in the estimator's
+    window (the paper's r + dr) the servo stalls at 0.18 px, the plate 33 mm and 60 mrad
+    off (the arm lags the initial motions' rotations, and the estimate is of motions that
+    did not happen); with the measured poses it converges 0.1 mm off."""
+    commanded = run(load_scenario("plate_6dof", [Override.set("estimator_pose=commanded")]))
+    measured = run(load_scenario("plate_6dof"))
+    assert measured["status"] == "converged" and commanded["status"] != "converged"
+    position = [np.linalg.norm(np.array(r["final_pose_error"])[:3]) for r in (commanded,
+                                                                               measured)]
+    assert position[1] < 1e-3 < 0.01 < position[0]
