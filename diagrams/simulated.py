@@ -7,6 +7,7 @@ from typing import ClassVar
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import DiagramBuilder
 
+from diagrams.sensors import Projected
 from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_visualization
 from diagrams.world import add_projected_sensor, add_world, gripper_occlusion_px
@@ -42,9 +43,12 @@ class Simulated:
         builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
         if meshcat is not None:
             height = scenario.object.contour_height()
+            shown = contour
+            if servo.pose_space.spatial and not rgbd:  # drawn where the plate is, in 3-D
+                shown = Projected.add_depth(builder, world, ports, projected, servo).contour
             add_visualization(builder, world, scenario.visualization, meshcat, camera,
-                              contour, servo.period, height,
-                              servo.depth_weight if rgbd else None)
+                              shown, servo.period, height,
+                              servo.depth_weight if servo.pose_space.spatial or rgbd else None)
             held.visualize(builder, plant, meshcat, scenario.servo.period)
         diagram = builder.Build()
         diagram.set_name(f"station_{scenario.name}")
