@@ -20,7 +20,15 @@ import sys
 from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
-from benchmarks.experiments import comparisons, faults, features, ours, spatial, sponge
+from benchmarks.experiments import (
+    comparisons,
+    faults,
+    features,
+    ours,
+    regression,
+    spatial,
+    sponge,
+)
 from diagrams.cli import (
     OneLineErrorParser,
     count,
@@ -31,7 +39,8 @@ from diagrams.cli import (
 from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
-               for module in (features, comparisons, sponge, ours, faults, spatial)
+               for module in (features, comparisons, sponge, ours, faults, spatial,
+                              regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}
