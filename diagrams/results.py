@@ -49,6 +49,34 @@ def tracking_errors(reached: np.ndarray, commanded: np.ndarray, init_iterations:
     return summary
 
 
+#: Iterations in a row, at the end of a run that did not converge, whose commands the
+#: robot did not follow: the run ends ``robot_not_following``.
+UNFOLLOWED_RUN = 5
+#: A command asks for a visible move when it is this far from where the robot was:
+#: (m, rad), combined as the larger of the two ratios.
+VISIBLE_MOVE = (1e-3, 0.01)
+
+
+def unfollowed_commands(poses: np.ndarray, commands: np.ndarray, space: PoseSpace) -> list[int]:
+    """The iterations whose command the robot did not follow: it asked for a visible move
+    (``VISIBLE_MOVE``) and the robot, one period later, had closed less than a tenth of it
+    (an arm whose differential IK cannot go there: a joint limit, out of reach). ``poses``
+    has one more row than ``commands`` (the pose each was issued from first)."""
+    def size(error):
+        return max(np.linalg.norm(error[:3]) / VISIBLE_MOVE[0],
+                   np.linalg.norm(error[3:]) / VISIBLE_MOVE[1])
+
+    missed = []
+    for i, command in enumerate(commands):
+        before, after = poses[i], poses[i + 1]
+        if not (np.all(np.isfinite(before)) and np.all(np.isfinite(after))):
+            continue
+        asked = size(space.error(command, before))
+        if asked > 1.0 and size(space.error(after, command)) > 0.9 * asked:
+            missed.append(i)
+    return missed
+
+
 def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor: str,
               servo, target_offset: np.ndarray, target_pose: np.ndarray,
               ase: np.ndarray, status: np.ndarray, commands: np.ndarray, poses: np.ndarray,
@@ -88,6 +116,11 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     last = statuses[-1] if statuses else ServoStatus.INITIALISING
     outcome = "converged" if converged else "terminated_above_threshold" if terminated else {
         ServoStatus.STALLED: "stalled", ServoStatus.LOST: "lost"}.get(last, "max_iterations")
+    missed = unfollowed_commands(np.asarray(poses), np.asarray(commands), space) \
+        if space.spatial and len(poses) == len(commands) + 1 else []
+    recent = set(range(max(len(commands) - UNFOLLOWED_RUN, servo.window_size), len(commands)))
+    if missed and outcome != "converged" and recent and recent <= set(missed):
+        outcome = "robot_not_following"  # the arm stopped following: not the camera's fault
     return {
         "scenario": scenario_name,
         "method": method,
@@ -113,6 +146,9 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "frames": frames or {},
         "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
                                           servo.window_size, space),
+        **({"unfollowed_commands": len(missed),
+            "first_unfollowed_iteration": missed[0] if missed else None}
+           if space.spatial else {}),
         "status": outcome,
         "target_offset": np.asarray(target_offset).tolist(),
         "target_pose": readable_poses(space, target_pose).tolist(),

@@ -138,3 +138,25 @@ def test_the_measured_pose_window_is_what_makes_the_spatial_servo_accurate():
     position = [np.linalg.norm(np.array(r["final_pose_error"])[:3]) for r in (commanded,
                                                                                measured)]
     assert position[1] < 1e-3 < 0.01 < position[0]
+
+
+def test_an_arm_that_cannot_follow_its_commands_is_reported_not_blamed_on_the_camera():
+    """An arm whose joints may move at 1e-4 of their speed limits (differential IK cannot
+    follow any servo command): the servo's commands are counted as unfollowed and the run
+    ends robot_not_following, not lost (a frozen camera) or converged."""
+    from diagrams.results import unfollowed_commands
+
+    scenario = load_scenario("plate_6dof", [Override.set("max_iterations=80")])
+    target = record_contour_at(scenario, scenario.target_pose(scenario.target_offset))
+    stuck = load_scenario("plate_6dof", [Override.set("robot.velocity_limit_fraction=1e-4"),
+                                         Override.set("max_iterations=80")])
+    result = run(stuck, 0, target_contour=target)
+    assert result["status"] == "robot_not_following" and not result["converged"]
+    assert result["unfollowed_commands"] > 10 and result["first_unfollowed_iteration"] == 0
+    # The pure rule: a robot that stays put misses a visible command; one that gets there
+    # does not; a command that asks for no visible move is never missed.
+    here = scenario.initial_pose_array()
+    there = SPATIAL.step(here, [0.005, 0, 0, 0, 0, 0])
+    assert unfollowed_commands(np.array([here, here]), np.array([there]), SPATIAL) == [0]
+    assert unfollowed_commands(np.array([here, there]), np.array([there]), SPATIAL) == []
+    assert unfollowed_commands(np.array([here, here]), np.array([here]), SPATIAL) == []
