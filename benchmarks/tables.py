@@ -42,13 +42,14 @@ def ranges_table() -> str:
     from diagrams.kuka_arm import Arm, ContactArm
     from diagrams.objects import Box
     from diagrams.rendering import CameraConfig
-    from diagrams.scenario import Scenario
+    from diagrams.scenario import Scenario, WorkspaceConfig
     from diagrams.sponge import Sponge
     from systems.ranges import range_rows
     from systems.servo_config import ServoConfig
 
     rows = [row for kind, prefix in (
-        (Scenario, ""), (ServoConfig, "servo."), (CameraConfig, "camera."),
+        (Scenario, ""), (ServoConfig, "servo."), (WorkspaceConfig, "workspace."),
+        (CameraConfig, "camera."),
         (Gantry, "robot: !Gantry "), (Arm, "robot: !Arm "), (ContactArm, "contact_arm."),
         (Box, "object: !Box / !LPlate "), (Cable, "object: !Cable "),
         (Sponge, "object: !Sponge ")) for row in range_rows(kind, prefix)]

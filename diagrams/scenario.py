@@ -40,7 +40,13 @@ from diagrams.sensors import Projected, Rendered
 from diagrams.simulated import Simulated
 from diagrams.sponge import Sponge
 from systems.contour_sampling import START_RULES
-from systems.pose_space import normalized_quaternion, quaternion_product, rpy_quaternion
+from systems.gripper_pose import pose_to_transform
+from systems.pose_space import (
+    SPATIAL,
+    normalized_quaternion,
+    quaternion_product,
+    rpy_quaternion,
+)
 from systems.ranges import Range, range_problems
 from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
 from systems.workspace import PlanarWorkspace, SpatialWorkspace
@@ -290,10 +296,15 @@ class Scenario:
         problems = self.problems()
         if problems:
             raise ValueError(f"invalid scenario {self.name!r}: " + "; ".join(problems))
-        if not self.workspace_contains(self.initial_pose_array()):
+        initial = self.initial_pose_array()
+        if not self.workspace_contains(initial):
+            shown = self.servo.pose_space.readable(initial)
             raise ValueError(f"invalid scenario {self.name!r}: the initial pose "
-                             f"{np.round(self.initial_pose_array(), 4).tolist()} is outside the "
+                             f"{np.round(shown, 4).tolist()} is outside the "
                              "workspace (its box, or the held object's reach)")
+        problem = self.table_problem(initial)
+        if problem:
+            raise ValueError(f"invalid scenario {self.name!r}: the initial pose {problem}")
 
     def cost(self) -> dict:
         """What a run of this scenario may cost, at most (``max_iterations``): plant steps,
@@ -344,6 +355,15 @@ class Scenario:
             return initial + offset
         turned = quaternion_product(rpy_quaternion(offset[3:]), initial[3:])
         return np.concatenate([initial[:3] + offset[:3], normalized_quaternion(turned)])
+
+    def table_problem(self, pose) -> str | None:
+        """What is wrong with a spatial pose that puts the held plate into the table
+        (None: nothing, or a planar pose, which holds it above by construction)."""
+        if not self.servo.pose_space.spatial:
+            return None
+        lowest = self.object.lowest_height(pose_to_transform(pose, 0.0, SPATIAL))
+        return None if lowest >= 0 else (f"puts the plate {-1e3 * lowest:.0f} mm into the "
+                                         "table: lift it or tilt it less")
 
     def servo_workspace(self) -> PlanarWorkspace | SpatialWorkspace:
         """Where the servo may command the robot: the workspace box and the held object's

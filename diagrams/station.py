@@ -26,7 +26,6 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder, Gain, RandomSource
 
 from systems.camera_model import PinholeCamera
-from systems.gripper_pose import pose_to_transform
 from systems.image_stage import ExtractionStatus
 from systems.pose_space import SPATIAL
 
@@ -155,12 +154,10 @@ def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
             " (the held object's reach)")
         raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
                          f"box {scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
-    if scenario.servo.pose_space.spatial:
-        lowest = scenario.object.lowest_height(pose_to_transform(pose, 0.0, SPATIAL))
-        if lowest < 0:
-            raise ValueError(f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} "
-                             f"(x, y, z, roll, pitch, yaw) puts the plate {-1e3 * lowest:.0f} mm "
-                             "into the table: lift it or tilt it less")
+    problem = scenario.table_problem(pose)
+    if problem:
+        raise ValueError(f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} (x, y, "
+                         f"z, roll, pitch, yaw) {problem}")
     # No frame tracking while it settles: nothing is rendered until the one look.
     loop = OpenLoop(make_station(scenario, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)

@@ -22,7 +22,9 @@ KEYS = ("servo.gain", "servo.window_size", "servo.num_features", "servo.num_samp
         "robot.position_gains", "camera.width", "camera.height", "camera.position",
         "camera.horizontal_fov_deg", "plant.time_step", "workspace.lower", "workspace.upper",
         "target_offset", "initial_pose", "max_iterations", "contour_noise_px", "settle_time",
-        "profile", "method", "sensor", "robot", "object", "nonsense.key", "servo.nonsense")
+        "profile", "method", "sensor", "robot", "object", "nonsense.key", "servo.nonsense",
+        "servo.motion_dimension", "servo.contour", "servo.depth_weight", "workspace.max_tilt",
+        "workspace.yaw_lower", "estimator_pose")
 NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-10**30, max_value=10**30),
@@ -30,7 +32,7 @@ NUMBERS = st.one_of(
 WORDS = st.sampled_from(["paper", "robust", "adaptive", "constant", "normalized", "!Gantry {}",
                          "!Arm {}", "!Cable {}", "!Sponge {}", "!Box {}", "!Rendered {}", "null",
                          "[", "{a: 1}", "''", "[1, 2]", "[1, 2, 3]", "[0, 0, 0, 0]", "yes",
-                         "pca-direct", "moments"])
+                         "pca-direct", "moments", "rgbd", "2d", "6", "[0, 0, 0.1, 0, 0, 0]"])
 
 
 def _yaml(value) -> str:
@@ -52,8 +54,9 @@ FLAGS = st.lists(st.one_of(
         ["nan:0.1", "stale:1e9", "nudge:1e308@0", "freeze@-1", "garbage:2", "lose@5",
          "repeat", "stale:2", "nan-points:0", "bogus:1"])),
     st.tuples(st.just("--scenario"), st.sampled_from(["box", "cable", "sponge", "box_arm",
-                                                      "box_arm_lcm", "nope"])),
-    st.tuples(st.just("--target-offset"), st.lists(NUMBERS.map(str), min_size=3, max_size=3)
+                                                      "box_arm_lcm", "plate_6dof", "nope"])),
+    st.tuples(st.just("--contour"), st.sampled_from(["2d", "rgbd", "3d"])),
+    st.tuples(st.just("--target-offset"), st.lists(NUMBERS.map(str), min_size=3, max_size=6)
               .map(" ".join)),
 ), max_size=5)
 
