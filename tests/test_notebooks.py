@@ -1,4 +1,5 @@
-"""Every notebook runs top to bottom (short mode: CONTOUR_SERVO_FAST=1)."""
+"""Every notebook runs top to bottom (short mode: CONTOUR_SERVO_FAST=1; in the slow set)
+and is committed without outputs, saying how to run it."""
 
 from pathlib import Path
 
@@ -7,6 +8,7 @@ import pytest
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
+@pytest.mark.slow  # about 22 s for the five: the default suite keeps its minute
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_runs(path, monkeypatch):
     nbformat = pytest.importorskip("nbformat")

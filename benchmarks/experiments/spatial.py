@@ -109,6 +109,32 @@ def _errors(cell: dict) -> str:
     return f"{mm} mm, {mrad} mrad"
 
 
+def spatial_verdict(numbers: dict) -> str:
+    """The issue's goal judged on the numbers: projected, adaptive, RGB-D at least 18/20
+    converged with median pose errors <= 5 mm and <= 30 mrad; rendered within a factor 2
+    of those errors."""
+    cells = numbers["cells"]
+    goal, rendered = cells.get("projected/rgbd/adaptive"), cells.get("rendered/rgbd/adaptive")
+    if goal is None:
+        return "The goal's cell (projected, RGB-D, adaptive) was not measured."
+    runs = numbers["targets"]
+    met = goal["successes"] >= 0.9 * runs and goal["median_position_error_mm"] <= 5.0 and \
+        goal["median_rotation_error_mrad"] <= 30.0
+    text = (f"Goal (projected, adaptive, RGB-D: >= {0.9 * runs:.0f}/{runs} converged, median "
+            f"errors <= 5 mm and <= 30 mrad): {'met' if met else 'NOT met'} "
+            f"({goal['successes']}/{goal['runs']}, {count_fmt(goal['median_position_error_mm'], 1)}"
+            f" mm, {count_fmt(goal['median_rotation_error_mrad'])} mrad).")
+    if rendered is not None:
+        ratios = [rendered[key] / max(goal[key], 1e-9) for key in (
+            "median_position_error_mm", "median_rotation_error_mrad")]
+        within = all(ratio <= 2.0 for ratio in ratios)
+        text += (f" Rendered within a factor 2 of those errors: {'yes' if within else 'no'} "
+                 f"({rendered['successes']}/{rendered['runs']}, "
+                 f"{count_fmt(rendered['median_position_error_mm'], 1)} mm, "
+                 f"{count_fmt(rendered['median_rotation_error_mrad'])} mrad).")
+    return text
+
+
 def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["sensor"], cell["contour"], f"{cell['policy']} (alpha {cell['gain']:g})",
              _success(cell), count_fmt(cell["median_iterations"]),
@@ -133,6 +159,7 @@ def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
         ("table", table(["sensor", "contour", "step policy", "success", "median its",
                          "p90 its", "median position error mm", "median rotation error mrad",
                          "median error per axis", "stalls"], rows)),
+        ("verdict", spatial_verdict(numbers)),
         ("windows", table(["window M", "success", "median its", "p90 its",
                            "median position error mm", "median rotation error mrad"],
                           windows)),
