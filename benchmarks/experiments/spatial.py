@@ -1,6 +1,7 @@
 """Beyond the plane: the 6-DoF servo on ``plate_6dof`` over seeded spatial targets, with
-the 2-D and the RGB-D contour, both step policies and both sensors; and what the window M
-does when the motions have six DoF."""
+the 2-D and the RGB-D contour, both step policies and both sensors (``spatial_targets``);
+what the window M, Tikhonov's lambda and the estimator's poses do with six DoF, and how much
+the contour says about each axis (``spatial_variants``)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,23 @@ SENSORS = ("projected", "rendered")
 #: Iterations a run may take: the constant alpha needs many (capped), the rendered
 #: camera costs more per iteration.
 MAX_ITERATIONS = {"projected": 1500, "rendered": 600}
-WINDOWS = (5, 6, 8, 12)
+#: (label, settings over plate_6dof with the RGB-D contour) of spatial_variants.
+VARIANTS = (
+    ("M = 8, lambda = 0.01 (plate_6dof)", ()),
+    ("M = 5 (the paper's), lambda = 0", ("servo.window_size=5", "servo.num_features=5",
+                                         "servo.tikhonov=0")),
+    ("M = 5, lambda = 0.01", ("servo.window_size=5", "servo.num_features=5")),
+    ("M = 6", ("servo.window_size=6",)),
+    ("M = 12", ("servo.window_size=12",)),
+    ("lambda = 0", ("servo.tikhonov=0",)),
+    ("lambda = 0.1", ("servo.tikhonov=0.1",)),
+    ("lambda = 1", ("servo.tikhonov=1",)),
+    ("commanded poses (the paper's r + dr)", ("estimator_pose=commanded",)),
+    ("commanded poses, 2-D contour", ("estimator_pose=commanded", "servo.contour=2d")),
+    ("2-D contour", ("servo.contour=2d",)),
+)
+#: Finite-difference steps of the contour sensitivity: 1 mm, 10 mrad.
+SENSITIVITY_STEPS = (1e-3, 1e-2)
 
 
 def spatial_offsets(scenario, count: int, seed: int = 2026) -> np.ndarray:
@@ -69,12 +86,12 @@ def spatial_cell(scenario, offsets) -> dict:
 
 def spatial_targets(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
     """plate_6dof over seeded spatial targets: {2-D, RGB-D contour} x {constant alpha,
-    adaptive} x {projected, rendered}; then the window M (RGB-D, adaptive, projected)."""
+    adaptive} x {projected, rendered}."""
     del output
     count = 1 if quick else targets
     base = default_scenario("plate_6dof")
     offsets = spatial_offsets(base, count)
-    numbers = {"targets": count, "offsets": offsets.tolist(), "cells": {}, "windows": {}}
+    numbers = {"targets": count, "offsets": offsets.tolist(), "cells": {}}
     cells = [(sensor, contour, policy) for sensor in SENSORS for contour in CONTOURS
              for policy in POLICIES]
     for sensor, contour, policy in tqdm(cells[:1] if quick else cells, desc="spatial_targets",
@@ -87,13 +104,48 @@ def spatial_targets(output: Path, quick: bool, progress: bool, targets: int = 20
             "sensor": sensor, "contour": contour, "policy": policy,
             "gain": scenario.servo.gain, "max_iterations": cap,
             **spatial_cell(scenario, offsets)}
-    for window in tqdm(WINDOWS[:1] if quick else WINDOWS, desc="spatial windows",
-                       disable=not progress):
-        cap = 40 if quick else MAX_ITERATIONS["projected"]
-        scenario = default_scenario(
-            "plate_6dof", "servo.contour=rgbd", f"servo.window_size={window}",
-            f"servo.num_features={min(6, window)}", f"max_iterations={cap}")
-        numbers["windows"][str(window)] = {"window": window, **spatial_cell(scenario, offsets)}
+    return numbers
+
+
+def contour_sensitivity(scenario) -> dict:
+    """How much the contour says about each axis at the scenario's target: the ASE that a
+    1 mm move along x, y, z and a 10 mrad turn about x, y, z cause (per mm and per mrad),
+    from the station moved there and settled; and the smallest singular value of that
+    2K x 6 (or 3K x 6) Jacobian in the same units (its weakest combined direction)."""
+    from diagrams.station import OpenLoop, make_station
+
+    space, K = scenario.servo.pose_space, scenario.servo.num_samples
+    target = scenario.target_pose(scenario.target_offset)
+    loop = OpenLoop(make_station(scenario, tracking=False))
+    loop.move_to(target, scenario.settle_time)
+    reference = loop.read("contour")
+    columns = []
+    for axis in range(6):
+        step = SENSITIVITY_STEPS[axis // 3]
+        loop.move_to(space.step(target, np.eye(6)[axis] * step), scenario.settle_time)
+        per_unit = 1e3 * step  # mm or mrad
+        columns.append((loop.read("contour") - reference) / per_unit)
+    jacobian = np.column_stack(columns) / (2 * K)  # ASE-sized: ||dc|| / 2K per mm | mrad
+    return {"per_axis": np.linalg.norm(jacobian, axis=0).tolist(),
+            "smallest_singular_value": float(np.linalg.svd(jacobian, compute_uv=False)[-1])}
+
+
+def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
+    """The RGB-D contour, adaptive, projected, over spatial_targets' targets: the window M,
+    Tikhonov's lambda, the commanded poses, the 2-D contour; and the contours'
+    sensitivity at plate_6dof's target."""
+    del output
+    count = 1 if quick else targets
+    offsets = spatial_offsets(default_scenario("plate_6dof"), count)
+    cap = 40 if quick else MAX_ITERATIONS["projected"]
+    numbers = {"targets": count, "variants": {}, "sensitivity": {
+        contour: contour_sensitivity(default_scenario("plate_6dof", f"servo.contour={contour}"))
+        for contour in CONTOURS}}
+    for label, settings in tqdm(VARIANTS[:1] if quick else VARIANTS, desc="spatial_variants",
+                                disable=not progress):
+        scenario = default_scenario("plate_6dof", "servo.contour=rgbd", *settings,
+                                    f"max_iterations={cap}")
+        numbers["variants"][label] = {"variant": label, **spatial_cell(scenario, offsets)}
     return numbers
 
 
@@ -141,10 +193,6 @@ def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
              count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
              count_fmt(cell["median_rotation_error_mrad"]), _errors(cell), cell["stalls"]]
             for cell in numbers["cells"].values()]
-    windows = [[cell["window"], _success(cell), count_fmt(cell["median_iterations"]),
-                count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
-                count_fmt(cell["median_rotation_error_mrad"])]
-               for cell in numbers["windows"].values()]
     return [
         ("title", "## Spatial targets: the 6-DoF servo on `plate_6dof` (beyond the paper)"),
         ("setup", f"{numbers['targets']} seeded targets (up to 5 cm per translation axis, "
@@ -160,10 +208,34 @@ def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
                          "p90 its", "median position error mm", "median rotation error mrad",
                          "median error per axis", "stalls"], rows)),
         ("verdict", spatial_verdict(numbers)),
-        ("windows", table(["window M", "success", "median its", "p90 its",
-                           "median position error mm", "median rotation error mrad"],
-                          windows)),
     ]
 
 
-EXPERIMENTS = (Experiment("spatial_targets", spatial_targets, render_spatial_targets),)
+def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["variant"], _success(cell), count_fmt(cell["median_iterations"]),
+             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
+             count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
+            for cell in numbers["variants"].values()]
+    sensitivity = [[contour, *(f"{value:.4f}" for value in figures["per_axis"]),
+                    f"{figures['smallest_singular_value']:.4f}"]
+                   for contour, figures in numbers["sensitivity"].items()]
+    return [
+        ("title", "## Spatial variants: the window, lambda and the poses with six DoF"),
+        ("setup", f"plate_6dof, the projected sensor, the adaptive step policy, the RGB-D "
+                  f"contour unless the row says otherwise, over the {numbers['targets']} "
+                  "targets of `spatial_targets`; k = min(6, M); success, iterations and pose "
+                  "errors as there."),
+        ("table", table(["variant", "success", "median its", "p90 its",
+                         "median position error mm", "median rotation error mrad", "stalls"],
+                        rows)),
+        ("sensitivity", "What the contour says about each axis at plate_6dof's target: the "
+                        "ASE (px) of a 1 mm move along x, y, z and of a 1 mrad turn about x, "
+                        "y, z (from 10 mrad turns), and the smallest singular value of that "
+                        "Jacobian in the same units (the weakest combined direction):\n\n" +
+         table(["contour", "x", "y", "z", "about x", "about y", "about z", "weakest"],
+               sensitivity)),
+    ]
+
+
+EXPERIMENTS = (Experiment("spatial_targets", spatial_targets, render_spatial_targets),
+               Experiment("spatial_variants", spatial_variants, render_spatial_variants))
