@@ -146,6 +146,13 @@ class _Plate(LyingFlat):
                              for centre, size in pieces])
         return float(np.min(X_WG.multiply(corners.T)[2]))
 
+    def contour_plane(self, X_WG: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+        """A point and the normal (world frame) of the plane the contour lies in (the top
+        face), held by a gripper at X_WG."""
+        grasp = np.asarray(self.grasp_point, dtype=float)
+        point = X_WG.multiply(np.array([-grasp[0], -grasp[1], 0.5 * self.thickness]))
+        return point, X_WG.rotation().matrix()[:, 2]
+
     def payload(self) -> tuple[float, float]:
         """Mass (kg) and moment of inertia about the table normal through the grasp
         (kg m^2), for robots that tune their gains to what they carry."""

@@ -31,8 +31,11 @@ from diagrams.scenario import Scenario, scenario_as_dict
 from diagrams.servo import make_servo_diagram
 from diagrams.station import Station, make_station, record_contour_at, seeded_context
 from diagrams.visualization import show_target_contour
+from systems.contour_depth import plane_depths, rgbd_contour
 from systems.fault_injector import FaultInjector
 from systems.frame_gate import FrameVerdict
+from systems.gripper_pose import pose_to_transform
+from systems.pose_space import SPATIAL
 from systems.servo_controller import ServoController, ServoStatus
 
 #: The servo's outputs the closed loop exports.
@@ -79,14 +82,15 @@ class ClosedLoop:
 
 def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int = 0,
                       meshcat: Meshcat | None = None, log=tuple(LOGGED),
-                      companions=(), faults=()) -> ClosedLoop:
+                      companions=(), faults=(), target_pose=None) -> ClosedLoop:
     """Station + servo + constant target contour; exports the station's outputs and the
     servo's ``SERVO_OUTPUTS``; logs ``log`` (names of ``LOGGED``, or ``contour``) every
     servo period. ``companions``: parts simulated in the same diagram, each with a
     ``diagram`` and ``initialize(root_context)`` (e.g. the simulated arm behind an LCM
     driver, ``diagrams.hardware.make_simulated_arm``). ``faults``: ``Fault``s injected
     between the station's contour and the servo's (``systems.fault_injector``, seeded by
-    ``seed``)."""
+    ``seed``). ``target_pose``: where the target contour was recorded (display only: a
+    spatial scene's 2-D target drawn at the plate's depth there)."""
     K = scenario.servo.num_samples
     target_contour = np.asarray(target_contour, dtype=float)
     size = scenario.servo.contour_size
@@ -134,8 +138,12 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     for j, part in enumerate(companions):
         builder.AddNamedSystem(f"companion_{j}", part.diagram)
     if meshcat is not None:
-        show_target_contour(meshcat, station.camera, target_contour, held_kind.contour_height(),
-                            scenario.servo.depth_weight if size == 3 * K else None)
+        shown, weight = target_contour, scenario.servo.depth_weight if size == 3 * K else None
+        if weight is None and target_pose is not None and scenario.servo.pose_space.spatial:
+            plane = held_kind.contour_plane(pose_to_transform(target_pose, 0.0, SPATIAL))
+            shown, weight = rgbd_contour(target_contour, plane_depths(
+                station.camera, target_contour.reshape(-1, 2), *plane), 1.0), 1.0
+        show_target_contour(meshcat, station.camera, shown, held_kind.contour_height(), weight)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,
@@ -249,13 +257,15 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         raise ValueError(f"target offset of a {space.name} scenario must be "
                          f"{space.dimension} finite numbers: {names}")
     target_pose = scenario.target_pose(target_offset)
-    if target_contour is None:
+    recorded = target_contour is None
+    if recorded:
         if scenario.driver.kind != "simulated":
             raise ValueError("with a real arm the target contour is given (record it with "
                              "the arm at the target pose); it is not simulated")
         target_contour = record_contour_at(scenario, target_pose, target_noise_seed(seed))
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
-    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults)
+    loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults,
+                             target_pose if recorded else None)
     simulator = Simulator(loop.diagram, loop.create_context())
     simulator.set_target_realtime_rate(realtime_rate)
     bar = tqdm(total=scenario.max_iterations, unit="it", desc=f"{scenario.name}/"
