@@ -8,15 +8,12 @@
 # the plate. Window M = 8 > m = 6 and k = 6 features (docs/results.md "Spatial targets":
 # the paper's M = 5 leaves the estimate rank-deficient); the projected sensor (--sensor
 # rendered for the camera and the contour extractor), the 2-D contour (--contour rgbd for
-# the depth at each sample too). The ASE threshold is 0.1 px: on this camera a pose 1 mm
-# off moves the contour by about 0.04 px of ASE and a tilt of 1 mrad by 0.001 to 0.004
-# px, so the paper's 1 px would stop the servo some 25 mm and tens of mrad from the
-# target (measured: docs/results.md "Spatial targets"). The estimator pairs the contours
+# the depth at each sample too). The ASE threshold is 0.1 px: on this camera a millimetre
+# of plate motion moves the contour by a few hundredths of a pixel of ASE, so the paper's
+# 1 px would stop the servo centimetres from the target. The estimator pairs the contours
 # with the gripper's measured poses: the arm lags the initial motions (5 deg per axis in
-# one frame) by millimetres and tens of mrad, and the commanded poses' window then
-# misleads the estimate (measured on 6 targets with the RGB-D contour: commanded 5/6
-# converged, median 445 iterations, 3.0 mm and 17 mrad off; measured 6/6, 46 iterations,
-# 0.3 mm and 1.0 mrad).
+# one frame), and a window of commanded poses misleads the estimate. Both measured in
+# docs/results.md "Spatial targets" (the sensitivity and the variants tables).
 base: box
 name: plate_6dof
 robot: !Arm {}
