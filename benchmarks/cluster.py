@@ -28,15 +28,16 @@ import traceback
 from tqdm import tqdm
 
 DEFAULT_WORKERS = 2
-_active: list = []  # the clients of the enclosing sweep_cluster blocks (innermost last)
-_owned: set = set()  # ids of the clients whose LocalCluster this module started
+_active: list = []  # the enclosing sweep_cluster blocks' clusters (innermost last)
 #: Our workers' memory policy. pydrake never frees a diagram that holds a Python
 #: LeafSystem (drake#23930: their callbacks form reference cycles through C++), so a worker
 #: grows by each run's diagram (measured: 2 MB per projected box run, 11 MB per rendered
 #: one). Dask's default pauses a worker at 80 % of its limit, and a paused worker with
 #: nothing to spill waits forever (a reproduction hung so, both workers paused at 9.4 GB):
 #: no pausing or spilling; a worker past 90 % is restarted by its nanny and its case
-#: retried; and ``run_cases`` restarts our workers after each sweep.
+#: retried; and ``run_cases`` gives our sweeps a fresh LocalCluster each (restarting the
+#: workers in place instead, ``Client.restart``, left none running after six or seven
+#: restarts here: they never came back, and a reproduction ended on the timeout).
 WORKER_MEMORY = {"distributed.worker.memory.target": False,
                  "distributed.worker.memory.spill": False,
                  "distributed.worker.memory.pause": False,
@@ -50,11 +51,51 @@ def worker_memory_limit(workers: int) -> int:
     return int(0.8 * psutil.virtual_memory().total / max(workers, 1))
 
 
+class _Cluster:
+    """A sweep block's Dask client: at ``scheduler`` (someone else's cluster), or on a
+    LocalCluster of ``workers`` processes this module starts and, after each sweep,
+    replaces (``renew``: what the cases' diagrams leaked goes with the old processes)."""
+
+    def __init__(self, workers: int, scheduler: str | None):
+        self.workers, self.owned, self.cluster = workers, scheduler is None, None
+        if scheduler is None:
+            self._start()
+            return
+        from dask.distributed import Client
+
+        try:
+            self.client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"--scheduler {scheduler}: no Dask scheduler there "
+                             f"({' '.join(str(error).split())})") from None
+
+    def _start(self) -> None:
+        from dask.distributed import Client, LocalCluster
+
+        self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                    processes=True, dashboard_address=None,
+                                    silence_logs=logging.ERROR,
+                                    memory_limit=worker_memory_limit(self.workers))
+        self.client = Client(self.cluster)
+
+    def renew(self) -> None:
+        """Fresh worker processes for the next sweep (ours only)."""
+        if self.owned:
+            self.close()
+            self._start()
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
 @contextlib.contextmanager
 def sweep_cluster(workers: int | None = DEFAULT_WORKERS, scheduler: str | None = None):
-    """A Dask client for the sweeps inside this block: a LocalCluster of ``workers``
-    processes, or the cluster at ``scheduler``; ``workers`` 0 (and no scheduler): the
-    cases run here, serially. Yields the client (None when serial)."""
+    """A Dask cluster for the sweeps inside this block: a LocalCluster of ``workers``
+    processes (fresh ones for each sweep), or the cluster at ``scheduler``; ``workers`` 0
+    (and no scheduler): the cases run here, serially. Yields the client of the first
+    sweep (None when serial)."""
     if scheduler is None and not workers:
         _active.append(None)
         try:
@@ -63,33 +104,19 @@ def sweep_cluster(workers: int | None = DEFAULT_WORKERS, scheduler: str | None =
             _active.pop()
         return
     import dask
-    from dask.distributed import Client, LocalCluster
+    import dask.distributed  # noqa: F401  (its config defaults, before the block's settings)
 
-    with contextlib.ExitStack() as stack:
-        if scheduler is not None:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as error:
-                raise ValueError(f"--scheduler {scheduler}: no Dask scheduler there "
-                                 f"({' '.join(str(error).split())})") from None
-        else:
-            if workers < 0:
-                raise ValueError(f"--workers must be >= 0, got {workers}")
-            # For the cluster's life: its nannies start (and restart) workers with it.
-            stack.enter_context(dask.config.set(WORKER_MEMORY))
-            cluster = stack.enter_context(LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=logging.ERROR,
-                memory_limit=worker_memory_limit(workers)))
-            client = Client(cluster)
-            _owned.add(id(client))
-        _active.append(client)
+    if scheduler is None and workers < 0:
+        raise ValueError(f"--workers must be >= 0, got {workers}")
+    # For the block's life: the nannies start (and restart) workers with it.
+    with dask.config.set(WORKER_MEMORY):
+        cluster = _Cluster(workers, scheduler)
+        _active.append(cluster)
         try:
-            yield client
+            yield cluster.client
         finally:
             _active.pop()
-            _owned.discard(id(client))
-            client.close()
+            cluster.close()
 
 
 def add_cluster_arguments(parser) -> None:
@@ -131,20 +158,6 @@ def _error_row(job, error: str) -> dict:
     return {"status": "error", "error": error, "job": repr(job)}
 
 
-#: s a restarted worker may take to come back (a busy 2-core machine: measured > 120 s,
-#: Dask's default wait, while other processes shared the cores).
-RESTART_TIMEOUT = 900.0
-
-
-def restart_workers(client) -> None:
-    """Restart ``client``'s workers and wait for as many to come back (up to
-    ``RESTART_TIMEOUT``): Dask's own wait inside ``restart`` gives up after 120 s, which
-    ended a reproduction on a loaded machine."""
-    workers = len(client.scheduler_info()["workers"])
-    client.restart(wait_for_workers=False)
-    client.wait_for_workers(workers, timeout=RESTART_TIMEOUT)
-
-
 def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases") -> list:
     """``[function(job) for job in jobs]`` on the sweep's cluster, in order; a case that
     fails is an error row. ``function`` must be importable by the workers (a module-level
@@ -152,10 +165,10 @@ def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases")
     if not _active:
         with sweep_cluster():
             return run_cases(function, jobs, progress, desc)
-    client = _active[-1]
+    cluster = _active[-1]
     bar = tqdm(total=len(jobs), desc=desc, disable=not progress)
     try:
-        if client is None:
+        if cluster is None:
             rows = []
             for job in jobs:
                 try:
@@ -166,7 +179,7 @@ def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases")
             return rows
         from dask.distributed import as_completed
 
-        futures = client.map(function, jobs, pure=False)
+        futures = cluster.client.map(function, jobs, pure=False)
         for _ in as_completed(futures, raise_errors=False):
             bar.update(1)
         rows = []
@@ -177,8 +190,7 @@ def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases")
                 error = future.exception()
                 text = "".join(traceback.format_exception_only(type(error), error)).strip()
                 rows.append(_error_row(job, f"worker failed: {text}"))
-        if id(client) in _owned:  # what the cases' diagrams leaked goes with the workers
-            restart_workers(client)
+        cluster.renew()
         return rows
     finally:
         bar.close()

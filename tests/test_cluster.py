@@ -51,7 +51,7 @@ def _worker_state(_):
 def test_our_workers_never_pause_and_are_fresh_after_each_sweep():
     """pydrake keeps every diagram with a Python LeafSystem alive (drake#23930), so a
     worker grows run after run: our workers never pause on memory (a paused worker with
-    nothing to spill waited forever) and are restarted after each sweep."""
+    nothing to spill waited forever) and each sweep gets fresh ones."""
     with sweep_cluster(1):
         (first,) = run_cases(_worker_state, [0])
         (second,) = run_cases(_worker_state, [0])
