@@ -214,7 +214,9 @@ def start_long_run(out: Path, frames: Path, *extra):
     return process
 
 
-@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM", "SIGHUP"])
+@pytest.mark.parametrize("signum", [  # one in the default suite (2 s each), all three slow
+    "SIGTERM", pytest.param("SIGINT", marks=pytest.mark.slow),
+    pytest.param("SIGHUP", marks=pytest.mark.slow)])
 def test_a_signal_mid_run_writes_the_partial_result(tmp_path, signum):
     """Ctrl-C, SIGTERM or SIGHUP mid-run: status interrupted in result.json, exit 128 +
     the signal, one line naming it; the previous run's files replaced by the new set."""
