@@ -59,6 +59,15 @@ def sweep_offsets(count: int, seed: int, max_translation: float,
     return rng.uniform(-1.0, 1.0, size=(count, dimension)) * bounds
 
 
+def pose_error_sizes(error) -> tuple[float, float]:
+    """(position m, rotation rad) of a final pose error: planar (dx, dy, dtheta) the x-y
+    distance and |dtheta|; spatial the norms of its translation and rotation vector."""
+    error = np.asarray(error, dtype=float)
+    if error.size == 6:
+        return float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+    return float(np.hypot(error[0], error[1])), float(abs(error[2]))
+
+
 def sweep_row(job: dict) -> dict:
     """One target's row (in a worker): the run of ``scenario_job`` ``job``, summarised; a
     target the scenario refuses (outside the workspace, not visible) is an ``invalid``
@@ -170,22 +179,25 @@ def main(argv=None) -> int:
         print_check(scenario, applied)
         print(f"# {args.targets} targets: each run costs at most the above")
         return 0
-    offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation)
+    offsets = sweep_offsets(args.targets, args.seed, args.max_translation, args.max_rotation,
+                            scenario.servo.motion_dimension)
     with contextlib.ExitStack() as stack:
         try:
             stack.enter_context(sweep_cluster(args.workers, args.scheduler))
         except ValueError as error:
             parser.error(str(error))
         rows = run_sweep(scenario, offsets, progress=show_progress(args.quiet))
-    print(f"{'seed':>4} {'dx':>7} {'dy':>7} {'dth':>7} {'ASE_0':>6} {'status':>15} {'iters':>6} "
-          f"{'final ASE':>9} {'|dxy| mm':>8} {'dth mrad':>8} {'limited':>7} {'wall s':>6}")
+    names = ("dx", "dy", "dz", "droll", "dpitch", "dyaw") if len(offsets[0]) == 6 else \
+        ("dx", "dy", "dth")
+    print(f"{'seed':>4} " + " ".join(f"{name:>7}" for name in names) +
+          f" {'ASE_0':>6} {'status':>19} {'iters':>6} {'final ASE':>9} {'pos mm':>8} "
+          f"{'rot mrad':>8} {'limited':>7} {'wall s':>6}")
     for row in rows:
-        dx, dy, dth = row["target_offset"]
-        ex, ey, eth = row["final_pose_error"]
-        print(f"{row['seed']:>4} {dx:7.3f} {dy:7.3f} {dth:7.3f} {row['initial_ase']:6.2f} "
-              f"{row['status']:>15} "
-              f"{row['iterations']:6d} {row['final_ase']:9.3f} {1e3 * np.hypot(ex, ey):8.2f} "
-              f"{1e3 * abs(eth):8.2f} {row['motion_limited_iterations']:7d} "
+        position, rotation = pose_error_sizes(row["final_pose_error"])
+        print(f"{row['seed']:>4} " + " ".join(f"{value:7.3f}" for value in row["target_offset"]) +
+              f" {row['initial_ase']:6.2f} {row['status']:>19} "
+              f"{row['iterations']:6d} {row['final_ase']:9.3f} {1e3 * position:8.2f} "
+              f"{1e3 * rotation:8.2f} {row['motion_limited_iterations']:7d} "
               f"{row['wall_time_s']:6.1f}")
     for row in rows:
         if "error" in row:

@@ -160,3 +160,13 @@ def test_an_arm_that_cannot_follow_its_commands_is_reported_not_blamed_on_the_ca
     assert unfollowed_commands(np.array([here, here]), np.array([there]), SPATIAL) == [0]
     assert unfollowed_commands(np.array([here, there]), np.array([there]), SPATIAL) == []
     assert unfollowed_commands(np.array([here, here]), np.array([here]), SPATIAL) == []
+
+
+@pytest.mark.slow
+def test_a_target_sweep_of_a_spatial_scenario_draws_six_value_offsets(capsys):
+    from benchmarks.target_sweep import main as sweep
+
+    assert sweep(["--scenario", "plate_6dof", "--targets", "2", "--workers", "0",
+                  "--max-translation", "0.02", "--max-rotation", "0.1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "dpitch" in out and "2/2 converged" in out
