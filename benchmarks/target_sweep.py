@@ -107,10 +107,21 @@ def run_sweep(scenario, offsets, progress: bool = False) -> list[dict]:
             for job, row in zip(jobs, rows, strict=True)]
 
 
+def successful(rows: list[dict]) -> list[dict]:
+    """The rows that succeeded: converged with final ASE < 1 px."""
+    return [row for row in rows if row["converged"] and row["final_ase"] < 1.0]
+
+
+def status_counts(rows: list[dict]) -> dict:
+    """How many rows ended in each status."""
+    return {status: sum(row["status"] == status for row in rows)
+            for status in sorted({row["status"] for row in rows})}
+
+
 def summarize(rows: list[dict]) -> dict:
     """Success rate (terminated with final ASE < 1 px), median and 90th-percentile
     iterations of the successful runs, median wall time per run."""
-    success = [row for row in rows if row["converged"] and row["final_ase"] < 1.0]
+    success = successful(rows)
     iterations = np.array([row["iterations"] for row in success], dtype=float)
     return {"runs": len(rows), "successes": len(success),
             "success_rate": len(success) / len(rows) if rows else float("nan"),

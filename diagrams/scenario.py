@@ -48,7 +48,7 @@ from systems.pose_space import (
     rpy_quaternion,
 )
 from systems.ranges import Range, range_problems
-from systems.servo_config import MOMENTS_NEED_A_CLOSED_CONTOUR, SERVO_METHODS, ServoConfig
+from systems.servo_config import SERVO_METHODS, ServoConfig, method_problems
 from systems.workspace import PlanarWorkspace, SpatialWorkspace
 
 # The built-in scenarios: package data of this package (in a clone and in a wheel).
@@ -192,9 +192,8 @@ class Scenario:
         if self.method not in SERVO_METHODS:
             problems.append(f"method must be one of {sorted(SERVO_METHODS)}, got "
                             f"{self.method!r}")
-        elif SERVO_METHODS[self.method].feature == "moments" and \
-                not self.object.closed_contour:
-            problems.append(MOMENTS_NEED_A_CLOSED_CONTOUR)
+        elif not self.servo.problems():
+            problems += method_problems(self.servo, self.method, self.object.closed_contour)
         if self.contour_start not in START_RULES:
             problems.append(f"contour_start must be one of {START_RULES}, got "
                             f"{self.contour_start!r}")
@@ -273,20 +272,14 @@ class Scenario:
             problems.append(f"a spatial servo moves a rigid plate (object kinds "
                             f"{SPATIAL_OBJECTS}), got {self.object.kind!r}: cables and "
                             "sponges are planar")
-        if self.method in SERVO_METHODS and SERVO_METHODS[self.method].feature == "moments":
-            problems.append("the image-moments baseline is planar: a spatial servo needs a "
-                            "PCA or Fourier method")
         return problems
 
     def _rgbd_problems(self) -> list[str]:
-        """What an RGB-D contour needs: a plate, a PCA method, a simulated camera."""
+        """What an RGB-D contour needs beyond a PCA method: a plate, a simulated camera."""
         problems = []
         if self.object.kind not in SPATIAL_OBJECTS:
             problems.append(f"an RGB-D contour (servo.contour rgbd) needs a rigid plate "
                             f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}")
-        if self.method in SERVO_METHODS and SERVO_METHODS[self.method].feature != "pca":
-            problems.append("an RGB-D contour needs a PCA method (pca-inverse, pca-direct, "
-                            "pca-broyden): the baselines' features are of the 2-D outline")
         if self.driver.kind == "lcm":
             problems.append("an RGB-D contour over LCM needs a depth image channel, which "
                             "the !Lcm driver does not read yet: use servo.contour 2d")
@@ -356,12 +349,17 @@ class Scenario:
         turned = quaternion_product(rpy_quaternion(offset[3:]), initial[3:])
         return np.concatenate([initial[:3] + offset[:3], normalized_quaternion(turned)])
 
-    def table_problem(self, pose) -> str | None:
-        """What is wrong with a spatial pose that puts the held plate into the table
-        (None: nothing, or a planar pose, which holds it above by construction)."""
+    def table_clearance(self, pose) -> float:
+        """How high (m) the held plate's lowest point is above the table with the gripper
+        at spatial pose ``pose`` (inf for a planar pose: held above by construction)."""
         if not self.servo.pose_space.spatial:
-            return None
-        lowest = self.object.lowest_height(pose_to_transform(pose, 0.0, SPATIAL))
+            return np.inf
+        return self.object.lowest_height(pose_to_transform(pose, 0.0, SPATIAL))
+
+    def table_problem(self, pose) -> str | None:
+        """What is wrong with a pose that puts the held plate into the table (None:
+        nothing)."""
+        lowest = self.table_clearance(pose)
         return None if lowest >= 0 else (f"puts the plate {-1e3 * lowest:.0f} mm into the "
                                          "table: lift it or tilt it less")
 

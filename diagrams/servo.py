@@ -37,9 +37,9 @@ from systems.image_moments import ImageMomentsFeature
 from systems.interaction_matrix_estimator import InteractionMatrixEstimator
 from systems.pca_feature import PcaFeature
 from systems.servo_config import (
-    MOMENTS_NEED_A_CLOSED_CONTOUR,
     SERVO_METHODS,
     ServoConfig,
+    method_problems,
     servo_method,
 )
 from systems.servo_controller import ServoController
@@ -103,15 +103,10 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     spec = servo_method(method)
     if not (np.isfinite(object_length) and object_length > 0):
         raise ValueError(f"object length must be finite and > 0 m, got {object_length}")
-    if spec.feature != "pca" and config.contour == "rgbd":
-        raise ValueError("an RGB-D contour needs a PCA method: the baselines' features are "
-                         "of the 2-D outline")
+    problems = method_problems(config, method, closed_contour)
+    if problems:
+        raise ValueError("; ".join(problems))
     if spec.feature == "moments":
-        if config.pose_space.spatial:
-            raise ValueError("the image-moments baseline is planar (its analytic interaction "
-                             "matrix has x, y, theta columns): use a PCA or Fourier method")
-        if not closed_contour:
-            raise ValueError(MOMENTS_NEED_A_CLOSED_CONTOUR)
         if camera is None or plane_height is None:
             raise ValueError("the image-moments baseline needs the calibrated camera and the "
                              "object's plane height (its interaction matrix is analytic)")

@@ -64,10 +64,14 @@ class PinholeCamera:
                           focal_y=self.fy, center_x=self.cx + 0.5, center_y=self.cy + 0.5)
 
     @cached_property
+    def X_CW(self) -> RigidTransform:
+        """The world in the camera frame (computed once: every frame projects)."""
+        return self.X_WC.inverse()
+
+    @cached_property
     def _world_to_camera(self) -> tuple[np.ndarray, np.ndarray]:
-        """(R_CW, p_CW): p_C = R_CW p_W + p_CW (computed once: every frame projects)."""
-        X_CW = self.X_WC.inverse()
-        return X_CW.rotation().matrix(), X_CW.translation()
+        """(R_CW, p_CW): p_C = R_CW p_W + p_CW."""
+        return self.X_CW.rotation().matrix(), self.X_CW.translation()
 
     def project(self, p_WQ: np.ndarray) -> np.ndarray:
         """Pixel coordinates (N, 2) of world points ``p_WQ`` (N, 3).

@@ -47,14 +47,21 @@ def rgbd_contour(contour: np.ndarray, depths: np.ndarray | None, weight: float) 
     return np.concatenate([contour, weight * np.asarray(depths, dtype=float)])
 
 
+def checked_weight(weight: float) -> float:
+    """The depth weight (px per m) as a float; a ValueError unless finite and > 0."""
+    if not (np.isfinite(weight) and weight > 0):
+        raise ValueError(f"the depth weight must be finite and > 0 px/m, got {weight}")
+    return float(weight)
+
+
 def plane_depths(camera: PinholeCamera, uv: np.ndarray, point_W: np.ndarray,
                  normal_W: np.ndarray) -> np.ndarray | None:
     """Depth along the camera's axis (m) at which each pixel's ray (N x 2) meets the plane
     through ``point_W`` with normal ``normal_W``; None when a ray misses it (parallel, or
     the plane behind the camera)."""
-    X_CW = camera.X_WC.inverse()
-    R_CW = X_CW.rotation().matrix()
-    normal, point = R_CW @ normal_W, X_CW.multiply(np.asarray(point_W, dtype=float))
+    X_CW = camera.X_CW
+    normal = X_CW.rotation().matrix() @ normal_W
+    point = X_CW.multiply(np.asarray(point_W, dtype=float))
     rays = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
                             (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
     facing = rays @ normal
@@ -69,19 +76,18 @@ def sampled_depths(depth_image: np.ndarray, uv: np.ndarray, near: float, far: fl
     """The nearest depth in [near, far] (m) within ``radius`` px of each sample's pixel in
     a depth image (H x W); NaN where there is none (a hole, out of range, off the
     image)."""
-    image = np.asarray(depth_image, dtype=float).reshape(depth_image.shape[0],
-                                                         depth_image.shape[1])
+    image = np.asarray(depth_image).reshape(depth_image.shape[0], depth_image.shape[1])
     height, width = image.shape
-    valid = np.isfinite(image) & (image >= near) & (image <= far)
-    masked = np.where(valid, image, np.inf)
-    depths = np.full(len(uv), np.nan)
-    for j, (u, v) in enumerate(np.rint(uv).astype(int)):
-        rows = slice(max(v - radius, 0), min(v + radius + 1, height))
-        columns = slice(max(u - radius, 0), min(u + radius + 1, width))
-        window = masked[rows, columns]
-        if window.size and np.isfinite(window.min()):
-            depths[j] = window.min()
-    return depths
+    # Only the K windows are read (not the whole image, every frame): K x (2r+1) x (2r+1).
+    pixels = np.rint(np.asarray(uv, dtype=float)).astype(int)
+    offsets = np.arange(-radius, radius + 1)
+    rows = pixels[:, 1, None, None] + offsets[None, :, None]
+    columns = pixels[:, 0, None, None] + offsets[None, None, :]
+    inside = (rows >= 0) & (rows < height) & (columns >= 0) & (columns < width)
+    values = image[np.clip(rows, 0, height - 1), np.clip(columns, 0, width - 1)].astype(float)
+    valid = inside & np.isfinite(values) & (values >= near) & (values <= far)
+    nearest = np.where(valid, values, np.inf).min(axis=(1, 2))
+    return np.where(np.isfinite(nearest), nearest, np.nan)
 
 
 def repaired_depths(depths: np.ndarray, closed: bool,
@@ -128,9 +134,7 @@ class PlaneContourDepth(LeafSystem):
     def __init__(self, camera: PinholeCamera, num_samples: int, weight: float,
                  body_index: int, X_BP: RigidTransform):
         super().__init__()
-        if not (np.isfinite(weight) and weight > 0):
-            raise ValueError(f"the depth weight must be finite and > 0 px/m, got {weight}")
-        self._camera, self._weight = camera, float(weight)
+        self._camera, self._weight = camera, checked_weight(weight)
         self._body, self._X_BP = int(body_index), X_BP
         self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
         self._poses_port = self.DeclareAbstractInputPort(
@@ -181,11 +185,10 @@ class ImageContourDepth(LeafSystem):
                  max_invalid_fraction: float = MAX_INVALID_FRACTION):
         super().__init__()
         near, far = (float(value) for value in depth_range)
-        if not (np.isfinite(weight) and weight > 0):
-            raise ValueError(f"the depth weight must be finite and > 0 px/m, got {weight}")
         if not 0 < near < far:
             raise ValueError(f"the depth range must be 0 < near < far m, got {depth_range}")
-        self._weight, self._closed, self._range = float(weight), bool(closed), (near, far)
+        self._weight, self._closed = checked_weight(weight), bool(closed)
+        self._range = (near, far)
         self._max_invalid = float(max_invalid_fraction)
         self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
         self._depth_port = self.DeclareAbstractInputPort(

@@ -56,6 +56,24 @@ SERVO_METHODS = {
 }
 
 
+def method_problems(config: "ServoConfig", method: str, closed_contour: bool) -> list[str]:
+    """What keeps ``method`` from servoing with ``config`` (a valid config) on a closed or
+    open contour: the one check the servo diagram and the scenario share."""
+    spec = servo_method(method)
+    problems = []
+    if spec.feature != "pca" and config.contour == "rgbd":
+        problems.append("an RGB-D contour needs a PCA method (pca-inverse, pca-direct, "
+                        "pca-broyden): the baselines' features are of the 2-D outline")
+    if spec.feature == "moments":
+        if config.pose_space.spatial:
+            problems.append("the image-moments baseline is planar (its analytic interaction "
+                            "matrix has x, y, theta columns): a spatial servo needs a PCA or "
+                            "Fourier method")
+        if not closed_contour:
+            problems.append(MOMENTS_NEED_A_CLOSED_CONTOUR)
+    return problems
+
+
 def servo_method(name: str) -> ServoMethod:
     if name not in SERVO_METHODS:
         raise ValueError(f"unknown method {name!r}; choose from {sorted(SERVO_METHODS)}")

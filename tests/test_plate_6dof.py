@@ -51,6 +51,8 @@ def test_depths_come_from_the_nearest_valid_pixel_and_holes_are_repaired_or_reje
     image[30:, :] = np.inf  # out of range
     uv = np.array([[9.0, 15.0], [30.0, 35.0], [40.0, 5.0]])  # an edge, a hole, the table
     np.testing.assert_array_equal(sampled_depths(image, uv, 0.1, 3.0), [0.7, np.nan, 1.0])
+    # A sample off the image has no depth (its window is not wrapped round to the far side).
+    assert np.isnan(sampled_depths(image, np.array([[-10.0, 5.0], [5.0, -10.0]]), 0.1, 3.0)).all()
     assert np.array_equal(repaired_depths(np.array([1.0, np.nan, 3.0, 4.0]), closed=True,
                                           max_invalid_fraction=0.25), [1.0, 2.0, 3.0, 4.0])
     # Around a closed contour the last sample's neighbours are the first and the one before.

@@ -34,18 +34,17 @@ SCENES = (
 def sweep_cell(scenario, offsets) -> dict:
     """A sweep of ``scenario`` over target ``offsets``: its rows, ``summarize``'s figures
     and the converged runs' median pose errors (mm, mrad)."""
-    from benchmarks.target_sweep import run_sweep, summarize
+    from benchmarks.target_sweep import run_sweep, status_counts, successful, summarize
 
     rows = run_sweep(scenario, offsets)
-    good = [row for row in rows if row["converged"] and row["final_ase"] < 1.0]
+    good = successful(rows)
     errors = np.array([row["final_pose_error"] for row in good]).reshape(-1, 3)
     return {**summarize(rows), "rows": rows,
             "median_position_error_mm": float(np.median(1e3 * np.hypot(*errors[:, :2].T)))
             if good else float("nan"),
             "median_rotation_error_mrad": float(np.median(1e3 * np.abs(errors[:, 2])))
             if good else float("nan"),
-            "statuses": {status: sum(row["status"] == status for row in rows)
-                         for status in sorted({row["status"] for row in rows})}}
+            "statuses": status_counts(rows)}
 
 
 def _failures(cell: dict) -> str:

@@ -46,15 +46,13 @@ def spatial_offsets(scenario, count: int, seed: int = 2026) -> np.ndarray:
     the bounds, keeping those inside the workspace whose plate stays above the table
     (drawn in order: the first ``count`` that do)."""
     from benchmarks.target_sweep import sweep_offsets
-    from systems.gripper_pose import pose_to_transform
 
-    space = scenario.servo.pose_space
     candidates = sweep_offsets(20 * count, seed, MAX_TRANSLATION, MAX_ROTATION, 6)
     kept = []
     for offset in candidates:
         pose = scenario.target_pose(offset)
-        lowest = scenario.object.lowest_height(pose_to_transform(pose, 0.0, space))
-        if scenario.workspace_contains(pose) and lowest >= TABLE_CLEARANCE:
+        if scenario.workspace_contains(pose) and \
+                scenario.table_clearance(pose) >= TABLE_CLEARANCE:
             kept.append(offset)
         if len(kept) == count:
             return np.array(kept)
@@ -64,16 +62,15 @@ def spatial_offsets(scenario, count: int, seed: int = 2026) -> np.ndarray:
 def spatial_cell(scenario, offsets) -> dict:
     """A sweep's figures (``target_sweep.summarize``), the stalls, and the successful
     runs' median absolute pose error per axis (mm, mrad) and p90 of the position error."""
-    from benchmarks.target_sweep import run_sweep, summarize
+    from benchmarks.target_sweep import run_sweep, status_counts, successful, summarize
 
     rows = run_sweep(scenario, offsets)
-    good = [row for row in rows if row["converged"] and row["final_ase"] < 1.0]
+    good = successful(rows)
     errors = np.abs(np.array([row["final_pose_error"] for row in good])).reshape(-1, 6)
     position = np.linalg.norm(errors[:, :3], axis=1)
     return {**summarize(rows), "rows": rows,
             "stalls": sum(row["status"] == "stalled" for row in rows),
-            "statuses": {status: sum(row["status"] == status for row in rows)
-                         for status in sorted({row["status"] for row in rows})},
+            "statuses": status_counts(rows),
             "median_error_per_axis": (np.median(errors, axis=0) * 1e3).tolist()
             if good else [float("nan")] * 6,
             "median_position_error_mm": float(np.median(position) * 1e3) if good
