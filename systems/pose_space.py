@@ -45,13 +45,25 @@ def quaternion_rotation_vector(q: np.ndarray) -> np.ndarray:
     """log of a unit quaternion: the rotation vector (rad) of the shortest rotation, its
     angle in [0, pi] (q and -q are the same rotation); of each column of a 4 x N array."""
     q = np.asarray(q, dtype=float)
-    q = np.where(q[0] < 0, -q, q)
-    vector_norm = np.linalg.norm(q[1:], axis=0)
-    angle = 2.0 * np.arctan2(vector_norm, q[0])
-    # angle / sin(angle / 2) -> 2 as the angle -> 0.
-    small = vector_norm < 1e-12
-    scale = np.where(small, 2.0 / q[0], angle / np.where(small, 1.0, vector_norm))
-    return scale * q[1:]
+    vector_norm = np.sqrt((q[1:] * q[1:]).sum(axis=0))
+    # angle / sin(angle / 2), signed as w (which turns -q into q): arctan2 is exact to
+    # round-off as the norm -> 0 (the ratio -> 2 / |w|; the vector itself 0 at 0).
+    angle = 2.0 * np.arctan2(vector_norm, np.abs(q[0]))
+    return np.copysign(angle / np.maximum(vector_norm, 1e-300), q[0]) * q[1:]
+
+
+def _conjugate_product_matrix() -> np.ndarray:
+    """The 16 x 4 matrix P with (P b).reshape(4, 4) @ a == b * conj(a) for quaternions."""
+    rows = np.empty((4, 4, 4))
+    for j, unit in enumerate(np.eye(4)):
+        for k, other in enumerate(np.eye(4) * [1.0, -1.0, -1.0, -1.0]):
+            rows[:, j, k] = quaternion_product(unit, other)
+    return rows.transpose(0, 2, 1).reshape(16, 4)
+
+
+#: b * conj(a) (R_b R_a^T) of many quaternion pairs in one matrix product: the window's
+#: differences every servo period cost a few numpy calls, not the product's 28.
+_CONJUGATE_PRODUCT = _conjugate_product_matrix()
 
 
 def normalized_quaternion(q: np.ndarray) -> np.ndarray:
@@ -127,9 +139,9 @@ class PoseSpace:
         if not self.spatial:
             return np.diff(poses, axis=1)
         a, b = poses[:, :-1], poses[:, 1:]
-        conjugate = a[3:] * np.array([1.0, -1.0, -1.0, -1.0])[:, None]
-        relative = quaternion_product(b[3:], conjugate)  # R_b R_a^T, column by column
-        return np.vstack([b[:3] - a[:3], quaternion_rotation_vector(relative)])
+        # R_b R_a^T column by column: b * conj(a).
+        relative = ((_CONJUGATE_PRODUCT @ b[3:]).reshape(4, 4, -1) * a[3:]).sum(axis=1)
+        return np.concatenate([b[:3] - a[:3], quaternion_rotation_vector(relative)])
 
     def amplitudes(self, translation: float, rotation: float) -> np.ndarray:
         """Per-DoF amplitudes (m) of a translation and a rotation amplitude: (t, t, r)
