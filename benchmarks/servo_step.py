@@ -17,7 +17,8 @@ the loop, and the four scenes.
   gate, PCA feature, estimator, controller), ports and caches included, on a new
   contour each time;
 * scenes: the box (gantry, projected), the cable (arm, projected), the cable (arm,
-  rendered) and box_arm (arm, rendered), and with ``--gl`` the rendered ones again with
+  rendered), box_arm (arm, rendered), plate_6dof (projected RGB-D; rendered 2-D and
+  RGB-D), and with ``--gl`` the rendered cable and box_arm again with
   RenderEngineGl instead of RenderEngineVtk (an X display is needed: ``xvfb-run -a``):
   servo iterations per second of
   ``diagrams.run.run`` (start-up excluded), the real-time factor (simulated time /
@@ -29,7 +30,9 @@ the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
 ``core_over_floor``, ``core_step_p90_us``, ``k400_over_k50``, ``spatial_core_step_us``,
 ``spatial_over_planar``,
 ``servo_diagram_step_us``, ``servo_diagram_step_p90_us``, per scene
-``iterations_per_s``, ``real_time_factor``, ``startup_s``).
+``iterations_per_s``, ``real_time_factor``, ``startup_s``; ``depth_frame_ms``: what the
+depth image of an RGB-D contour adds to a rendered frame, from the rendered plate's two
+scenes).
 """
 
 import os
@@ -54,13 +57,19 @@ from systems.pca_feature import pca_subspace, project
 from systems.pose_space import PLANAR, SPATIAL
 
 FRAME = 1.0 / 30.0
+#: The rendered plate with the 2-D and the RGB-D contour: the depth image's cost per frame
+#: (one more render, and the samples' depths) is the difference of their periods.
+PLATE_2D, PLATE_RGBD = ("plate_6dof, arm, rendered (VTK), 2-D",
+                        "plate_6dof, arm, rendered (VTK), RGB-D")
 #: (name, scenario, robot, sensor, settings)
 SCENES = (("box, gantry, projected", "box", "gantry", "projected", ()),
           ("cable, arm, projected", "cable", "arm", "projected", ()),
           ("cable, arm, rendered (VTK)", "cable", "arm", "rendered", ()),
           ("box_arm, arm, rendered (VTK)", "box_arm", "arm", "rendered", ()),
           ("plate_6dof, arm, projected, RGB-D", "plate_6dof", "arm", "projected",
-           ("servo.contour=rgbd",)))
+           ("servo.contour=rgbd",)),
+          (PLATE_2D, "plate_6dof", "arm", "rendered", ()),
+          (PLATE_RGBD, "plate_6dof", "arm", "rendered", ("servo.contour=rgbd",)))
 #: With --gl (an X display: xvfb-run -a ...), the rendered scenes again with OpenGL.
 GL = ("camera.renderer_class=!RenderEngineGlParams {lights: [{type: point, frame: camera, "
       "position: [0, 0, 0], intensity: 1.0}]}")
@@ -204,9 +213,13 @@ def render(figures: dict) -> list[tuple[str, str]]:
     scenes = [[name, f"{scene['iterations_per_s']:.0f}", f"{scene['real_time_factor']:.2f}",
                f"{scene['startup_s']:.2f} s"] for name, scene in figures["scenes"].items()]
     when = figures["machine"]
+    depth = (f"\n\nThe depth image of an RGB-D contour (one more render per frame and each "
+             f"sample's depth read from it): {figures['depth_frame_ms']:.1f} ms per frame, the "
+             f"difference of the rendered plate's periods with the RGB-D and the 2-D contour."
+             if "depth_frame_ms" in figures else "")
     return [("core", table(["figure", "median", "p90"], core)),
             ("scenes", table(["scene", "iterations / s", "x real time (30 fps)",
-                               "start-up to the first iteration"], scenes)),
+                               "start-up to the first iteration"], scenes) + depth),
             ("machine", f"Measured {when['date']} on {when['cores']} cores, load average "
                         f"{when['load_average']:.1f} at the end.")]
 
@@ -268,6 +281,8 @@ def main(argv=None) -> int:
             scenes, desc="scenes", disable=not show_progress(args.quiet)):
         figures["scenes"][name] = scene_figures(scenario, robot, sensor, settings,
                                                 args.iterations)
+    figures["depth_frame_ms"] = 1e3 * (1.0 / figures["scenes"][PLATE_RGBD]["iterations_per_s"]
+                                       - 1.0 / figures["scenes"][PLATE_2D]["iterations_per_s"])
     figures["machine"] = machine()
     print(f"{'what':34} {'median':>10} {'p90':>10}")
     for label, key in (("servo core step (K = 50)", "core_step"),
@@ -278,10 +293,12 @@ def main(argv=None) -> int:
           f"{figures['k400_over_k50']:.2f}x ({figures['k400_core_step_us']:.0f} us); "
           f"m = 6, RGB-D / planar {figures['spatial_over_planar']:.2f}x "
           f"({figures['spatial_core_step_us']:.0f} us)")
-    print(f"{'scene':34} {'it/s':>8} {'x real time':>12} {'start-up s':>11}")
+    print(f"{'scene':40} {'it/s':>8} {'x real time':>12} {'start-up s':>11}")
     for name, scene in figures["scenes"].items():
-        print(f"{name:34} {scene['iterations_per_s']:8.1f} {scene['real_time_factor']:12.2f} "
+        print(f"{name:40} {scene['iterations_per_s']:8.1f} {scene['real_time_factor']:12.2f} "
               f"{scene['startup_s']:11.2f}")
+    print(f"the depth image per frame (rendered plate, RGB-D minus 2-D): "
+          f"{figures['depth_frame_ms']:.1f} ms")
     if args.json is not None:
         write_json_atomically(Path(args.json), figures)
     return 0

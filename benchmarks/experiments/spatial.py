@@ -1,7 +1,8 @@
 """Beyond the plane: the 6-DoF servo on ``plate_6dof`` over seeded spatial targets, with
 the 2-D and the RGB-D contour, both step policies and both sensors (``spatial_targets``);
-what the window M, Tikhonov's lambda and the estimator's poses do with six DoF, and how much
-the contour says about each axis (``spatial_variants``)."""
+what the window M, Tikhonov's lambda and the estimator's poses do with six DoF, how much
+the contour says about each axis and how finely the rendered camera can tell poses apart
+(``spatial_variants``); what the depth weight does, on both sensors (``depth_weights``)."""
 
 from __future__ import annotations
 
@@ -39,6 +40,11 @@ VARIANTS = (
 )
 #: Finite-difference steps of the contour sensitivity: 1 mm, 10 mrad.
 SENSITIVITY_STEPS = (1e-3, 1e-2)
+#: The rendered camera's pose resolution: poses drawn within 2 mm and 10 mrad per axis of
+#: the target, at each the extraction's error against the exact projection.
+VISION_POSES, VISION_REACH = 12, (2e-3, 1e-2)
+#: servo.depth_weight values (px per m) of depth_weights; plate_6dof's default among them.
+DEPTH_WEIGHTS = (100.0, 250.0, 500.0, 1000.0, 2000.0)
 
 
 def spatial_offsets(scenario, count: int, seed: int = 2026) -> np.ndarray:
@@ -127,6 +133,33 @@ def contour_sensitivity(scenario) -> dict:
             "smallest_singular_value": float(np.linalg.svd(jacobian, compute_uv=False)[-1])}
 
 
+def vision_resolution(scenario, poses: int = VISION_POSES, seed: int = 0) -> dict:
+    """How finely the rendered camera tells poses apart near the scenario's target: at
+    the target and at ``poses`` seeded poses within ``VISION_REACH`` of it, the extracted
+    contour's error against the exact projection, e(r) = c(r) - c_true(r) (on u, v); the
+    servo sees e(r) - e(r*) as motion (the target is recorded by the same camera), so its
+    ASE-sized size is the smallest contour change the camera can be trusted with. Its
+    median and p90 (px), and the median error e itself (ASE of c(r) against c_true(r))."""
+    from diagrams.station import OpenLoop, make_station
+
+    space, K = scenario.servo.pose_space, scenario.servo.num_samples
+    target = scenario.target_pose(scenario.target_offset)
+    loop = OpenLoop(make_station(scenario, tracking=False))
+    rng = np.random.default_rng(seed)
+    reach = np.repeat(VISION_REACH, 3)
+    errors = []
+    for pose in [target, *(space.step(target, rng.uniform(-1, 1, 6) * reach)
+                           for _ in range(poses))]:
+        loop.move_to(pose, scenario.settle_time)
+        errors.append(loop.read("contour")[:2 * K] - loop.read("true_contour")[:2 * K])
+    errors = np.array(errors)
+    changes = np.linalg.norm(errors[1:] - errors[0], axis=1) / (2 * K)
+    return {"poses": poses, "reach": list(VISION_REACH),
+            "median_change_px": float(np.median(changes)),
+            "p90_change_px": float(np.percentile(changes, 90)),
+            "median_error_px": float(np.median(np.linalg.norm(errors, axis=1) / (2 * K)))}
+
+
 def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
     """The RGB-D contour, adaptive, projected, over spatial_targets' targets: the window M,
     Tikhonov's lambda, the commanded poses, the 2-D contour; and the contours'
@@ -137,12 +170,33 @@ def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 2
     cap = 40 if quick else MAX_ITERATIONS["projected"]
     numbers = {"targets": count, "variants": {}, "sensitivity": {
         contour: contour_sensitivity(default_scenario("plate_6dof", f"servo.contour={contour}"))
-        for contour in CONTOURS}}
+        for contour in CONTOURS}, "vision": vision_resolution(
+            default_scenario("plate_6dof", sensor="rendered"), 2 if quick else VISION_POSES)}
     for label, settings in tqdm(VARIANTS[:1] if quick else VARIANTS, desc="spatial_variants",
                                 disable=not progress):
         scenario = default_scenario("plate_6dof", "servo.contour=rgbd", *settings,
                                     f"max_iterations={cap}")
         numbers["variants"][label] = {"variant": label, **spatial_cell(scenario, offsets)}
+    return numbers
+
+
+def depth_weights(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
+    """plate_6dof, RGB-D, adaptive, over spatial_targets' targets on both sensors, for each
+    depth weight of ``DEPTH_WEIGHTS``."""
+    del output
+    count = 1 if quick else targets
+    offsets = spatial_offsets(default_scenario("plate_6dof"), count)
+    cells = [(sensor, weight) for sensor in SENSORS for weight in DEPTH_WEIGHTS]
+    numbers = {"targets": count, "default": default_scenario("plate_6dof").servo.depth_weight,
+               "cells": {}}
+    for sensor, weight in tqdm(cells[:1] if quick else cells, desc="depth_weights",
+                               disable=not progress):
+        cap = 40 if quick else MAX_ITERATIONS[sensor]
+        scenario = default_scenario("plate_6dof", "servo.contour=rgbd",
+                                    f"servo.depth_weight={weight}", f"max_iterations={cap}",
+                                    sensor=sensor)
+        numbers["cells"][f"{sensor}/{weight:g}"] = {"sensor": sensor, "weight": weight,
+                                                   **spatial_cell(scenario, offsets)}
     return numbers
 
 
@@ -161,27 +215,38 @@ def _errors(cell: dict) -> str:
 def spatial_verdict(numbers: dict) -> str:
     """The issue's goal judged on the numbers: projected, adaptive, RGB-D at least 18/20
     converged with median pose errors <= 5 mm and <= 30 mrad; rendered within a factor 2
-    of those errors."""
+    of that error, read both ways (of the goal's bounds, and of the projected cell's
+    measured errors), and its success count against the same 18/20."""
     cells = numbers["cells"]
     goal, rendered = cells.get("projected/rgbd/adaptive"), cells.get("rendered/rgbd/adaptive")
     if goal is None:
         return "The goal's cell (projected, RGB-D, adaptive) was not measured."
     runs = numbers["targets"]
-    met = goal["successes"] >= 0.9 * runs and goal["median_position_error_mm"] <= 5.0 and \
-        goal["median_rotation_error_mrad"] <= 30.0
+    keys = ("median_position_error_mm", "median_rotation_error_mrad")
+    bounds = (5.0, 30.0)
+    met = goal["successes"] >= 0.9 * runs and all(
+        goal[key] <= bound for key, bound in zip(keys, bounds, strict=True))
     text = (f"Goal (projected, adaptive, RGB-D: >= {0.9 * runs:.0f}/{runs} converged, median "
             f"errors <= 5 mm and <= 30 mrad): {'met' if met else 'NOT met'} "
             f"({goal['successes']}/{goal['runs']}, {count_fmt(goal['median_position_error_mm'], 1)}"
             f" mm, {count_fmt(goal['median_rotation_error_mrad'])} mrad).")
-    if rendered is not None:
-        ratios = [rendered[key] / max(goal[key], 1e-9) for key in (
-            "median_position_error_mm", "median_rotation_error_mrad")]
-        within = all(ratio <= 2.0 for ratio in ratios)
-        text += (f" Rendered within a factor 2 of those errors: {'yes' if within else 'no'} "
-                 f"({rendered['successes']}/{rendered['runs']}, "
-                 f"{count_fmt(rendered['median_position_error_mm'], 1)} mm, "
-                 f"{count_fmt(rendered['median_rotation_error_mrad'])} mrad).")
-    return text
+    if rendered is None:
+        return text
+
+    def within(references) -> str:
+        inside = all(rendered[key] <= 2.0 * reference
+                     for key, reference in zip(keys, references, strict=True))
+        return (f"{'yes' if inside else 'no'} (<= {count_fmt(2 * references[0], 1)} mm and "
+                f"<= {count_fmt(2 * references[1], 1)} mrad)")
+
+    converged = rendered["successes"] >= 0.9 * runs
+    return text + (
+        f" Rendered (RGB-D, adaptive: {rendered['successes']}/{rendered['runs']}, "
+        f"{count_fmt(rendered['median_position_error_mm'], 1)} mm, "
+        f"{count_fmt(rendered['median_rotation_error_mrad'])} mrad): within a factor 2 of the "
+        f"goal's bounds: {within(bounds)}; within a factor 2 of the projected cell's errors: "
+        f"{within([goal[key] for key in keys])}; >= {0.9 * runs:.0f}/{runs} converged: "
+        f"{'yes' if converged else 'no'}.")
 
 
 def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
@@ -208,6 +273,43 @@ def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
+def vision_text(numbers: dict) -> str:
+    """The rendered camera's pose resolution (``vision_resolution``) in poses, through the
+    2-D contour's sensitivity per axis."""
+    vision, per_axis = numbers["vision"], numbers["sensitivity"]["2d"]["per_axis"]
+    change = vision["median_change_px"]
+    mm = "/".join(f"{change / value:.1f}" for value in per_axis[:3])
+    mrad = "/".join(f"{change / value:.0f}" for value in per_axis[3:])
+    reach_mm, reach_mrad = (1e3 * value for value in vision["reach"])
+    return (f"The rendered camera near plate_6dof's target ({vision['poses']} poses within "
+            f"{reach_mm:g} mm and {reach_mrad:g} mrad per axis): its extracted contour is off "
+            f"the exact projection by an ASE of {vision['median_error_px']:.3f} px (median), "
+            f"and that error changes from the target's by {change:.3f} px (median; p90 "
+            f"{vision['p90_change_px']:.3f} px), which the servo cannot tell from motion (the "
+            "target is recorded by the same camera). By the 2-D contour's sensitivity that is "
+            f"as much as a move of {mm} mm along x/y/z or a turn of {mrad} mrad about x/y/z: "
+            "the rendered 2-D servo cannot place the plate finer than that.")
+
+
+def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["sensor"], f"{cell['weight']:g}" + (" (default)" if cell["weight"] ==
+                                                       numbers["default"] else ""),
+             _success(cell), count_fmt(cell["median_iterations"]),
+             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
+             count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## Depth weights: the RGB-D contour's depth in pixels"),
+        ("setup", f"plate_6dof, the RGB-D contour, the adaptive step policy, over the "
+                  f"{numbers['targets']} targets of `spatial_targets`, for each "
+                  "`servo.depth_weight` (px per m of depth); success, iterations and pose "
+                  "errors as there."),
+        ("table", table(["sensor", "depth weight px/m", "success", "median its", "p90 its",
+                         "median position error mm", "median rotation error mrad", "stalls"],
+                        rows)),
+    ]
+
+
 def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["variant"], _success(cell), count_fmt(cell["median_iterations"]),
              count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
@@ -231,8 +333,10 @@ def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
                         "Jacobian in the same units (the weakest combined direction):\n\n" +
          table(["contour", "x", "y", "z", "about x", "about y", "about z", "weakest"],
                sensitivity)),
+        *([("vision", vision_text(numbers))] if "vision" in numbers else []),
     ]
 
 
 EXPERIMENTS = (Experiment("spatial_targets", spatial_targets, render_spatial_targets),
-               Experiment("spatial_variants", spatial_variants, render_spatial_variants))
+               Experiment("spatial_variants", spatial_variants, render_spatial_variants),
+               Experiment("depth_weights", depth_weights, render_depth_weights))
