@@ -81,7 +81,8 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
               servo, target_offset: np.ndarray, target_pose: np.ndarray,
               ase: np.ndarray, status: np.ndarray, commands: np.ndarray, poses: np.ndarray,
               termination_iteration: int | None, params: dict,
-              frames: dict | None = None, recoveries: int = 0) -> dict:
+              frames: dict | None = None, recoveries: int = 0,
+              depth_error: np.ndarray | None = None) -> dict:
     """The ``result.json`` dictionary of one run from its logs: ``ase``, ``status``
     and ``commands`` at each iteration, ``poses`` at each sampling instant (one more
     entry: the initial pose first). ``frames``: the frame gate's counts per verdict;
@@ -89,7 +90,10 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     frame the servo used (the termination frame when converged), ``final_ase_iteration``
     that frame; both None when no frame was usable. Spatial poses (``servo``'s motion
     dimension 6) are reported as (x, y, z, roll, pitch, yaw) and their errors per axis
-    (m; the rotation a world-frame rotation vector, rad)."""
+    (m; the rotation a world-frame rotation vector, rad). ``depth_error``: the RGB-D
+    contour's RMS depth difference from the target at each iteration (m), reported for
+    RGB-D runs as ``depth_error_mm`` and ``final_depth_error_mm`` (at ``final_ase``'s
+    iteration)."""
     space = servo.pose_space
     statuses = [ServoStatus(int(code)) for code in status]
     terminated = termination_iteration is not None
@@ -146,6 +150,7 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "frames": frames or {},
         "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
                                           servo.window_size, space),
+        **(depth_errors(depth_error, final_iteration) if servo.contour == "rgbd" else {}),
         **({"unfollowed_commands": len(missed),
             "first_unfollowed_iteration": missed[0] if missed else None}
            if space.spatial else {}),
@@ -158,6 +163,16 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "pose_command": readable_poses(space, commands).tolist(),
         "params": params,
     }
+
+
+def depth_errors(depth_error: np.ndarray | None, final_iteration: int | None) -> dict:
+    """An RGB-D run's depth errors in mm: at each iteration (None where none) and at the
+    final iteration (None when there was none, or no log)."""
+    if depth_error is None:
+        return {"depth_error_mm": None, "final_depth_error_mm": None}
+    millimetres = [1e3 * float(value) if np.isfinite(value) else None for value in depth_error]
+    return {"depth_error_mm": millimetres, "final_depth_error_mm":
+            None if final_iteration is None else millimetres[final_iteration]}
 
 
 def readable_poses(space: PoseSpace, poses) -> np.ndarray:

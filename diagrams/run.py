@@ -39,9 +39,10 @@ from systems.pose_space import SPATIAL
 from systems.servo_controller import ServoController, ServoStatus
 
 #: The servo's outputs the closed loop exports.
-SERVO_OUTPUTS = ("pose_command", "status", "ase", "feature", "local_target", "frame_counts")
+SERVO_OUTPUTS = ("pose_command", "status", "ase", "depth_error", "feature", "local_target",
+                 "frame_counts")
 #: What the loggers record at every sampling instant: (source, port).
-LOGGED = {"ase": "servo", "status": "servo", "pose_command": "servo",
+LOGGED = {"ase": "servo", "depth_error": "servo", "status": "servo", "pose_command": "servo",
           "gripper_pose": "station"}
 
 
@@ -303,6 +304,8 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         robot=scenario.robot.kind, sensor=scenario.sensor.kind, servo=scenario.servo,
         target_offset=target_offset, target_pose=target_pose,
         ase=loop.log("ase", root)[1:, 0], status=loop.log("status", root)[1:, 0],
+        depth_error=loop.log("depth_error", root)[1:, 0] if "depth_error" in loop.loggers
+        else None,
         commands=loop.log("pose_command", root)[1:], poses=loop.log("gripper_pose", root),
         termination_iteration=loop.controller.termination_frame(controller_context),
         params=scenario_as_dict(scenario),

@@ -66,6 +66,7 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         - pose_command
         - status
         - ase
+        - depth_error
         - feature
         - local_target
         - explained_variance (pca only)
@@ -179,6 +180,7 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     builder.ExportOutput(controller.get_pose_command_output_port(), "pose_command")
     builder.ExportOutput(controller.get_status_output_port(), "status")
     builder.ExportOutput(controller.get_ase_output_port(), "ase")
+    builder.ExportOutput(controller.get_depth_error_output_port(), "depth_error")
     builder.ExportOutput(feature.get_feature_output_port(), "feature")
     builder.ExportOutput(controller.get_local_target_output_port(), "local_target")
     builder.ExportOutput(matrix.get_interaction_matrix_output_port(), "interaction_matrix")

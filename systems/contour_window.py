@@ -24,6 +24,17 @@ def average_sample_error(contour: np.ndarray, target: np.ndarray,
     return float(np.linalg.norm(contour[:n] - target[:n]) / n)
 
 
+def depth_error(contour: np.ndarray, target: np.ndarray, num_samples: int,
+                weight: float) -> float:
+    """The RMS depth difference (m) of an RGB-D contour from its target: their depth parts
+    (the entries after the first 2K, each a depth times ``weight`` px per m), per sample;
+    NaN for 2-D contours (no depths)."""
+    n = 2 * num_samples
+    if contour.size <= n:
+        return float("nan")
+    return float(np.linalg.norm(contour[n:] - target[n:]) / np.sqrt(num_samples) / weight)
+
+
 def check_contour(contour: np.ndarray, num_samples: int, per_sample: int = 2) -> bool:
     """Whether ``contour`` is usable; raise a readable error if it is not a c of
     ``per_sample`` x K entries at all (2: u, v; 3: and the weighted depths).

@@ -43,7 +43,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from systems._framework import RecordLayout, object_cache_producer
-from systems.contour_window import average_sample_error
+from systems.contour_window import average_sample_error, depth_error
 from systems.control_law import (
     adapted_gain,
     control_motion,
@@ -112,6 +112,7 @@ class ServoState:
     status: ServoStatus = ServoStatus.INITIALISING  # the phase (LOST ends the run)
     holding: bool = False  # the last frame had no usable contour
     ase: float = np.nan  # ASE of the last iteration
+    depth_error: float = np.nan  # its RMS depth difference (m; RGB-D contours, else NaN)
     best_ase: float = np.inf  # the stall detector's best ASE, and its iteration
     best_iteration: int = 0
     termination_frame: int = -1  # the frame the termination was first met (-1: not yet)
@@ -148,6 +149,7 @@ class ServoController(LeafSystem):
         - pose_command
         - status
         - ase
+        - depth_error
         - local_target
         - expects_change
 
@@ -159,7 +161,8 @@ class ServoController(LeafSystem):
     (``interaction_matrix_inverse``, m x k column-major) and the final target
     contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians; or spatial),
     ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
-    first decision), ``local_target`` s*_i.
+    first decision), ``depth_error`` the same contour's RMS depth difference from the
+    target's (m; NaN for 2-D contours), ``local_target`` s*_i.
 
     Baselines (a method whose feature is not PCA): the feature target s* is the
     ``target_feature`` input (Fourier coefficients or image moments of c*) instead
@@ -278,6 +281,7 @@ class ServoController(LeafSystem):
         self._status_port = field_output("status", 1, lambda s: [float(
             ServoStatus.HOLDING if s.holding and s.status != ServoStatus.LOST else s.status)])
         self._ase_port = field_output("ase", 1, lambda s: [s.ase])
+        self._depth_error_port = field_output("depth_error", 1, lambda s: [s.depth_error])
         self._local_target_port = field_output("local_target", num_features,
                                                lambda s: s.local_target)
         # Whether the last step should change the next frame (the frame gate's input: a
@@ -324,6 +328,9 @@ class ServoController(LeafSystem):
 
     def get_ase_output_port(self):
         return self._ase_port
+
+    def get_depth_error_output_port(self):
+        return self._depth_error_port
 
     def get_local_target_output_port(self):
         return self._local_target_port
@@ -458,7 +465,8 @@ class ServoController(LeafSystem):
                                "its latency must be > 0 after the PCA feature's sampling")
         i, config, threshold = previous.iteration, self._config, self._config.ase_threshold
         ase = average_sample_error(contour, target, self._K)
-        draft = dataclasses.replace(previous, ase=ase)
+        draft = dataclasses.replace(previous, ase=ase, depth_error=depth_error(
+            contour, target, self._K, config.depth_weight))
         if ase < previous.best_ase * (1.0 - config.stall_tolerance):
             draft = dataclasses.replace(draft, best_ase=ase, best_iteration=i)
         if i < self._M:  # initialisation: the i-th random motion

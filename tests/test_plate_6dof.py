@@ -121,11 +121,33 @@ def test_plate_6dof_runs_from_the_cli_and_reports_readable_poses(tmp_path):
 
 def test_the_rgbd_contour_servos_the_plate_too():
     """The same target with the RGB-D contour (the exact depth at each sample): converged
-    (measured: 29 iterations, 2.0 mm and 6.8 mrad from the target)."""
+    (measured: 29 iterations, 2.0 mm and 6.8 mrad from the target), and result.json says
+    how far the depths are from the target's (measured: 33 mm at the first iteration,
+    0.8 mm at the end)."""
     result = run(rgbd())
     error = np.array(result["final_pose_error"])
     assert result["status"] == "converged" and result["final_ase"] < 0.1
     assert np.linalg.norm(error[:3]) < 4e-3 and np.abs(error[3:]).max() < 0.015
+    depth = result["depth_error_mm"]
+    assert len(depth) == len(result["ase"])
+    assert result["final_depth_error_mm"] == depth[result["final_ase_iteration"]]
+    # The plate's depths differ by at most its tilt over its size plus the position error.
+    assert result["final_depth_error_mm"] < 0.1 * depth[0]
+    assert result["final_depth_error_mm"] < 1e3 * (np.linalg.norm(error[:3]) +
+                                                   0.3 * np.abs(error[3:]).max())
+
+
+def test_the_depth_error_is_the_rms_depth_difference_and_absent_without_depth():
+    from systems.contour_window import depth_error
+
+    rng = np.random.default_rng(0)
+    target = np.concatenate([rng.uniform(0, 640, 2 * K), 500.0 * rng.uniform(0.8, 1.2, K)])
+    shifted = target.copy()
+    shifted[2 * K:] += 500.0 * 0.002  # every sample 2 mm deeper
+    assert depth_error(shifted, target, K, 500.0) == pytest.approx(0.002)
+    assert np.isnan(depth_error(target[:2 * K], target[:2 * K], K, 500.0))
+    assert "depth_error_mm" not in run(load_scenario("plate_6dof", [
+        Override.set("max_iterations=12")]))
 
 
 @pytest.mark.slow
@@ -172,3 +194,36 @@ def test_a_target_sweep_of_a_spatial_scenario_draws_six_value_offsets(capsys):
                   "--max-translation", "0.02", "--max-rotation", "0.1", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "dpitch" in out and "2/2 converged" in out
+
+
+def _cell(successes, position_mm, rotation_mrad, runs=20):
+    return {"successes": successes, "runs": runs, "median_position_error_mm": position_mm,
+            "median_rotation_error_mrad": rotation_mrad}
+
+
+def test_the_spatial_verdict_reads_the_factor_two_both_ways_and_counts_successes():
+    from benchmarks.experiments.spatial import spatial_verdict
+
+    goal = _cell(20, 0.1, 1.0)
+    text = spatial_verdict({"targets": 20, "cells": {
+        "projected/rgbd/adaptive": goal, "rendered/rgbd/adaptive": _cell(15, 2.1, 25.0)}})
+    assert text.startswith("Goal (projected, adaptive, RGB-D: >= 18/20 converged")
+    assert "met (20/20, 0.1 mm, 1 mrad)" in text
+    assert "of the goal's bounds: yes (<= 10.0 mm and <= 60.0 mrad)" in text
+    assert "of the projected cell's errors: no (<= 0.2 mm and <= 2.0 mrad)" in text
+    assert text.endswith(">= 18/20 converged: no.")
+    text = spatial_verdict({"targets": 20, "cells": {
+        "projected/rgbd/adaptive": _cell(17, 0.1, 1.0),
+        "rendered/rgbd/adaptive": _cell(19, 0.15, 70.0)}})
+    assert "NOT met (17/20" in text and "goal's bounds: no" in text
+    assert "projected cell's errors: no" in text and text.endswith("converged: yes.")
+
+
+def test_a_camera_that_projects_exactly_resolves_every_pose():
+    """vision_resolution on the projected sensor: the contour is the exact projection at
+    every pose, so its error and the error's change are zero (the rendered camera's are
+    what spatial_variants measures)."""
+    from benchmarks.experiments.spatial import vision_resolution
+
+    figures = vision_resolution(load_scenario("plate_6dof"), poses=2)
+    assert figures["median_error_px"] == 0 and figures["p90_change_px"] == 0
