@@ -45,6 +45,9 @@ SENSITIVITY_STEPS = (1e-3, 1e-2)
 VISION_POSES, VISION_REACH = 12, (2e-3, 1e-2)
 #: servo.depth_weight values (px per m) of depth_weights; plate_6dof's default among them.
 DEPTH_WEIGHTS = (100.0, 250.0, 500.0, 1000.0, 2000.0)
+#: depth_weights' targets: drawn as spatial_targets' but from another seed, so that a
+#: default chosen on them is judged by spatial_targets on targets it was not chosen on.
+VALIDATION_SEED = 7
 
 
 def spatial_offsets(scenario, count: int, seed: int = 2026) -> np.ndarray:
@@ -114,7 +117,8 @@ def contour_sensitivity(scenario) -> dict:
     """How much the contour says about each axis at the scenario's target: the ASE that a
     1 mm move along x, y, z and a 10 mrad turn about x, y, z cause (per mm and per mrad),
     from the station moved there and settled; and the smallest singular value of that
-    2K x 6 (or 3K x 6) Jacobian in the same units (its weakest combined direction)."""
+    2K x 6 (or 3K x 6) Jacobian in the same units and its direction (a unit vector over
+    mm along x, y, z and mrad about x, y, z: the motion the contour shows least)."""
     from diagrams.station import OpenLoop, make_station
 
     space, K = scenario.servo.pose_space, scenario.servo.num_samples
@@ -129,35 +133,53 @@ def contour_sensitivity(scenario) -> dict:
         per_unit = 1e3 * step  # mm or mrad
         columns.append((loop.read("contour") - reference) / per_unit)
     jacobian = np.column_stack(columns) / (2 * K)  # ASE-sized: ||dc|| / 2K per mm | mrad
+    _, singular_values, directions = np.linalg.svd(jacobian, full_matrices=False)
+    weakest = directions[-1] * np.sign(directions[-1][np.abs(directions[-1]).argmax()])
     return {"per_axis": np.linalg.norm(jacobian, axis=0).tolist(),
-            "smallest_singular_value": float(np.linalg.svd(jacobian, compute_uv=False)[-1])}
+            "smallest_singular_value": float(singular_values[-1]),
+            "weakest_direction": weakest.tolist()}
 
 
-def vision_resolution(scenario, poses: int = VISION_POSES, seed: int = 0) -> dict:
-    """How finely the rendered camera tells poses apart near the scenario's target: at
-    the target and at ``poses`` seeded poses within ``VISION_REACH`` of it, the extracted
-    contour's error against the exact projection, e(r) = c(r) - c_true(r) (on u, v); the
-    servo sees e(r) - e(r*) as motion (the target is recorded by the same camera), so its
-    ASE-sized size is the smallest contour change the camera can be trusted with. Its
-    median and p90 (px), and the median error e itself (ASE of c(r) against c_true(r))."""
+def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0) -> dict:
+    """How finely a camera (``sensor``, on plate_6dof with the RGB-D contour) tells poses
+    apart near the target: at the target and at ``poses`` seeded poses within
+    ``VISION_REACH`` of it, its contour's error against the projected sensor's at the same
+    pose (the exact projection and the exact depths), e(r) = c(r) - c_exact(r). The servo
+    sees e(r) - e(r*) as motion (the target is recorded by the same camera), so its size is
+    the smallest change the camera can be trusted with: median and p90 of its ASE (px, on
+    u, v) and median RMS depth change (mm); and the error itself (ASE px, RMS depth mm)."""
     from diagrams.station import OpenLoop, make_station
 
+    scenario = default_scenario("plate_6dof", "servo.contour=rgbd", sensor=sensor)
     space, K = scenario.servo.pose_space, scenario.servo.num_samples
+    weight = scenario.servo.depth_weight
     target = scenario.target_pose(scenario.target_offset)
-    loop = OpenLoop(make_station(scenario, tracking=False))
+    loops = [OpenLoop(make_station(kind, tracking=False)) for kind in (
+        scenario, default_scenario("plate_6dof", "servo.contour=rgbd", sensor="projected"))]
     rng = np.random.default_rng(seed)
     reach = np.repeat(VISION_REACH, 3)
     errors = []
     for pose in [target, *(space.step(target, rng.uniform(-1, 1, 6) * reach)
                            for _ in range(poses))]:
-        loop.move_to(pose, scenario.settle_time)
-        errors.append(loop.read("contour")[:2 * K] - loop.read("true_contour")[:2 * K])
+        for loop in loops:
+            loop.move_to(pose, scenario.settle_time)
+        seen, exact = (loop.read("contour") for loop in loops)
+        errors.append(seen - exact)
     errors = np.array(errors)
-    changes = np.linalg.norm(errors[1:] - errors[0], axis=1) / (2 * K)
-    return {"poses": poses, "reach": list(VISION_REACH),
-            "median_change_px": float(np.median(changes)),
-            "p90_change_px": float(np.percentile(changes, 90)),
-            "median_error_px": float(np.median(np.linalg.norm(errors, axis=1) / (2 * K)))}
+    changes = errors[1:] - errors[0]
+    uv, depth = slice(0, 2 * K), slice(2 * K, 3 * K)
+
+    def rms_mm(rows):
+        return 1e3 * np.linalg.norm(rows, axis=1) / np.sqrt(K) / weight
+
+    return {"poses": poses, "reach": list(VISION_REACH), "sensor": sensor,
+            "median_change_px": float(np.median(np.linalg.norm(changes[:, uv], axis=1))
+                                      / (2 * K)),
+            "p90_change_px": float(np.percentile(np.linalg.norm(changes[:, uv], axis=1), 90)
+                                   / (2 * K)),
+            "median_error_px": float(np.median(np.linalg.norm(errors[:, uv], axis=1)) / (2 * K)),
+            "median_depth_change_mm": float(np.median(rms_mm(changes[:, depth]))),
+            "median_depth_error_mm": float(np.median(rms_mm(errors[:, depth])))}
 
 
 def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
@@ -171,7 +193,7 @@ def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 2
     numbers = {"targets": count, "variants": {}, "sensitivity": {
         contour: contour_sensitivity(default_scenario("plate_6dof", f"servo.contour={contour}"))
         for contour in CONTOURS}, "vision": vision_resolution(
-            default_scenario("plate_6dof", sensor="rendered"), 2 if quick else VISION_POSES)}
+            "rendered", 2 if quick else VISION_POSES)}
     for label, settings in tqdm(VARIANTS[:1] if quick else VARIANTS, desc="spatial_variants",
                                 disable=not progress):
         scenario = default_scenario("plate_6dof", "servo.contour=rgbd", *settings,
@@ -181,14 +203,14 @@ def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 2
 
 
 def depth_weights(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
-    """plate_6dof, RGB-D, adaptive, over spatial_targets' targets on both sensors, for each
-    depth weight of ``DEPTH_WEIGHTS``."""
+    """plate_6dof, RGB-D, adaptive, on both sensors, for each depth weight of
+    ``DEPTH_WEIGHTS``, over targets drawn as spatial_targets' from ``VALIDATION_SEED``."""
     del output
     count = 1 if quick else targets
-    offsets = spatial_offsets(default_scenario("plate_6dof"), count)
+    offsets = spatial_offsets(default_scenario("plate_6dof"), count, VALIDATION_SEED)
     cells = [(sensor, weight) for sensor in SENSORS for weight in DEPTH_WEIGHTS]
-    numbers = {"targets": count, "default": default_scenario("plate_6dof").servo.depth_weight,
-               "cells": {}}
+    numbers = {"targets": count, "seed": VALIDATION_SEED, "offsets": offsets.tolist(),
+               "default": default_scenario("plate_6dof").servo.depth_weight, "cells": {}}
     for sensor, weight in tqdm(cells[:1] if quick else cells, desc="depth_weights",
                                disable=not progress):
         cap = 40 if quick else MAX_ITERATIONS[sensor]
@@ -273,22 +295,41 @@ def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
+AXES = ("x", "y", "z", "about x", "about y", "about z")
+
+
+def _direction(vector) -> str:
+    """The main parts of a unit vector over (mm along x, y, z; mrad about x, y, z)."""
+    parts = sorted(range(6), key=lambda axis: -abs(vector[axis]))
+    return ", ".join(f"{vector[axis]:+.2f} {AXES[axis]}" for axis in parts
+                     if abs(vector[axis]) >= 0.3)
+
+
 def vision_text(numbers: dict) -> str:
     """The rendered camera's pose resolution (``vision_resolution``) in poses, through the
-    2-D contour's sensitivity per axis."""
-    vision, per_axis = numbers["vision"], numbers["sensitivity"]["2d"]["per_axis"]
-    change = vision["median_change_px"]
+    2-D contour's sensitivity: per axis alone and along its weakest direction."""
+    vision, sensitivity = numbers["vision"], numbers["sensitivity"]["2d"]
+    change, per_axis = vision["median_change_px"], sensitivity["per_axis"]
     mm = "/".join(f"{change / value:.1f}" for value in per_axis[:3])
     mrad = "/".join(f"{change / value:.0f}" for value in per_axis[3:])
     reach_mm, reach_mrad = (1e3 * value for value in vision["reach"])
+    weakest = ""
+    if "weakest_direction" in sensitivity:
+        direction = _direction(sensitivity["weakest_direction"])
+        weakest = (f", and along the weakest direction ({direction}) as much as "
+                   f"{change / sensitivity['smallest_singular_value']:.0f} mm and mrad together")
     return (f"The rendered camera near plate_6dof's target ({vision['poses']} poses within "
             f"{reach_mm:g} mm and {reach_mrad:g} mrad per axis): its extracted contour is off "
             f"the exact projection by an ASE of {vision['median_error_px']:.3f} px (median), "
             f"and that error changes from the target's by {change:.3f} px (median; p90 "
             f"{vision['p90_change_px']:.3f} px), which the servo cannot tell from motion (the "
             "target is recorded by the same camera). By the 2-D contour's sensitivity that is "
-            f"as much as a move of {mm} mm along x/y/z or a turn of {mrad} mrad about x/y/z: "
-            "the rendered 2-D servo cannot place the plate finer than that.")
+            f"as much as a move of {mm} mm along x/y/z alone or a turn of {mrad} mrad about "
+            f"x/y/z alone{weakest}: the rendered 2-D servo cannot place the plate finer. "
+            f"Its depths are off the plate's by {vision['median_depth_error_mm']:.1f} mm RMS "
+            f"(median), changing from the target's by {vision['median_depth_change_mm']:.1f} "
+            "mm: at a depth weight w px/m that is w times as many px per sample in an RGB-D "
+            "contour, the more the larger w.")
 
 
 def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
@@ -300,8 +341,10 @@ def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
             for cell in numbers["cells"].values()]
     return [
         ("title", "## Depth weights: the RGB-D contour's depth in pixels"),
-        ("setup", f"plate_6dof, the RGB-D contour, the adaptive step policy, over the "
-                  f"{numbers['targets']} targets of `spatial_targets`, for each "
+        ("setup", f"plate_6dof, the RGB-D contour, the adaptive step policy, over "
+                  f"{numbers['targets']} targets drawn as those of `spatial_targets` but from "
+                  f"another seed ({numbers.get('seed', VALIDATION_SEED)}: the default is "
+                  "chosen here and judged there, on targets it was not chosen on), for each "
                   "`servo.depth_weight` (px per m of depth); success, iterations and pose "
                   "errors as there."),
         ("table", table(["sensor", "depth weight px/m", "success", "median its", "p90 its",
