@@ -90,9 +90,10 @@ class ServoConfig:
     motion_dimension: int = 3
     # The contour (CONTOURS): "2d" (the paper) or "rgbd" (u, v of each sample, then its
     # depth along the camera's axis times depth_weight, px per m: no intrinsics, as the
-    # paper; the ASE and its threshold stay on (u, v)).
+    # paper; the ASE and its threshold stay on (u, v)). The default weight is the one
+    # `python -m benchmarks.reproduce depth_weights` picks on plate_6dof's camera.
     contour: str = "2d"
-    depth_weight: float = 500.0
+    depth_weight: float = 250.0
     window_size: int = 5  # M, receding window (and number of initial motions)
     num_features: int = 3  # k = n
     gain: float = 0.01  # alpha

@@ -228,3 +228,21 @@ def test_a_camera_that_projects_exactly_resolves_every_pose():
     figures = vision_resolution("projected", poses=2)
     assert figures["median_error_px"] == 0 and figures["p90_change_px"] == 0
     assert figures["median_depth_error_mm"] == 0 and figures["median_depth_change_mm"] == 0
+
+
+def test_the_depth_weight_default_is_the_one_the_committed_sweep_picks():
+    """docs/results/results.json's depth_weights (validation targets): its rule's pick is
+    ServoConfig's default, so the default is measured, not argued."""
+    from pathlib import Path
+
+    from benchmarks.experiments.spatial import chosen_weight
+    from diagrams.servo import ServoConfig
+
+    numbers = json.loads((Path(__file__).parents[1] / "docs" / "results" /
+                          "results.json").read_text())["depth_weights"]
+    assert chosen_weight(numbers) == ServoConfig().depth_weight
+    # The rule on made-up cells: most rendered successes, then the lower position error.
+    cells = {f"rendered/{w}": {"sensor": "rendered", "weight": w, "successes": n,
+                               "median_position_error_mm": e}
+             for w, n, e in ((100, 18, 3.0), (250, 19, 2.5), (500, 19, 2.0), (1000, 5, 1.0))}
+    assert chosen_weight({"cells": cells}) == 500

@@ -172,7 +172,7 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0) -> 
     def rms_mm(rows):
         return 1e3 * np.linalg.norm(rows, axis=1) / np.sqrt(K) / weight
 
-    return {"poses": poses, "reach": list(VISION_REACH), "sensor": sensor,
+    return {"poses": poses, "reach": list(VISION_REACH), "sensor": sensor, "num_samples": K,
             "median_change_px": float(np.median(np.linalg.norm(changes[:, uv], axis=1))
                                       / (2 * K)),
             "p90_change_px": float(np.percentile(np.linalg.norm(changes[:, uv], axis=1), 90)
@@ -210,7 +210,7 @@ def depth_weights(output: Path, quick: bool, progress: bool, targets: int = 20) 
     offsets = spatial_offsets(default_scenario("plate_6dof"), count, VALIDATION_SEED)
     cells = [(sensor, weight) for sensor in SENSORS for weight in DEPTH_WEIGHTS]
     numbers = {"targets": count, "seed": VALIDATION_SEED, "offsets": offsets.tolist(),
-               "default": default_scenario("plate_6dof").servo.depth_weight, "cells": {}}
+               "cells": {}}
     for sensor, weight in tqdm(cells[:1] if quick else cells, desc="depth_weights",
                                disable=not progress):
         cap = 40 if quick else MAX_ITERATIONS[sensor]
@@ -308,7 +308,10 @@ def _direction(vector) -> str:
 def vision_text(numbers: dict) -> str:
     """The rendered camera's pose resolution (``vision_resolution``) in poses, through the
     2-D contour's sensitivity: per axis alone and along its weakest direction."""
+    from diagrams.servo import ServoConfig
+
     vision, sensitivity = numbers["vision"], numbers["sensitivity"]["2d"]
+    weight = ServoConfig().depth_weight
     change, per_axis = vision["median_change_px"], sensitivity["per_axis"]
     mm = "/".join(f"{change / value:.1f}" for value in per_axis[:3])
     mrad = "/".join(f"{change / value:.0f}" for value in per_axis[3:])
@@ -328,17 +331,44 @@ def vision_text(numbers: dict) -> str:
             f"x/y/z alone{weakest}: the rendered 2-D servo cannot place the plate finer. "
             f"Its depths are off the plate's by {vision['median_depth_error_mm']:.1f} mm RMS "
             f"(median), changing from the target's by {vision['median_depth_change_mm']:.1f} "
-            "mm: at a depth weight w px/m that is w times as many px per sample in an RGB-D "
-            "contour, the more the larger w.")
+            f"mm: at the default depth weight ({weight:g} px/m) "
+            f"{weight * vision['median_depth_change_mm'] / 1e3:.2f} px per sample in the RGB-D "
+            f"contour, against {change * np.sqrt(2 * vision['num_samples']):.2f} px per (u, v) "
+            "coordinate (the depth part grows with the weight).")
+
+
+def chosen_weight(numbers: dict) -> float | None:
+    """The depth weight depth_weights picks: the most rendered successes, then the lowest
+    rendered median position error (the projected sensor converges at every weight; the
+    rendered camera is where the weight matters). None without rendered cells."""
+    rendered = [cell for cell in numbers["cells"].values() if cell["sensor"] == "rendered"]
+    if not rendered:
+        return None
+    best = max(rendered, key=lambda cell: (cell["successes"], -np.nan_to_num(
+        cell["median_position_error_mm"], nan=np.inf)))
+    return best["weight"]
 
 
 def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[cell["sensor"], f"{cell['weight']:g}" + (" (default)" if cell["weight"] ==
-                                                       numbers["default"] else ""),
-             _success(cell), count_fmt(cell["median_iterations"]),
-             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
+    from diagrams.servo import ServoConfig
+
+    default, chosen = ServoConfig().depth_weight, chosen_weight(numbers)
+
+    def label(weight):
+        marks = [name for name, value in (("chosen", chosen), ("default", default))
+                 if weight == value]
+        return f"{weight:g}" + (f" ({', '.join(marks)})" if marks else "")
+
+    rows = [[cell["sensor"], label(cell["weight"]), _success(cell),
+             count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
+             count_fmt(cell["median_position_error_mm"], 1),
              count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
             for cell in numbers["cells"].values()]
+    verdict = ("No rendered cells: no weight chosen." if chosen is None else
+               f"The rule (the most rendered successes, then the lowest rendered median "
+               f"position error) picks {chosen:g} px/m; `servo.depth_weight`'s default is "
+               f"{default:g} px/m" + (": the chosen one." if chosen == default else
+                                      ": NOT the chosen one."))
     return [
         ("title", "## Depth weights: the RGB-D contour's depth in pixels"),
         ("setup", f"plate_6dof, the RGB-D contour, the adaptive step policy, over "
@@ -350,6 +380,7 @@ def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
         ("table", table(["sensor", "depth weight px/m", "success", "median its", "p90 its",
                          "median position error mm", "median rotation error mrad", "stalls"],
                         rows)),
+        ("verdict", verdict),
     ]
 
 
