@@ -121,9 +121,9 @@ def test_plate_6dof_runs_from_the_cli_and_reports_readable_poses(tmp_path):
 
 def test_the_rgbd_contour_servos_the_plate_too():
     """The same target with the RGB-D contour (the exact depth at each sample): converged
-    (measured: 29 iterations, 2.0 mm and 6.8 mrad from the target), and result.json says
+    (measured: 31 iterations, 0.15 mm and 0.34 mrad from the target), and result.json says
     how far the depths are from the target's (measured: 33 mm at the first iteration,
-    0.8 mm at the end)."""
+    0.06 mm at the end)."""
     result = run(rgbd())
     error = np.array(result["final_pose_error"])
     assert result["status"] == "converged" and result["final_ase"] < 0.1

@@ -1,8 +1,9 @@
 """Beyond the plane: the 6-DoF servo on ``plate_6dof`` over seeded spatial targets, with
 the 2-D and the RGB-D contour, both step policies and both sensors (``spatial_targets``);
-what the window M, Tikhonov's lambda and the estimator's poses do with six DoF, how much
-the contour says about each axis and how finely the rendered camera can tell poses apart
-(``spatial_variants``); what the depth weight does, on both sensors (``depth_weights``)."""
+what the window M, Tikhonov's lambda and the estimator's poses do with six DoF
+(``spatial_variants``); how much the contour says about each axis and how finely the
+rendered camera can tell poses apart (``spatial_resolution``); what the depth weight does,
+on both sensors (``depth_weights``)."""
 
 from __future__ import annotations
 
@@ -134,10 +135,10 @@ def contour_sensitivity(scenario) -> dict:
         columns.append((loop.read("contour") - reference) / per_unit)
     jacobian = np.column_stack(columns) / (2 * K)  # ASE-sized: ||dc|| / 2K per mm | mrad
     _, singular_values, directions = np.linalg.svd(jacobian, full_matrices=False)
-    weakest = directions[-1] * np.sign(directions[-1][np.abs(directions[-1]).argmax()])
+    # Each direction's sign: its largest part positive (an SVD's signs are arbitrary).
+    directions *= np.sign(directions[np.arange(6), np.abs(directions).argmax(axis=1)])[:, None]
     return {"per_axis": np.linalg.norm(jacobian, axis=0).tolist(),
-            "smallest_singular_value": float(singular_values[-1]),
-            "weakest_direction": weakest.tolist()}
+            "singular_values": singular_values.tolist(), "directions": directions.tolist()}
 
 
 def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0) -> dict:
@@ -184,22 +185,27 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0) -> 
 
 def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
     """The RGB-D contour, adaptive, projected, over spatial_targets' targets: the window M,
-    Tikhonov's lambda, the commanded poses, the 2-D contour; and the contours'
-    sensitivity at plate_6dof's target."""
+    Tikhonov's lambda, the commanded poses, the 2-D contour."""
     del output
     count = 1 if quick else targets
     offsets = spatial_offsets(default_scenario("plate_6dof"), count)
     cap = 40 if quick else MAX_ITERATIONS["projected"]
-    numbers = {"targets": count, "variants": {}, "sensitivity": {
-        contour: contour_sensitivity(default_scenario("plate_6dof", f"servo.contour={contour}"))
-        for contour in CONTOURS}, "vision": vision_resolution(
-            "rendered", 2 if quick else VISION_POSES)}
+    numbers = {"targets": count, "variants": {}}
     for label, settings in tqdm(VARIANTS[:1] if quick else VARIANTS, desc="spatial_variants",
                                 disable=not progress):
         scenario = default_scenario("plate_6dof", "servo.contour=rgbd", *settings,
                                     f"max_iterations={cap}")
         numbers["variants"][label] = {"variant": label, **spatial_cell(scenario, offsets)}
     return numbers
+
+
+def spatial_resolution(output: Path, quick: bool, progress: bool) -> dict:
+    """How much each contour says about each axis at plate_6dof's target, and how finely the
+    rendered camera tells poses apart there."""
+    del output, progress
+    return {"sensitivity": {contour: contour_sensitivity(default_scenario(
+                "plate_6dof", f"servo.contour={contour}")) for contour in CONTOURS},
+            "vision": vision_resolution("rendered", 2 if quick else VISION_POSES)}
 
 
 def depth_weights(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
@@ -307,7 +313,7 @@ def _direction(vector) -> str:
 
 def vision_text(numbers: dict) -> str:
     """The rendered camera's pose resolution (``vision_resolution``) in poses, through the
-    2-D contour's sensitivity: per axis alone and along its weakest direction."""
+    2-D contour's sensitivity: per axis alone and along each singular direction."""
     from diagrams.servo import ServoConfig
 
     vision, sensitivity = numbers["vision"], numbers["sensitivity"]["2d"]
@@ -316,11 +322,10 @@ def vision_text(numbers: dict) -> str:
     mm = "/".join(f"{change / value:.1f}" for value in per_axis[:3])
     mrad = "/".join(f"{change / value:.0f}" for value in per_axis[3:])
     reach_mm, reach_mrad = (1e3 * value for value in vision["reach"])
-    weakest = ""
-    if "weakest_direction" in sensitivity:
-        direction = _direction(sensitivity["weakest_direction"])
-        weakest = (f", and along the weakest direction ({direction}) as much as "
-                   f"{change / sensitivity['smallest_singular_value']:.0f} mm and mrad together")
+    spectrum = "; ".join(
+        f"{change / value:.0f} ({_direction(direction)})" for value, direction in
+        reversed(list(zip(sensitivity["singular_values"], sensitivity["directions"],
+                          strict=True))) if change / value >= 2.0)
     return (f"The rendered camera near plate_6dof's target ({vision['poses']} poses within "
             f"{reach_mm:g} mm and {reach_mrad:g} mrad per axis): its extracted contour is off "
             f"the exact projection by an ASE of {vision['median_error_px']:.3f} px (median), "
@@ -328,10 +333,12 @@ def vision_text(numbers: dict) -> str:
             f"{vision['p90_change_px']:.3f} px), which the servo cannot tell from motion (the "
             "target is recorded by the same camera). By the 2-D contour's sensitivity that is "
             f"as much as a move of {mm} mm along x/y/z alone or a turn of {mrad} mrad about "
-            f"x/y/z alone{weakest}: the rendered 2-D servo cannot place the plate finer. "
-            f"Its depths are off the plate's by {vision['median_depth_error_mm']:.1f} mm RMS "
-            f"(median), changing from the target's by {vision['median_depth_change_mm']:.1f} "
-            f"mm: at the default depth weight ({weight:g} px/m) "
+            f"x/y/z alone, and along the Jacobian's weak directions, weakest first, as much as "
+            f"(mm and mrad together) {spectrum}: moves and turns that the 2-D contour shows "
+            "alike, and the rendered 2-D servo cannot place the plate finer. Its depths are "
+            f"off the plate's by {vision['median_depth_error_mm']:.1f} mm RMS (median), "
+            f"changing from the target's by {vision['median_depth_change_mm']:.1f} mm: at the "
+            f"default depth weight ({weight:g} px/m) "
             f"{weight * vision['median_depth_change_mm'] / 1e3:.2f} px per sample in the RGB-D "
             f"contour, against {change * np.sqrt(2 * vision['num_samples']):.2f} px per (u, v) "
             "coordinate (the depth part grows with the weight).")
@@ -389,9 +396,6 @@ def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
              count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
              count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
             for cell in numbers["variants"].values()]
-    sensitivity = [[contour, *(f"{value:.4f}" for value in figures["per_axis"]),
-                    f"{figures['smallest_singular_value']:.4f}"]
-                   for contour, figures in numbers["sensitivity"].items()]
     return [
         ("title", "## Spatial variants: the window, lambda and the poses with six DoF"),
         ("setup", f"plate_6dof, the projected sensor, the adaptive step policy, the RGB-D "
@@ -401,16 +405,26 @@ def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
         ("table", table(["variant", "success", "median its", "p90 its",
                          "median position error mm", "median rotation error mrad", "stalls"],
                         rows)),
+    ]
+
+
+def render_spatial_resolution(numbers: dict) -> list[tuple[str, str]]:
+    sensitivity = [[contour, *(f"{value:.4f}" for value in figures["per_axis"]),
+                    " / ".join(f"{value:.4f}" for value in figures["singular_values"])]
+                   for contour, figures in numbers["sensitivity"].items()]
+    return [
+        ("title", "## Spatial resolution: what the contour says about each axis"),
         ("sensitivity", "What the contour says about each axis at plate_6dof's target: the "
                         "ASE (px) of a 1 mm move along x, y, z and of a 1 mrad turn about x, "
-                        "y, z (from 10 mrad turns), and the smallest singular value of that "
-                        "Jacobian in the same units (the weakest combined direction):\n\n" +
-         table(["contour", "x", "y", "z", "about x", "about y", "about z", "weakest"],
+                        "y, z (from 10 mrad turns), and the singular values of that Jacobian "
+                        "in the same units (the last the weakest combined direction):\n\n" +
+         table(["contour", "x", "y", "z", "about x", "about y", "about z", "singular values"],
                sensitivity)),
-        *([("vision", vision_text(numbers))] if "vision" in numbers else []),
+        ("vision", vision_text(numbers)),
     ]
 
 
 EXPERIMENTS = (Experiment("spatial_targets", spatial_targets, render_spatial_targets),
                Experiment("spatial_variants", spatial_variants, render_spatial_variants),
+               Experiment("spatial_resolution", spatial_resolution, render_spatial_resolution),
                Experiment("depth_weights", depth_weights, render_depth_weights))
