@@ -224,8 +224,8 @@ def write_json_atomically(path: Path, data: dict) -> None:
 
 
 def plot_ase(result: dict, path: Path) -> None:
-    """ASE per iteration: blue until termination, red after, dashed threshold (written
-    atomically)."""
+    """ASE per iteration: blue until termination, red after, dashed threshold; an RGB-D
+    run's depth error on a second axis, dotted (written atomically)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,13 +244,21 @@ def plot_ase(result: dict, path: Path) -> None:
     ax.axvspan(0, result["init_iterations"], color="0.9", label="initialisation")
     ax.set_xlabel("iteration i")
     ax.set_ylabel("ASE (px)")
+    handles = []
+    if result.get("depth_error_mm"):
+        depth = np.array([np.nan if d is None else d for d in result["depth_error_mm"]])
+        depth_axis = ax.twinx()
+        handles = depth_axis.plot(np.arange(len(depth)), depth, color="tab:green",
+                                  linestyle=":", label="depth error (mm RMS)")
+        depth_axis.set_ylabel("depth error (mm RMS)")
+        depth_axis.set_ylim(bottom=0)
     policy = result.get("params", {}).get("servo", {}).get("step_policy", "constant")
     method = result["method"] + ("" if policy == "constant" else f" ({policy} step)")
     title = f"{result['scenario']} / {method} / seed {result['seed']}"
     outcome = f"{result['status']} after {result['iterations']} iterations"
     ax.set_title(f"{title}: {outcome}" if len(title) + len(outcome) < 60 else
                  f"{title}\n{outcome}")
-    ax.legend(fontsize=8)
+    ax.legend(handles=ax.get_legend_handles_labels()[0] + handles, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     try:

@@ -234,6 +234,8 @@ def _simulate(parser, args, scenario, applied, target_contour, outputs: RunOutpu
     result["overrides"] = applied
     outputs.commit(result)
     final = "none" if result["final_ase"] is None else f"{result['final_ase']:.3f} px"
+    if result.get("final_depth_error_mm") is not None:
+        final += f" (depths {result['final_depth_error_mm']:.2f} mm RMS)"
     print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "
           f"after {result['iterations']} iterations, final ASE {final}, "
           f"wall {result['wall_time_s']:.1f} s -> {args.output}")
