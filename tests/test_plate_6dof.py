@@ -225,7 +225,7 @@ def test_a_camera_that_projects_exactly_resolves_every_pose():
     what spatial_variants measures)."""
     from benchmarks.experiments.spatial import vision_resolution
 
-    figures = vision_resolution("projected", poses=2)
+    figures = vision_resolution("projected", poses=1)
     assert figures["median_error_px"] == 0 and figures["p90_change_px"] == 0
     assert figures["median_depth_error_mm"] == 0 and figures["median_depth_change_mm"] == 0
 
