@@ -10,6 +10,12 @@ differential IK::
     camera images (lcmt_image_array) --> LcmImageArrayToImages --> [contour extractor]
                                                                     --> contour
 
+With an RGB-D contour (``servo.contour: rgbd``) the same message carries the camera's
+depth image (``PIXEL_FORMAT_DEPTH``, 32-bit float metres, the colour image's size), read at
+each sample as for the simulated camera (``ImageContourDepth``), zlib-compressed (Drake's
+decoder reads only a quarter of an uncompressed 32-bit image); a message without it, or
+with it uncompressed, is dropped (``malformed``).
+
 ``make_simulated_arm`` is the other side for tests and dry runs: the simulated world
 (arm + object + rendered camera) commanded by joint positions over LCM, publishing the
 arm's status and the camera's images, as Drake's iiwa driver and a camera process do.
@@ -44,6 +50,7 @@ from pydrake.systems.sensors import ImageToLcmImageArrayT, LcmImageArrayToImages
 from diagrams.kuka_arm import KukaArm
 from diagrams.lcm_guard import REASONS, LcmMessageGuard, ReadyGate, check_image, check_status
 from diagrams.rendering import add_rendered_camera
+from diagrams.sensors import add_image_depth
 from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_contour_visualizer
 from diagrams.world import add_projected_sensor, add_world, gripper_occlusion_px
@@ -157,8 +164,10 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     builder.ExportOutput(pose, "gripper_pose")
     builder.ExportOutput(status.get_received_output_port(), "robot_status_received")
 
+    rgbd = scenario.servo.contour == "rgbd"
     images = builder.AddNamedSystem("image_guard", LcmMessageGuard(
-        lcm, driver.image_channel, lcmt_image_array, check_image))
+        lcm, driver.image_channel, lcmt_image_array,
+        lambda message: check_image(message, depth=rgbd)))
     decoder = builder.AddNamedSystem("image_decoder", LcmImageArrayToImages())
     builder.Connect(images.get_message_output_port(), decoder.image_array_t_input_port())
     dropped = builder.AddNamedSystem("lcm_dropped", Multiplexer([len(REASONS)] * 2))
@@ -180,12 +189,16 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
         pixels.get_end_points_output_port(), held_kind.closed_contour,
         scenario.servo.num_samples, scenario.servo.period, gripper_occlusion_px(scenario, camera),
         scenario.contour_start)
+    if rgbd:  # the depth image in the same message: the RGB-D contour, as simulated
+        ports.extra["depth_image"] = decoder.depth_image_output_port()
+        ports = add_image_depth(builder, ports, held_kind.closed_contour, scenario.servo)
     ports = dataclasses.replace(ports, contour=_gated(
         builder, "contour_until_ready", ports.contour, status.get_received_output_port()))
     contour = export_sensor(builder, ports, scenario)
     if meshcat is not None:
         add_contour_visualizer(builder, meshcat, camera, contour, scenario.servo.period,
-                               held_kind.contour_height())
+                               held_kind.contour_height(),
+                               scenario.servo.depth_weight if rgbd else None)
     diagram = builder.Build()
     diagram.set_name(f"hardware_station_{scenario.name}")
     return Station(scenario, diagram, camera, arm)
@@ -237,11 +250,18 @@ def make_simulated_arm(scenario) -> Station:
     builder.Connect(sender.get_output_port(), status.get_input_port())
 
     camera = scenario.camera.make_camera()
+    depth = scenario.servo.contour == "rgbd"
     rgbd = add_rendered_camera(builder, scenario.camera, plant, world.scene_graph,
-                               world.lcm_buses)
-    encoder = builder.AddNamedSystem("image_encoder", ImageToLcmImageArrayT())
+                               world.lcm_buses, depth=depth)
+    # zlib with a depth image: Drake's LcmImageArrayToImages (1.51) decodes only the first
+    # quarter of an uncompressed 32-bit one (width x height bytes), so the station refuses
+    # those (diagrams.lcm_guard.check_image).
+    encoder = builder.AddNamedSystem("image_encoder", ImageToLcmImageArrayT(do_compress=depth))
     color = encoder.DeclareImageInputPort[PixelType.kRgba8U]("color")
     builder.Connect(rgbd.color_image_output_port(), color)
+    if depth:  # an RGB-D camera: its depth image (m) in the same message
+        builder.Connect(rgbd.depth_image_32F_output_port(),
+                        encoder.DeclareImageInputPort[PixelType.kDepth32F]("depth"))
     period = scenario.servo.period
     images = builder.AddNamedSystem("image_publisher", LcmPublisherSystem.Make(
         driver.image_channel, lcmt_image_array, lcm, publish_period=period,

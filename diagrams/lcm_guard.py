@@ -41,17 +41,13 @@ def check_status(message: lcmt_iiwa_status, num_joints: int, lower: np.ndarray,
     return None
 
 
-def check_image(message: lcmt_image_array) -> str | None:
-    """Why an ``lcmt_image_array`` cannot be used (its first image: RGBA bytes, of a
-    size its data holds), or None."""
-    if message.num_images < 1 or len(message.images) != message.num_images:
-        return "malformed"
-    image: lcmt_image = message.images[0]
+def _image_problem(image: lcmt_image, channel_type: int, bytes_per_pixel: int) -> str | None:
+    """Why one ``lcmt_image`` cannot be decoded as ``channel_type`` pixels of
+    ``bytes_per_pixel`` bytes (sizes its data holds, raw or zlib), or None."""
     if not (1 <= image.width <= MAX_IMAGE_SIDE and 1 <= image.height <= MAX_IMAGE_SIDE):
         return "out_of_limits"
-    if image.pixel_format != lcmt_image.PIXEL_FORMAT_RGBA or \
-            image.channel_type != lcmt_image.CHANNEL_TYPE_UINT8 or \
-            image.row_stride < 4 * image.width or image.size != len(image.data):
+    if image.channel_type != channel_type or \
+            image.row_stride < bytes_per_pixel * image.width or image.size != len(image.data):
         return "malformed"
     data = image.data
     if image.compression_method == lcmt_image.COMPRESSION_METHOD_ZLIB:
@@ -64,6 +60,28 @@ def check_image(message: lcmt_image_array) -> str | None:
     if len(data) != image.height * image.row_stride:
         return "malformed"
     return None
+
+
+def check_image(message: lcmt_image_array, depth: bool = False) -> str | None:
+    """Why an ``lcmt_image_array`` cannot be used (its first image: RGBA bytes, of a
+    size its data holds; with ``depth``, also a zlib-compressed 32-bit float depth image
+    of the same size, in metres), or None."""
+    if message.num_images < 1 or len(message.images) != message.num_images:
+        return "malformed"
+    color: lcmt_image = message.images[0]
+    if color.pixel_format != lcmt_image.PIXEL_FORMAT_RGBA:
+        return "malformed"
+    problem = _image_problem(color, lcmt_image.CHANNEL_TYPE_UINT8, 4)
+    if problem is not None or not depth:
+        return problem
+    depths = [image for image in message.images[1:]
+              if image.pixel_format == lcmt_image.PIXEL_FORMAT_DEPTH]
+    # zlib only: Drake's LcmImageArrayToImages (1.51) copies width x height bytes of an
+    # uncompressed image, a quarter of a 32-bit one (the rest of the depths read 0).
+    if len(depths) != 1 or (depths[0].width, depths[0].height) != (color.width, color.height) \
+            or depths[0].compression_method != lcmt_image.COMPRESSION_METHOD_ZLIB:
+        return "malformed"
+    return _image_problem(depths[0], lcmt_image.CHANNEL_TYPE_FLOAT32, 4)
 
 
 def _utime(message) -> int:

@@ -275,15 +275,11 @@ class Scenario:
         return problems
 
     def _rgbd_problems(self) -> list[str]:
-        """What an RGB-D contour needs beyond a PCA method: a plate, a simulated camera."""
-        problems = []
+        """What an RGB-D contour needs beyond a PCA method: a plate."""
         if self.object.kind not in SPATIAL_OBJECTS:
-            problems.append(f"an RGB-D contour (servo.contour rgbd) needs a rigid plate "
-                            f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}")
-        if self.driver.kind == "lcm":
-            problems.append("an RGB-D contour over LCM needs a depth image channel, which "
-                            "the !Lcm driver does not read yet: use servo.contour 2d")
-        return problems
+            return [f"an RGB-D contour (servo.contour rgbd) needs a rigid plate "
+                    f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}"]
+        return []
 
     def validate(self) -> None:
         problems = self.problems()

@@ -142,17 +142,10 @@ class Rendered:
     @staticmethod
     def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,
                   projected: ProjectedContourSensor, servo) -> SensorPorts:
-        """The RGB-D contour: ``ports``' contour and the depth image at each sample
-        (``ImageContourDepth``: holes repaired or the frame rejected); the extra
-        ``invalid_depths`` counts the samples without a valid depth."""
+        """The RGB-D contour: ``ports``' contour and the depth image (its extra
+        ``depth_image``) at each sample (``add_image_depth``)."""
         del world
-        depth = builder.AddNamedSystem("contour_depth", ImageContourDepth(
-            servo.num_samples, servo.depth_weight, projected.contour_model.closed,
-            DEPTH_RANGE))
-        builder.Connect(ports.contour, depth.get_contour_input_port())
-        builder.Connect(ports.extra["depth_image"], depth.get_depth_image_input_port())
-        extra = {**ports.extra, "invalid_depths": depth.get_invalid_depths_output_port()}
-        return SensorPorts(depth.get_rgbd_contour_output_port(), ports.status, extra)
+        return add_image_depth(builder, ports, projected.contour_model.closed, servo)
 
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
@@ -199,3 +192,17 @@ class Rendered:
         builder.Connect(image, extractor.get_color_image_input_port())
         return SensorPorts(extractor.get_contour_output_port(),
                            extractor.get_status_output_port(), extra)
+
+
+def add_image_depth(builder: DiagramBuilder, ports: SensorPorts, closed: bool,
+                    servo) -> SensorPorts:
+    """``ports`` with the RGB-D contour in place of the 2-D one: its contour and the depth
+    image of its extra ``depth_image`` at each sample (``ImageContourDepth``: holes
+    repaired or the frame rejected); the extra ``invalid_depths`` counts the samples
+    without a valid depth. A rendered camera's, or one over LCM."""
+    depth = builder.AddNamedSystem("contour_depth", ImageContourDepth(
+        servo.num_samples, servo.depth_weight, closed, DEPTH_RANGE))
+    builder.Connect(ports.contour, depth.get_contour_input_port())
+    builder.Connect(ports.extra["depth_image"], depth.get_depth_image_input_port())
+    extra = {**ports.extra, "invalid_depths": depth.get_invalid_depths_output_port()}
+    return SensorPorts(depth.get_rgbd_contour_output_port(), ports.status, extra)

@@ -43,13 +43,19 @@ def test_the_servo_converges_through_lcm_as_it_does_directly():
 
 
 @pytest.mark.slow
-def test_a_spatial_servo_runs_through_lcm_as_it_does_directly():
+@pytest.mark.parametrize("contour, max_rotation", [("2d", 0.04), ("rgbd", 0.06)])
+def test_a_spatial_servo_runs_through_lcm_as_it_does_directly(contour, max_rotation):
     """plate_6dof with the rendered camera: full 6-DoF gripper poses commanded through the
     arm's differential IK over LCM, the measured pose (forward kinematics of the reported
-    joints) in the estimator; it converges as the direct run does (measured: direct 86
-    iterations, 8.8 mm and 15 mrad from the target; through LCM 170 iterations, 12.6 mm
-    and 25 mrad: the rendered contour's own bias)."""
-    direct = load_scenario("plate_6dof", [Override.set("max_iterations=300")],
+    joints) in the estimator; it converges as the direct run does. Measured, 2-D: direct 86
+    iterations, 8.8 mm and 15 mrad from the target; through LCM 170 iterations, 12.6 mm and
+    25 mrad (the rendered contour's own bias). RGB-D: the simulated arm publishes the colour
+    and the (zlib-compressed) depth image in one lcmt_image_array and the station reads the
+    depths at the samples as the simulated camera does: direct 43 iterations, 11.7 mm and
+    48 mrad (the largest axis), depths 5.8 mm RMS off; through LCM 88 iterations, 2.6 mm and
+    24 mrad, depths 1.6 mm: the rendered camera's spread, not the bus."""
+    direct = load_scenario("plate_6dof", [Override.set("max_iterations=300"),
+                                          Override.set(f"servo.contour={contour}")],
                            sensor="rendered")
     offset = np.array(direct.target_offset)
     target = record_contour_at(direct, direct.target_pose(offset))
@@ -59,8 +65,12 @@ def test_a_spatial_servo_runs_through_lcm_as_it_does_directly():
                  companions=[make_simulated_arm(hardware)])
     assert reference["converged"] and result["converged"]
     assert len(result["final_pose"]) == 6
-    for error in (np.array(reference["final_pose_error"]), np.array(result["final_pose_error"])):
-        assert np.linalg.norm(error[:3]) < 0.015 and np.abs(error[3:]).max() < 0.04
+    assert sum(result["lcm"]["dropped"]["image"].values()) == 0  # every image usable
+    for outcome in (reference, result):
+        error = np.array(outcome["final_pose_error"])
+        assert np.linalg.norm(error[:3]) < 0.015 and np.abs(error[3:]).max() < max_rotation
+        if contour == "rgbd":
+            assert outcome["final_depth_error_mm"] < 10.0
 
 
 def test_the_hardware_station_has_the_simulated_stations_ports():
@@ -139,6 +149,50 @@ def _image(width, height, data_size, pixel_format=None, utime=1):
     array = lcmt_image_array()
     array.header.utime, array.num_images, array.images = utime, 1, [image]
     return array.encode()
+
+
+def _image_message(*images):
+    import zlib as zlib_module
+
+    from drake import lcmt_image, lcmt_image_array
+
+    array = lcmt_image_array()
+    array.num_images, array.images = len(images), []
+    for width, height, pixel_format, channel_type, *zlib in images:
+        image = lcmt_image()
+        image.width, image.height, image.row_stride = width, height, 4 * width
+        image.data = bytes(4 * width * height)
+        image.compression_method = lcmt_image.COMPRESSION_METHOD_NOT_COMPRESSED
+        if zlib:
+            image.data = zlib_module.compress(image.data)
+            image.compression_method = lcmt_image.COMPRESSION_METHOD_ZLIB
+        image.size = len(image.data)
+        image.pixel_format, image.channel_type = pixel_format, channel_type
+        array.images.append(image)
+    return array
+
+
+def test_an_rgbd_camera_on_lcm_sends_a_depth_image_of_the_colour_images_size():
+    from drake import lcmt_image
+
+    from diagrams.lcm_guard import check_image
+
+    rgba = (64, 48, lcmt_image.PIXEL_FORMAT_RGBA, lcmt_image.CHANNEL_TYPE_UINT8)
+    depth = (64, 48, lcmt_image.PIXEL_FORMAT_DEPTH, lcmt_image.CHANNEL_TYPE_FLOAT32, "zlib")
+    assert check_image(_image_message(rgba, depth), depth=True) is None
+    assert check_image(_image_message(rgba), depth=False) is None
+    assert check_image(_image_message(rgba), depth=True) == "malformed"  # no depth
+    assert check_image(_image_message(rgba, (32, 48, *depth[2:])), depth=True) == "malformed"
+    assert check_image(_image_message(rgba, (*depth[:3], lcmt_image.CHANNEL_TYPE_UINT16,
+                                             "zlib")), depth=True) == "malformed"
+    assert check_image(_image_message(rgba, depth, depth), depth=True) == "malformed"
+    # Uncompressed depths are refused: Drake's decoder reads a quarter of them.
+    assert check_image(_image_message(rgba, depth[:4]), depth=True) == "malformed"
+    # The RGB-D station reads it: the same ports, an RGB-D contour of 3K.
+    scenario = lcm_twin(load_scenario("plate_6dof", [Override.set("servo.contour=rgbd")],
+                                      sensor="rendered"))
+    station = make_station(scenario)
+    assert station.diagram.GetOutputPort("contour").size() == 3 * scenario.servo.num_samples
 
 
 def test_bad_messages_on_the_bus_are_dropped_and_counted_never_a_crash():

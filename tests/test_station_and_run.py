@@ -126,7 +126,7 @@ def test_script_writes_result_contract(tmp_path, capsys):
     (["--scenario", "plate_6dof", "--method", "moments"], "image-moments baseline is planar"),
     (["--scenario", "plate_6dof", "--set", "initial_pose=[0, 0, 0.1, 0, 0.9, 0]"],
      "into the table"),
-    (["--scenario", "box_arm_lcm", "--contour", "rgbd"], "depth image channel"),
+    (["--scenario", "cable", "--contour", "rgbd"], "needs a rigid plate"),
     (["--target-offset", "nan", "0", "0"], "finite"),
     (["--method", "magic"], "invalid choice"),
     (["--max-iterations", "2"], "max_iterations"),
