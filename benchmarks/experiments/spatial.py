@@ -44,6 +44,8 @@ SENSITIVITY_STEPS = (1e-3, 1e-2)
 #: The rendered camera's pose resolution: poses drawn within 2 mm and 10 mrad per axis of
 #: the target, at each the extraction's error against the exact projection.
 VISION_POSES, VISION_REACH = 12, (2e-3, 1e-2)
+#: spatial_resolution's finer camera: twice the pixels per side, the same field of view.
+FINE_CAMERA = ("camera.width=1280", "camera.height=960")
 #: servo.depth_weight values (px per m) of depth_weights; plate_6dof's default among them.
 DEPTH_WEIGHTS = (100.0, 250.0, 500.0, 1000.0, 2000.0)
 #: depth_weights' targets: drawn as spatial_targets' but from another seed, so that a
@@ -141,22 +143,25 @@ def contour_sensitivity(scenario) -> dict:
             "singular_values": singular_values.tolist(), "directions": directions.tolist()}
 
 
-def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0) -> dict:
+def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
+                      settings=()) -> dict:
     """How finely a camera (``sensor``, on plate_6dof with the RGB-D contour) tells poses
     apart near the target: at the target and at ``poses`` seeded poses within
     ``VISION_REACH`` of it, its contour's error against the projected sensor's at the same
     pose (the exact projection and the exact depths), e(r) = c(r) - c_exact(r). The servo
     sees e(r) - e(r*) as motion (the target is recorded by the same camera), so its size is
     the smallest change the camera can be trusted with: median and p90 of its ASE (px, on
-    u, v) and median RMS depth change (mm); and the error itself (ASE px, RMS depth mm)."""
+    u, v) and median RMS depth change (mm); and the error itself (ASE px, RMS depth mm).
+    ``settings``: overrides of plate_6dof for both (e.g. another camera)."""
     from diagrams.station import OpenLoop, make_station
 
-    scenario = default_scenario("plate_6dof", "servo.contour=rgbd", sensor=sensor)
+    scenario = default_scenario("plate_6dof", "servo.contour=rgbd", *settings, sensor=sensor)
     space, K = scenario.servo.pose_space, scenario.servo.num_samples
     weight = scenario.servo.depth_weight
     target = scenario.target_pose(scenario.target_offset)
     loops = [OpenLoop(make_station(kind, tracking=False)) for kind in (
-        scenario, default_scenario("plate_6dof", "servo.contour=rgbd", sensor="projected"))]
+        scenario, default_scenario("plate_6dof", "servo.contour=rgbd", *settings,
+                                   sensor="projected"))]
     rng = np.random.default_rng(seed)
     reach = np.repeat(VISION_REACH, 3)
     errors = []
@@ -199,13 +204,25 @@ def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 2
     return numbers
 
 
-def spatial_resolution(output: Path, quick: bool, progress: bool) -> dict:
-    """How much each contour says about each axis at plate_6dof's target, and how finely the
-    rendered camera tells poses apart there."""
+def spatial_resolution(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
+    """How much each contour says about each axis at plate_6dof's target, how finely the
+    rendered camera tells poses apart there; and the same, and the rendered RGB-D servo
+    over spatial_targets' targets, with a camera of twice the pixels per side."""
     del output, progress
+    poses = 2 if quick else VISION_POSES
+    count = 1 if quick else targets
+    fine = default_scenario("plate_6dof", "servo.contour=rgbd", *FINE_CAMERA,
+                            f"max_iterations={40 if quick else MAX_ITERATIONS['rendered']}",
+                            sensor="rendered")
     return {"sensitivity": {contour: contour_sensitivity(default_scenario(
                 "plate_6dof", f"servo.contour={contour}")) for contour in CONTOURS},
-            "vision": vision_resolution("rendered", 2 if quick else VISION_POSES)}
+            "vision": vision_resolution("rendered", poses),
+            "fine": {"camera": f"{fine.camera.width} x {fine.camera.height}",
+                     "sensitivity": contour_sensitivity(default_scenario(
+                         "plate_6dof", *FINE_CAMERA)),
+                     "vision": vision_resolution("rendered", poses, settings=FINE_CAMERA),
+                     "servo": spatial_cell(fine, spatial_offsets(
+                         default_scenario("plate_6dof"), count))}}
 
 
 def depth_weights(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
@@ -408,6 +425,33 @@ def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
+def cameras_text(numbers: dict) -> str:
+    """The default camera against the finer one: the pose each tells apart (through its own
+    2-D sensitivity), and the rendered RGB-D servo with the finer one."""
+    rows = []
+    for label, vision, sensitivity in (
+            ("640 x 480 (plate_6dof's)", numbers["vision"], numbers["sensitivity"]["2d"]),
+            (numbers["fine"]["camera"], numbers["fine"]["vision"],
+             numbers["fine"]["sensitivity"])):
+        change, per_axis = vision["median_change_px"], sensitivity["per_axis"]
+        rows.append([label, f"{vision['median_error_px']:.3f}", f"{change:.3f}",
+                     "/".join(f"{change / value:.2f}" for value in per_axis[:3]),
+                     "/".join(f"{change / value:.1f}" for value in per_axis[3:]),
+                     f"{vision['median_depth_change_mm']:.2f}"])
+    servo = numbers["fine"]["servo"]
+    return ("A camera of twice the pixels per side (the same field of view): the error of its "
+            "contour (px of its own), that error's change near the target, and the pose that "
+            "change is worth through its own 2-D sensitivity along each axis alone; then the "
+            "rendered RGB-D servo (adaptive) with it over the targets of `spatial_targets`:\n\n" +
+            table(["camera", "contour error ASE px", "its change px", "x/y/z mm alone",
+                   "about x/y/z mrad alone", "depth change mm"], rows) +
+            f"\n\nWith the {numbers['fine']['camera']} camera: {_success(servo)} converged, "
+            f"median {count_fmt(servo['median_iterations'])} iterations, "
+            f"{count_fmt(servo['median_position_error_mm'], 1)} mm and "
+            f"{count_fmt(servo['median_rotation_error_mrad'])} mrad (the same ASE threshold, "
+            "in its own pixels).")
+
+
 def render_spatial_resolution(numbers: dict) -> list[tuple[str, str]]:
     sensitivity = [[contour, *(f"{value:.4f}" for value in figures["per_axis"]),
                     " / ".join(f"{value:.4f}" for value in figures["singular_values"])]
@@ -421,6 +465,7 @@ def render_spatial_resolution(numbers: dict) -> list[tuple[str, str]]:
          table(["contour", "x", "y", "z", "about x", "about y", "about z", "singular values"],
                sensitivity)),
         ("vision", vision_text(numbers)),
+        *([("cameras", cameras_text(numbers))] if "fine" in numbers else []),
     ]
 
 
