@@ -62,6 +62,17 @@ def count_fmt(value, digits: int = 0) -> str:
     return f"{value:.{digits}f}"
 
 
+def success_text(cell: dict) -> str:
+    """A sweep cell's successes of its runs and how the others ended ("18/20 (2 stalled)";
+    runs that converged above 1 px are counted apart)."""
+    failed = {status: n for status, n in cell["statuses"].items() if status != "converged"}
+    converged_above = cell["statuses"].get("converged", 0) - cell["successes"]
+    parts = [f"{n} {status}" for status, n in failed.items()]
+    if converged_above:
+        parts.append(f"{converged_above} converged above 1 px")
+    return f"{cell['successes']}/{cell['runs']}" + (f" ({', '.join(parts)})" if parts else "")
+
+
 def run_all(jobs: dict, progress: bool, desc: str) -> dict:
     """{label: result} of ``scenario_job``s on the reproduction's Dask cluster; a case
     whose worker failed stops the experiment with its message (its numbers would be

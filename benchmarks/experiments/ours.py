@@ -9,7 +9,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from benchmarks.experiments.common import Experiment, count_fmt, default_scenario, table
+from benchmarks.experiments.common import (
+    Experiment,
+    count_fmt,
+    default_scenario,
+    success_text,
+    table,
+)
 
 #: Target bounds by object: (max translation m, max rotation rad).
 BOUNDS = {"plate": (0.08, 0.35), "cable": (0.07, 0.5), "sponge": (0.02, 0.2)}
@@ -47,16 +53,6 @@ def sweep_cell(scenario, offsets) -> dict:
             "statuses": status_counts(rows)}
 
 
-def _failures(cell: dict) -> str:
-    """How the runs that did not succeed ended ("2 stalled, 1 lost"), or ""."""
-    failed = {status: n for status, n in cell["statuses"].items() if status != "converged"}
-    converged_above = cell["statuses"].get("converged", 0) - cell["successes"]
-    parts = [f"{n} {status}" for status, n in failed.items()]
-    if converged_above:
-        parts.append(f"{converged_above} converged above 1 px")
-    return f" ({', '.join(parts)})" if parts else ""
-
-
 def default_targets(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
     """Our default loop in every scene: seeded random targets per scene (the plates
     +-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad; the sponge +-2 cm, +-0.2 rad)."""
@@ -77,7 +73,7 @@ def default_targets(output: Path, quick: bool, progress: bool, targets: int = 20
 
 def render_default_targets(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["scene"], cell["robot"], cell["sensor"],
-             f"{cell['successes']}/{cell['runs']}{_failures(cell)}",
+             success_text(cell),
              count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
              count_fmt(cell["median_position_error_mm"], 1),
              count_fmt(cell["median_rotation_error_mrad"]), count_fmt(cell["median_wall_s"], 1)]
@@ -135,7 +131,7 @@ def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
         row = [label]
         for policy in POLICIES:
             cell = cells[f"{label}/{policy}"]
-            row.append(f"{cell['successes']}/{cell['runs']}{_failures(cell)}, "
+            row.append(f"{success_text(cell)}, "
                        f"{count_fmt(cell['median_iterations'])} / "
                        f"{count_fmt(cell['p90_iterations'])} its")
         rows.append(row)

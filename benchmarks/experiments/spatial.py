@@ -12,7 +12,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from benchmarks.experiments.common import Experiment, count_fmt, default_scenario, table
+from benchmarks.experiments.common import (
+    Experiment,
+    count_fmt,
+    default_scenario,
+    success_text,
+    table,
+)
 
 #: The targets: up to 5 cm per translation axis, 0.3 rad per rotation axis (issue 20).
 MAX_TRANSLATION, MAX_ROTATION = 0.05, 0.3
@@ -245,10 +251,12 @@ def depth_weights(output: Path, quick: bool, progress: bool, targets: int = 20) 
     return numbers
 
 
-def _success(cell: dict) -> str:
-    failed = {status: n for status, n in cell["statuses"].items() if status != "converged"}
-    parts = ", ".join(f"{n} {status}" for status, n in failed.items())
-    return f"{cell['successes']}/{cell['runs']}" + (f" ({parts})" if parts else "")
+def _cell_columns(cell: dict) -> list:
+    """A sweep cell's success, median / p90 iterations, median position and rotation
+    errors, stalls: the columns every spatial table shares."""
+    return [success_text(cell), count_fmt(cell["median_iterations"]),
+            count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
+            count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
 
 
 def _errors(cell: dict) -> str:
@@ -296,9 +304,7 @@ def spatial_verdict(numbers: dict) -> str:
 
 def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["sensor"], cell["contour"], f"{cell['policy']} (alpha {cell['gain']:g})",
-             _success(cell), count_fmt(cell["median_iterations"]),
-             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
-             count_fmt(cell["median_rotation_error_mrad"]), _errors(cell), cell["stalls"]]
+             *_cell_columns(cell)[:5], _errors(cell), cell["stalls"]]
             for cell in numbers["cells"].values()]
     return [
         ("title", "## Spatial targets: the 6-DoF servo on `plate_6dof` (beyond the paper)"),
@@ -383,10 +389,7 @@ def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
                  if weight == value]
         return f"{weight:g}" + (f" ({', '.join(marks)})" if marks else "")
 
-    rows = [[cell["sensor"], label(cell["weight"]), _success(cell),
-             count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
-             count_fmt(cell["median_position_error_mm"], 1),
-             count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
+    rows = [[cell["sensor"], label(cell["weight"]), *_cell_columns(cell)]
             for cell in numbers["cells"].values()]
     verdict = ("No rendered cells: no weight chosen." if chosen is None else
                f"The rule (the most rendered successes, then the lowest rendered median "
@@ -409,10 +412,7 @@ def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
 
 
 def render_spatial_variants(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[cell["variant"], _success(cell), count_fmt(cell["median_iterations"]),
-             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_position_error_mm"], 1),
-             count_fmt(cell["median_rotation_error_mrad"]), cell["stalls"]]
-            for cell in numbers["variants"].values()]
+    rows = [[cell["variant"], *_cell_columns(cell)] for cell in numbers["variants"].values()]
     return [
         ("title", "## Spatial variants: the window, lambda and the poses with six DoF"),
         ("setup", f"plate_6dof, the projected sensor, the adaptive step policy, the RGB-D "
@@ -445,7 +445,7 @@ def cameras_text(numbers: dict) -> str:
             "rendered RGB-D servo (adaptive) with it over the targets of `spatial_targets`:\n\n" +
             table(["camera", "contour error ASE px", "its change px", "x/y/z mm alone",
                    "about x/y/z mrad alone", "depth change mm"], rows) +
-            f"\n\nWith the {numbers['fine']['camera']} camera: {_success(servo)} converged, "
+            f"\n\nWith the {numbers['fine']['camera']} camera: {success_text(servo)} converged, "
             f"median {count_fmt(servo['median_iterations'])} iterations, "
             f"{count_fmt(servo['median_position_error_mm'], 1)} mm and "
             f"{count_fmt(servo['median_rotation_error_mrad'])} mrad (the same ASE threshold, "
