@@ -215,8 +215,7 @@ def render(figures: dict) -> list[tuple[str, str]]:
     when = figures["machine"]
     depth = (f"\n\nThe depth image of an RGB-D contour (one more render per frame and each "
              f"sample's depth read from it): {figures['depth_frame_ms']:.1f} ms per frame, the "
-             f"difference of the rendered plate's periods with the RGB-D and the 2-D contour."
-             if "depth_frame_ms" in figures else "")
+             f"difference of the rendered plate's periods with the RGB-D and the 2-D contour.")
     return [("core", table(["figure", "median", "p90"], core)),
             ("scenes", table(["scene", "iterations / s", "x real time (30 fps)",
                                "start-up to the first iteration"], scenes) + depth),

@@ -400,7 +400,7 @@ def render_depth_weights(numbers: dict) -> list[tuple[str, str]]:
         ("title", "## Depth weights: the RGB-D contour's depth in pixels"),
         ("setup", f"plate_6dof, the RGB-D contour, the adaptive step policy, over "
                   f"{numbers['targets']} targets drawn as those of `spatial_targets` but from "
-                  f"another seed ({numbers.get('seed', VALIDATION_SEED)}: the default is "
+                  f"another seed ({numbers['seed']}: the default is "
                   "chosen here and judged there, on targets it was not chosen on), for each "
                   "`servo.depth_weight` (px per m of depth); success, iterations and pose "
                   "errors as there."),
@@ -465,7 +465,7 @@ def render_spatial_resolution(numbers: dict) -> list[tuple[str, str]]:
          table(["contour", "x", "y", "z", "about x", "about y", "about z", "singular values"],
                sensitivity)),
         ("vision", vision_text(numbers)),
-        *([("cameras", cameras_text(numbers))] if "fine" in numbers else []),
+        ("cameras", cameras_text(numbers)),
     ]
 
 
