@@ -164,7 +164,7 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
     builder.ExportOutput(pose, "gripper_pose")
     builder.ExportOutput(status.get_received_output_port(), "robot_status_received")
 
-    rgbd = scenario.servo.contour == "rgbd"
+    rgbd = scenario.servo.rgbd
     images = builder.AddNamedSystem("image_guard", LcmMessageGuard(
         lcm, driver.image_channel, lcmt_image_array,
         lambda message: check_image(message, depth=rgbd)))
@@ -250,7 +250,7 @@ def make_simulated_arm(scenario) -> Station:
     builder.Connect(sender.get_output_port(), status.get_input_port())
 
     camera = scenario.camera.make_camera()
-    depth = scenario.servo.contour == "rgbd"
+    depth = scenario.servo.rgbd
     rgbd = add_rendered_camera(builder, scenario.camera, plant, world.scene_graph,
                                world.lcm_buses, depth=depth)
     # zlib with a depth image: Drake's LcmImageArrayToImages (1.51) decodes only the first

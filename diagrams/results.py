@@ -150,7 +150,7 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "frames": frames or {},
         "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
                                           servo.window_size, space),
-        **(depth_errors(depth_error, final_iteration) if servo.contour == "rgbd" else {}),
+        **(depth_errors(depth_error, final_iteration) if servo.rgbd else {}),
         **({"unfollowed_commands": len(missed),
             "first_unfollowed_iteration": missed[0] if missed else None}
            if space.spatial else {}),

@@ -216,7 +216,7 @@ class Scenario:
                 "marker tracking on the arm needs an L-shaped tool (|robot.tool_reach| >= "
                 "0.07 m): from above, the LWR's wrist hides the marker on a straight tool")
         problems += self._pose_problems(spatial)
-        if self.servo.contour == "rgbd":
+        if self.servo.rgbd:
             problems += self._rgbd_problems()
         if self.contact_arm is not None:
             problems += self.contact_arm.problems()

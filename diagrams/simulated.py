@@ -33,7 +33,7 @@ class Simulated:
         camera = scenario.camera.make_camera()
         projected = add_projected_sensor(builder, plant, camera, held, scenario.contour_start)
         servo = scenario.servo
-        rgbd = servo.contour == "rgbd"
+        rgbd = servo.rgbd
         ports = scenario.sensor.add_to(builder, world, scenario.camera, projected,
                                        servo.period if tracking else None,
                                        gripper_occlusion_px(scenario, camera), depth=rgbd)

@@ -61,7 +61,7 @@ def method_problems(config: "ServoConfig", method: str, closed_contour: bool) ->
     open contour: the one check the servo diagram and the scenario share."""
     spec = servo_method(method)
     problems = []
-    if spec.feature != "pca" and config.contour == "rgbd":
+    if spec.feature != "pca" and config.rgbd:
         problems.append("an RGB-D contour needs a PCA method (pca-inverse, pca-direct, "
                         "pca-broyden): the baselines' features are of the 2-D outline")
     if spec.feature == "moments":
@@ -265,9 +265,14 @@ class ServoConfig:
         return copy.copy(self)
 
     @property
+    def rgbd(self) -> bool:
+        """Whether the contour is RGB-D (each sample's depth after the 2K pixel coordinates)."""
+        return self.contour == "rgbd"
+
+    @property
     def coordinates_per_sample(self) -> int:
         """2 for a 2-D contour (u, v), 3 for an RGB-D one (u, v, weighted depth)."""
-        return 3 if self.contour == "rgbd" else 2
+        return 3 if self.rgbd else 2
 
     @property
     def contour_size(self) -> int:
