@@ -1,13 +1,15 @@
 """The wheel's layout (the project's metadata is in pyproject.toml).
 
 In a clone the repository's folders are the packages (``systems``, ``diagrams``,
-``benchmarks``; ``pip install -e .`` maps them as they are). A wheel installs them under one
-import namespace instead, ``contour_servo.systems``, ``contour_servo.diagrams``,
-``contour_servo.benchmarks``, with the arm models beside them (``contour_servo/models``)
-and the scenarios as package data, so that it neither puts generic top-level names into
-site-packages nor depends on the folder it runs from. ``BuildPy`` moves the built packages
-under ``contour_servo/`` and rewrites the project's own absolute imports to that namespace
-(the way vendoring tools do), nothing else; docs/design.md "Packaging".
+``benchmarks``; ``pip install -e .`` maps them as they are, and ``contour_servo/`` aliases
+them under the wheel's names, so user code imports the same lines in both). A wheel
+installs them under one import namespace instead, ``contour_servo.systems``,
+``contour_servo.diagrams``, ``contour_servo.benchmarks``, with the arm models beside them
+(``contour_servo/models``) and the scenarios as package data, so that it neither puts
+generic top-level names into site-packages nor depends on the folder it runs from.
+``BuildPy`` moves the built packages under ``contour_servo/`` and rewrites the project's own
+absolute imports to that namespace (the way vendoring tools do), nothing else;
+docs/design.md "Packaging".
 """
 
 import re
@@ -56,5 +58,19 @@ class BuildPy(build_py):
             shutil.copy2(sdf, models / sdf.name)
 
 
+def bdist_wheel_command():
+    """bdist_wheel whose metadata names the one top-level package the wheel installs
+    (setuptools lists the clone's folders in ``top_level.txt``, from ``packages``);
+    imported here, by the build (setuptools >= 70.1), not by the tests' ``namespaced``."""
+    from setuptools.command.bdist_wheel import bdist_wheel
+
+    class BdistWheel(bdist_wheel):
+        def egg2dist(self, egginfo_path, distinfo_path):
+            super().egg2dist(egginfo_path, distinfo_path)
+            (Path(distinfo_path) / "top_level.txt").write_text(f"{NAMESPACE}\n")
+
+    return BdistWheel
+
+
 if __name__ == "__main__":  # setuptools runs it so; the tests import namespaced()
-    setup(cmdclass={"build_py": BuildPy})
+    setup(cmdclass={"build_py": BuildPy, "bdist_wheel": bdist_wheel_command()})

@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from diagrams.cli import OneLineErrorParser, path_text, writable_file
+from diagrams.cli import OneLineErrorParser, description, path_text, writable_file
 from diagrams.simulate import main as simulate
 
 CHROMIUM_FLAGS = ("--headless=new", "--no-sandbox", "--use-angle=swiftshader", "--use-gl=angle",
@@ -35,7 +35,7 @@ def screenshot(html: Path, png: Path, chromium: str) -> None:
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.readme_figure",
-                                description=__doc__.splitlines()[0])
+                                description=description(__doc__))
     parser.add_argument("--output", type=path_text, default=Path("docs/images/overview.png"),
                         help="the PNG (default: docs/images/overview.png)")
     parser.add_argument("--check", action="store_true",

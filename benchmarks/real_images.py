@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from diagrams.cli import (
     OneLineErrorParser,
+    description,
     path_text,
     show_progress,
     writable_directory,
@@ -189,7 +190,7 @@ def summarize(records: list[dict]) -> dict:
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.real_images",
-                                     description=__doc__.splitlines()[0])
+                                     description=description(__doc__))
     parser.add_argument("--dataset", type=Path, required=True,
                         help="folder with the Ariadne-format images (downloaded by you)")
     parser.add_argument("--output", type=path_text, default=None,

@@ -32,6 +32,7 @@ from benchmarks.experiments import (
 from diagrams.cli import (
     OneLineErrorParser,
     count,
+    description,
     path_text,
     show_progress,
     writable_directory,
@@ -69,7 +70,7 @@ def write_results(output: Path, results: dict) -> None:
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.reproduce",
-                                description=__doc__.splitlines()[0])
+                                description=description(__doc__))
     parser.add_argument("names", nargs="*", metavar="NAME",
                         help=f"experiments to run (default: all): {sorted(EXPERIMENTS)}")
     parser.add_argument("--output", type=path_text, required=True,

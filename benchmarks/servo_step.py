@@ -1,5 +1,5 @@
 """Timing of the servo: the core step against its numpy floor, the servo as it runs in
-the loop, and the four scenes.
+the loop, and whole scenes (``--check`` names them).
 
     python -m benchmarks.servo_step [--repeats 3000] [--iterations 200] [--json FILE]
 
@@ -44,7 +44,14 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.experiments.common import table
-from diagrams.cli import OneLineErrorParser, count, path_text, show_progress, writable_file
+from diagrams.cli import (
+    OneLineErrorParser,
+    count,
+    description,
+    path_text,
+    show_progress,
+    writable_file,
+)
 from diagrams.overrides import Override
 from diagrams.results import write_json_atomically
 from diagrams.run import run
@@ -229,7 +236,7 @@ def summary(samples: np.ndarray) -> tuple[float, float]:
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.servo_step",
-                                description=__doc__.splitlines()[0])
+                                description=description(__doc__))
     parser.add_argument("--repeats", type=count(10), default=3000,
                         help="core steps timed (default 3000, each of core, floor and K = 400; the "
                         "diagram step: a quarter)")
@@ -254,8 +261,9 @@ def main(argv=None) -> int:
             for _, name, robot, sensor, settings in SCENES + (GL_SCENES if args.gl else ()):
                 load_scenario(name, [Override.set(text) for text in settings], robot=robot,
                               sensor=sensor)
-            print("would time the core step, the servo diagram step and the scenes: " +
-                  ", ".join(scene[0] for scene in SCENES + (GL_SCENES if args.gl else ())))
+            scenes = SCENES + (GL_SCENES if args.gl else ())
+            print(f"would time the core step, the servo diagram step and {len(scenes)} "
+                  "scenes: " + "; ".join(scene[0] for scene in scenes))
             return 0
     except ValueError as error:
         parser.error(str(error))

@@ -22,6 +22,7 @@ from diagrams.cli import (
     OneLineErrorParser,
     add_scenario_arguments,
     count,
+    description,
     path_text,
     print_check,
     scenario_overrides,
@@ -54,7 +55,7 @@ def contours_at(cells, poses: np.ndarray, settle: float = 0.6,
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.sponge_mesh",
-                                     description=__doc__.splitlines()[0])
+                                     description=description(__doc__))
     parser.add_argument("--poses", type=count(1), default=3,
                         help="seeded poses (default: 3)")
     parser.add_argument("--output", type=path_text, default=None, metavar="FILE.json",

@@ -20,9 +20,9 @@ import re
 import sys
 from pathlib import Path
 
-from benchmarks import real_images, servo_step, sponge_mesh, vision_accuracy
+from benchmarks import planar_reference, real_images, servo_step, sponge_mesh, vision_accuracy
 from benchmarks.reproduce import EXPERIMENTS, render_report
-from diagrams.cli import OneLineErrorParser
+from diagrams.cli import OneLineErrorParser, description
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
@@ -30,7 +30,8 @@ MARKER = re.compile(r"(<!-- table: (\S+) (\S+) -->\n)(.*?)(<!-- end table -->)",
 #: Renderers of the results files other than results.json, by the start of the file's
 #: name: function(numbers) returning (part name, markdown) pairs.
 RENDERERS = {"speed": servo_step.render, "vision_accuracy": vision_accuracy.render,
-             "sponge_mesh": sponge_mesh.render, "real_images": real_images.render}
+             "sponge_mesh": sponge_mesh.render, "real_images": real_images.render,
+             "planar_reference": planar_reference.render}
 
 
 def ranges_table() -> str:
@@ -111,10 +112,13 @@ def stale(root: Path = ROOT) -> list[Path]:
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.tables",
-                                description=__doc__.splitlines()[0])
+                                description=description(__doc__))
     parser.add_argument("--check", action="store_true",
                         help="change nothing; exit 1 naming the files whose tables disagree")
     args = parser.parse_args(argv)
+    if not (ROOT / "README.md").is_file():
+        parser.error(f"the docs and their tables are in a clone of the repository; this is an "
+                     f"installed package ({ROOT} has no README.md or docs/ to render or check)")
     try:
         if args.check:
             outdated = stale()

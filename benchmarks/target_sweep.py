@@ -26,6 +26,7 @@ from diagrams.cli import (
     OneLineErrorParser,
     add_scenario_arguments,
     count,
+    description,
     finite,
     path_text,
     print_check,
@@ -132,7 +133,7 @@ def summarize(rows: list[dict]) -> dict:
 
 def _parser() -> OneLineErrorParser:
     parser = OneLineErrorParser(prog="python -m benchmarks.target_sweep",
-                                description=__doc__.splitlines()[0])
+                                description=description(__doc__))
     parser.add_argument("--scenario", default="box",
                         help=f"built-in scenario {builtin_scenarios()} or a YAML file "
                              "(default: box)")

@@ -20,6 +20,7 @@ from diagrams.cli import (
     OneLineErrorParser,
     add_scenario_arguments,
     count,
+    description,
     path_text,
     print_check,
     scenario_overrides,
@@ -69,7 +70,7 @@ def point_errors(name: str, tilted: bool, poses: int, seed: int = 0,
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m benchmarks.vision_accuracy",
-                                     description=__doc__.splitlines()[0])
+                                     description=description(__doc__))
     parser.add_argument("--poses", type=count(1), default=12,
                         help="seeded poses per object and camera (default: 12)")
     parser.add_argument("--robot", choices=sorted([*ROBOTS, *ROBOT_ALIASES]), default=None,

@@ -9,8 +9,8 @@ position, velocity and torque limits. Geometry is simple cylinders (visual and
 collision); inertias are those of solid cylinders of the documented link
 masses (plausible, not identified).
 
-Run ``python -m diagrams.arm_models`` to regenerate ``models/*.sdf``; a test
-checks the committed files match.
+Run ``python -m diagrams.arm_models`` to regenerate ``models/*.sdf`` (``--check``: say
+whether the committed files match, write nothing); a test checks they match.
 
 Sources of the numbers: KUKA LWR 4+ specification (link lengths 0.31 / 0.4 /
 0.39 / 0.078 m from base to flange, limits +-170/120 deg, max speeds
@@ -167,12 +167,37 @@ def model_path(arm: str) -> Path:
     return MODELS_DIR / f"{ARMS[arm].name}.sdf"
 
 
-def main() -> None:
+def stale_models() -> list[Path]:
+    """The model files that differ from what ``arm_sdf`` generates (or are missing)."""
+    return [model_path(arm) for arm, spec in ARMS.items()
+            if not model_path(arm).is_file() or model_path(arm).read_text() != arm_sdf(spec)]
+
+
+def main(argv=None) -> int:
+    from diagrams.cli import OneLineErrorParser
+
+    parser = OneLineErrorParser(prog="python -m diagrams.arm_models",
+                                description="Regenerate the arm models models/*.sdf from "
+                                            "their published kinematic parameters.")
+    parser.add_argument("--check", action="store_true",
+                        help="write nothing; exit 1 and name the files that differ from what "
+                             "would be generated")
+    args = parser.parse_args(argv)
+    if args.check:
+        stale = stale_models()
+        for path in stale:
+            print(f"stale: {path} (run python -m diagrams.arm_models)")
+        if not stale:
+            print(f"up to date: {', '.join(str(model_path(arm)) for arm in ARMS)}")
+        return 1 if stale else 0
     MODELS_DIR.mkdir(exist_ok=True)
     for arm, spec in ARMS.items():
         model_path(arm).write_text(arm_sdf(spec))
         print(f"wrote {model_path(arm)}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    sys.exit(main())

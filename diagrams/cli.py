@@ -15,6 +15,12 @@ from diagrams.overrides import Override
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
+def description(doc: str) -> str:
+    """A script's ``--help`` description: the first paragraph of its docstring, whole
+    (its first line alone may stop mid-sentence)."""
+    return " ".join(doc.strip().split("\n\n")[0].split())
+
+
 class OneLineErrorParser(argparse.ArgumentParser):
     """argparse that reports bad input as one line and exit code 2, and reads negative
     numbers in scientific notation as numbers."""
@@ -27,23 +33,25 @@ class OneLineErrorParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(str(message).split())}\n")
 
 
-def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--profile``, ``--control``, and ``--set KEY.PATH=VALUE`` and ``--scenario-text
-    YAML`` (both repeatable), laid over the scenario after the script's other flags, in
-    the order given (``--set`` last)."""
+def add_scenario_arguments(parser: argparse.ArgumentParser, servo: bool = True) -> None:
+    """``--profile`` and ``--control`` (a script that servos: ``servo``), and ``--set
+    KEY.PATH=VALUE`` and ``--scenario-text YAML`` (both repeatable), laid over the scenario
+    after the script's other flags, in the order given (``--set`` last)."""
     from diagrams.profiles import PROFILES
     from systems.servo_config import CONTROLS
 
-    parser.add_argument("--profile", choices=PROFILES, default=None,
-                        help="default (ours) or paper: everything the paper does and nothing "
-                             "beyond it (alpha 0.01 constant, its termination rule, no "
-                             "recovery, Psi as written, no motion limit: docs/design.md); "
-                             "the other flags still override it (default: the scenario's)")
-    parser.add_argument("--control", choices=CONTROLS, default=None,
-                        help="our methods' control law: proportional (dr = -alpha G (s - "
-                             "s*)) or normalized (its direction times alpha x the object "
-                             "length, as the paper's comparisons; the baselines always) "
-                             "(default: the scenario's, proportional)")
+    if servo:
+        parser.add_argument("--profile", choices=PROFILES, default=None,
+                            help="default (ours) or paper: everything the paper does and "
+                                 "nothing beyond it (alpha 0.01 constant, its termination "
+                                 "rule, no recovery, Psi as written, no motion limit: "
+                                 "docs/design.md); the other flags still override it "
+                                 "(default: the scenario's)")
+        parser.add_argument("--control", choices=CONTROLS, default=None,
+                            help="our methods' control law: proportional (dr = -alpha G (s - "
+                                 "s*)) or normalized (its direction times alpha x the object "
+                                 "length, as the paper's comparisons; the baselines always) "
+                                 "(default: the scenario's, proportional)")
     parser.add_argument("--scenario-text", action="append", default=[], metavar="YAML",
                         help="a YAML mapping laid over the scenario, as a scenario file's "
                              "base: overlay is (e.g. 'servo: {gain: 0.1}'; repeatable)")

@@ -8,7 +8,8 @@ only by a complete new set, and signals that end the run like Ctrl-C.
 The previous run's files stay until the new ones are complete: they are written beside
 them (temporary names in the same folder) and renamed over them, with SIGINT, SIGTERM and
 SIGHUP held until both are in place. A second run on the same folder refuses at once
-(``OUT/.lock``, an advisory lock the operating system releases with the process).
+(an advisory lock on the folder itself, which the operating system releases with the
+process: no lock file is left behind).
 """
 
 from __future__ import annotations
@@ -100,14 +101,14 @@ class RunOutputs:
         self.staged_frames = None
 
     def __enter__(self) -> RunOutputs:
-        self._lock = open(self.output / ".lock", "w")  # held for the run
+        self._lock = os.open(self.output, os.O_RDONLY | os.O_DIRECTORY)  # held for the run
         try:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            self._lock.close()
-            raise ValueError(f"--output {self.output}: another run is writing there (its "
-                             f"lock {self.output / '.lock'}); wait for it or choose another "
-                             "folder") from None
+            os.close(self._lock)
+            self._lock = None
+            raise ValueError(f"--output {self.output}: another run is writing there; wait "
+                             "for it or choose another folder") from None
         if self.debug_frames is not None:
             self.staged_frames = Path(self.debug_frames) / f".staging-{os.getpid()}"
             self.staged_frames.mkdir(exist_ok=True)
@@ -118,7 +119,8 @@ class RunOutputs:
             shutil.rmtree(self.staged_frames, ignore_errors=True)
         if self._lock is not None:
             fcntl.flock(self._lock, fcntl.LOCK_UN)
-            self._lock.close()
+            os.close(self._lock)
+            self._lock = None
 
     def commit(self, result: dict) -> None:
         """The new result.json and ase.png (and the staged frames) in place of the old

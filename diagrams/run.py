@@ -144,7 +144,8 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
             plane = held_kind.contour_plane(pose_to_transform(target_pose, 0.0, SPATIAL))
             shown, weight = rgbd_contour(target_contour, plane_depths(
                 station.camera, target_contour.reshape(-1, 2), *plane), 1.0), 1.0
-        show_target_contour(meshcat, station.camera, shown, held_kind.contour_height(), weight)
+        show_target_contour(meshcat, station.camera, shown, held_kind.contour_height(), weight,
+                            held_kind.closed_contour)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,

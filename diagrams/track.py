@@ -27,6 +27,7 @@ from diagrams.cli import (
     OneLineErrorParser,
     add_scenario_arguments,
     count,
+    description,
     path_text,
     print_check,
     scenario_overrides,
@@ -124,7 +125,7 @@ def annotate(video: Path, records: list[dict], ends: np.ndarray, closed: bool,
 
 def main(argv=None) -> int:
     parser = OneLineErrorParser(prog="python -m diagrams.track",
-                                description=__doc__.splitlines()[0])
+                                description=description(__doc__))
     parser.add_argument("--video", required=True, metavar="FILE|DEVICE",
                         help="a video file, or a camera device's index (0, 1, ...: read live)")
     parser.add_argument("--frames", type=count(1), default=None, metavar="N",
@@ -146,7 +147,7 @@ def main(argv=None) -> int:
     parser.add_argument("--output", type=path_text, required=True, metavar="DIR",
                         help="where frames.json and (for a file) the annotated "
                              "frames/frame_NNNNN.png go")
-    add_scenario_arguments(parser)
+    add_scenario_arguments(parser, servo=False)  # it tracks: no servo to profile
     args = parser.parse_args(argv)
     device = args.video.isdigit()
     try:

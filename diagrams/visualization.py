@@ -32,6 +32,13 @@ _LIFT = 0.004  # m above the object's top, so contours are not hidden by it
 CONTOURS_PATH = "contours"
 
 
+def polyline(points, closed: bool) -> np.ndarray:
+    """The rows of ``points`` (K x d) to draw as a line: a closed contour's first sample
+    again at the end (joined to the last), an open one's as they are."""
+    points = np.asarray(points, dtype=float)
+    return np.vstack([points, points[:1]]) if closed and len(points) else points
+
+
 def back_project(camera: PinholeCamera, contour: np.ndarray, height: float) -> np.ndarray:
     """World points (K, 3) on the plane z = height that project to the contour's pixels."""
     uv = np.asarray(contour, dtype=float).reshape(-1, 2)
@@ -121,11 +128,12 @@ def add_camera_frame(meshcat: Meshcat, camera: PinholeCamera, path: str = "camer
 
 
 def show_target_contour(meshcat: Meshcat, camera: PinholeCamera, target_contour,
-                        contour_height: float, depth_weight: float | None = None) -> None:
+                        contour_height: float, depth_weight: float | None = None,
+                        closed: bool = True) -> None:
     """The target contour as a red line on the object's plane (an RGB-D one,
-    ``depth_weight``: at its depths)."""
+    ``depth_weight``: at its depths), joined round for a ``closed`` contour."""
     points = contour_points(camera, target_contour, contour_height + _LIFT, depth_weight)
-    meshcat.SetLine(f"{CONTOURS_PATH}/target", points.T, 3.0, TARGET_RGBA)
+    meshcat.SetLine(f"{CONTOURS_PATH}/target", polyline(points, closed).T, 3.0, TARGET_RGBA)
 
 
 def add_visualization(builder: DiagramBuilder, world, config: VisualizationConfig,

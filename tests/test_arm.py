@@ -6,6 +6,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
+from diagrams import arm_models
 from diagrams.arm_models import ARMS, arm_sdf, model_path
 from diagrams.kuka_arm import add_gravity_feedforward
 from diagrams.run import run
@@ -31,6 +32,22 @@ def test_models_load_offline_and_match_their_published_geometry(arm):
     np.testing.assert_allclose(np.degrees(plant.GetVelocityUpperLimits()),
                                spec.velocity_limits_deg, rtol=1e-6)
     assert plant.CalcTotalMass(context) == pytest.approx(sum(spec.link_masses))
+
+
+def test_the_models_script_helps_and_checks_without_writing(tmp_path, monkeypatch, capsys):
+    """``--help`` prints help, ``--check`` compares; neither writes a model file."""
+    monkeypatch.setattr(arm_models, "MODELS_DIR", tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        arm_models.main(["--help"])
+    assert stop.value.code == 0 and "--check" in capsys.readouterr().out
+    assert not list(tmp_path.iterdir())
+    assert arm_models.main(["--check"]) == 1  # missing: stale, and still nothing written
+    assert not list(tmp_path.iterdir())
+    assert arm_models.main([]) == 0 and arm_models.main(["--check"]) == 0
+    model_path("lwr4").write_text("edited by hand")
+    assert arm_models.main(["--check"]) == 1
+    assert "stale: " in capsys.readouterr().out
+    assert model_path("lwr4").read_text() == "edited by hand"
 
 
 def test_gravity_compensation_cancels_gravity_on_the_controller_model():

@@ -372,7 +372,7 @@ def test_a_folder_gone_or_a_full_disk_at_the_end_is_one_line_and_exit_1(tmp_path
     code, stderr = simulate(capsys, *args, "--output", str(full))
     assert code == 1 and stderr.count("\n") == 1 and "No space left on device" in stderr
     assert json.loads((full / "result.json").read_text()) == {"previous": True}
-    assert sorted(p.name for p in full.iterdir()) == [".lock", "result.json"]
+    assert sorted(p.name for p in full.iterdir()) == ["result.json"]  # no lock file left
 
 
 #: The fault matrix on the box (gantry, projected, pca-inverse, robust termination):
@@ -470,3 +470,14 @@ def test_ctrl_c_while_the_script_loads_exits_130_quietly():
     _, stderr = process.communicate(timeout=60)
     assert process.returncode in (130, 0), stderr  # 0: it was already done
     assert b"Traceback" not in stderr
+
+
+def test_a_second_run_on_one_output_folder_refuses_and_no_lock_file_is_left(tmp_path):
+    from diagrams.outputs import RunOutputs
+
+    with RunOutputs(tmp_path):
+        with pytest.raises(ValueError, match="another run is writing there"):
+            RunOutputs(tmp_path).__enter__()
+    with RunOutputs(tmp_path):  # released at the end of the first
+        pass
+    assert list(tmp_path.iterdir()) == []

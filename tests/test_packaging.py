@@ -3,6 +3,7 @@ scenario's station built and an arm scenario run from a folder outside the repos
 (slow: it installs drake into the venv)."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -29,6 +30,27 @@ def test_the_wheel_namespaces_the_project_imports():
         "    from contour_servo.benchmarks.cluster import run_cases\nfrom systemsx import y\n"
         "from pydrake.systems.framework import LeafSystem\n"
         'prog = "python -m contour_servo.diagrams.simulate"\n')
+
+
+def test_user_code_imports_contour_servo_in_a_clone_too(tmp_path):
+    """In a clone ``contour_servo.X`` is the module ``X`` itself (one class per name), and
+    ``python -m contour_servo.X`` runs the script ``X`` from any folder."""
+    import contour_servo.diagrams.run
+    import contour_servo.systems.servo_controller
+    import diagrams.run
+    import systems.servo_controller
+
+    assert contour_servo.diagrams.run is diagrams.run
+    assert contour_servo.systems.servo_controller.ServoStatus is \
+        systems.servo_controller.ServoStatus
+    from contour_servo.benchmarks.experiments import common
+
+    assert common.__name__ == "benchmarks.experiments.common"
+    with pytest.raises(ModuleNotFoundError):
+        import contour_servo.nothing_of_ours  # noqa: F401
+    shown = subprocess.run([sys.executable, "-m", "contour_servo.diagrams.simulate", "--help"],
+                           cwd=tmp_path, capture_output=True, text=True, check=True)
+    assert shown.stdout.startswith("usage: python -m diagrams.simulate")
 
 
 #: Run by the installed interpreter: every scenario the wheel ships, found through the
@@ -64,6 +86,17 @@ def test_the_wheel_runs_every_scenario_from_another_folder(tmp_path):
                            capture_output=True, text=True)
     shipped = list((ROOT / "diagrams" / "scenarios").glob("*.yaml"))
     assert int(built.stdout.split()[-1]) == len(shipped) > 10
+    metadata = next(Path(site.stdout.strip()).glob("contour_servo-*.dist-info"))
+    assert (metadata / "top_level.txt").read_text().split() == ["contour_servo"]
+    readme = (ROOT / "README.md").read_text()
+    (example,) = re.findall(r"```python\n(.*?)```", readme, re.S)
+    ran = subprocess.run([str(python), "-c", example + "\nprint(result['status'])"],
+                         cwd=elsewhere, capture_output=True, text=True, check=True)
+    assert ran.stdout.split()[-1] == "converged"  # the README's user code, as installed
+    tables = subprocess.run([str(python), "-m", "contour_servo.benchmarks.tables", "--check"],
+                            cwd=elsewhere, capture_output=True, text=True)
+    assert tables.returncode == 2 and tables.stderr.count("\n") == 1
+    assert "installed package" in tables.stderr and "Traceback" not in tables.stderr
     subprocess.run([str(python), "-m", "contour_servo.diagrams.simulate", "--scenario",
                     "box_arm", "--target-offset", "0.03", "0.02", "0.1", "--seed", "1",
                     "--output", "out", "--quiet", "--max-iterations", "40"],

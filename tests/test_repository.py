@@ -26,3 +26,8 @@ def test_ci_runs_the_readme_test_command():
     assert len(commands) == 2, "README must have exactly two set-up commands"
     assert commands[1].strip() in ci, "CI must run the README's test command"
     assert "diagrams.simulate" in commands[0]
+
+
+def test_ci_runs_the_default_suite_under_a_second_blas_kernel_too():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert re.search(r"^\s*OPENBLAS_CORETYPE=\w+ \.venv/bin/python -m pytest", ci, re.MULTILINE)
