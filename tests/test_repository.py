@@ -31,3 +31,26 @@ def test_ci_runs_the_readme_test_command():
 def test_ci_runs_the_default_suite_under_a_second_blas_kernel_too():
     ci = (ROOT / ".ci" / "run").read_text()
     assert re.search(r"^\s*OPENBLAS_CORETYPE=\w+ \.venv/bin/python -m pytest", ci, re.MULTILINE)
+
+
+SCRIPTS = ("diagrams.simulate", "diagrams.track", "diagrams.arm_models", "benchmarks.reproduce",
+           "benchmarks.tables", "benchmarks.servo_step", "benchmarks.target_sweep",
+           "benchmarks.vision_accuracy", "benchmarks.real_images", "benchmarks.sponge_mesh",
+           "benchmarks.readme_figure", "benchmarks.planar_reference")
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_every_script_helps_in_whole_sentences(name, capsys):
+    """``--help`` exits 0 and its description is a whole sentence (a docstring's first
+    line alone can stop mid-sentence); a script that does not servo offers no servo flags."""
+    import importlib
+
+    with pytest.raises(SystemExit) as stop:
+        importlib.import_module(name).main(["--help"])
+    assert stop.value.code == 0
+    text = capsys.readouterr().out
+    usage, description = text.split("\n\n")[:2]
+    assert usage.startswith(f"usage: python -m {name}")
+    assert description.rstrip().endswith((".", ")")), description
+    if name == "diagrams.track":
+        assert "--profile" not in text and "--control" not in text
