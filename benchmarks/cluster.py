@@ -143,19 +143,28 @@ def scenario_job(scenario, seed: int, target_offset=None, **options) -> dict:
 
 
 def run_job(job: dict) -> dict:
-    """The result of one ``scenario_job`` (in a worker)."""
+    """The result of one ``scenario_job`` (in a worker); a run whose simulation failed
+    (e.g. the plant's solver, after a step the object could not follow) is its result so
+    far, status ``error``: an outcome of the run, not of the worker. Ctrl-C (or a signal)
+    stops the sweep."""
     from pydrake.common.yaml import yaml_load_typed
 
-    from diagrams.run import run
+    from diagrams.run import RunInterrupted, run
     from diagrams.scenario import Scenario
 
     scenario = yaml_load_typed(schema=Scenario, data=job["scenario"])
     scenario.name = job["name"]
-    return run(scenario, job["seed"], job["target_offset"], **job["options"])
+    try:
+        return run(scenario, job["seed"], job["target_offset"], **job["options"])
+    except RunInterrupted as stop:
+        if isinstance(stop.cause, KeyboardInterrupt):
+            raise stop.cause from None
+        return stop.result
 
 
 def _error_row(job, error: str) -> dict:
-    return {"status": "error", "error": error, "job": repr(job)}
+    """A case whose worker failed (it has no result)."""
+    return {"status": "error", "error": error, "job": repr(job), "worker_failed": True}
 
 
 def run_cases(function, jobs: list, progress: bool = False, desc: str = "cases") -> list:

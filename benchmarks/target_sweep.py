@@ -104,7 +104,7 @@ def run_sweep(scenario, offsets, progress: bool = False) -> list[dict]:
     jobs = [scenario_job(scenario, j, offset) for j, offset in enumerate(offsets)]
     rows = run_cases(sweep_row, jobs, progress, desc="targets")
     return [failed_row(job["seed"], job["target_offset"], "error", row["error"])
-            if row.get("status") == "error" and "seed" not in row else row
+            if row.get("worker_failed") else row
             for job, row in zip(jobs, rows, strict=True)]
 
 

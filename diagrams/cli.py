@@ -153,11 +153,19 @@ def path_text(text: str) -> Path:
     return Path(text)
 
 
-def writable_directory(path: Path, flag: str) -> Path:
+def writable_directory(path: Path, flag: str, create: bool = True) -> Path:
     """Create ``path`` (and parents) if needed and prove it writable, before a run: a
-    ValueError naming ``flag`` otherwise."""
+    ValueError naming ``flag`` otherwise. Without ``create``, only check that it is, or
+    could be made, a writable folder (nothing is created)."""
     if path.exists() and not path.is_dir():
         raise ValueError(f"{flag} {path} exists and is not a directory")
+    if not create:
+        existing = next(parent for parent in (path, *path.absolute().parents)
+                        if parent.exists())
+        if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+            raise ValueError(f"{flag} {path}: cannot write there ({existing} is not a "
+                             "writable folder)")
+        return path
     try:
         path.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=path).close()
@@ -167,9 +175,9 @@ def writable_directory(path: Path, flag: str) -> Path:
     return path
 
 
-def writable_file(path: Path, flag: str) -> Path:
+def writable_file(path: Path, flag: str, create: bool = True) -> Path:
     """The file ``path`` can be written (its folder is writable, it is not a folder)."""
     if path.is_dir():
         raise ValueError(f"{flag} {path} must name a file, not a directory")
-    writable_directory(path.parent if str(path.parent) else Path("."), flag)
+    writable_directory(path.parent if str(path.parent) else Path("."), flag, create)
     return path

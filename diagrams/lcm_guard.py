@@ -6,7 +6,8 @@ subscribers and receivers assert (ending the process) on a few garbage bytes, a 
 joints or NaN positions. ``LcmMessageGuard`` subscribes to the raw bytes itself, decodes
 them with the message's Python class, checks the fields (``check_status``,
 ``check_image``: counts, sizes, formats, finite and in-limit values, timestamps that
-advance) and passes on only a valid message, as the C++ message type the downstream
+advance; an image's inflated size bounded before it is inflated, a depth image's values
+checked) and passes on only a valid message, as the C++ message type the downstream
 systems take; a bad one is dropped and counted by reason, the last valid one held.
 ``ReadyGate`` withholds the station's contour (NaN) until the robot's first valid status.
 """
@@ -24,6 +25,11 @@ from pydrake.systems.lcm import _Serializer_
 #: Why a message was dropped (the order of the ``dropped`` output).
 REASONS = ("undecodable", "malformed", "not_finite", "out_of_limits", "stale")
 MAX_IMAGE_SIDE = 8192
+#: A depth image's pixels (m): a valid one is finite and in (0, MAX_DEPTH]; a real camera
+#: leaves holes (0, inf: no return), but an image of fewer than MIN_VALID_DEPTH valid
+#: pixels, or with any negative or absurd one (garbage), is refused.
+MAX_DEPTH = 100.0
+MIN_VALID_DEPTH = 0.5
 
 
 def check_status(message: lcmt_iiwa_status, num_joints: int, lower: np.ndarray,
@@ -41,24 +47,46 @@ def check_status(message: lcmt_iiwa_status, num_joints: int, lower: np.ndarray,
     return None
 
 
-def _image_problem(image: lcmt_image, channel_type: int, bytes_per_pixel: int) -> str | None:
-    """Why one ``lcmt_image`` cannot be decoded as ``channel_type`` pixels of
-    ``bytes_per_pixel`` bytes (sizes its data holds, raw or zlib), or None."""
+def image_pixels(image: lcmt_image, channel_type: int, bytes_per_pixel: int
+                 ) -> tuple[bytes | None, str | None]:
+    """One ``lcmt_image``'s pixel bytes as ``channel_type`` pixels of ``bytes_per_pixel``
+    bytes, and None; or None and why it cannot be decoded. Rows must be tight (a row
+    stride of width x bytes per pixel: Drake's decoder makes an empty image of padded
+    ones), the data the size it says, and a zlib image is inflated to at most the bytes
+    its size needs (a small message that inflates to gigabytes is refused after that
+    many, not decoded whole)."""
     if not (1 <= image.width <= MAX_IMAGE_SIDE and 1 <= image.height <= MAX_IMAGE_SIDE):
-        return "out_of_limits"
+        return None, "out_of_limits"
+    expected = image.height * bytes_per_pixel * image.width
     if image.channel_type != channel_type or \
-            image.row_stride < bytes_per_pixel * image.width or image.size != len(image.data):
-        return "malformed"
+            image.row_stride != bytes_per_pixel * image.width or image.size != len(image.data):
+        return None, "malformed"
     data = image.data
     if image.compression_method == lcmt_image.COMPRESSION_METHOD_ZLIB:
+        inflater = zlib.decompressobj()
         try:
-            data = zlib.decompress(image.data, bufsize=image.height * image.row_stride)
+            data = inflater.decompress(image.data, expected + 1)
         except zlib.error:
-            return "malformed"
+            return None, "malformed"
+        if inflater.unconsumed_tail or not inflater.eof:
+            return None, "malformed"  # more than the image, or cut short
     elif image.compression_method != lcmt_image.COMPRESSION_METHOD_NOT_COMPRESSED:
-        return "malformed"
-    if len(data) != image.height * image.row_stride:
-        return "malformed"
+        return None, "malformed"
+    if len(data) != expected:
+        return None, "malformed"
+    return data, None
+
+
+def depth_problem(depths: np.ndarray) -> str | None:
+    """Why a depth image (m) cannot be used: mostly not finite, or garbage (negative or
+    absurd values, or mostly holes), or None."""
+    finite = np.isfinite(depths)
+    if np.count_nonzero(finite) < MIN_VALID_DEPTH * depths.size:
+        return "not_finite"
+    valid = finite & (depths > 0) & (depths <= MAX_DEPTH)
+    if np.any(depths[finite] < 0) or np.any(depths[finite] > MAX_DEPTH) or \
+            np.count_nonzero(valid) < MIN_VALID_DEPTH * depths.size:
+        return "out_of_limits"
     return None
 
 
@@ -71,7 +99,7 @@ def check_image(message: lcmt_image_array, depth: bool = False) -> str | None:
     color: lcmt_image = message.images[0]
     if color.pixel_format != lcmt_image.PIXEL_FORMAT_RGBA:
         return "malformed"
-    problem = _image_problem(color, lcmt_image.CHANNEL_TYPE_UINT8, 4)
+    _, problem = image_pixels(color, lcmt_image.CHANNEL_TYPE_UINT8, 4)
     if problem is not None or not depth:
         return problem
     depths = [image for image in message.images[1:]
@@ -81,7 +109,8 @@ def check_image(message: lcmt_image_array, depth: bool = False) -> str | None:
     if len(depths) != 1 or (depths[0].width, depths[0].height) != (color.width, color.height) \
             or depths[0].compression_method != lcmt_image.COMPRESSION_METHOD_ZLIB:
         return "malformed"
-    return _image_problem(depths[0], lcmt_image.CHANNEL_TYPE_FLOAT32, 4)
+    data, problem = image_pixels(depths[0], lcmt_image.CHANNEL_TYPE_FLOAT32, 4)
+    return problem if problem is not None else depth_problem(np.frombuffer(data, "<f4"))
 
 
 def _utime(message) -> int:

@@ -49,10 +49,16 @@ def interrupt_reason(error: BaseException) -> str:
 @contextlib.contextmanager
 def interrupts():
     """SIGINT, SIGTERM and SIGHUP raise ``Interrupted`` in this block (the run writes the
-    result so far, as for Ctrl-C)."""
+    result so far, as for Ctrl-C), the first of them only: a second signal while the run
+    winds up and writes that result is taken as the same request, not a new interruption
+    that would lose it."""
+    arrived = []
+
     def handler(signum, frame):
         del frame
-        raise Interrupted(signum)
+        arrived.append(signum)
+        if len(arrived) == 1:
+            raise Interrupted(signum)
 
     previous = {signum: signal.signal(signum, handler) for signum in SIGNALS}
     try:
@@ -63,9 +69,10 @@ def interrupts():
 
 
 @contextlib.contextmanager
-def held_signals():
+def held_signals(raise_after: bool = True):
     """SIGINT, SIGTERM and SIGHUP held in this block (a write finishes); the first that
-    arrived is raised as ``Interrupted`` after it."""
+    arrived is raised as ``Interrupted`` after it (``raise_after``; else they are
+    dropped: the run is already ending on an interrupt)."""
     arrived = []
     previous = {signum: signal.signal(signum, lambda signum, frame: arrived.append(signum))
                 for signum in SIGNALS}
@@ -74,7 +81,7 @@ def held_signals():
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)
-    if arrived:
+    if arrived and raise_after:
         raise Interrupted(arrived[0])
 
 
@@ -84,19 +91,22 @@ class RunOutputs:
     the flag), locked while entered."""
 
     def __init__(self, output: Path, record: Path | None = None,
-                 debug_frames: Path | None = None):
+                 debug_frames: Path | None = None, create: bool = True):
+        """``create``: make the folders now (else only check that they could be made:
+        ``--check`` leaves no trace)."""
         self.output, self.record, self.debug_frames = Path(output), record, debug_frames
-        writable_directory(self.output, "--output")
+        self.committed = False  # whether this run's results are written
+        writable_directory(self.output, "--output", create)
         for name in OUTPUTS:
             if (self.output / name).is_dir():
                 raise ValueError(f"--output {self.output}: {name} there is a directory")
         if record is not None:
-            writable_file(record, "--record")
+            writable_file(record, "--record", create)
             if Path(record).resolve() in {(self.output / name).resolve() for name in OUTPUTS}:
                 raise ValueError(f"--record {record} is one of the results --output writes "
                                  f"({', '.join(OUTPUTS)}): give the replay another name")
         if debug_frames is not None:
-            writable_directory(debug_frames, "--debug-frames")
+            writable_directory(debug_frames, "--debug-frames", create)
         self._lock = None
         self.staged_frames = None
 
@@ -124,9 +134,10 @@ class RunOutputs:
 
     def commit(self, result: dict) -> None:
         """The new result.json and ase.png (and the staged frames) in place of the old
-        ones, signals held until they are; an OSError (the folder gone, the disk full) as
-        a ValueError naming the path."""
-        with held_signals():
+        ones, signals held until they are (and then raised, unless the result is of an
+        interrupted run: a second signal asks for what is under way); an OSError (the
+        folder gone, the disk full) as a ValueError naming the path."""
+        with held_signals(raise_after=result.get("status") != "interrupted"):
             staging = self.output / f".staging-{os.getpid()}"
             try:
                 staging.mkdir(exist_ok=True)
@@ -134,6 +145,7 @@ class RunOutputs:
                 plot_ase(result, staging / "ase.png")
                 for name in OUTPUTS:  # the new set is complete: swap it in
                     os.replace(staging / name, self.output / name)
+                self.committed = True
                 if self.staged_frames is not None:
                     for old in Path(self.debug_frames).glob("frame_*.png"):
                         old.unlink()

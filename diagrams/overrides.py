@@ -25,6 +25,32 @@ from dataclasses import dataclass
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+#: The most YAML one scenario file or override may hold (the built-in files are a few kB;
+#: PyYAML takes seconds per 100 kB of numbers, minutes for megabytes): refused unread.
+MAX_YAML_BYTES = 64 * 1024
+#: What Drake's YAML reader raises (or lets through from Python) on a value of the wrong
+#: shape, e.g. a list where a mapping belongs.
+YAML_SHAPE_ERRORS = (AssertionError, AttributeError, IndexError, KeyError, RuntimeError,
+                     TypeError, ValueError)
+
+
+def shape_error_text(error: Exception) -> str:
+    """One line for what Drake's YAML reader raised on a value of the wrong shape."""
+    detail = " ".join(str(error).split())
+    if isinstance(error, AttributeError | IndexError | KeyError):  # Python's, not Drake's
+        return "a value has the wrong shape for its field (e.g. a list or a number where a " \
+               "mapping belongs)"
+    if " " not in detail:  # Drake's reader can say as little as the bad value
+        return f"{detail or 'a value'} has the wrong type or shape for that field"
+    return detail
+
+
+def yaml_size_problem(text: str, what: str) -> str | None:
+    """Why ``text`` is too large to read as a scenario's YAML (None: it is not)."""
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_YAML_BYTES:
+        return f"{what} has {size} bytes, more than a scenario holds ({MAX_YAML_BYTES})"
+    return None
 
 
 @dataclass(frozen=True)
@@ -40,16 +66,25 @@ class Override:
     @staticmethod
     def set(assignment: str, origin: str | None = None) -> Override:
         """``KEY.PATH=VALUE`` (VALUE is YAML: 0.1, [1, 2, 3], paper, !Gantry {})."""
+        problem = yaml_size_problem(assignment, "--set")
+        if problem:
+            raise ValueError(problem)
         key, equals, value = assignment.partition("=")
         key = key.strip()
         if not equals or not _KEY.fullmatch(key) or not value.strip():
-            raise ValueError(f"--set {assignment!r}: expected KEY.PATH=VALUE, e.g. "
+            raise ValueError(f"--set {assignment[:80]!r}: expected KEY.PATH=VALUE, e.g. "
                              "servo.gain=0.1")
+        if any(ord(character) < 32 and character != "\t" for character in value):
+            raise ValueError(f"--set {key}: the value must be one line (a second line "
+                             "would set another key; a mapping goes in --scenario-text)")
         return Override(origin or f"--set {assignment}", key=key, value=value.strip())
 
     @staticmethod
     def text(text: str, origin: str = "--scenario-text") -> Override:
         """A YAML mapping laid over the scenario."""
+        problem = yaml_size_problem(text, origin)
+        if problem:
+            raise ValueError(problem)
         return Override(origin, text_=text)
 
     def overlay(self, scenario) -> str:
@@ -133,9 +168,6 @@ def apply_overrides(scenario, overrides, schema: type):
                              "{gain: 0.1})")
         try:
             scenario = yaml_load_typed(schema=schema, data=text, defaults=scenario)
-        except (AssertionError, RuntimeError, TypeError, ValueError) as error:
-            detail = " ".join(str(error).split())
-            if " " not in detail:  # Drake's reader can say as little as the bad value
-                detail = f"{detail or 'a value'} has the wrong type or shape for that field"
-            raise ValueError(f"{override.origin}: {detail}") from None
+        except YAML_SHAPE_ERRORS as error:
+            raise ValueError(f"{override.origin}: {shape_error_text(error)}") from None
     return scenario

@@ -24,6 +24,8 @@ PAPER = (
     ("servo.termination", "paper",
      "ASE_i < 1 px and ASE_{i+1} >= ASE_i on every frame; no frame gate (a frame without a "
      "contour is still skipped)"),
+    ("servo.max_sample_error_px", ".inf",
+     "the ASE alone terminates, no bound on the largest sample error"),
     ("servo.recoveries", "0", "no re-excitation after a stall"),
     ("servo.local_target_norm", "l1", "Psi of Algorithm 1 as written: sums of |s^p_j|"),
     ("servo.excitation", "0.0", "no persistent excitation"),

@@ -82,49 +82,97 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
               ase: np.ndarray, status: np.ndarray, commands: np.ndarray, poses: np.ndarray,
               termination_iteration: int | None, params: dict,
               frames: dict | None = None, recoveries: int = 0,
-              depth_error: np.ndarray | None = None) -> dict:
-    """The ``result.json`` dictionary of one run from its logs: ``ase``, ``status``
+              depth_error: np.ndarray | None = None,
+              max_sample_error: np.ndarray | None = None, lag: np.ndarray | None = None,
+              bounds: dict | None = None, settles: int = 0,
+              contours: dict | None = None) -> dict:
+    """The ``result.json`` dictionary of one run from its logs: ``ase``, ``status``,
+    ``max_sample_error`` (px), ``lag`` (the robot's distance from its command, m and rad)
     and ``commands`` at each iteration, ``poses`` at each sampling instant (one more
     entry: the initial pose first). ``frames``: the frame gate's counts per verdict;
-    ``recoveries``: re-excitations after a stall. ``final_ase`` is the ASE of the last
-    frame the servo used (the termination frame when converged), ``final_ase_iteration``
-    that frame; both None when no frame was usable. Spatial poses (``servo``'s motion
-    dimension 6) are reported as (x, y, z, roll, pitch, yaw) and their errors per axis
-    (m; the rotation a world-frame rotation vector, rad). ``depth_error``: the RGB-D
-    contour's RMS depth difference from the target at each iteration (m), reported for
-    RGB-D runs as ``depth_error_mm`` and ``final_depth_error_mm`` (at ``final_ase``'s
-    iteration)."""
+    ``recoveries``: re-excitations after a stall; ``settles``: terminations met while the
+    robot lagged; ``bounds``: ``max_sample_error_px`` and ``lag`` (m, rad) the termination
+    allowed; ``contours``: the ``final`` (last usable frame's) and ``target`` contours.
+
+    ``final_*`` describe the object at the end of the run (the last frame the servo used,
+    ``final_ase_iteration``), ``termination_*`` the frame where the termination was met;
+    both None when there was none. A run is ``converged`` when its termination was met on
+    the target and the contours at the held pose are still on it, by their median (else it
+    is ``unconfirmed``: an object that moved off the held pose, or noise that met the rule
+    on lucky frames). Spatial
+    poses (``servo``'s motion dimension 6) are reported as (x, y, z, roll, pitch, yaw) and
+    their errors per axis (m; the rotation a world-frame rotation vector, rad).
+    ``depth_error``: the RGB-D contour's RMS depth difference from the target at each
+    iteration (m), reported for RGB-D runs as ``depth_error_mm`` and
+    ``final_depth_error_mm``."""
     space = servo.pose_space
+    bounds = bounds or {}
     statuses = [ServoStatus(int(code)) for code in status]
+    count = len(ase)
+    largest = np.full(count, np.nan) if max_sample_error is None else np.asarray(
+        max_sample_error, dtype=float)
+    lag = np.full((count, 2), np.nan) if lag is None else np.asarray(lag, dtype=float)
     terminated = termination_iteration is not None
-    # Converged: terminated on a frame below the threshold (the paper's rule can also be
-    # met on one above it, e.g. a garbage frame).
-    converged = terminated and statuses[termination_iteration] == ServoStatus.CONVERGED
-    iterations = termination_iteration + 1 if terminated else len(ase)
-    if iterations:
-        final_pose = np.asarray(poses[iterations - 1], dtype=float)
-    else:  # nothing decided; nothing logged at all if stopped before the first instant
-        final_pose = np.asarray(poses[0] if len(poses) else np.full(space.size, np.nan),
-                                dtype=float)
-    if space.spatial:
-        pose_error = space.error(final_pose, target_pose) if np.all(np.isfinite(final_pose)) \
-            else np.full(6, np.nan)
-    else:
-        pose_error = final_pose - target_pose
-        pose_error[2] = wrap_angle(pose_error[2])
+    iterations = termination_iteration + 1 if terminated else count
     num_coords = 2 * servo.num_samples
     used = [i for i, (a, code) in enumerate(zip(ase, statuses, strict=True))
             if np.isfinite(a) and code not in (ServoStatus.HOLDING, ServoStatus.LOST)]
-    final_iteration = termination_iteration if terminated else (used[-1] if used else None)
-    final_ase = None if final_iteration is None else float(ase[final_iteration])
+    final_iteration = used[-1] if used else None
+
+    def pose_at(i):
+        """The pose the robot was at for iteration i's contour (the last logged without
+        one; NaN when nothing was logged)."""
+        if i is not None and i < len(poses):
+            return np.asarray(poses[i], dtype=float)
+        return np.asarray(poses[-1] if len(poses) else np.full(space.size, np.nan), dtype=float)
+
+    def pose_error(pose):
+        if not np.all(np.isfinite(pose)):
+            return np.full(space.dimension, np.nan)
+        if space.spatial:
+            return space.error(pose, target_pose)
+        error = pose - target_pose
+        error[2] = wrap_angle(error[2])
+        return error
+
+    def value(values, i):
+        return None if i is None or not np.isfinite(values[i]) else float(values[i])
+
+    def rms_sample(i):  # RMS sample distance = ||c - c*|| / sqrt(K) = ASE 2K / sqrt(K)
+        a = value(ase, i)
+        return None if a is None else a * num_coords / np.sqrt(servo.num_samples)
+
+    final_pose = pose_at(final_iteration)
+    final_ase = value(ase, final_iteration)
+    bound = bounds.get("max_sample_error_px", np.inf)
+    # Still on target at the end: the frames from the termination on (the held pose), by
+    # their median ASE and largest sample error (one noisy frame past the bound's 95 % does
+    # not undo a convergence; an object that moved off the held pose does).
+    held = [i for i in used if terminated and i >= termination_iteration]
+    on_target_at_end = bool(held) and float(np.median(np.asarray(ase)[held])) < \
+        servo.ase_threshold and not float(np.nanmedian(largest[held])) > bound
+    # Converged: terminated on a frame below the threshold (the paper's rule can also be
+    # met on one above it, e.g. a garbage frame), and the object still on target at the end.
+    met = terminated and statuses[termination_iteration] == ServoStatus.CONVERGED
+    converged = met and on_target_at_end
     last = statuses[-1] if statuses else ServoStatus.INITIALISING
-    outcome = "converged" if converged else "terminated_above_threshold" if terminated else {
-        ServoStatus.STALLED: "stalled", ServoStatus.LOST: "lost"}.get(last, "max_iterations")
+    outcome = ("converged" if converged else "unconfirmed") if met else \
+        "terminated_above_threshold" if terminated else {
+            ServoStatus.STALLED: "stalled", ServoStatus.LOST: "lost"}.get(last, "max_iterations")
     missed = unfollowed_commands(np.asarray(poses), np.asarray(commands), space) \
         if space.spatial and len(poses) == len(commands) + 1 else []
     recent = set(range(max(len(commands) - UNFOLLOWED_RUN, servo.window_size), len(commands)))
     if missed and outcome != "converged" and recent and recent <= set(missed):
         outcome = "robot_not_following"  # the arm stopped following: not the camera's fault
+    termination_pose = pose_at(termination_iteration) if terminated else None
+    contours = contours or {}
+
+    def lag_of(i):
+        if i is None or not np.all(np.isfinite(lag[i])):
+            return None
+        return {"position_mm": 1e3 * float(lag[i][0]), "rotation_mrad": 1e3 * float(lag[i][1])}
+
+    lag_bound = bounds.get("lag")
     return {
         "scenario": scenario_name,
         "method": method,
@@ -135,22 +183,37 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "init_iterations": servo.window_size,
         "termination_iteration": termination_iteration,
         "ase": [float(a) if np.isfinite(a) else None for a in ase],
+        "max_sample_error_px": [float(e) if np.isfinite(e) else None for e in largest],
         "servo_status": [code.name.lower() for code in statuses],
         "final_ase": final_ase,
         "final_ase_iteration": final_iteration,
         "final_rms_pixel_error": None if final_ase is None else
         final_ase * num_coords / np.sqrt(num_coords),
+        "final_max_sample_error_px": value(largest, final_iteration),
+        "final_rms_sample_error_px": rms_sample(final_iteration),
+        "termination_ase": value(ase, termination_iteration),
+        "termination_max_sample_error_px": value(largest, termination_iteration),
+        "termination_rms_sample_error_px": rms_sample(termination_iteration),
+        "termination_lag": lag_of(termination_iteration),
+        "max_sample_error_bound_px": float(bound) if np.isfinite(bound) else None,
+        "lag_bound": None if lag_bound is None else {
+            "position_mm": 1e3 * float(lag_bound[0]), "rotation_mrad": 1e3 * float(lag_bound[1])},
+        "lag_mm": [1e3 * float(v) if np.isfinite(v) else None for v in lag[:, 0]],
+        "lag_mrad": [1e3 * float(v) if np.isfinite(v) else None for v in lag[:, 1]],
         "converged": converged,
         "termination": servo.termination,
         "motion_limited_iterations": statuses.count(ServoStatus.MOTION_LIMITED),
         "workspace_limited_iterations": statuses.count(ServoStatus.WORKSPACE_LIMITED),
         "holding_iterations": statuses.count(ServoStatus.HOLDING),
         "recovering_iterations": statuses.count(ServoStatus.RECOVERING),
+        "settling_iterations": statuses.count(ServoStatus.SETTLING),
         "recoveries": recoveries,
+        "settles": settles,
         "frames": frames or {},
         "tracking_error": tracking_errors(np.asarray(poses[1:]), np.asarray(commands),
                                           servo.window_size, space),
-        **(depth_errors(depth_error, final_iteration) if servo.rgbd else {}),
+        **(depth_errors(depth_error, final_iteration, termination_iteration)
+           if servo.rgbd else {}),
         **({"unfollowed_commands": len(missed),
             "first_unfollowed_iteration": missed[0] if missed else None}
            if space.spatial else {}),
@@ -158,21 +221,59 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "target_offset": np.asarray(target_offset).tolist(),
         "target_pose": readable_poses(space, target_pose).tolist(),
         "final_pose": readable_poses(space, final_pose).tolist(),
-        "final_pose_error": pose_error.tolist(),
+        "final_pose_error": pose_error(final_pose).tolist(),
+        "termination_pose": None if termination_pose is None else
+        readable_poses(space, termination_pose).tolist(),
+        "termination_pose_error": None if termination_pose is None else
+        pose_error(termination_pose).tolist(),
+        "final_contour": _contour_list(contours.get("final")),
+        "target_contour": _contour_list(contours.get("target")),
         "pose": readable_poses(space, poses).tolist(),
         "pose_command": readable_poses(space, commands).tolist(),
         "params": params,
     }
 
 
-def depth_errors(depth_error: np.ndarray | None, final_iteration: int | None) -> dict:
-    """An RGB-D run's depth errors in mm: at each iteration (None where none) and at the
-    final iteration (None when there was none, or no log)."""
+def significant(value: float | None, unit: str, digits: int = 3) -> str:
+    """A number for people: ``digits`` significant digits (2.3e-05, not 0.000), or
+    "none"."""
+    return "none" if value is None else f"{value:.{digits}g} {unit}"
+
+
+def summary_line(result: dict, output) -> str:
+    """The one line a run prints: its outcome, and what a user checks of the object at the
+    end: the ASE, the largest and RMS sample errors (and an RGB-D run's depths)."""
+    errors = [f"largest sample {significant(result['final_max_sample_error_px'], 'px')}",
+              f"RMS {significant(result['final_rms_sample_error_px'], 'px')}"]
+    if result.get("final_depth_error_mm") is not None:
+        errors.append(f"depths {significant(result['final_depth_error_mm'], 'mm')} RMS")
+    final = significant(result["final_ase"], "px")
+    if result["final_ase"] is not None:
+        final += f" ({', '.join(errors)})"
+    return (f"{result['scenario']}/{result['method']} seed {result['seed']}: "
+            f"{result['status']} after {result['iterations']} iterations, final ASE {final}, "
+            f"wall {result['wall_time_s']:.1f} s -> {output}")
+
+
+def _contour_list(contour) -> list[float] | None:
+    """A contour for result.json (None when there is none, or it is not finite)."""
+    if contour is None or not np.all(np.isfinite(contour)):
+        return None
+    return [float(x) for x in contour]
+
+
+def depth_errors(depth_error: np.ndarray | None, final_iteration: int | None,
+                 termination_iteration: int | None = None) -> dict:
+    """An RGB-D run's depth errors in mm: at each iteration (None where none), at the
+    final iteration and at the termination's (None when there was none, or no log)."""
     if depth_error is None:
-        return {"depth_error_mm": None, "final_depth_error_mm": None}
+        return {"depth_error_mm": None, "final_depth_error_mm": None,
+                "termination_depth_error_mm": None}
     millimetres = [1e3 * float(value) if np.isfinite(value) else None for value in depth_error]
     return {"depth_error_mm": millimetres, "final_depth_error_mm":
-            None if final_iteration is None else millimetres[final_iteration]}
+            None if final_iteration is None else millimetres[final_iteration],
+            "termination_depth_error_mm": None if termination_iteration is None else
+            millimetres[termination_iteration]}
 
 
 def readable_poses(space: PoseSpace, poses) -> np.ndarray:

@@ -39,10 +39,11 @@ from systems.pose_space import SPATIAL
 from systems.servo_controller import ServoController, ServoStatus
 
 #: The servo's outputs the closed loop exports.
-SERVO_OUTPUTS = ("pose_command", "status", "ase", "depth_error", "feature", "local_target",
-                 "frame_counts")
+SERVO_OUTPUTS = ("pose_command", "status", "ase", "max_sample_error", "depth_error",
+                 "tracking_lag", "feature", "local_target", "frame_counts")
 #: What the loggers record at every sampling instant: (source, port).
-LOGGED = {"ase": "servo", "depth_error": "servo", "status": "servo", "pose_command": "servo",
+LOGGED = {"ase": "servo", "max_sample_error": "servo", "depth_error": "servo",
+          "tracking_lag": "servo", "status": "servo", "pose_command": "servo",
           "gripper_pose": "station"}
 
 
@@ -109,7 +110,8 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
         workspace=scenario.servo_workspace(),
         closed_contour=held_kind.closed_contour, camera=station.camera,
         plane_height=held_kind.contour_height(),
-        camera_resolution_px=scenario.sensor.resolution_px))
+        camera_resolution_px=scenario.sensor.resolution_px,
+        max_sample_error_px=scenario.sample_error_bound()))
     target = builder.AddNamedSystem("target_contour", ConstantVectorSource(target_contour))
     contour = station_system.GetOutputPort("contour")
     if faults:
@@ -124,6 +126,9 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
                     station_system.GetInputPort("pose_command"))
     if measured:
         builder.Connect(station_system.GetOutputPort("gripper_pose"), servo.GetInputPort("pose"))
+    # Converged only with the robot where its command is: the servo reads the measured pose.
+    builder.Connect(station_system.GetOutputPort("gripper_pose"),
+                    servo.GetInputPort("measured_pose"))
     for j in range(station_system.num_output_ports()):
         port = station_system.get_output_port(j)
         builder.ExportOutput(port, port.get_name())
@@ -306,11 +311,18 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         target_offset=target_offset, target_pose=target_pose,
         ase=loop.log("ase", root)[1:, 0], status=loop.log("status", root)[1:, 0],
         depth_error=loop.log("depth_error", root)[1:, 0],
+        max_sample_error=loop.log("max_sample_error", root)[1:, 0],
+        lag=loop.log("tracking_lag", root)[1:],
         commands=loop.log("pose_command", root)[1:], poses=loop.log("gripper_pose", root),
         termination_iteration=loop.controller.termination_frame(controller_context),
         params=scenario_as_dict(scenario),
         frames={v.name.lower(): int(counts[v]) for v in FrameVerdict},
-        recoveries=loop.controller.recoveries(controller_context))
+        recoveries=loop.controller.recoveries(controller_context),
+        settles=loop.controller.settles(controller_context),
+        bounds={"max_sample_error_px": loop.controller.max_sample_error_bound,
+                "lag": loop.controller.lag_bound},
+        contours={"final": loop.controller.get_latest_contour_input_port().Eval(
+            controller_context), "target": loop.target_contour})
     result["faults"] = [str(fault) for fault in faults]
     if loop.diagram.HasOutputPort("robot_status_received"):
         _lcm_record(result, loop.diagram, root)

@@ -33,7 +33,13 @@ from diagrams.gantry import SPATIAL_NEEDS_AN_ARM, Gantry
 from diagrams.hardware import Lcm, lcm_bus_problems
 from diagrams.kuka_arm import Arm, ContactArm
 from diagrams.objects import Box, LPlate
-from diagrams.overrides import Override, apply_overrides
+from diagrams.overrides import (
+    MAX_YAML_BYTES,
+    YAML_SHAPE_ERRORS,
+    Override,
+    apply_overrides,
+    shape_error_text,
+)
 from diagrams.profiles import PROFILES, profile_overrides
 from diagrams.rendering import NO_LCM, CameraConfig
 from diagrams.sensors import Projected, Rendered
@@ -49,11 +55,13 @@ from systems.pose_space import (
 )
 from systems.ranges import Range, range_problems
 from systems.servo_config import SERVO_METHODS, ServoConfig, method_problems
+from systems.termination import noise_allowance
 from systems.workspace import PlanarWorkspace, SpatialWorkspace
 
 # The built-in scenarios: package data of this package (in a clone and in a wheel).
 SCENARIO_DIR = Path(str(resources.files(__package__) / "scenarios"))
 ESTIMATOR_POSES = ("commanded", "measured")
+MAX_NAME = 100  # characters of a scenario's name
 #: Plant steps: the shortest one, and the most in one servo period (what a run can afford).
 MIN_TIME_STEP = 1e-5  # s
 MAX_STEPS_PER_PERIOD = 1000
@@ -186,6 +194,10 @@ class Scenario:
 
     def problems(self) -> list[str]:
         spatial = self.servo.motion_dimension == 6
+        if not (isinstance(self.name, str) and 0 < len(self.name) <= MAX_NAME and
+                self.name.isprintable()):
+            return [f"name must be one printable line of 1 to {MAX_NAME} characters (it "
+                    f"titles the results), got {len(str(self.name))} characters"]
         problems = [*self.servo.problems(), *self.robot.problems(), *self.object.problems(),
                     *self.sensor.problems(), *self.driver.problems(self.robot),
                     *self.camera.problems(), *self.workspace.problems(spatial)]
@@ -281,19 +293,25 @@ class Scenario:
                     f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}"]
         return []
 
+    @property
+    def shown_name(self) -> str:
+        """The name for messages (a long one cut short)."""
+        name = str(self.name)
+        return repr(name if len(name) <= 40 else name[:40] + "...")
+
     def validate(self) -> None:
         problems = self.problems()
         if problems:
-            raise ValueError(f"invalid scenario {self.name!r}: " + "; ".join(problems))
+            raise ValueError(f"invalid scenario {self.shown_name}: " + "; ".join(problems))
         initial = self.initial_pose_array()
         if not self.workspace_contains(initial):
             shown = self.servo.pose_space.readable(initial)
-            raise ValueError(f"invalid scenario {self.name!r}: the initial pose "
+            raise ValueError(f"invalid scenario {self.shown_name}: the initial pose "
                              f"{np.round(shown, 4).tolist()} is outside the "
                              "workspace (its box, or the held object's reach)")
         problem = self.table_problem(initial)
         if problem:
-            raise ValueError(f"invalid scenario {self.name!r}: the initial pose {problem}")
+            raise ValueError(f"invalid scenario {self.shown_name}: the initial pose {problem}")
 
     def cost(self) -> dict:
         """What a run of this scenario may cost, at most (``max_iterations``): plant steps,
@@ -377,6 +395,15 @@ class Scenario:
         """The servo's initial motion amplitudes for this object (m, m, rad)."""
         return self.servo.motion_amplitudes(self.object_length)
 
+    def sample_error_bound(self) -> float:
+        """The bound on the largest sample error at termination: ``servo.
+        max_sample_error_px`` if set, else the sensor's, plus what the scenario's contour
+        noise puts on the farthest sample (95 %: ``noise_allowance``)."""
+        if self.servo.max_sample_error_px is not None:
+            return self.servo.max_sample_error_px
+        return self.sensor.max_sample_error_px + noise_allowance(self.servo.num_samples,
+                                                                 self.contour_noise_px)
+
 
 def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
@@ -432,6 +459,10 @@ def _resolve(name_or_path: str, relative_to: Path | None = None) -> Path:
 def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> Scenario:
     if path.resolve() in chain:
         raise ValueError(f"scenario {path} is its own base (a cycle of 'base:' entries)")
+    size = path.stat().st_size
+    if size > MAX_YAML_BYTES:  # refused unread: PyYAML would take minutes over megabytes
+        raise ValueError(f"scenario {path} has {size} bytes, more than a scenario holds "
+                         f"({MAX_YAML_BYTES})")
     try:
         raw = yaml_load(filename=str(path))
     except Exception as error:  # yaml syntax: PyYAML's errors span several lines
@@ -448,11 +479,10 @@ def _load_file(path: Path, chain: tuple[Path, ...] = ()) -> Scenario:
                                                        (*chain, path.resolve()))
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path), defaults=defaults)
-    except (AssertionError, RuntimeError, TypeError, ValueError) as error:
+    except YAML_SHAPE_ERRORS as error:
         # Drake's YAML reader asserts on some shapes (a number where a mapping belongs).
-        detail = " ".join(str(error).split()) or "an entry has the wrong shape"
-        raise ValueError(f"scenario {path}: {detail} (is every section a mapping, "
-                         "e.g. servo: {gain: 0.1}?)") from None
+        raise ValueError(f"scenario {path}: {shape_error_text(error)} (is every section a "
+                         "mapping, e.g. servo: {gain: 0.1}?)") from None
     scenario.base = str(base)
     if "name" not in raw:
         scenario.name = path.stem
@@ -468,7 +498,7 @@ def resolve_scenario(name_or_path: str, overrides=(), robot: str | None = None,
     explicit = [*_kind_overrides(base, robot, sensor, method), *overrides]
     scenario = apply_overrides(base, explicit, Scenario)
     if scenario.profile not in PROFILES:
-        raise ValueError(f"invalid scenario {scenario.name!r}: profile must be one of "
+        raise ValueError(f"invalid scenario {scenario.shown_name}: profile must be one of "
                          f"{PROFILES}, got {scenario.profile!r}")
     # The profile lies under every explicit override: laid over the file, then them again.
     profile = profile_overrides(scenario)

@@ -55,6 +55,9 @@ class Projected:
     recommended_gain: ClassVar[float] = 0.01
     #: the smallest image motion it shows (px per point): any (exact floats)
     resolution_px: ClassVar[float] = 0.0
+    #: the largest sample error (px) of a contour on its target (docs/results.md "The
+    #: largest sample error"; the servo's ``max_sample_error_px`` when not set)
+    max_sample_error_px: ClassVar[float] = 2.0
 
     def problems(self) -> list[str]:
         return []
@@ -100,6 +103,9 @@ class Rendered:
     recommended_gain: ClassVar[float] = 0.1
     #: the smallest image motion it shows (px per point): pixels flip at about half a pixel
     resolution_px: ClassVar[float] = 0.5
+    #: the largest sample error (px) of a contour on its target (docs/results.md "The
+    #: largest sample error"; the servo's ``max_sample_error_px`` when not set)
+    max_sample_error_px: ClassVar[float] = 4.0
     tracking: str = "ideal"
     # How the object is segmented (systems/segmentation.py): "" = the renders' defaults
     # (a dark cable; a blue plate or sponge), or dark | bright | auto |

@@ -52,7 +52,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                        measured_pose_input: bool = False, workspace=None,
                        closed_contour: bool = True, camera: PinholeCamera | None = None,
                        plane_height: float | None = None,
-                       camera_resolution_px: float = 0.5) -> Diagram:
+                       camera_resolution_px: float = 0.5,
+                       max_sample_error_px: float = np.inf) -> Diagram:
     """Build the servo subdiagram.
 
     .. pydrake_system::
@@ -62,11 +63,14 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         - contour
         - target_contour
         - pose (only if measured_pose_input)
+        - measured_pose (optional)
         output_ports:
         - pose_command
         - status
         - ase
+        - max_sample_error
         - depth_error
+        - tracking_lag
         - feature
         - local_target
         - explained_variance (pca only)
@@ -99,6 +103,12 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
         camera_resolution_px: the smallest image motion the sensor shows (px per
             contour point; 0 for an exact projection): repeated frames after a step the
             camera should have seen are a camera that stopped responding, not rest.
+        max_sample_error_px: the sensor's bound on the largest sample error at
+            termination, when ``config.max_sample_error_px`` is None (.inf: none).
+
+    ``measured_pose`` (the robot's measured pose, as ``pose_command``; optional, and
+    unconnected the lag is not known): the termination is met only with the robot within
+    ``config.settle_lag`` x the initial amplitudes of its command (``tracking_lag``).
     """
     config.validate()
     spec = servo_method(method)
@@ -126,7 +136,8 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     gate = builder.AddNamedSystem("frame_gate", FrameGate(config))
     controller = builder.AddNamedSystem("servo_controller", ServoController(
         config, spec, num_features, object_length, initial_pose, workspace, seed,
-        camera_resolution_px))
+        camera_resolution_px, max_sample_error_px))
+    builder.ExportInput(controller.get_measured_pose_input_port(), "measured_pose")
 
     builder.Connect(feature.get_feature_output_port(), controller.get_feature_input_port())
     builder.Connect(feature.get_latest_contour_output_port(),
@@ -180,7 +191,9 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
     builder.ExportOutput(controller.get_pose_command_output_port(), "pose_command")
     builder.ExportOutput(controller.get_status_output_port(), "status")
     builder.ExportOutput(controller.get_ase_output_port(), "ase")
+    builder.ExportOutput(controller.get_max_sample_error_output_port(), "max_sample_error")
     builder.ExportOutput(controller.get_depth_error_output_port(), "depth_error")
+    builder.ExportOutput(controller.get_tracking_lag_output_port(), "tracking_lag")
     builder.ExportOutput(feature.get_feature_output_port(), "feature")
     builder.ExportOutput(controller.get_local_target_output_port(), "local_target")
     builder.ExportOutput(matrix.get_interaction_matrix_output_port(), "interaction_matrix")

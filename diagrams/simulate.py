@@ -16,8 +16,20 @@ import os
 import signal
 import sys
 
-if __name__ == "__main__":  # a Ctrl-C while the modules below load: exit 130, no traceback
-    signal.signal(signal.SIGINT, lambda signum, frame: os._exit(128 + signum))
+
+def _quit_while_loading(signum, frame):
+    """A signal while the modules below load: one line, exit 128 + the signal, no
+    traceback (nothing has run, nothing is written)."""
+    del frame
+    name = "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
+    os.write(2, f"python -m diagrams.simulate: interrupted ({name}) while loading; nothing "
+                f"written\n".encode())
+    os._exit(128 + signum)
+
+
+if __name__ == "__main__":
+    for _signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(_signum, _quit_while_loading)
 
 import argparse
 import json
@@ -39,6 +51,7 @@ from diagrams.cli import (
     show_progress,
 )
 from diagrams.outputs import RunOutputs, interrupt_reason, interrupts
+from diagrams.results import summary_line
 from diagrams.run import RunInterrupted, run
 from diagrams.scenario import (
     ROBOT_ALIASES,
@@ -52,19 +65,26 @@ from systems.fault_injector import FAULT_HELP, Fault
 from systems.servo_config import CONTOURS, SERVO_METHODS, STEP_POLICIES, TERMINATIONS
 
 
-def _read_target_contour(path: Path, num_samples: int) -> np.ndarray:
+def _read_target_contour(path: Path, servo) -> np.ndarray:
+    """The target contour of ``--target-contour``: 2K pixel coordinates, or for an RGB-D
+    servo 3K numbers (the 2K pixels, then each sample's depth x ``servo.depth_weight``,
+    as the station's contour output gives them)."""
+    size, K = servo.contour_size, servo.num_samples
+    layout = f"2K = {size} pixel coordinates [u1, v1, ..., uK, vK]" if not servo.rgbd else \
+        (f"3K = {size} numbers (an RGB-D contour: [u1, v1, ..., uK, vK], then the K depths "
+         f"x servo.depth_weight, as the station's contour gives them)")
     try:
         if not path.is_file():
             raise ValueError("not a file" if path.exists() else "no such file")
-        if path.stat().st_size > 64 * num_samples * 2 + 1024:  # 2K numbers as JSON
-            raise ValueError(f"{path.stat().st_size} bytes is more than 2K = "
-                             f"{2 * num_samples} numbers take")
+        if path.stat().st_size > 64 * size + 1024:  # as many numbers as JSON
+            raise ValueError(f"{path.stat().st_size} bytes is more than {size} numbers take")
         contour = np.asarray(json.loads(path.read_text()), dtype=float)
     except (OSError, ValueError, TypeError) as error:
         raise ValueError(f"--target-contour {path}: {' '.join(str(error).split())}") from None
-    if contour.shape != (2 * num_samples,) or not np.all(np.isfinite(contour)):
-        raise ValueError(f"--target-contour {path} must hold a list of 2K = {2 * num_samples} "
-                         "finite pixel coordinates")
+    if contour.shape != (size,) or not np.all(np.isfinite(contour)):
+        found = f"{contour.size} numbers" if contour.ndim == 1 else f"shape {contour.shape}"
+        raise ValueError(f"--target-contour {path} must hold a list of {layout}, finite "
+                         f"(K = {K}); it holds {found}")
     return contour
 
 
@@ -123,12 +143,12 @@ def _parser() -> argparse.ArgumentParser:
                         help="target = initial pose moved by the offset: DX DY DTHETA (m, m, "
                              "rad) for a planar scenario, DX DY DZ DROLL DPITCH DYAW for a "
                              "spatial one (servo.motion_dimension 6: plate_6dof) (default: "
-                             "the scenario's target_offset, -0.08 0.04 0.5 unless it says "
-                             "otherwise)")
+                             "the scenario's target_offset)")
     parser.add_argument("--target-contour", type=Path, default=None, metavar="FILE.json",
                         help="the target contour, a JSON list of 2K pixel coordinates "
-                             "[u1, v1, ..., uK, vK], instead of recording it at the target "
-                             "offset (needed with a real arm, driver: !Lcm; the offset then "
+                             "[u1, v1, ..., uK, vK] (RGB-D: 3K, the K depths x "
+                             "servo.depth_weight after them), instead of recording it at the "
+                             "target offset (needed with a real arm, driver: !Lcm; the offset then "
                              "only serves the reported pose error)")
     parser.add_argument("--max-iterations", type=count(1), default=None,
                         help="cap on servo iterations (default: the scenario's)")
@@ -174,27 +194,39 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    outputs: list[RunOutputs] = []  # once made: its results are written or not
+    try:
+        with interrupts():  # the first SIGINT, SIGTERM or SIGHUP from here on: one line
+            return _checked_run(parser, args, outputs)
+    except KeyboardInterrupt as stop:  # outside the servo's run (it writes its own)
+        written = bool(outputs) and outputs[0].committed
+        parser.exit(128 + getattr(stop, "signum", 2),
+                    f"{parser.prog}: interrupted ({interrupt_reason(stop)}) " +
+                    (f"after the results were written to {args.output}\n" if written else
+                     "before the servo started; nothing written\n"))
+
+
+def _checked_run(parser, args, outputs: list) -> int:
+    """``main`` once its flags are parsed: the scenario and the output folder checked
+    (``--check`` stops there and creates nothing), then the run."""
     try:
         scenario, applied = resolve_scenario(args.scenario, scenario_overrides(args),
                                              robot=args.robot, sensor=args.sensor)
         target_contour = None if args.target_contour is None else \
-            _read_target_contour(args.target_contour, scenario.servo.num_samples)
-        outputs = RunOutputs(args.output, args.record, args.debug_frames)
+            _read_target_contour(args.target_contour, scenario.servo)
+        outputs.append(RunOutputs(args.output, args.record, args.debug_frames,
+                                  create=not args.check))
     except (FileNotFoundError, ValueError, RuntimeError) as error:
         parser.error(str(error).splitlines()[0])
     if args.check:
         print_check(scenario, applied)
         return 0
     try:
-        with outputs, interrupts():
-            return _simulate(parser, args, scenario, applied, target_contour, outputs)
+        with outputs[0]:
+            return _simulate(parser, args, scenario, applied, target_contour, outputs[0])
     except ValueError as error:  # the lock, or an unwritable result: one line
         parser.exit(1 if str(error).startswith("cannot write") else 2,
                     f"{parser.prog}: error: {str(error).splitlines()[0]}\n")
-    except KeyboardInterrupt as stop:  # before the servo started, or in a second signal
-        parser.exit(128 + getattr(stop, "signum", 2),
-                    f"{parser.prog}: interrupted ({interrupt_reason(stop)}) before the servo "
-                    "started; nothing written\n")
 
 
 def _simulate(parser, args, scenario, applied, target_contour, outputs: RunOutputs) -> int:
@@ -233,12 +265,7 @@ def _simulate(parser, args, scenario, applied, target_contour, outputs: RunOutpu
                           f"{len(stop.result['ase'])}; partial result in {args.output}\n")
     result["overrides"] = applied
     outputs.commit(result)
-    final = "none" if result["final_ase"] is None else f"{result['final_ase']:.3f} px"
-    if result.get("final_depth_error_mm") is not None:
-        final += f" (depths {result['final_depth_error_mm']:.2f} mm RMS)"
-    print(f"{result['scenario']}/{result['method']} seed {result['seed']}: {result['status']} "
-          f"after {result['iterations']} iterations, final ASE {final}, "
-          f"wall {result['wall_time_s']:.1f} s -> {args.output}")
+    print(summary_line(result, args.output))
     if args.record:
         print(f"replay saved to {args.record}")
     if args.meshcat and sys.stdin.isatty():

@@ -24,6 +24,14 @@ def average_sample_error(contour: np.ndarray, target: np.ndarray,
     return float(np.linalg.norm(contour[:n] - target[:n]) / n)
 
 
+def sample_errors(contour: np.ndarray, target: np.ndarray, num_samples: int) -> np.ndarray:
+    """Each sample's distance (px) from its target sample, on the (u, v) part of the
+    contours (K values): what the ASE averages, and the largest of which a user sees as a
+    wrong end."""
+    n = 2 * num_samples
+    return np.linalg.norm((contour[:n] - target[:n]).reshape(num_samples, 2), axis=1)
+
+
 def depth_error(contour: np.ndarray, target: np.ndarray, num_samples: int,
                 weight: float) -> float:
     """The RMS depth difference (m) of an RGB-D contour from its target: their depth parts

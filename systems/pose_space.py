@@ -172,6 +172,15 @@ class PoseSpace:
         to the pose (m; metres and radians; a spatial one's rotation a world-frame vector)."""
         return self.difference(target, pose)
 
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """How far pose ``b`` is from ``a``: (translation m, rotation rad), the planar
+        angle wrapped into [-pi, pi) first."""
+        motion = self.difference(a, b)
+        if not self.spatial:
+            turn = (motion[2] + np.pi) % (2.0 * np.pi) - np.pi
+            return np.array([np.hypot(motion[0], motion[1]), abs(turn)])
+        return np.array([np.linalg.norm(motion[:3]), np.linalg.norm(motion[3:])])
+
 
 PLANAR = PoseSpace("planar", 3, 3)
 SPATIAL = PoseSpace("spatial", 6, 7)

@@ -22,10 +22,13 @@ class Range(NamedTuple):
 
 
 def range_problems(config, prefix: str) -> list[str]:
-    """What in ``config`` lies outside its class's ``RANGES`` (or is not a finite number)."""
+    """What in ``config`` lies outside its class's ``RANGES`` (or is not a finite number);
+    an optional value left unset (None) is not checked."""
     problems = []
     for name, limits in type(config).RANGES.items():
         value = getattr(config, name)
+        if value is None:
+            continue
         values = np.atleast_1d(np.asarray(value, dtype=float)) if not isinstance(
             value, str) else np.array([np.nan])
         low_ok = values > limits.low if limits.open_low else values >= limits.low

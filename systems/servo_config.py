@@ -139,6 +139,18 @@ class ServoConfig:
     # the threshold (a confirmation).
     termination: str = "robust"
     termination_median: int = 3
+    # Beyond the ASE (an average, which a contour with a wrong end can meet): the largest
+    # distance (px) a sample may lie from its target sample for the termination to be met
+    # (either rule). None: the sensor's measured bound (``Projected`` / ``Rendered``
+    # ``max_sample_error_px``); .inf: none (the paper profile).
+    max_sample_error_px: float | None = None
+    # Every profile: converged only with the robot where its command is, within this
+    # fraction of the initial motion amplitudes (translation and rotation apart). Met
+    # while the robot lags, the servo holds the pose the robot was at when the contour met
+    # it (SETTLING) and confirms there, once the robot has arrived; after settle_frames
+    # frames without arriving it servos on.
+    settle_lag: float = 0.1
+    settle_frames: int = 30
     # Frame gate (robust only): an ASE above outlier_ratio x the recent median +
     # outlier_floor_px is an outlier, withheld, unless outlier_run came in a row.
     outlier_ratio: float = 2.0
@@ -173,6 +185,9 @@ class ServoConfig:
                                      open_low=True),
         "ase_threshold": Range(0, 1000, "pixels", open_low=True),
         "termination_median": Range(1, 100, "frames"),
+        "max_sample_error_px": Range(0, np.inf, "px (.inf: no bound)", open_low=True),
+        "settle_lag": Range(0, 100, "x the initial amplitudes", open_low=True),
+        "settle_frames": Range(1, 10000, "frames"),
         "outlier_run": Range(1, 100, "frames"),
         "lost_frames": Range(1, 10000, "frames"),
         "stall_iterations": Range(0, 100000, "iterations (0: off)"),

@@ -43,7 +43,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from systems._framework import RecordLayout, object_cache_producer
-from systems.contour_window import average_sample_error, depth_error
+from systems.contour_window import average_sample_error, depth_error, sample_errors
 from systems.control_law import (
     adapted_gain,
     control_motion,
@@ -59,7 +59,9 @@ from systems.local_target import LocalTarget, local_target
 from systems.servo_config import ServoConfig, ServoMethod
 from systems.termination import (
     at_rest,
+    contour_converged,
     robust_termination_met,
+    settled,
     stall_met,
     termination_met,
 )
@@ -88,6 +90,9 @@ class ServoStatus(enum.IntEnum):
     #: the termination rule was met on a frame at or above the ASE threshold (the paper's
     #: rule can be, e.g. on a garbage frame): the run ends, not converged
     TERMINATED_ABOVE_THRESHOLD = 9
+    #: the termination rule was met with the robot away from its command: holding the pose
+    #: the robot was at when the contour met it until the robot is there, then confirming
+    SETTLING = 10
 
 
 #: Statuses of a servo whose termination rule was met (the run ends after it).
@@ -97,6 +102,8 @@ TERMINATED = (ServoStatus.CONVERGED, ServoStatus.TERMINATED_ABOVE_THRESHOLD)
 REST_PX = 1e-6
 #: Statuses of a servo that moved by its control law.
 _MOVING = (ServoStatus.SERVOING, ServoStatus.MOTION_LIMITED, ServoStatus.WORKSPACE_LIMITED)
+#: A lag not known (no measured pose connected): (translation, rotation).
+_NO_LAG = (np.nan, np.nan)
 
 
 @dataclass(frozen=True)
@@ -106,13 +113,20 @@ class ServoState:
     pose: np.ndarray  # r_i, the last command (m)
     local_target: np.ndarray  # s*_i (k; zeros when the step had none)
     history: np.ndarray  # the robust rule's last h iterations' ASE (NaN until filled)
+    # ... and their largest sample errors (px): the bound is on their median too
+    max_history: np.ndarray
     motion: np.ndarray  # the last decided delta_r (m)
     iteration: int = 0  # decisions taken on a usable contour
     frame: int = 0  # decision instants (frames), with or without a contour
     status: ServoStatus = ServoStatus.INITIALISING  # the phase (LOST ends the run)
     holding: bool = False  # the last frame had no usable contour
     ase: float = np.nan  # ASE of the last iteration
+    max_sample_error: float = np.nan  # its largest sample distance from the target's (px)
     depth_error: float = np.nan  # its RMS depth difference (m; RGB-D contours, else NaN)
+    # How far the robot was from its command at the last decision (m, rad; NaN: unknown).
+    lag: np.ndarray = _NO_LAG
+    settle_start: int = -1  # the frame SETTLING began (-1: not settling)
+    settles: int = 0  # times the rule was met while the robot lagged
     best_ase: float = np.inf  # the stall detector's best ASE, and its iteration
     best_iteration: int = 0
     termination_frame: int = -1  # the frame the termination was first met (-1: not yet)
@@ -145,11 +159,14 @@ class ServoController(LeafSystem):
         - contour_valid
         - frame_verdict (optional)
         - window_noise (optional)
+        - measured_pose (optional)
         output_ports:
         - pose_command
         - status
         - ase
+        - max_sample_error
         - depth_error
+        - tracking_lag
         - local_target
         - expects_change
 
@@ -161,8 +178,18 @@ class ServoController(LeafSystem):
     (``interaction_matrix_inverse``, m x k column-major) and the final target
     contour c* (2K). ``pose_command`` is r_{i+1} (x, y, theta; metres, radians; or spatial),
     ``status`` a ``ServoStatus`` code, ``ase`` ASE_i in pixels (NaN before the
-    first decision), ``depth_error`` the same contour's RMS depth difference from the
-    target's (m; NaN for 2-D contours), ``local_target`` s*_i.
+    first decision), ``max_sample_error`` its largest sample distance from the target's
+    (px), ``depth_error`` the same contour's RMS depth difference from the target's (m;
+    NaN for 2-D contours), ``tracking_lag`` how far the robot's ``measured_pose`` was from
+    the command at the decision (m, rad; NaN without a measured pose), ``local_target``
+    s*_i.
+
+    Termination (either rule) also needs the largest sample error within its bound (an
+    average hides a wrong end), and the robot where its command is (a lag within
+    ``settle_lag`` x the initial amplitudes): met while the robot lags, the controller
+    commands the pose the robot was at (SETTLING) and confirms the contour there once the
+    robot has arrived (CONVERGED), or servos on (after ``settle_frames`` frames without
+    arriving, or when the settled contour is no longer on the target).
 
     Baselines (a method whose feature is not PCA): the feature target s* is the
     ``target_feature`` input (Fourier coefficients or image moments of c*) instead
@@ -188,7 +215,7 @@ class ServoController(LeafSystem):
 
     def __init__(self, config: ServoConfig, method: ServoMethod, num_features: int,
                  object_length: float, initial_pose, workspace, seed: int,
-                 camera_resolution_px: float = 0.5):
+                 camera_resolution_px: float = 0.5, max_sample_error_px: float = np.inf):
         """``config``: the servo parameters (alpha, Algorithm 1's epsilon, eta_max and
         norm, termination, stall, motion limit, excitation, period and latency);
         ``method``: the local target of Algorithm 1 (PCA) or the feature stage's target
@@ -200,7 +227,9 @@ class ServoController(LeafSystem):
         the excitation; ``camera_resolution_px``: the smallest image motion (px per contour
         point) the sensor shows (0: any motion changes the contour, e.g. an exact
         projection; a camera's pixels: about half a pixel), which tells a servo at rest
-        from a camera that stopped responding. The config's ``motion_dimension`` picks the
+        from a camera that stopped responding; ``max_sample_error_px``: the sensor's bound
+        on the largest sample error at termination, used when the config's
+        ``max_sample_error_px`` is None (.inf: none). The config's ``motion_dimension`` picks the
         poses: planar (x, y, theta) moved by planar motions, or spatial ones (position and
         unit quaternion, moved by world-frame twists; ``workspace`` then a
         ``SpatialWorkspace`` or what its ``of`` takes)."""
@@ -230,6 +259,14 @@ class ServoController(LeafSystem):
         # An image motion below a micro-pixel is round-off, not motion (a servo whose law
         # has decayed to a fixed point): its repeated frames are rest, not a frozen camera.
         self._resolution = max(float(camera_resolution_px), REST_PX)
+        bound = config.max_sample_error_px if config.max_sample_error_px is not None else \
+            max_sample_error_px
+        if not (bound > 0):  # NaN fails too
+            raise ValueError(f"the largest sample error bound must be > 0 px (.inf: none), "
+                             f"got {bound}")
+        self._sample_bound = float(bound)
+        # The lag a converged robot may have: translation (m) and rotation (rad).
+        self._lag_bound = config.settle_lag * self._amplitudes[[0, -1]]
         n_coords = config.contour_size
 
         self._feature_port = self.DeclareVectorInputPort("feature", num_features)
@@ -251,14 +288,17 @@ class ServoController(LeafSystem):
         self._verdict_port = self.DeclareVectorInputPort("frame_verdict", 1)
         # The PCA window's noise level (optional): the adaptive policy's gain floor.
         self._noise_port = self.DeclareVectorInputPort("window_noise", 1)
+        # The robot's measured pose (optional): converged only where the command is.
+        self._measured_port = self.DeclareVectorInputPort("measured_pose", pose_space.size)
 
         history = config.termination_median if self._robust else 1
         self._layout = RecordLayout(ServoState, {
             "pose": pose_space.size, "local_target": num_features, "history": history,
-            "motion": self._m})
+            "max_history": history, "motion": self._m, "lag": 2})
         self._initial_state = ServoState(
             pose=initial_pose, local_target=np.zeros(num_features),
-            history=np.full(history, np.nan), gain=config.gain, motion=np.zeros(self._m))
+            history=np.full(history, np.nan), max_history=np.full(history, np.nan),
+            gain=config.gain, motion=np.zeros(self._m), lag=np.array(_NO_LAG))
         self._state_index = self.DeclareDiscreteState(self._layout.pack(self._initial_state))
         motions = initialization_motions(seed, self._M, self._amplitudes)
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
@@ -281,6 +321,9 @@ class ServoController(LeafSystem):
         self._status_port = field_output("status", 1, lambda s: [float(
             ServoStatus.HOLDING if s.holding and s.status != ServoStatus.LOST else s.status)])
         self._ase_port = field_output("ase", 1, lambda s: [s.ase])
+        self._max_sample_error_port = field_output("max_sample_error", 1,
+                                                   lambda s: [s.max_sample_error])
+        self._lag_port = field_output("tracking_lag", 2, lambda s: s.lag)
         self._depth_error_port = field_output("depth_error", 1, lambda s: [s.depth_error])
         self._local_target_port = field_output("local_target", num_features,
                                                lambda s: s.local_target)
@@ -320,6 +363,9 @@ class ServoController(LeafSystem):
     def get_window_noise_input_port(self):
         return self._noise_port
 
+    def get_measured_pose_input_port(self):
+        return self._measured_port
+
     def get_pose_command_output_port(self):
         return self._command_port
 
@@ -328,6 +374,12 @@ class ServoController(LeafSystem):
 
     def get_ase_output_port(self):
         return self._ase_port
+
+    def get_max_sample_error_output_port(self):
+        return self._max_sample_error_port
+
+    def get_tracking_lag_output_port(self):
+        return self._lag_port
 
     def get_depth_error_output_port(self):
         return self._depth_error_port
@@ -367,6 +419,20 @@ class ServoController(LeafSystem):
         """Recoveries (re-excitations after a stall) started so far."""
         return self.state(context).recoveries
 
+    def settles(self, context) -> int:
+        """Times the termination was met with the robot away from its command."""
+        return self.state(context).settles
+
+    @property
+    def max_sample_error_bound(self) -> float:
+        """The bound on the largest sample error at termination (px; inf: none)."""
+        return self._sample_bound
+
+    @property
+    def lag_bound(self) -> np.ndarray:
+        """The lag a converged robot may have: (translation m, rotation rad)."""
+        return self._lag_bound.copy()
+
     def phase(self, context) -> ServoStatus:
         """The servo's phase (the last status decided with a contour, or LOST)."""
         return self.state(context).status
@@ -385,13 +451,17 @@ class ServoController(LeafSystem):
         self.set_state(context, dataclasses.replace(
             self.state(context), pose=self._space.validated(pose)))
 
-    def set_progress(self, context, iteration: int, phase: ServoStatus, ase: float) -> None:
-        """Put the servo at ``iteration`` in ``phase`` with ASE_{i-1} = ``ase`` (to start
-        a context mid-run, e.g. in tests or after a restart)."""
+    def set_progress(self, context, iteration: int, phase: ServoStatus, ase: float,
+                     max_sample_error: float = 0.0) -> None:
+        """Put the servo at ``iteration`` in ``phase`` with ASE_{i-1} = ``ase`` and its
+        largest sample error ``max_sample_error`` (to start a context mid-run, e.g. in
+        tests or after a restart)."""
         state = self.state(context)
         self.set_state(context, dataclasses.replace(
             state, iteration=iteration, status=phase, ase=float(ase),
-            history=np.full(state.history.size, float(ase))))
+            max_sample_error=float(max_sample_error),
+            history=np.full(state.history.size, float(ase)),
+            max_history=np.full(state.history.size, float(max_sample_error))))
 
     # The step: from the record in the Context (``previous``) to the next one.
     def _calc_step(self, context, value):
@@ -444,12 +514,18 @@ class ServoController(LeafSystem):
         when the servo hardly moved and the camera shows the same frame, frame after
         frame, the scene is at rest (a fixed point the image cannot resolve)."""
         held = previous.holding_run + 1
+        if previous.status == ServoStatus.SETTLING and self._repeated(context):
+            # The robot stopped where it was sent: the last contour is still the scene's.
+            settling = dataclasses.replace(previous, lag=self._lag(context, previous))
+            decided = self._settling(previous, settling)
+            return decided if decided is not None else self._hold(
+                previous, dataclasses.replace(settling, settle_start=-1), ServoStatus.SERVOING)
         if self._scene_at_rest(context, held, previous):
-            if previous.ase < self._config.ase_threshold:
+            if self._on_target(previous):
                 return self._hold(previous, previous, ServoStatus.CONVERGED)
             return self._stuck(previous, previous)
         lost = held >= self._config.lost_frames and previous.status not in (
-            *TERMINATED, ServoStatus.STALLED)
+            *TERMINATED, ServoStatus.STALLED, ServoStatus.SETTLING)
         return self._hold(previous, previous,
                           ServoStatus.LOST if lost else ServoStatus.HOLDING, holding_run=held)
 
@@ -465,8 +541,10 @@ class ServoController(LeafSystem):
                                "its latency must be > 0 after the PCA feature's sampling")
         i, config, threshold = previous.iteration, self._config, self._config.ase_threshold
         ase = average_sample_error(contour, target, self._K)
-        draft = dataclasses.replace(previous, ase=ase, depth_error=depth_error(
-            contour, target, self._K, config.depth_weight))
+        largest = float(np.max(sample_errors(contour, target, self._K)))
+        draft = dataclasses.replace(
+            previous, ase=ase, max_sample_error=largest, lag=self._lag(context, previous),
+            depth_error=depth_error(contour, target, self._K, config.depth_weight))
         if ase < previous.best_ase * (1.0 - config.stall_tolerance):
             draft = dataclasses.replace(draft, best_ase=ase, best_iteration=i)
         if i < self._M:  # initialisation: the i-th random motion
@@ -476,13 +554,27 @@ class ServoController(LeafSystem):
             met = robust_termination_met(previous.history, ase, threshold)
         else:
             met = i > self._M and termination_met(previous.ase, ase, threshold)
+        # No wrong end hidden in the average: the largest sample error within the bound
+        # too, on the same frames' median as the ASE (one noisy frame does not decide),
+        # confirmed by the frame itself (the pose held from here on is this frame's).
+        largest_now = np.concatenate([previous.max_history[1:], [largest]])
+        met = met and max(float(np.median(largest_now)), largest) <= self._sample_bound
         draft = dataclasses.replace(draft, history=np.concatenate([previous.history[1:],
-                                                                    [ase]]))
+                                                                    [ase]]),
+                                    max_history=largest_now)
+        if previous.status == ServoStatus.SETTLING:
+            decided = self._settling(previous, draft)
+            if decided is not None:
+                return decided
+            met, draft = False, dataclasses.replace(draft, settle_start=-1)  # servo on
         # Once met, the phase stays; a first meeting on a frame at or above the threshold
         # (the paper's rule can be met so) is not convergence.
         terminated = previous.status if previous.status in TERMINATED else (
             (ServoStatus.CONVERGED if ase < threshold else
              ServoStatus.TERMINATED_ABOVE_THRESHOLD) if met else None)
+        if terminated == ServoStatus.CONVERGED and previous.status not in TERMINATED and \
+                not settled(draft.lag, self._lag_bound):
+            return self._settle(context, previous, draft)
         recovering = previous.recovery_start >= 0 and i < previous.recovery_start + self._M
         if recovering and terminated is None:
             return self._recovery(previous, draft)
@@ -527,10 +619,12 @@ class ServoController(LeafSystem):
                                                 config.excitation, self._amplitudes)
         status = ServoStatus.SERVOING if terminated is None else terminated
         if self._robust and terminated is None and at_rest(motion, self._amplitudes):
-            # A fixed point: no motion will change the next frame. Below the threshold
-            # the ASE has stopped decreasing (terminated); above it the servo is stuck.
-            if draft.ase >= config.ase_threshold:
+            # A fixed point: no motion will change the next frame. On the target the ASE
+            # has stopped decreasing (terminated); off it the servo is stuck.
+            if not self._on_target(draft):
                 return self._stuck(previous, draft)
+            if not settled(draft.lag, self._lag_bound):
+                return self._settle(context, previous, draft)
             if config.hold_on_convergence:
                 return self._hold(previous, draft, ServoStatus.CONVERGED)
             status = terminated = ServoStatus.CONVERGED
@@ -588,6 +682,47 @@ class ServoController(LeafSystem):
         draft = dataclasses.replace(draft, best_ase=np.inf,
                                     best_iteration=draft.recovery_start + self._M)
         return self._move(previous, draft, motion, ServoStatus.RECOVERING)
+
+    def _on_target(self, state: ServoState) -> bool:
+        """Whether the record's last contour was on the target (ASE and largest sample)."""
+        return contour_converged(state.ase, state.max_sample_error, self._config.ase_threshold,
+                                 self._sample_bound)
+
+    def _lag(self, context, previous: ServoState) -> np.ndarray:
+        """How far the measured pose is from the last command (m, rad; NaN: not known)."""
+        if not self._measured_port.HasValue(context):
+            return np.array(_NO_LAG)
+        measured = np.asarray(self._measured_port.Eval(context), dtype=float)
+        if not np.all(np.isfinite(measured)):
+            return np.array(_NO_LAG)
+        return self._space.distance(previous.pose, measured)
+
+    def _settle(self, context, previous: ServoState, draft: ServoState) -> ServoState:
+        """The rule met with the robot away from its command: send it no further than the
+        pose it was at when the contour met the rule, and confirm there (SETTLING)."""
+        measured = np.asarray(self._measured_port.Eval(context), dtype=float)
+        command = self._workspace.clamp(self._space.validated(measured), previous.pose)
+        draft = dataclasses.replace(draft, settle_start=previous.frame,
+                                    settles=previous.settles + 1, planned_px=0.0)
+        return self._decided(previous, draft, ServoStatus.SETTLING, command)
+
+    def _settling(self, previous: ServoState, draft: ServoState) -> ServoState | None:
+        """A frame while SETTLING: converged once the robot has arrived with the contour on
+        the target; still settling (held) while it travels, for ``settle_frames``; else
+        None: the servo goes on (the settled contour is off the target, or the robot did
+        not arrive)."""
+        arrived = settled(draft.lag, self._lag_bound)
+        if arrived and self._on_target(draft):
+            return self._hold(previous, dataclasses.replace(draft, settle_start=-1),
+                              ServoStatus.CONVERGED)
+        if not arrived and previous.frame - previous.settle_start < self._config.settle_frames:
+            return self._hold(previous, draft, ServoStatus.SETTLING)
+        return None
+
+    def _repeated(self, context) -> bool:
+        """Whether the frame gate withheld this frame as a repeat of the previous one."""
+        return self._verdict_port.HasValue(context) and \
+            self._verdict_port.Eval(context)[0] == FrameVerdict.DUPLICATE
 
     def _scene_at_rest(self, context, held: int, previous: ServoState) -> bool:
         """Robust loop: ``static_frames`` repeated frames in a row (the frame gate's

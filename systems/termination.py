@@ -1,10 +1,13 @@
-"""When a servo run ends: the paper's termination rule, our robust one, the stall
-detector, and rest (a servo whose motion vanished).
+"""When a servo run ends: the paper's termination rule, our robust one, the bound on the
+largest sample error, the robot's lag, the stall detector, and rest (a servo whose motion
+vanished).
 
 The paper (Sect. 6): terminated at iteration i+1 when ASE_i < 1 px and ASE_{i+1} >= ASE_i.
-Beyond the paper: the same rule on medians, confirmed (``robust_termination_met``), and
-the stall detector (``stall_met``), which ends a run that never gets below the threshold.
-ASE is ``systems.contour_window.average_sample_error``.
+Beyond the paper: the same rule on medians, confirmed (``robust_termination_met``); the
+largest sample error bounded too (``contour_converged``: an average hides a wrong end);
+the robot where its command is (``settled``), and the stall detector (``stall_met``), which
+ends a run that never gets below the threshold. ASE is
+``systems.contour_window.average_sample_error``.
 """
 
 from __future__ import annotations
@@ -46,3 +49,27 @@ def at_rest(motion: np.ndarray, amplitudes: np.ndarray) -> bool:
     """Whether a motion is no motion at all (a fixed point of the control law): below
     ``REST`` x the initial amplitudes in every coordinate."""
     return bool(np.all(np.abs(motion) <= REST * amplitudes))
+
+
+def contour_converged(ase: float, max_sample_error: float, threshold: float,
+                      max_sample_bound: float) -> bool:
+    """Whether a contour is on its target: its ASE below the threshold and its largest
+    sample error within the bound (.inf: the paper's ASE alone)."""
+    return bool(ase < threshold and max_sample_error <= max_sample_bound)
+
+
+def settled(lag: np.ndarray, bound: np.ndarray) -> bool:
+    """Whether the robot is where its command is: its lag (translation m, rotation rad)
+    within ``bound`` in both; an unknown lag (NaN: no measured pose) does not hold a run."""
+    lag = np.asarray(lag, dtype=float)
+    return bool(np.all(np.isnan(lag)) or np.all(lag <= bound))
+
+
+def noise_allowance(num_samples: int, sigma: float, quantile: float = 0.95) -> float:
+    """How far (px) white Gaussian contour noise of ``sigma`` per coordinate puts the
+    farthest of K samples from where it should be, at ``quantile``: each sample's
+    distance is Rayleigh(sigma), so P(max < x) = (1 - exp(-x^2 / 2 sigma^2))^K. Added to a
+    sensor's bound on the largest sample error when the scenario adds noise."""
+    if sigma <= 0:
+        return 0.0
+    return float(sigma * np.sqrt(-2.0 * np.log(1.0 - quantile ** (1.0 / num_samples))))

@@ -136,3 +136,25 @@ def test_the_measured_pose_window_removes_the_arms_pca_direct_stall():
     scenario.workspace.upper[2] = 4.0
     with pytest.raises(ValueError, match="yaw"):
         scenario.validate()
+
+
+def test_a_converged_arm_run_is_on_target_at_its_end_where_the_arm_is():
+    """The arm-held cable on a larger target (the issue's seed 11, 0.8 rad): under the
+    ASE alone it met the rule while the gripper lagged its command by 17-81 mm, and ended
+    at 3.1 px. Now it converges only with the arm at its command (the lag bounded, in
+    result.json) and every sample within the sensor's bound, and the values at the end of
+    the run say so: the final ASE is the last frame's, the termination frame's beside."""
+    result = run(load_scenario("cable"), 11, (0.038, -0.042, -0.822))
+    assert result["status"] == "converged" and result["converged"]
+    lag, bound = result["termination_lag"], result["lag_bound"]
+    assert lag["position_mm"] <= bound["position_mm"] and \
+        lag["rotation_mrad"] <= bound["rotation_mrad"]
+    assert result["final_ase_iteration"] == len(result["ase"]) - 1 > result[
+        "termination_iteration"]
+    assert result["final_ase"] == result["ase"][-1] < 0.1
+    assert result["final_max_sample_error_px"] <= result["max_sample_error_bound_px"] == 2.0
+    assert result["termination_max_sample_error_px"] <= 2.0
+    assert result["termination_ase"] == result["ase"][result["termination_iteration"]]
+    assert max(result["ase"][result["termination_iteration"]:]) < 0.1  # held there
+    assert np.hypot(*result["final_pose_error"][:2]) < 0.003
+    assert abs(result["final_pose_error"][2]) < 0.03

@@ -182,14 +182,19 @@ def test_moments_refuses_a_cable_with_a_clear_message(tmp_path, capsys):
 @pytest.mark.parametrize("name, method, offset", [
     ("box", "moments", (0.05, 0.03, 0.2)),
     ("box", "fourier", (0.05, 0.03, 0.2)),
-    ("cable", "fourier", (-0.08, 0.04, 0.5)),
+    ("cable", "fourier", (-0.04, -0.03, 0.5)),
 ])
 def test_baselines_converge_in_the_same_scene(name, method, offset):
+    """Our default loop with a baseline's feature: converged, every sample within the
+    sensor's bound (the baselines' fixed normalised step takes the box some 350
+    iterations to bring the last samples within 2 px)."""
     scenario = load_scenario(name, robot="gantry", method=method)
     result = run(scenario, seed=0, target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
+    assert result["final_max_sample_error_px"] <= result["max_sample_error_bound_px"]
     assert result["method"] == method
-    assert result["ase"][0] > 2.0 and result["iterations"] < 200
+    assert result["max_sample_error_px"][0] > 10 * result["max_sample_error_bound_px"]  # a move
+    assert result["iterations"] < 500
 
 
 def test_baseline_servo_subdiagram_simulates_on_its_own(linear_object):

@@ -20,6 +20,31 @@ def test_a_failing_case_is_a_row_and_the_others_are_kept():
     assert rows[1]["status"] == "error" and "math domain error" in rows[1]["error"]
 
 
+def test_a_run_whose_simulation_failed_is_a_result_and_an_interrupt_is_not(monkeypatch):
+    """A plant that failed mid-run is an outcome of the method under test (counted, not
+    converged); a worker that failed has no result; Ctrl-C stops the sweep."""
+    import diagrams.run
+    from benchmarks.cluster import run_job, scenario_job
+    from benchmarks.experiments.common import run_all
+
+    def failing(cause):
+        def run(*args, **kwargs):
+            raise diagrams.run.RunInterrupted({"status": "error", "error": "RuntimeError: NaN",
+                                               "converged": False}, cause)
+        return run
+
+    job = scenario_job(load_scenario("box"), 0, (0.01, 0.0, 0.0))
+    monkeypatch.setattr(diagrams.run, "run", failing(RuntimeError("NaN")))
+    assert run_job(job)["status"] == "error"
+    with sweep_cluster(0):
+        assert run_all({"a": job}, False, "test")["a"]["converged"] is False
+    monkeypatch.setattr(diagrams.run, "run", failing(KeyboardInterrupt()))
+    with sweep_cluster(0), pytest.raises(KeyboardInterrupt):
+        run_all({"a": job, "b": job}, False, "test")
+    with sweep_cluster(0), pytest.raises(RuntimeError, match="test / a"):
+        run_all({"a": {"scenario": "not: a scenario"}}, False, "test")
+
+
 def box_sweep():
     offsets = np.array([(0.02, 0.0, 0.05), (-0.02, 0.01, -0.05), (0.01, 0.02, 0.1)])
     return load_scenario("box", [Override.set("max_iterations=40")]), offsets

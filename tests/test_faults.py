@@ -481,3 +481,78 @@ def test_a_second_run_on_one_output_folder_refuses_and_no_lock_file_is_left(tmp_
     with RunOutputs(tmp_path):  # released at the end of the first
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_a_second_signal_while_the_partial_result_is_written_loses_nothing(tmp_path):
+    """SIGTERM twice, 50 ms apart: the first ends the run, the second (while the result
+    so far is summarised and written) is the same request: the partial result is written
+    and the one line says so, never "nothing written"."""
+    import signal
+    import time
+
+    out, frames = tmp_path / "out", tmp_path / "frames"
+    out.mkdir()
+    frames.mkdir()
+    process = start_long_run(out, frames)
+    process.send_signal(signal.SIGTERM)
+    time.sleep(0.05)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    stderr = stderr.decode()
+    assert process.returncode == 128 + signal.SIGTERM, stderr
+    last = stderr.strip().splitlines()[-1]
+    assert "partial result in" in last and "nothing written" not in stderr, stderr
+    assert json.loads((out / "result.json").read_text())["status"] == "interrupted"
+
+
+def test_sigterm_while_the_script_loads_says_so_in_one_line():
+    """A SIGTERM before the heavy imports are done: one line, exit 143, no traceback."""
+    import signal
+    import time
+
+    process = subprocess.Popen([sys.executable, "-m", "diagrams.simulate", "--help"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(0.3)  # inside the pydrake imports
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    if process.returncode == 0:  # it was already done
+        return
+    assert process.returncode == 128 + signal.SIGTERM and b"Traceback" not in stderr
+    assert stderr.decode().strip() == ("python -m diagrams.simulate: interrupted (SIGTERM) "
+                                       "while loading; nothing written")
+
+
+def test_check_creates_no_output_folder(tmp_path, capsys):
+    from diagrams.simulate import main
+
+    assert main(["--scenario", "box", "--output", str(tmp_path / "a" / "b"), "--record",
+                 str(tmp_path / "c" / "replay.html"), "--debug-frames", str(tmp_path / "d"),
+                 "--check"]) == 0
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "file").write_text("")
+    code, stderr = simulate(capsys, "--output", str(tmp_path / "file" / "x"), "--check")
+    assert code == 2 and "cannot write there" in stderr
+
+
+def test_a_run_interrupted_after_it_converged_says_both(box, monkeypatch):
+    """Interrupted during the iterations after convergence: ``status`` says how the run
+    ended (interrupted), ``converged`` that the servo had converged (on the frames held
+    so far): docs/user-guide.md "Outputs"."""
+    import diagrams.run as run_module
+
+    def interrupt_once_converged(loop, root, iteration, directory):
+        del iteration, directory
+        controller = loop.controller
+        context = controller.GetMyContextFromRoot(root)
+        terminated = controller.termination_frame(context)
+        if terminated is not None and controller.frame(context) > terminated + 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_module, "_debug_frame", interrupt_once_converged)
+    with pytest.raises(RunInterrupted) as stop:
+        run(box, seed=0, target_offset=(0.05, 0.03, 0.2), debug_frames="unused",
+            debug_every=1)
+    result = stop.value.result
+    assert result["status"] == "interrupted" and result["converged"] is True
+    assert result["termination_iteration"] is not None and result["final_ase"] < 1.0

@@ -151,7 +151,9 @@ def _image(width, height, data_size, pixel_format=None, utime=1):
     return array.encode()
 
 
-def _image_message(*images):
+def _image_message(*images, depths=None, row_stride=None):
+    """An lcmt_image_array of ``images`` (width, height, pixel format, channel type[,
+    "zlib"]): zero colour bytes, depth images of ``depths`` (m, each pixel; 1 m)."""
     import zlib as zlib_module
 
     from drake import lcmt_image, lcmt_image_array
@@ -160,8 +162,12 @@ def _image_message(*images):
     array.num_images, array.images = len(images), []
     for width, height, pixel_format, channel_type, *zlib in images:
         image = lcmt_image()
-        image.width, image.height, image.row_stride = width, height, 4 * width
-        image.data = bytes(4 * width * height)
+        image.width, image.height = width, height
+        image.row_stride = 4 * width if row_stride is None else row_stride
+        image.data = bytes(image.row_stride * height)
+        if pixel_format == lcmt_image.PIXEL_FORMAT_DEPTH:
+            values = np.broadcast_to(1.0 if depths is None else depths, (height, width))
+            image.data = np.ascontiguousarray(values, dtype="<f4").tobytes()
         image.compression_method = lcmt_image.COMPRESSION_METHOD_NOT_COMPRESSED
         if zlib:
             image.data = zlib_module.compress(image.data)
@@ -193,6 +199,36 @@ def test_an_rgbd_camera_on_lcm_sends_a_depth_image_of_the_colour_images_size():
                                       sensor="rendered"))
     station = make_station(scenario)
     assert station.diagram.GetOutputPort("contour").size() == 3 * scenario.servo.num_samples
+
+
+def test_depth_images_that_would_crash_or_blind_the_station_are_refused():
+    """A padded row stride (Drake's decoder makes a 0 x 0 image of it, and the station's
+    depth sampling an IndexError), a zlib bomb (inflated only as far as the image's size,
+    not to gigabytes), and depths that are NaN, infinite, negative, zero or garbage: each
+    refused by reason; an image with some holes (a real camera's zeros) passes."""
+    import time
+    import zlib
+
+    from drake import lcmt_image
+
+    from diagrams.lcm_guard import check_image
+
+    rgba = (64, 48, lcmt_image.PIXEL_FORMAT_RGBA, lcmt_image.CHANNEL_TYPE_UINT8)
+    depth = (64, 48, lcmt_image.PIXEL_FORMAT_DEPTH, lcmt_image.CHANNEL_TYPE_FLOAT32, "zlib")
+    assert check_image(_image_message(rgba, depth, row_stride=4 * 64 + 8), True) == "malformed"
+    bomb = _image_message(rgba, depth)
+    bomb.images[1].data = zlib.compress(bytes(1 << 26), 9)  # 64 kB that inflate to 64 MiB
+    bomb.images[1].size = len(bomb.images[1].data)
+    start = time.perf_counter()
+    assert check_image(bomb, depth=True) == "malformed"
+    assert time.perf_counter() - start < 0.5
+    rng = np.random.default_rng(0)
+    garbage = np.frombuffer(rng.bytes(4 * 64 * 48), "<f4").reshape(48, 64)
+    holes = np.where(rng.random((48, 64)) < 0.2, 0.0, 1.2)
+    for values, reason in ((np.nan, "not_finite"), (np.inf, "not_finite"),
+                           (-1.0, "out_of_limits"), (0.0, "out_of_limits"),
+                           (garbage, "out_of_limits"), (holes, None)):
+        assert check_image(_image_message(rgba, depth, depths=values), True) == reason, reason
 
 
 def test_bad_messages_on_the_bus_are_dropped_and_counted_never_a_crash():

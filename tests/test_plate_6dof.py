@@ -1,6 +1,7 @@
 """The spatial servo on a station: RGB-D contours (exact, and from depth images with
 holes), the plate_6dof scenario and its bad input, closed loops with the projected sensor."""
 
+import contextlib
 import json
 
 import numpy as np
@@ -246,3 +247,34 @@ def test_the_depth_weight_default_is_the_one_the_committed_sweep_picks():
                                "median_position_error_mm": e}
              for w, n, e in ((100, 18, 3.0), (250, 19, 2.5), (500, 19, 2.0), (1000, 5, 1.0))}
     assert chosen_weight({"cells": cells}) == 500
+
+
+def test_an_rgbd_run_takes_a_target_contour_of_3k_numbers(tmp_path, capsys):
+    """A real arm's RGB-D run starts from a target file: 3K numbers (the pixels, then the
+    weighted depths, as the station gives them) are taken; 2K are refused in one line
+    that says what is needed."""
+    K = 50
+    for count, code in ((3 * K, 0), (2 * K, 2)):
+        path = tmp_path / f"target_{count}.json"
+        path.write_text(json.dumps([300.0] * count))
+        with pytest.raises(SystemExit) if code else contextlib.nullcontext():
+            assert main(["--scenario", "plate_6dof", "--contour", "rgbd", "--target-contour",
+                         str(path), "--output", str(tmp_path / "out"), "--check"]) == 0
+        err = capsys.readouterr().err
+        if code:
+            assert err.count("\n") == 1 and "3K = 150 numbers" in err and "holds 100" in err
+
+
+def test_garbage_frames_do_not_make_a_wrong_pose_converged():
+    """plate_6dof, RGB-D, 5 % garbage frames: under the ASE alone it ended "converged" at
+    0.095 px with the plate 10 mm / 51 mrad off. Converged now means every sample within
+    the sensor's bound too, and the plate is then where a user asks a camera to put it
+    (within sample_error_bounds' 5 mm and 25 mrad)."""
+    from systems.fault_injector import Fault
+
+    result = run(rgbd(), faults=[Fault.parse("garbage:0.05")])
+    assert result["frames"]["outlier"] > 0  # the faults were there
+    if result["converged"]:
+        assert result["final_max_sample_error_px"] <= result["max_sample_error_bound_px"]
+        error = np.asarray(result["final_pose_error"])
+        assert np.linalg.norm(error[:3]) < 0.005 and np.linalg.norm(error[3:]) < 0.025

@@ -59,27 +59,62 @@ def test_rigid_features_are_each_tied_to_one_pose_parameter_when_held_at_the_cen
 
 
 @pytest.mark.slow
-def test_receding_horizon_predicts_better_than_broyden_over_a_run(tmp_path):
+def test_receding_horizon_against_broyden_is_judged_over_seeds(tmp_path):
     """The paper (Fig. RH_Brod): over a long run the receding horizon outperforms all
     three Broyden gains, since Broyden accumulates estimates made in old bases; the more
-    Broyden trusts the latest step, the worse. Measured on the paper profile's 300-iteration
-    cable runs: the first holds under the normalised reading (total RMS receding horizon
-    11.0 px, Broyden 11.6 / 11.8 / 13.2), not under the proportional one, where the paper's
-    L1 Psi keeps the motions tiny (0.66 against 0.48 / 0.55 / 0.78); the second under both."""
+    Broyden trusts the latest step, the worse. Judged over twenty seeds of the paper profile's
+    300-iteration cable runs, paired (one run decided nothing: 1 % apart on seed 0, flipped
+    by another machine's round-off). A verdict is a claim's (reproduced, not, a tie) or
+    undecided, and the one ordering theory is sure of holds, decided, under both readings:
+    Broyden at beta = 1, which trusts the last step alone, predicts worse than the
+    receding window."""
+    from benchmarks.experiments.common import CLAIM_MARGIN, UNDECIDED, paired_verdict
+    from benchmarks.experiments.features import RECEDING, broyden_claims
+
     assert main(["receding_horizon_vs_broyden", "--output", str(tmp_path), *FULL]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["receding_horizon_vs_broyden"]
-    assert set(numbers["readings"]) == {"normalized", "proportional"}
-    for reading, rms in numbers["readings"].items():
-        total = {name: sum(v) for name, v in rms.items()}
-        assert set(total) == {"receding horizon", "Broyden beta=0.1", "Broyden beta=0.5",
-                              "Broyden beta=1.0"}
-        broyden = [total[f"Broyden beta={b}"] for b in ("0.1", "0.5", "1.0")]
-        assert broyden == sorted(broyden), reading
-        if reading == "normalized":
-            assert total["receding horizon"] < min(broyden)
-    assert "Lowest total error (normalized): receding horizon." in \
+    assert set(numbers["readings"]) == set(numbers["totals"]) == {"normalized", "proportional"}
+    for totals in numbers["totals"].values():
+        assert set(totals) == {RECEDING, "Broyden beta=0.1", "Broyden beta=0.5",
+                               "Broyden beta=1.0"}
+        assert all(len(values) == len(numbers["seeds"]) == 20 for values in totals.values())
+        assert {text for _, text in broyden_claims(totals)} <= {
+            "reproduced", "not reproduced", f"tie (within {CLAIM_MARGIN:.0%})", UNDECIDED}
+        judged = paired_verdict(totals[RECEDING], totals["Broyden beta=1.0"])
+        assert judged["verdict"] == "lower" and judged["decided"]
+    assert "| the receding horizon predicts better than every Broyden gain |" in \
         (tmp_path / "report.md").read_text()
     assert (tmp_path / "receding_horizon_vs_broyden.png").stat().st_size > 10_000
+
+
+def test_a_claim_is_decided_over_paired_seeds_with_a_margin():
+    """Lower, higher or a tie by the mean paired relative difference against the margin;
+    undecided within two standard errors of it; nonsense refused in one line."""
+    from benchmarks.experiments.common import (
+        CLAIM_MARGIN,
+        UNDECIDED,
+        claim_text,
+        paired_verdict,
+    )
+
+    base = np.array([10.0, 40.0, 20.0, 70.0, 15.0])
+    lower = paired_verdict(base, base * 1.5)
+    assert lower["verdict"] == "lower" and lower["decided"] and lower["seeds"] == 5
+    assert paired_verdict(base * 1.5, base)["verdict"] == "higher"
+    same = paired_verdict(base, base * (1 + np.array([0.01, -0.02, 0.0, 0.02, -0.01])))
+    assert same["verdict"] == "tie" and same["decided"]
+    noisy = paired_verdict(base, base * (1 + np.array([0.4, -0.3, 0.5, -0.2, 0.1])))
+    assert not noisy["decided"]
+    edge = paired_verdict(base, base * (1 + CLAIM_MARGIN + np.array([0.0, 0.01, -0.01, 0.0,
+                                                                     0.0])))
+    assert not edge["decided"]  # at the bound: another set of runs may say either
+    assert claim_text([lower, lower], "lower") == "reproduced"
+    assert claim_text([lower, same], "lower").startswith("tie")
+    assert claim_text([lower, paired_verdict(base * 1.5, base)], "lower") == "not reproduced"
+    assert claim_text([noisy], "lower") == claim_text([same, noisy], "lower") == UNDECIDED
+    for a, b in (([1.0], [1.0, 2.0]), ([], []), ([np.nan], [1.0]), ([-1.0], [1.0])):
+        with pytest.raises(ValueError, match="paired costs"):
+            paired_verdict(a, b)
 
 
 @pytest.mark.slow
@@ -105,8 +140,8 @@ def test_method_comparisons_show_which_reading_reproduces_the_paper(tmp_path):
     assert cable["normalized"]["pca-inverse, noise 0.01 L"]["status"] == "converged"
     assert cable["proportional"]["pca-inverse, noise 0.01 L"]["final_ase"] > 1.0
     assert cable["normalized"]["fourier"] == cable["proportional"]["fourier"]
-    report = (tmp_path / "report.md").read_text()
-    assert "| both control laws similar (within 1.5x) | reproduced | not reproduced |" in report
+    assert numbers["box_methods"]["seeds"] == [0, 1]  # the claims are judged over seeds
+    assert "| both control laws similar (within 1.5x) |" in (tmp_path / "report.md").read_text()
 
 
 @pytest.mark.slow

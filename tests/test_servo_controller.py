@@ -102,7 +102,8 @@ def test_control_law_and_seeded_initial_motions():
     assert np.all(np.abs(a[:, :2]) <= 0.015) and np.all(np.abs(a[:, 2]) <= 0.087)
 
 
-def fixed_controller_context(controller, contour, target, iteration, status, previous_ase):
+def fixed_controller_context(controller, contour, target, iteration, status, previous_ase,
+                             max_sample_error=0.0):
     context = controller.CreateDefaultContext()
     subspace = pca_subspace(np.column_stack([contour, contour + 1.0]))
     basis = np.zeros((2 * K, M + 1))  # the port's shape: M + 1 columns
@@ -114,7 +115,7 @@ def fixed_controller_context(controller, contour, target, iteration, status, pre
     controller.get_target_contour_input_port().FixValue(context, target)
     controller.get_interaction_matrix_inverse_input_port().FixValue(
         context, np.full(3 * k, 1e-3))
-    controller.set_progress(context, iteration, status, previous_ase)
+    controller.set_progress(context, iteration, status, previous_ase, max_sample_error)
     return context
 
 
@@ -454,24 +455,28 @@ def test_the_noise_floor_keeps_the_planned_step_above_the_noise():
     assert noise_floor_gain(step, 2.0, 0.0) == 0.0  # margin 0: no floor
 
 
-@pytest.mark.parametrize("policy, converges", [("constant", False), ("adaptive", True)])
-def test_with_the_paper_s_noise_the_adaptive_policy_converges_where_alpha_stalls(
-        policy, converges):
+@pytest.mark.parametrize("policy, arrives", [("constant", False), ("adaptive", True)])
+def test_with_the_paper_s_noise_the_adaptive_policy_arrives_where_alpha_stalls(
+        policy, arrives):
     """The cable (gantry, projected) with the paper's contour noise sigma = 0.01 L =
-    2.77 px: the paper's alpha = 0.01 stalls (its steps drown in the noise, even after
-    the robust loop's recoveries); the adaptive policy, whose gain keeps each planned
-    feature change 2 noise levels large, converges below 1 px (20 random targets:
-    constant 7/20, adaptive 20/20; docs/results.md)."""
+    2.77 px: the paper's alpha = 0.01 stalls far off (its steps drown in the noise, even
+    after the robust loop's recoveries: ASE above 1 px); the adaptive policy, whose gain
+    keeps each planned feature change 2 noise levels large, brings the contour within the
+    noise of its target: the RMS sample error within twice what the noise alone makes
+    (sigma sqrt 2 = 3.9 px), the ASE below 1 px. Whether it is then confirmed on the
+    target is the largest-sample bound's call, which noise this large leaves marginal
+    (docs/results.md, the step policies)."""
     from diagrams.run import run
     from diagrams.scenario import load_scenario
 
     scenario = load_scenario("cable", robot="gantry")
     scenario.contour_noise_px, scenario.servo.step_policy = 2.77, policy
     scenario.max_iterations = 300
-    result = run(scenario, 0, (-0.08, 0.04, 0.5))
-    if converges:
-        assert result["status"] == "converged" and result["final_ase"] < 1.0
-        assert result["iterations"] < 40
+    result = run(scenario, 0, (0.057, -0.045, 0.153))
+    if arrives:
+        assert result["final_ase"] < 1.0 and result["iterations"] < 40
+        assert result["final_rms_sample_error_px"] < 2 * 2.77 * np.sqrt(2)
+        assert result["status"] in ("converged", "unconfirmed")
     else:
         assert result["status"] == "stalled" and result["final_ase"] > 1.0
 
@@ -513,3 +518,74 @@ def test_a_scene_at_rest_is_told_from_a_lost_one(verdict, expected):
     first = next(j for j, s in enumerate(statuses) if s != ServoStatus.HOLDING)
     assert statuses[first].name.lower() == expected
     assert first == (14 if verdict == FrameVerdict.DUPLICATE else 29)
+
+
+def test_a_wrong_end_hidden_in_the_average_is_not_converged():
+    """One sample 10 px off and the rest exact: an ASE of 0.1 px meets the paper's rule,
+    not the bound on the largest sample error; within the bound it converges."""
+    controller = make_controller(max_sample_error_px=2.0)
+    target = np.linspace(100, 200, 2 * K)
+    wrong_end = target.copy()
+    wrong_end[-2:] += (6.0, 8.0)  # the last sample 10 px away
+    context = fixed_controller_context(controller, wrong_end, target, M + 5,
+                                       ServoStatus.SERVOING, 0.05)
+    assert average_sample_error(wrong_end, target) == pytest.approx(0.1)
+    advance_periodic(controller, context, 3)
+    assert controller.phase(context) != ServoStatus.CONVERGED
+    np.testing.assert_allclose(controller.get_max_sample_error_output_port().Eval(context),
+                               [10.0])
+    close = target.copy()
+    close[-2:] += (0.6, 0.8)  # 1 px
+    context = fixed_controller_context(controller, close, target, M + 5,
+                                       ServoStatus.SERVOING, 0.005, max_sample_error=1.0)
+    advance_periodic(controller, context)
+    assert controller.phase(context) == ServoStatus.CONVERGED
+
+
+def test_met_while_the_robot_lags_it_settles_where_the_contour_met_it_then_converges():
+    """The rule met with the measured pose 2 cm from the command: SETTLING, the command
+    becomes the measured pose (not the one the robot has not reached), held while the
+    robot travels; once the robot is there (within settle_lag x the amplitudes) and the
+    contour is still on target, CONVERGED. A robot that never arrives: servoing again
+    after settle_frames. Every step in the Context."""
+    controller = make_controller(initial_pose=(0.1, 0.0, 0.0), settle_frames=4)
+    target = np.linspace(100, 200, 2 * K)
+    context = fixed_controller_context(controller, target + 0.001, target, M + 5,
+                                       ServoStatus.SERVOING, 0.0005, max_sample_error=0.01)
+    lagging = np.array([0.08, 0.0, 0.0])  # 2 cm short of the command, 0.1
+    controller.get_measured_pose_input_port().FixValue(context, lagging)
+    fresh = context.Clone()
+    advance_periodic(controller, context)
+    assert controller.phase(context) == ServoStatus.SETTLING and controller.settles(context) == 1
+    np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context), lagging)
+    np.testing.assert_allclose(controller.get_tracking_lag_output_port().Eval(context),
+                               [0.02, 0.0], atol=1e-12)
+    bound = controller.lag_bound
+    np.testing.assert_allclose(bound, [0.1 * 0.05 * 0.3, 0.1 * np.radians(5.0)])
+    controller.get_measured_pose_input_port().FixValue(context, lagging + [bound[0] / 2, 0, 0])
+    advance_periodic(controller, context)
+    assert controller.phase(context) == ServoStatus.CONVERGED
+    np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context), lagging)
+    # The same start, a robot that never arrives (it keeps going the other way):
+    # settling gives up after settle_frames (the first among them), and the servo goes on.
+    advance_periodic(controller, fresh)
+    controller.get_measured_pose_input_port().FixValue(fresh, lagging - [0.03, 0, 0])
+    advance_periodic(controller, fresh, 3)
+    assert controller.phase(fresh) == ServoStatus.SETTLING
+    advance_periodic(controller, fresh)
+    assert controller.phase(fresh) not in (ServoStatus.SETTLING, ServoStatus.CONVERGED)
+    assert controller.settles(fresh) == 1
+
+
+def test_the_bound_and_the_lag_come_from_the_config_or_the_sensor():
+    assert make_controller().max_sample_error_bound == np.inf  # none given: the paper's
+    assert make_controller(max_sample_error_px=3.0).max_sample_error_bound == 3.0
+    sensor_default = ServoController(ServoConfig(num_samples=K), SERVO_METHODS["pca-inverse"],
+                                     k, 0.3, (0, 0, 0), None, 0, 0.5, 4.0)
+    assert sensor_default.max_sample_error_bound == 4.0
+    with pytest.raises(ValueError, match="sample error bound"):
+        ServoController(ServoConfig(num_samples=K), SERVO_METHODS["pca-inverse"], k, 0.3,
+                        (0, 0, 0), None, 0, 0.5, np.nan)
+    for bad in ({"max_sample_error_px": 0.0}, {"settle_lag": 0.0}, {"settle_frames": 0},
+                {"max_sample_error_px": np.nan}):
+        assert ServoConfig(**bad).problems(), bad

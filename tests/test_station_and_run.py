@@ -418,3 +418,43 @@ def test_the_script_takes_the_step_policy_and_termination_and_records_them(tmp_p
     assert result["params"]["servo"]["step_policy"] == "adaptive"
     assert result["termination"] == "paper" and result["status"] == "converged"
     assert result["iterations"] < 60  # the paper's constant alpha needs hundreds here
+
+
+def test_the_readme_run_ends_with_its_contour_on_its_target(tmp_path, capsys):
+    """The README's first command, as written (its output folder moved here): converged,
+    every sample of the final contour (result.json's, recomputed) within the sensor's
+    bound of the target's, and the summary line says so with significant digits."""
+    import re
+    import shlex
+
+    from benchmarks.tables import ROOT
+    from systems.contour_window import sample_errors
+
+    readme = (ROOT / "README.md").read_text()
+    command = next(line for line in readme.splitlines() if "diagrams.simulate" in line)
+    argv = shlex.split(command.split("-m diagrams.simulate", 1)[1])
+    for flag, name in (("--output", "cable"), ("--record", "replay.html")):
+        argv[argv.index(flag) + 1] = str(tmp_path / name)
+    assert main([*argv, "--quiet"]) == 0
+    result = json.loads((tmp_path / "cable" / "result.json").read_text())
+    assert result["status"] == "converged" and result["scenario"] == "cable"
+    final, target = (np.array(result[key]) for key in ("final_contour", "target_contour"))
+    errors = sample_errors(final, target, result["params"]["servo"]["num_samples"])
+    assert errors.max() == pytest.approx(result["final_max_sample_error_px"])
+    assert errors.max() <= result["max_sample_error_bound_px"] == 2.0
+    line = capsys.readouterr().out.strip().splitlines()[-2]
+    assert re.search(r"converged after \d+ iterations, final ASE [0-9.e-]+ px \(largest "
+                     r"sample [0-9.e-]+ px, RMS [0-9.e-]+ px\)", line), line
+    assert (tmp_path / "replay.html").stat().st_size > 100_000
+
+
+def test_the_summary_line_shows_small_errors_in_significant_digits():
+    from diagrams.results import summary_line
+
+    result = {"scenario": "box", "method": "pca-inverse", "seed": 0, "status": "converged",
+              "iterations": 31, "final_ase": 2.3e-5, "final_max_sample_error_px": 7.6e-4,
+              "final_rms_sample_error_px": 4.8e-4, "wall_time_s": 1.2}
+    line = summary_line(result, "out")
+    assert "final ASE 2.3e-05 px (largest sample 0.00076 px, RMS 0.00048 px)" in line
+    assert "0.000 px" not in line
+    assert "final ASE none" in summary_line(dict(result, final_ase=None), "out")

@@ -48,6 +48,60 @@ def default_scenario(name: str, *settings: str, **kinds):
     return load_scenario(name, [Override.set(text) for text in settings], **kinds)
 
 
+#: Seeds (of the initial random motions) a claim of the paper's is judged over: one run
+#: decides nothing (the reproduction's single runs flipped with the machine's round-off).
+CLAIM_SEEDS = tuple(range(20))
+#: Two costs (iterations, prediction errors) differing on average by less than this
+#: fraction of their mean, over paired seeds, are a tie.
+CLAIM_MARGIN = 0.10
+
+
+def paired_verdict(a, b, margin: float = CLAIM_MARGIN) -> dict:
+    """Whether costs ``a`` are lower than ``b``, paired by seed: the mean over seeds of
+    the relative difference (b - a) / ((a + b) / 2); ``lower`` when it is above
+    ``margin``, ``higher`` when below -``margin``, else ``tie``. ``decided`` says the mean
+    is more than two standard errors from the nearest bound (another set of runs, e.g. on
+    another machine, would most likely say the same)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape or a.ndim != 1 or a.size == 0 or not (
+            np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(a >= 0)
+            and np.all(b >= 0)):
+        raise ValueError("paired costs must be two equally long, non-empty lists of finite "
+                         "non-negative numbers")
+    scale = (a + b) / 2
+    relative = np.divide(b - a, scale, out=np.zeros_like(scale), where=scale > 0)
+    mean = float(relative.mean())
+    error = float(relative.std(ddof=1) / np.sqrt(relative.size)) if relative.size > 1 \
+        else np.inf
+    verdict = "lower" if mean > margin else "higher" if mean < -margin else "tie"
+    return {"verdict": verdict, "mean": mean, "standard_error": error,
+            "decided": bool(min(abs(mean - margin), abs(mean + margin)) > 2 * error),
+            "seeds": int(relative.size)}
+
+
+def claim_text(judged: list[dict], holds: str) -> str:
+    """A claim made of comparisons (``paired_verdict``s) that must all say ``holds``
+    (``lower`` or ``higher``): ``reproduced`` when they do, ``not reproduced`` when one says
+    the opposite, else a tie; ``undecided`` (whichever way it leans: a verdict that could
+    go either way on other runs is not given one) unless the comparisons that decide it are
+    each more than two standard errors from the margin."""
+    opposite = {"lower": "higher", "higher": "lower"}[holds]
+    against = [j for j in judged if j["verdict"] == opposite]
+    if any(j["decided"] for j in against):
+        return "not reproduced"
+    if against:
+        text, deciding = "not reproduced", against
+    elif all(j["verdict"] == holds for j in judged):
+        text, deciding = "reproduced", judged
+    else:
+        text, deciding = f"tie (within {CLAIM_MARGIN:.0%})", judged
+    return text if all(j["decided"] for j in deciding) else UNDECIDED
+
+
+#: A claim's verdict when the seeds do not decide it.
+UNDECIDED = "undecided (within two standard errors of the margin)"
+
+
 def table(header: list[str], rows: list[list]) -> str:
     """A markdown table."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -76,10 +130,11 @@ def success_text(cell: dict) -> str:
 def run_all(jobs: dict, progress: bool, desc: str) -> dict:
     """{label: result} of ``scenario_job``s on the reproduction's Dask cluster; a case
     whose worker failed stops the experiment with its message (its numbers would be
-    missing from the report)."""
+    missing from the report); a run whose simulation failed is a result (status
+    ``error``, not converged)."""
     results = run_cases(run_job, list(jobs.values()), progress, desc)
     for label, result in zip(jobs, results, strict=True):
-        if result.get("status") == "error":
+        if result.get("worker_failed"):
             raise RuntimeError(f"{desc} / {label}: {result['error']}")
     return dict(zip(jobs, results, strict=True))
 

@@ -12,12 +12,18 @@ from tqdm import tqdm
 
 from benchmarks.cluster import scenario_job
 from benchmarks.experiments.common import (
+    CLAIM_MARGIN,
+    CLAIM_SEEDS,
     GANTRY_WORKSPACE,
     READINGS,
+    UNDECIDED,
     Experiment,
+    claim_text,
     count_fmt,
+    paired_verdict,
     paper_scenario,
     plot_runs,
+    px,
     run_all,
     run_summary,
     runs_table,
@@ -38,61 +44,128 @@ BOX_TARGETS = {"target A": (0.05, 0.03, 0.2), "target B": (-0.06, 0.04, -0.3)}
 BOX_METHODS = ("pca-inverse", "pca-direct", "moments")
 
 
-def _reading_jobs(cases, progress: bool, desc: str, output: Path) -> dict:
-    """{reading: {label: run_summary}} of cases {label: (scenario name, target offset,
-    settings, kinds)} under each reading; a baseline's runs are the same under both (it is
-    always normalised) and run once. The ASE figure shows the first reading's runs."""
+def _reading_jobs(cases, progress: bool, desc: str, output: Path, seeds) -> dict:
+    """The runs of cases {label: (scenario name, target offset, settings, kinds)} under
+    each reading and each of ``seeds``: {"readings": {reading: {label: run_summary of the
+    first seed}}, "over_seeds": {reading: {label: {"iterations": [...], "converged":
+    [...]}}}}; a baseline's runs are the same under both readings (it is always normalised)
+    and run once. The ASE figure shows the first reading's runs of the first seed."""
     jobs, labels = {}, {}
     for control in READINGS:
         for label, (name, offset, settings, kinds) in cases.items():
             baseline = kinds.get("method") in ("fourier", "moments")
             key = f"{label} | {'both' if baseline else control}"
             labels[control, label] = key
-            if key not in jobs:
-                scenario = paper_scenario(name, *settings, control=control, **kinds)
-                jobs[key] = scenario_job(scenario, 0, offset)
+            scenario = paper_scenario(name, *settings, control=control, **kinds)
+            for seed in seeds:
+                jobs.setdefault(f"{key} | seed {seed}", scenario_job(scenario, seed, offset))
     results = run_all(jobs, progress, desc)
-    plot_runs({label: results[labels[READINGS[0], label]] for label in cases},
-              output / f"{desc}.png")
-    return {control: {label: run_summary(results[labels[control, label]])
-                      for label in cases} for control in READINGS}
+
+    def runs(control, label):
+        return [results[f"{labels[control, label]} | seed {seed}"] for seed in seeds]
+
+    plot_runs({label: runs(READINGS[0], label)[0] for label in cases}, output / f"{desc}.png")
+    return {"seeds": list(seeds),
+            "readings": {control: {label: run_summary(runs(control, label)[0])
+                                   for label in cases} for control in READINGS},
+            "over_seeds": {control: {label: {
+                "iterations": [run["iterations"] for run in runs(control, label)],
+                "converged": [_converged(run) for run in runs(control, label)]}
+                for label in cases} for control in READINGS}}
 
 
 def cable_methods(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Fig. sim_singlearm_DLO_ASE and cable_sim3: the cable, one reachable target,
-    both control laws and the Fourier baseline, without and with contour noise."""
-    cap = f"max_iterations={60 if quick else 1500}"
-    cases = {label: ("cable", CABLE_TARGET, (cap, f"contour_noise_px={noise!r}"),
+    both control laws and the Fourier baseline, without and with contour noise, over
+    ``CLAIM_SEEDS`` (two in the quick version)."""
+    cap = 60 if quick else 1500
+    cases = {label: ("cable", CABLE_TARGET, (f"max_iterations={cap}",
+                                             f"contour_noise_px={noise!r}"),
                      {"robot": "gantry", "method": method})
              for label, method, noise in CABLE_CASES}
-    return {"readings": _reading_jobs(cases, progress, "cable_methods", output)}
+    seeds = CLAIM_SEEDS[:2] if quick else CLAIM_SEEDS
+    return {"cap": cap, **_reading_jobs(cases, progress, "cable_methods", output, seeds)}
 
 
 def _converged(run: dict) -> bool:
     return bool(run["converged"] and run["final_ase"] is not None and run["final_ase"] < 1.0)
 
 
-def _its(run: dict) -> float:
-    """Iterations to convergence (inf when it did not converge)."""
-    return run["iterations"] if _converged(run) else np.inf
+def _its(over_seeds: dict, label: str) -> list[int | None]:
+    """Iterations to convergence of a case over the seeds (None where it did not)."""
+    runs = over_seeds[label]
+    return [its if ok else None for its, ok in zip(runs["iterations"], runs["converged"],
+                                                   strict=True)]
 
 
-def cable_claims(runs: dict) -> list[tuple[str, bool]]:
+#: Fewer seeds than this where both methods converged decide nothing about who is faster.
+MIN_PAIRS = 5
+
+
+def faster(a: list, b: list, margin: float = CLAIM_MARGIN) -> dict:
+    """``paired_verdict`` of iterations ``a`` against ``b`` on the seeds where both
+    converged (None: did not). On fewer than ``MIN_PAIRS`` of them, the one that converged
+    on ``MIN_PAIRS`` more seeds is the faster (the other hardly ever arrives), else it is
+    undecided. How often each converged is the tables' other column."""
+    pairs = [(x, y) for x, y in zip(a, b, strict=True) if x is not None and y is not None]
+    if len(pairs) >= MIN_PAIRS:
+        return paired_verdict(*zip(*pairs, strict=True), margin=margin)
+    lead = sum(x is not None for x in a) - sum(y is not None for y in b)
+    verdict = "lower" if lead >= MIN_PAIRS else "higher" if lead <= -MIN_PAIRS else "tie"
+    return {"verdict": verdict, "decided": verdict != "tie", "seeds": len(pairs)}
+
+
+def cable_claims(over_seeds: dict) -> list[tuple[str, str]]:
     """The paper's claims on the cable (its Fig. sim_singlearm_DLO_ASE and cable_sim3),
-    judged on one reading's runs."""
-    inverse, direct, fourier = (_its(runs[m]) for m in ("pca-inverse", "pca-direct", "fourier"))
-    return [("ours faster than Fourier (both laws)", bool(max(inverse, direct) < fourier)),
-            ("inverse faster than direct", bool(inverse < direct)),
-            ("ours converges under noise sigma = 0.01 L",
-             _converged(runs["pca-inverse, noise 0.01 L"]))]
+    judged on one reading's runs over the seeds: who is faster by iterations to
+    convergence (paired by seed where both converged, ``faster``), whether ours converges
+    under noise on every seed."""
+    def its(label):
+        return _its(over_seeds, label)
+
+    noisy = over_seeds["pca-inverse, noise 0.01 L"]["converged"]
+    under_noise = "reproduced" if all(noisy) else "not reproduced" if not any(noisy) else \
+        f"partly ({sum(noisy)} of {len(noisy)} seeds)"
+    return [("ours faster than Fourier (both laws)",
+             claim_text([faster(its(m), its("fourier")) for m in ("pca-inverse", "pca-direct")],
+                        "lower")),
+            ("inverse faster than direct",
+             claim_text([faster(its("pca-inverse"), its("pca-direct"))], "lower")),
+            ("ours converges under noise sigma = 0.01 L", under_noise)]
 
 
 def _claims_table(claims: dict) -> str:
-    """{reading: [(claim, holds)]} as a table: claim | reading ..."""
+    """{reading: [(claim, verdict text)]} as a table: claim | reading ..."""
     names = [claim for claim, _ in next(iter(claims.values()))]
     return table(["the paper's claim", *(f"{reading} control" for reading in claims)],
-                 [[name, *("reproduced" if dict(rows)[name] else "not reproduced"
-                           for rows in claims.values())] for name in names])
+                 [[name, *(dict(rows)[name] for rows in claims.values())] for name in names])
+
+
+def _seeds_table(numbers: dict, reading: str) -> str:
+    """A reading's runs: the first seed's (as the paper's single run) and, over all the
+    seeds, how many converged and their median iterations."""
+    first, over = numbers["readings"][reading], numbers["over_seeds"][reading]
+    rows = []
+    for label, summary in first.items():
+        runs = over[label]
+        converged = [its for its, ok in zip(runs["iterations"], runs["converged"], strict=True)
+                     if ok]
+        rows.append([label, summary["status"], summary["iterations"],
+                     px(summary["initial_ase"], 2), px(summary["final_ase"]),
+                     f"{len(converged)}/{len(runs['converged'])}",
+                     count_fmt(float(np.median(converged)) if converged else None)])
+    return table(["run", f"seed {numbers['seeds'][0]}: status", "iterations", "ASE_0",
+                  "final ASE", "converged (seeds)", "median its"], rows)
+
+
+def _claims_setup(numbers: dict) -> str:
+    return (f"The claims are judged over {len(numbers['seeds'])} seeds of the initial motions, "
+            "by iterations to convergence paired by seed, on the seeds where both runs "
+            f"converged (on fewer than {MIN_PAIRS}, the one that converged on {MIN_PAIRS} more "
+            "seeds is the faster; how often each converged is in the tables): "
+            "one method faster than another when the mean relative difference exceeds "
+            f"{CLAIM_MARGIN:.0%}, a tie within it, *undecided* when the mean is within two "
+            "standard errors of that bound (another set of runs might say otherwise).")
 
 
 def render_cable_methods(numbers: dict) -> list[tuple[str, str]]:
@@ -104,35 +177,48 @@ def render_cable_methods(numbers: dict) -> list[tuple[str, str]]:
                        f"the image (0.5 m ~ 277 px -> {PAPER_NOISE_PX} px), as the paper's Fig. "
                        "cable_sim3. Fourier baseline: first-order coefficients (6 features), "
                        "receding-horizon Jacobian, normalised control x a step of alpha x the "
-                       "cable length per iteration, the same under both readings.")]
-    parts += [(f"table_{reading}", f"{reading} control:\n\n" + runs_table(runs))
-              for reading, runs in readings.items()]
-    parts += [("claims", _claims_table({reading: cable_claims(runs)
-                                        for reading, runs in readings.items()})),
-              ("figure", f"![ASE](cable_methods.png) ({READINGS[0]} control)")]
+                       "cable length per iteration, the same under both readings. "
+                       + _claims_setup(numbers))]
+    parts += [(f"table_{reading}", f"{reading} control:\n\n" + _seeds_table(numbers, reading))
+              for reading in readings]
+    parts += [("claims", _claims_table({reading: cable_claims(numbers["over_seeds"][reading])
+                                        for reading in readings})),
+              ("figure", f"![ASE](cable_methods.png) ({READINGS[0]} control, seed "
+                         f"{numbers['seeds'][0]})")]
     return parts
 
 
 def box_methods(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Fig. sim_singlearm_rigid_ASE: the box, two targets, both control laws and the
-    image-moments baseline."""
-    cap = f"max_iterations={60 if quick else 3000}"
-    cases = {f"{target}, {method}": ("box", offset, (cap,), {"method": method})
+    image-moments baseline, over ``CLAIM_SEEDS`` (two in the quick version)."""
+    cap = 60 if quick else 3000
+    cases = {f"{target}, {method}": ("box", offset, (f"max_iterations={cap}",),
+                                     {"method": method})
              for target, offset in BOX_TARGETS.items() for method in BOX_METHODS}
-    return {"readings": _reading_jobs(cases, progress, "box_methods", output)}
+    seeds = CLAIM_SEEDS[:2] if quick else CLAIM_SEEDS
+    return {"cap": cap, **_reading_jobs(cases, progress, "box_methods", output, seeds)}
 
 
-def box_claims(runs: dict) -> list[tuple[str, bool]]:
-    """The paper's claims on the box (its Fig. sim_singlearm_rigid_ASE): moments slightly
-    faster than ours, both our laws similar (within a factor 1.5), on both targets."""
-    faster, similar = True, True
-    for target in BOX_TARGETS:
-        inverse, direct, moments = (_its(runs[f"{target}, {m}"]) for m in BOX_METHODS)
-        faster &= bool(moments <= min(inverse, direct))
-        similar &= bool(np.isfinite(inverse) and np.isfinite(direct)
-                        and max(inverse, direct) <= 1.5 * min(inverse, direct))
-    return [("image moments slightly faster than ours", faster),
-            ("both control laws similar (within 1.5x)", similar)]
+#: "Similar within 1.5x": a relative difference (b - a) / mean of at most 0.4.
+SIMILAR_MARGIN = 0.4
+
+
+def box_claims(over_seeds: dict) -> list[tuple[str, str]]:
+    """The paper's claims on the box (its Fig. sim_singlearm_rigid_ASE), over both targets
+    and the seeds, paired where the runs compared converged: moments slightly faster than
+    the better of our laws; both our laws similar (within a factor 1.5: a tie at
+    ``SIMILAR_MARGIN``)."""
+    def its(method):
+        return [n for target in BOX_TARGETS for n in _its(over_seeds, f"{target}, {method}")]
+
+    ours = [None if a is None or b is None else min(a, b)
+            for a, b in zip(its("pca-inverse"), its("pca-direct"), strict=True)]
+    similar = faster(its("pca-inverse"), its("pca-direct"), SIMILAR_MARGIN)
+    similar_text = UNDECIDED if not similar["decided"] else \
+        "reproduced" if similar["verdict"] == "tie" else "not reproduced"
+    return [("image moments slightly faster than ours",
+             claim_text([faster(its("moments"), ours)], "lower")),
+            ("both control laws similar (within 1.5x)", similar_text)]
 
 
 def render_box_methods(numbers: dict) -> list[tuple[str, str]]:
@@ -141,12 +227,14 @@ def render_box_methods(numbers: dict) -> list[tuple[str, str]]:
              ("setup", f"Gantry, projected sensor, the paper profile, targets {BOX_TARGETS}. "
                        "Image-moments baseline: centroid and orientation, analytic "
                        "interaction matrix from the calibrated camera, normalised control x a "
-                       "step of alpha x the box length per iteration.")]
-    parts += [(f"table_{reading}", f"{reading} control:\n\n" + runs_table(runs))
-              for reading, runs in readings.items()]
-    parts += [("claims", _claims_table({reading: box_claims(runs)
-                                        for reading, runs in readings.items()})),
-              ("figure", f"![ASE](box_methods.png) ({READINGS[0]} control)")]
+                       "step of alpha x the box length per iteration. "
+                       + _claims_setup(numbers))]
+    parts += [(f"table_{reading}", f"{reading} control:\n\n" + _seeds_table(numbers, reading))
+              for reading in readings]
+    parts += [("claims", _claims_table({reading: box_claims(numbers["over_seeds"][reading])
+                                        for reading in readings})),
+              ("figure", f"![ASE](box_methods.png) ({READINGS[0]} control, seed "
+                         f"{numbers['seeds'][0]})")]
     return parts
 
 

@@ -10,9 +10,13 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks.experiments.common import (
+    CLAIM_MARGIN,
+    CLAIM_SEEDS,
     GANTRY_WORKSPACE,
     READINGS,
     Experiment,
+    claim_text,
+    paired_verdict,
     paper_scenario,
     plot_predictions,
     plot_shapes,
@@ -222,11 +226,15 @@ def servo_log(scenario, target_offset, seed: int = 0):
     return contours.T, poses.T
 
 
+BROYDEN_GAINS = (0.1, 0.5, 1.0)
+RECEDING = "receding horizon"
+
+
 def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
     """One-step prediction of s_{i+1} = s_i + L_i dr_i, receding horizon vs Broyden, with
     the ground truth s_{i+1} projected in the same basis U_i; returns (truth, {name: pred})."""
     M, k = window_size, 3
-    truth, predictions = [], {"receding horizon": []} | {f"Broyden beta={b}": [] for b in gains}
+    truth, predictions = [], {RECEDING: []} | {f"Broyden beta={b}": [] for b in gains}
     broyden = {}
     for i in range(M, contours.shape[1] - 1):
         window = contours[:, i - M:i + 1]
@@ -237,7 +245,7 @@ def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
         s_next = project(subspace, contours[:, i + 1], k)
         truth.append(s_next)
         L = estimate_interaction_matrix(dS, dR, tikhonov)
-        predictions["receding horizon"].append(S[:, -1] + L @ dr)
+        predictions[RECEDING].append(S[:, -1] + L @ dr)
         for b in gains:
             J = broyden.get(b, L)  # initialised once from the first full window
             if b in broyden:
@@ -249,32 +257,52 @@ def one_step_predictions(contours, poses, window_size, tikhonov, scale, gains):
 
 def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> dict:
     """Paper Fig. RH_Brod: one-step prediction of (s1, s2, s3) along a cable servo run,
-    under each reading; the servo keeps moving after termination (no hold), so that the
-    window keeps learning for the whole run."""
+    under each reading and over ``CLAIM_SEEDS`` (two in the quick version); the servo keeps
+    moving after termination (no hold), so that the window keeps learning for the whole
+    run. The table and the figure are the first seed's run; the claims are judged on every
+    seed's total RMS error, paired."""
     iterations = 40 if quick else 300
-    numbers = {"iterations": iterations, "readings": {}}
+    seeds = CLAIM_SEEDS[:2] if quick else CLAIM_SEEDS
+    numbers = {"iterations": iterations, "seeds": list(seeds), "readings": {}, "totals": {}}
     for control in tqdm(READINGS, desc="receding_horizon_vs_broyden", disable=not progress):
         scenario = paper_scenario("cable", f"max_iterations={iterations}",
                                   f"post_termination_iterations={iterations}",
                                   "servo.stall_iterations=0", "servo.hold_on_convergence=false",
                                   control=control, robot="gantry")
-        config = scenario.servo
-        contours, poses = servo_log(scenario, np.array([-0.08, 0.04, 0.5]))
-        truth, predictions = one_step_predictions(contours, poses, config.window_size,
-                                                  config.tikhonov, scenario.motion_amplitudes(),
-                                                  BROYDEN_GAINS)
-        numbers["readings"][control] = {
-            name: np.sqrt(np.mean((p - truth) ** 2, axis=0)).tolist()
-            for name, p in predictions.items()}
-        if control == READINGS[0]:
-            plot_predictions(truth, predictions, output / "receding_horizon_vs_broyden.png")
+        config, totals = scenario.servo, {}
+        for seed in seeds:
+            contours, poses = servo_log(scenario, np.array([-0.08, 0.04, 0.5]), seed)
+            truth, predictions = one_step_predictions(
+                contours, poses, config.window_size, config.tikhonov,
+                scenario.motion_amplitudes(), BROYDEN_GAINS)
+            rms = {name: np.sqrt(np.mean((p - truth) ** 2, axis=0)).tolist()
+                   for name, p in predictions.items()}
+            for name, values in rms.items():
+                totals.setdefault(name, []).append(float(sum(values)))
+            if seed == seeds[0]:
+                numbers["readings"][control] = rms
+                if control == READINGS[0]:
+                    plot_predictions(truth, predictions,
+                                     output / "receding_horizon_vs_broyden.png")
+        numbers["totals"][control] = totals
     return numbers
 
 
-BROYDEN_GAINS = (0.1, 0.5, 1.0)
+def broyden_claims(totals: dict) -> list[tuple[str, str]]:
+    """The paper's claims of Fig. RH_Brod on one reading's total RMS errors over the seeds
+    (paired): the receding horizon lower than every Broyden gain; Broyden the worse the
+    more it trusts the latest step (beta 0.1 < 0.5 < 1.0)."""
+    broyden = [f"Broyden beta={b}" for b in BROYDEN_GAINS]
+    return [("the receding horizon predicts better than every Broyden gain", claim_text(
+                [paired_verdict(totals[RECEDING], totals[name]) for name in broyden],
+                "lower")),
+            ("Broyden predicts the worse the larger its gain", claim_text(
+                [paired_verdict(totals[a], totals[b])
+                 for a, b in zip(broyden, broyden[1:], strict=False)], "lower"))]
 
 
 def render_receding_horizon_vs_broyden(numbers: dict) -> list[tuple[str, str]]:
+    seeds = numbers["seeds"]
     parts = [("title", "## Receding horizon vs Broyden (paper Fig. RH_Brod)"),
              ("setup", f"Cable (gantry, projected sensor), pca-inverse servo run of "
                        f"{numbers['iterations']} iterations towards (-8 cm, 4 cm, 0.5 rad), "
@@ -282,16 +310,28 @@ def render_receding_horizon_vs_broyden(numbers: dict) -> list[tuple[str, str]]:
                        "servo keeps moving after termination). At every iteration, the "
                        "direct interaction matrix from the receding window (eq. intMatEst) or "
                        "updated by Broyden predicts s_{i+1}; the truth is c_{i+1} projected "
-                       "in the same basis U_i. RMS prediction error (pixels):")]
+                       f"in the same basis U_i. RMS prediction error (pixels), seed {seeds[0]} "
+                       f"(the figure's run), and the total (s1 + s2 + s3) over {len(seeds)} "
+                       "seeds of the initial motions (median, and the range):")]
     for reading, rms in numbers["readings"].items():
-        best = min(rms, key=lambda name: sum(rms[name]))
-        parts += [(f"table_{reading}", f"{reading} control:\n\n" + table(
-            ["estimate", "s1", "s2", "s3"],
-            [[name, *(f"{v:.3f}" for v in values)] for name, values in rms.items()])),
-            (f"verdict_{reading}", f"Lowest total error ({reading}): {best}.")]
-    parts += [("paper", "The paper: the receding horizon outperforms all three Broyden gains."),
+        totals = numbers["totals"][reading]
+        parts.append((f"table_{reading}", f"{reading} control:\n\n" + table(
+            ["estimate", "s1", "s2", "s3", f"total over {len(seeds)} seeds"],
+            [[name, *(f"{v:.3f}" for v in values),
+              f"{np.median(totals[name]):.2f} ({min(totals[name]):.2f} - "
+              f"{max(totals[name]):.2f})"] for name, values in rms.items()])))
+    claims = {reading: broyden_claims(totals) for reading, totals in numbers["totals"].items()}
+    names = [claim for claim, _ in next(iter(claims.values()))]
+    parts += [("claims", table(["the paper's claim", *(f"{r} control" for r in claims)],
+                               [[name, *(dict(rows)[name] for rows in claims.values())]
+                                for name in names])),
+              ("verdict", f"Judged on the total error over the {len(seeds)} seeds, paired by "
+                          f"seed: lower when the mean relative difference exceeds "
+                          f"{CLAIM_MARGIN:.0%}, a tie within it, *undecided* within two "
+                          "standard errors of that bound. The paper: the receding horizon "
+                          "outperforms all three Broyden gains."),
               ("figure", f"![predictions](receding_horizon_vs_broyden.png) ({READINGS[0]} "
-                         "control)")]
+                         f"control, seed {seeds[0]})")]
     return parts
 
 

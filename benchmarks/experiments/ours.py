@@ -144,7 +144,114 @@ def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
         ("table", table(["cell", "constant alpha = 0.01", "adaptive"], rows))]
 
 
+#: (scenario, robot, sensor, target bounds) of sample_error_bounds: plates and the cable,
+#: on the gantry and the arm, under each sensor.
+BOUND_SCENES = (
+    ("box", "gantry", "projected", "plate"), ("box", "arm", "projected", "plate"),
+    ("l_shape", "gantry", "projected", "plate"), ("cable", "gantry", "projected", "cable"),
+    ("cable", "arm", "projected", "cable"), ("box_arm", "arm", "rendered", "plate"),
+    ("cable", "arm", "rendered", "cable"))
+#: A run reached its target pose within this (m, rad): the pose a user asks of a camera.
+REACHED = (0.005, 0.025)
+#: As far as the servo goes: an ASE threshold nothing meets, no bound on the largest
+#: sample, a stall after 60 iterations without 1 % progress, no recovery.
+AS_FAR_AS_IT_GOES = ("servo.ase_threshold=0.01", "servo.max_sample_error_px=.inf",
+                     "max_iterations=300", "servo.stall_iterations=60", "servo.recoveries=0")
+
+
+def sample_floor(result: dict) -> dict:
+    """The lowest largest-sample error a run reached (its floor, px), the iteration, and
+    the pose error there (mm, mrad; planar)."""
+    from diagrams.results import wrap_angle
+
+    largest = np.array([np.nan if e is None else e for e in result["max_sample_error_px"]])
+    i = int(np.nanargmin(largest))
+    error = np.asarray(result["pose"][i]) - np.asarray(result["target_pose"])
+    return {"floor_px": float(largest[i]), "iteration": i,
+            "position_error_mm": float(1e3 * np.hypot(error[0], error[1])),
+            "rotation_error_mrad": float(1e3 * abs(wrap_angle(error[2])))}
+
+
+def reached(row: dict) -> bool:
+    return row["position_error_mm"] <= 1e3 * REACHED[0] and \
+        row["rotation_error_mrad"] <= 1e3 * REACHED[1]
+
+
+def chosen_bounds(numbers: dict) -> dict:
+    """Per sensor, the bound sample_error_bounds picks: the largest floor of its runs that
+    reached their target pose, rounded up to a whole pixel (at least 1 px)."""
+    bounds = {}
+    for cell in numbers["cells"].values():
+        floors = [row["floor_px"] for row in cell["rows"] if reached(row)]
+        bounds[cell["sensor"]] = max(bounds.get(cell["sensor"], 1.0),
+                                     float(np.ceil(max(floors, default=0.0))))
+    return bounds
+
+
+def sample_error_bounds(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
+    """How close to its target each sensor lets a contour come: every scene's seeded
+    targets (default_targets' draws) servoed as far as the servo goes
+    (``AS_FAR_AS_IT_GOES``), each run's floor (``sample_floor``)."""
+    from benchmarks.cluster import scenario_job
+    from benchmarks.experiments.common import run_all
+    from benchmarks.target_sweep import sweep_offsets
+
+    del output
+    count = 1 if quick else targets
+    jobs = {}
+    for name, robot, sensor, bounds in BOUND_SCENES[:1] if quick else BOUND_SCENES:
+        scenario = default_scenario(name, *AS_FAR_AS_IT_GOES, robot=robot, sensor=sensor)
+        for j, offset in enumerate(sweep_offsets(count, 2026, *BOUNDS[bounds])):
+            jobs[f"{name}/{robot}/{sensor}", j] = scenario_job(scenario, j, offset)
+    results = run_all(dict(enumerate(jobs.values())), progress, "sample_error_bounds")
+    numbers = {"targets": count, "reached_within": {"position_mm": 1e3 * REACHED[0],
+                                                    "rotation_mrad": 1e3 * REACHED[1]},
+               "cells": {}}
+    for (cell, _), result in zip(jobs, results.values(), strict=True):
+        name, robot, sensor = cell.split("/")
+        entry = numbers["cells"].setdefault(cell, {"scene": name, "robot": robot,
+                                                   "sensor": sensor, "rows": []})
+        entry["rows"].append({**sample_floor(result), "status": result["status"]})
+    return numbers
+
+
+def render_sample_error_bounds(numbers: dict) -> list[tuple[str, str]]:
+    from diagrams.sensors import Projected, Rendered
+
+    defaults = {kind.kind: kind.max_sample_error_px for kind in (Projected, Rendered)}
+    chosen = chosen_bounds(numbers)
+    rows = []
+    for cell in numbers["cells"].values():
+        good = [row["floor_px"] for row in cell["rows"] if reached(row)]
+        other = [row["floor_px"] for row in cell["rows"] if not reached(row)]
+        rows.append([cell["scene"], cell["robot"], cell["sensor"],
+                     f"{len(good)}/{len(cell['rows'])}",
+                     count_fmt(np.median(good) if good else None, 2),
+                     count_fmt(max(good) if good else None, 2),
+                     count_fmt(np.median(other) if other else None, 2)])
+    verdicts = [f"{sensor}: {bound:g} px" + (" (the default)" if defaults.get(sensor) == bound
+                                             else f" (NOT the default {defaults.get(sensor)})")
+                for sensor, bound in chosen.items()]
+    within = numbers["reached_within"]
+    return [
+        ("title", "## The largest sample error: what each sensor resolves"),
+        ("setup", f"{numbers['targets']} seeded targets per scene (default_targets' draws), "
+                  "each servoed as far as the servo goes (ASE threshold 0.01 px, no bound on "
+                  "the largest sample, a stall after 60 iterations without progress, no "
+                  "recovery); a run's floor is the lowest largest-sample error it reached. "
+                  f"Reached: within {within['position_mm']:g} mm and "
+                  f"{within['rotation_mrad']:g} mrad of the target pose there."),
+        ("table", table(["scene", "robot", "sensor", "reached", "median floor px (reached)",
+                         "largest floor px (reached)", "median floor px (not reached)"],
+                        rows)),
+        ("verdict", "A sensor's bound on the largest sample error (beside the ASE rule, "
+                    "`servo.max_sample_error_px` when not set) is the largest floor of its "
+                    "runs that reached the target pose, rounded up to a whole pixel: "
+                    + "; ".join(verdicts) + ".")]
+
+
 EXPERIMENTS = (
     Experiment("default_targets", default_targets, render_default_targets),
     Experiment("step_policies", step_policies, render_step_policies),
+    Experiment("sample_error_bounds", sample_error_bounds, render_sample_error_bounds),
 )

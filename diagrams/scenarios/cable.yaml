@@ -18,6 +18,9 @@ object: !Cable
   initial_curvature: 4.0
   grasp_yaw: 3.141592653589793
 sensor: !Projected {}
+# The README's run: turn the held tip by 0.5 rad and move it 5 cm (the arm converges on
+# it with every sample within the projected sensor's 2 px: docs/results.md).
+target_offset: [-0.04, -0.03, 0.5]
 camera:
   position: [0.1, -0.05, 1.0]
   target: [0.1, -0.05, 0.0]
