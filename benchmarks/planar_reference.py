@@ -82,9 +82,12 @@ def main(argv=None) -> int:
     for kernel in args.kernels:
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "records.json"
-            subprocess.run([sys.executable, "-m", "benchmarks.planar_reference", "--records",
-                            str(path), "--quiet"], check=True,
-                           env={**os.environ, "OPENBLAS_CORETYPE": kernel})
+            ran = subprocess.run([sys.executable, "-m", "benchmarks.planar_reference",
+                                  "--records", str(path), "--quiet"], capture_output=True,
+                                 text=True, env={**os.environ, "OPENBLAS_CORETYPE": kernel})
+            if ran.returncode != 0:  # its last line says why (VTK's warnings come before)
+                parser.exit(1, f"{parser.prog}: the cases under {kernel} failed: "
+                               f"{(ran.stderr.strip().splitlines() or ['no output'])[-1]}\n")
             found = json.loads(path.read_text())
         kernels[kernel] = {label: departure(label, record, cases[label])
                            for label, record in found.items()}

@@ -1,11 +1,12 @@
-"""The README's picture: the default cable run's Meshcat replay (a frame, through headless
-Chromium) beside its ASE plot.
+"""The README's picture: the default cable run's Meshcat replay (its last frame, through
+headless Chromium) beside its ASE plot.
 
     python -m benchmarks.readme_figure [--output docs/images/overview.png]
 
-Runs the README's main command (``--scenario cable --seed 0 --target-offset -0.08 0.04
+Runs the README's main command (``--scenario cable --seed 0 --target-offset -0.04 -0.03
 0.5``) into a temporary folder with ``--record``, screenshots the replay with Chromium
-(``chromium`` on the PATH: Debian's package), and writes one PNG.
+(``chromium`` on the PATH: Debian's package) once it has played to its end (the contour on
+its target), and writes one PNG.
 """
 
 import shutil
@@ -20,11 +21,12 @@ from diagrams.simulate import main as simulate
 CHROMIUM_FLAGS = ("--headless=new", "--no-sandbox", "--use-angle=swiftshader", "--use-gl=angle",
                   "--enable-unsafe-swiftshader", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--no-first-run",
-                  "--window-size=900,600", "--timeout=10000")
+                  "--window-size=900,600", "--virtual-time-budget=30000")
 
 
 def screenshot(html: Path, png: Path, chromium: str) -> None:
-    """A screenshot of ``html`` after 10 s (Meshcat loads and draws the first frame)."""
+    """A screenshot of ``html`` after 30 s of the page's (virtual) time: Meshcat loads and
+    plays the recording to its last frame, where it stays."""
     with tempfile.TemporaryDirectory() as profile:
         subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
                         f"--screenshot={png}", html.resolve().as_uri()],
@@ -58,13 +60,13 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder)
-        simulate(["--scenario", "cable", "--seed", "0", "--target-offset", "-0.08", "0.04",
+        simulate(["--scenario", "cable", "--seed", "0", "--target-offset", "-0.04", "-0.03",
                   "0.5", "--output", str(out), "--record", str(out / "replay.html"),
                   "--quiet"])
         screenshot(out / "replay.html", out / "replay.png", chromium)
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [3, 2]})
-        for ax, name, title in ((axes[0], "replay.png", "Meshcat replay: the target contour "
-                                 "(red), the current one (yellow)"),
+        for ax, name, title in ((axes[0], "replay.png", "Meshcat replay, its last frame: the "
+                                 "current contour (yellow) on the target (red)"),
                                 (axes[1], "ase.png", "ASE per iteration")):
             ax.imshow(plt.imread(out / name))
             ax.set_title(title, fontsize=10)

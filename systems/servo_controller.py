@@ -36,8 +36,6 @@ evolving state is one record, ``ServoState``, stored as one discrete-state vecto
 from __future__ import annotations
 
 import dataclasses
-import enum
-from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
@@ -57,6 +55,7 @@ from systems.control_law import (
 from systems.frame_gate import FrameVerdict
 from systems.local_target import LocalTarget, local_target
 from systems.servo_config import ServoConfig, ServoMethod
+from systems.servo_state import MOVING, NO_LAG, REST_PX, TERMINATED, ServoState, ServoStatus
 from systems.termination import (
     at_rest,
     contour_converged,
@@ -66,80 +65,6 @@ from systems.termination import (
     termination_met,
 )
 from systems.workspace import PlanarWorkspace, SpatialWorkspace
-
-
-class ServoStatus(enum.IntEnum):
-    """Phase of the servo, as output on the ``status`` port (a float code)."""
-
-    INITIALISING = 0
-    SERVOING = 1
-    CONVERGED = 2
-    #: servoing, but the last motion was scaled down to the per-iteration motion limit
-    MOTION_LIMITED = 3
-    #: servoing, but the command was clamped into the robot's workspace box
-    WORKSPACE_LIMITED = 4
-    #: no usable contour this frame (object lost, contour rejected): holding the pose
-    HOLDING = 5
-    #: the best ASE has not improved by ``stall_tolerance`` for ``stall_iterations``
-    #: iterations (and every recovery is spent): holding the pose (the run ends)
-    STALLED = 6
-    #: no usable contour for ``lost_frames`` frames in a row: holding (the run ends)
-    LOST = 7
-    #: the stall detector fired: a fresh burst of M random motions rebuilds the window
-    RECOVERING = 8
-    #: the termination rule was met on a frame at or above the ASE threshold (the paper's
-    #: rule can be, e.g. on a garbage frame): the run ends, not converged
-    TERMINATED_ABOVE_THRESHOLD = 9
-    #: the termination rule was met with the robot away from its command: holding the pose
-    #: the robot was at when the contour met it until the robot is there, then confirming
-    SETTLING = 10
-
-
-#: Statuses of a servo whose termination rule was met (the run ends after it).
-TERMINATED = (ServoStatus.CONVERGED, ServoStatus.TERMINATED_ABOVE_THRESHOLD)
-
-#: The image motion (px per contour point) below which a planned step is no motion.
-REST_PX = 1e-6
-#: Statuses of a servo that moved by its control law.
-_MOVING = (ServoStatus.SERVOING, ServoStatus.MOTION_LIMITED, ServoStatus.WORKSPACE_LIMITED)
-#: A lag not known (no measured pose connected): (translation, rotation).
-_NO_LAG = (np.nan, np.nan)
-
-
-@dataclass(frozen=True)
-class ServoState:
-    """Everything the controller carries from one frame to the next (its Context)."""
-
-    pose: np.ndarray  # r_i, the last command (m)
-    local_target: np.ndarray  # s*_i (k; zeros when the step had none)
-    history: np.ndarray  # the robust rule's last h iterations' ASE (NaN until filled)
-    # ... and their largest sample errors (px): the bound is on their median too
-    max_history: np.ndarray
-    motion: np.ndarray  # the last decided delta_r (m)
-    iteration: int = 0  # decisions taken on a usable contour
-    frame: int = 0  # decision instants (frames), with or without a contour
-    status: ServoStatus = ServoStatus.INITIALISING  # the phase (LOST ends the run)
-    holding: bool = False  # the last frame had no usable contour
-    ase: float = np.nan  # ASE of the last iteration
-    max_sample_error: float = np.nan  # its largest sample distance from the target's (px)
-    depth_error: float = np.nan  # its RMS depth difference (m; RGB-D contours, else NaN)
-    # How far the robot was from its command at the last decision (m, rad; NaN: unknown).
-    lag: np.ndarray = _NO_LAG
-    settle_start: int = -1  # the frame SETTLING began (-1: not settling)
-    settles: int = 0  # times the rule was met while the robot lagged
-    best_ase: float = np.inf  # the stall detector's best ASE, and its iteration
-    best_iteration: int = 0
-    termination_frame: int = -1  # the frame the termination was first met (-1: not yet)
-    recoveries: int = 0  # recoveries started
-    recovery_start: int = -1  # the iteration the last one started (-1: none)
-    holding_run: int = 0  # frames in a row without a usable contour
-    gain: float = 0.0  # alpha_i of the step policy
-    promised: float = 0.0  # the ASE decrease the last step promised (adaptive policy)
-    # How far (px, RMS per contour point) the last step should move the contour in the
-    # image: the law's planned feature change (inf for a random motion, 0 for a hold).
-    # A frame that then repeats the previous one bit for bit is a scene at rest only if
-    # this is below the camera's resolution; else the camera did not respond.
-    planned_px: float = 0.0
 
 
 class ServoController(LeafSystem):
@@ -298,7 +223,7 @@ class ServoController(LeafSystem):
         self._initial_state = ServoState(
             pose=initial_pose, local_target=np.zeros(num_features),
             history=np.full(history, np.nan), max_history=np.full(history, np.nan),
-            gain=config.gain, motion=np.zeros(self._m), lag=np.array(_NO_LAG))
+            gain=config.gain, motion=np.zeros(self._m), lag=np.array(NO_LAG))
         self._state_index = self.DeclareDiscreteState(self._layout.pack(self._initial_state))
         motions = initialization_motions(seed, self._M, self._amplitudes)
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
@@ -691,10 +616,10 @@ class ServoController(LeafSystem):
     def _lag(self, context, previous: ServoState) -> np.ndarray:
         """How far the measured pose is from the last command (m, rad; NaN: not known)."""
         if not self._measured_port.HasValue(context):
-            return np.array(_NO_LAG)
+            return np.array(NO_LAG)
         measured = np.asarray(self._measured_port.Eval(context), dtype=float)
         if not np.all(np.isfinite(measured)):
-            return np.array(_NO_LAG)
+            return np.array(NO_LAG)
         return self._space.distance(previous.pose, measured)
 
     def _settle(self, context, previous: ServoState, draft: ServoState) -> ServoState:
@@ -733,7 +658,7 @@ class ServoController(LeafSystem):
         repeated frames are a camera that stopped responding, not rest: the servo holds
         (and is lost after ``lost_frames``)."""
         if not (self._robust and self._verdict_port.HasValue(context)) or \
-                previous.iteration <= self._M or previous.status not in _MOVING:
+                previous.iteration <= self._M or previous.status not in MOVING:
             return False
         if self._verdict_port.Eval(context)[0] != FrameVerdict.DUPLICATE or \
                 held < self._static_frames:

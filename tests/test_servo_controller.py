@@ -383,7 +383,7 @@ def test_excitation_keeps_the_window_informative_under_contour_noise():
     scenario.contour_noise_px, scenario.servo.excitation = 2.77, 0.2
     scenario.servo.termination, scenario.servo.recoveries = "paper", 0  # the paper's loop
     scenario.max_iterations = 400
-    result = run(scenario, 0, (-0.08, 0.04, 0.5))
+    result = run(scenario, 0, (-0.04, -0.03, 0.5))
     assert result["status"] == "converged" and result["iterations"] < 300
 
 

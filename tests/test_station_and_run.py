@@ -132,18 +132,45 @@ def test_script_writes_result_contract(tmp_path, capsys):
     (["--max-iterations", "2"], "max_iterations"),
     (["--target-contour", "/no/such/target.json"], "--target-contour"),
     (["--scenario", "box", "--tracking", "marker"], "!Rendered has it"),
+    (["--scenario", "box_arm_lcm", "--set", "lcm_buses=[1]"], "wrong shape for its field"),
+    (["--scenario", "box", "--scenario-text", "lcm_buses: 5"], "wrong shape for its field"),
+    (["--scenario", "box", "--set", "max_iterations=50\nmax_iterations: 7"],
+     "must be one line"),
+    (["--scenario", "box", "--set", "name=" + "a" * 120_000], "more than a scenario holds"),
+    (["--scenario", "box", "--set", "name=" + "a" * 1000], "1 to 100 characters"),
+    (["--scenario", "box", "--scenario-text", "servo: {gain: " + "1" * 70_000 + "}"],
+     "more than a scenario holds"),
 ])
 def test_script_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
+    """One line and exit 2, at once (sizes are bounded before anything is parsed)."""
+    import time
+
+    start = time.perf_counter()
     with pytest.raises(SystemExit) as exit_info:
         main(argv + ["--output", str(tmp_path)])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and message in err
+    assert len(err.splitlines()) == 1 and message in err and len(err) < 1000
+    assert time.perf_counter() - start < 5.0
+
+
+def test_a_scenario_file_too_large_is_refused_unread(tmp_path, capsys):
+    """A 50 MB number in a scenario file took PyYAML 356 s to refuse: now the file's size
+    is refused before it is read."""
+    import time
+
+    path = tmp_path / "huge.yaml"
+    path.write_text("base: box\nservo: {gain: " + "1" * (1 << 20) + "}\n")
+    start = time.perf_counter()
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--scenario", str(path), "--output", str(tmp_path / "out"), "--check"])
+    assert exit_info.value.code == 2 and time.perf_counter() - start < 2.0
+    assert "more than a scenario holds" in capsys.readouterr().err
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, offset", [("box", (0.05, 0.03, 0.2)),
-                                          ("cable", (-0.08, 0.04, 0.5))])
+                                          ("cable", (-0.04, -0.03, 0.5))])
 def test_lwr_closed_loop_converges(name, offset):
     result = run(load_scenario(name, robot="lwr"), seed=0, target_offset=offset)
     assert result["converged"] and result["final_ase"] < 1.0
@@ -224,7 +251,7 @@ def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
 def test_rendered_cable_closed_loop_converges_with_the_gantry():
     scenario = load_scenario("cable", robot="gantry", sensor="rendered")
     scenario.servo.gain = 0.1  # image noise: see docs/vision.md "Noise and the gain"
-    result = run(scenario, seed=0, target_offset=(-0.08, 0.04, 0.5))
+    result = run(scenario, seed=0, target_offset=(-0.04, -0.03, 0.5))
     assert result["converged"] and result["final_ase"] < 1.0
     assert result["ase"][0] > 1.0
 
@@ -458,3 +485,25 @@ def test_the_summary_line_shows_small_errors_in_significant_digits():
     assert "final ASE 2.3e-05 px (largest sample 0.00076 px, RMS 0.00048 px)" in line
     assert "0.000 px" not in line
     assert "final ASE none" in summary_line(dict(result, final_ase=None), "out")
+
+
+def test_a_closed_contour_is_drawn_closed_and_an_open_one_open():
+    """The last sample joined to the first for a closed contour (the Meshcat target line,
+    the notebooks' plots), not for a cable's open one."""
+    from diagrams.visualization import polyline, show_target_contour
+
+    points = np.arange(8.0).reshape(4, 2)
+    closed, open_ = polyline(points, True), polyline(points, False)
+    assert closed.shape == (5, 2) and np.array_equal(closed[-1], points[0])
+    assert np.array_equal(open_, points)
+
+    class Lines:
+        def SetLine(self, path, vertices, width, rgba):  # noqa: N802 (Meshcat's name)
+            self.vertices = np.asarray(vertices)
+
+    camera = make_station(load_scenario("box")).camera
+    contour = np.array([300.0, 200.0, 340.0, 200.0, 340.0, 260.0])
+    for closed_contour, count in ((True, 4), (False, 3)):
+        lines = Lines()
+        show_target_contour(lines, camera, contour, 0.01, closed=closed_contour)
+        assert lines.vertices.shape == (3, count)

@@ -168,24 +168,28 @@ def _claims_setup(numbers: dict) -> str:
             "standard errors of that bound (another set of runs might say otherwise).")
 
 
-def render_cable_methods(numbers: dict) -> list[tuple[str, str]]:
+def _methods_parts(numbers: dict, name: str, title: str, setup: str, claims) -> list:
+    """A method comparison's section: its setup, each reading's table over the seeds, the
+    claims (``claims(over_seeds)`` per reading) and the first seed's figure."""
     readings = numbers["readings"]
-    parts = [("title", "## Cable, reachable target (paper Figs. sim_singlearm_DLO, "
-                       "cable_sim3)"),
-             ("setup", "Gantry, projected sensor, target (-8 cm, 4 cm, 0.5 rad), the paper "
-                       "profile. Noise: white Gaussian, sigma = 0.01 x the cable length in "
-                       f"the image (0.5 m ~ 277 px -> {PAPER_NOISE_PX} px), as the paper's Fig. "
-                       "cable_sim3. Fourier baseline: first-order coefficients (6 features), "
-                       "receding-horizon Jacobian, normalised control x a step of alpha x the "
-                       "cable length per iteration, the same under both readings. "
-                       + _claims_setup(numbers))]
-    parts += [(f"table_{reading}", f"{reading} control:\n\n" + _seeds_table(numbers, reading))
-              for reading in readings]
-    parts += [("claims", _claims_table({reading: cable_claims(numbers["over_seeds"][reading])
-                                        for reading in readings})),
-              ("figure", f"![ASE](cable_methods.png) ({READINGS[0]} control, seed "
-                         f"{numbers['seeds'][0]})")]
-    return parts
+    return [("title", title), ("setup", f"{setup} {_claims_setup(numbers)}"),
+            *((f"table_{reading}", f"{reading} control:\n\n" + _seeds_table(numbers, reading))
+              for reading in readings),
+            ("claims", _claims_table({reading: claims(numbers["over_seeds"][reading])
+                                      for reading in readings})),
+            ("figure", f"![ASE]({name}.png) ({READINGS[0]} control, seed "
+                       f"{numbers['seeds'][0]})")]
+
+
+def render_cable_methods(numbers: dict) -> list[tuple[str, str]]:
+    return _methods_parts(
+        numbers, "cable_methods",
+        "## Cable, reachable target (paper Figs. sim_singlearm_DLO, cable_sim3)",
+        "Gantry, projected sensor, target (-8 cm, 4 cm, 0.5 rad), the paper profile. Noise: "
+        "white Gaussian, sigma = 0.01 x the cable length in the image (0.5 m ~ 277 px -> "
+        f"{PAPER_NOISE_PX} px), as the paper's Fig. cable_sim3. Fourier baseline: first-order "
+        "coefficients (6 features), receding-horizon Jacobian, normalised control x a step of "
+        "alpha x the cable length per iteration, the same under both readings.", cable_claims)
 
 
 def box_methods(output: Path, quick: bool, progress: bool) -> dict:
@@ -222,20 +226,12 @@ def box_claims(over_seeds: dict) -> list[tuple[str, str]]:
 
 
 def render_box_methods(numbers: dict) -> list[tuple[str, str]]:
-    readings = numbers["readings"]
-    parts = [("title", "## Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)"),
-             ("setup", f"Gantry, projected sensor, the paper profile, targets {BOX_TARGETS}. "
-                       "Image-moments baseline: centroid and orientation, analytic "
-                       "interaction matrix from the calibrated camera, normalised control x a "
-                       "step of alpha x the box length per iteration. "
-                       + _claims_setup(numbers))]
-    parts += [(f"table_{reading}", f"{reading} control:\n\n" + _seeds_table(numbers, reading))
-              for reading in readings]
-    parts += [("claims", _claims_table({reading: box_claims(numbers["over_seeds"][reading])
-                                        for reading in readings})),
-              ("figure", f"![ASE](box_methods.png) ({READINGS[0]} control, seed "
-                         f"{numbers['seeds'][0]})")]
-    return parts
+    return _methods_parts(
+        numbers, "box_methods", "## Rigid box, two targets (paper Fig. sim_singlearm_rigid_ASE)",
+        f"Gantry, projected sensor, the paper profile, targets {BOX_TARGETS}. Image-moments "
+        "baseline: centroid and orientation, analytic interaction matrix from the calibrated "
+        "camera, normalised control x a step of alpha x the box length per iteration.",
+        box_claims)
 
 
 def cable_unreachable(output: Path, quick: bool, progress: bool) -> dict:
@@ -325,8 +321,9 @@ def render_target_sweeps(numbers: dict) -> list[tuple[str, str]]:
         ("title", "## Random reachable targets (beyond the paper)"),
         ("setup", f"{numbers['targets']} seeded targets per cell, the arm, the paper profile "
                   "(alpha 0.01); a baseline moves the same under both readings. Success: "
-                  "the paper's termination with final ASE < 1 px; iterations of the "
-                  "successful runs, the M = 5 initialisation included."),
+                  "the paper's termination, met with the arm at its command, with final ASE < "
+                  "1 px; iterations of the successful runs, the M = 5 initialisation "
+                  "included."),
         ("table", table(["object", "sensor", "method", "control", "success", "median its",
                          "p90 its", "median wall s"], rows))]
 

@@ -82,9 +82,11 @@ def render_default_targets(numbers: dict) -> list[tuple[str, str]]:
         ("title", "## Our default loop in every scene (beyond the paper)"),
         ("setup", f"{numbers['targets']} seeded targets per scene, the default profile (the "
                   "adaptive step policy from alpha 0.01 or the scenario's, the robust "
-                  "termination behind the frame gate, 2 recoveries). Success: converged with "
-                  "final ASE < 1 px; iterations (the M = 5 initialisation included) and pose "
-                  "errors of the successful runs."),
+                  "termination behind the frame gate, 2 recoveries). Success: converged (the "
+                  "ASE rule with every sample within the sensor's bound and the robot at its "
+                  "command, still on target at the held pose) with final ASE < 1 px; "
+                  "iterations (the M = 5 initialisation included) and pose errors of the "
+                  "successful runs."),
         ("table", table(["scene", "robot", "sensor", "success", "median its", "p90 its",
                          "median position error mm", "median rotation error mrad",
                          "median wall s"], rows))]
@@ -139,8 +141,9 @@ def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
         ("title", "## The step policies (beyond the paper)"),
         ("setup", "alpha = 0.01 for both, the default profile otherwise; seeded targets "
                   "(the plates +-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad), the arm but "
-                  "where the cell says; success: converged with final ASE < 1 px; median / "
-                  "p90 iterations of the successful runs."),
+                  "where the cell says; success: converged (every sample within the sensor's "
+                  "bound, the robot at its command) with final ASE < 1 px; median / p90 "
+                  "iterations of the successful runs."),
         ("table", table(["cell", "constant alpha = 0.01", "adaptive"], rows))]
 
 

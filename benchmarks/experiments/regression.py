@@ -25,6 +25,10 @@ from benchmarks.experiments.common import Experiment, default_scenario, run_all,
 from systems.fault_injector import Fault
 
 REFERENCE = Path(__file__).resolve().parents[2] / "docs" / "results" / "planar_reference.json"
+#: The cable's cases' target (the README's): one the servo reaches, every sample within the
+#: bound. (-8 cm, 4 cm, 0.5 rad), the paper's, ends in a local minimum whose stalls and
+#: recoveries part from one BLAS kernel to the next: a regression case must not.
+CABLE_TARGET = (-0.04, -0.03, 0.5)
 #: (label, scenario, kinds, settings, seed, target offset, faults).
 CASES = (
     ("box", "box", {}, (), 0, (0.05, 0.03, 0.2), ()),
@@ -47,13 +51,13 @@ CASES = (
      ("nan:0.1", "stale:2")),
     ("box, arm, measured poses", "box", {"robot": "arm"},
      ("estimator_pose=measured", "max_iterations=200"), 0, (0.03, 0.02, 0.1), ()),
-    ("cable", "cable", {}, ("max_iterations=400",), 0, (-0.08, 0.04, 0.5), ()),
+    ("cable", "cable", {}, ("max_iterations=400",), 0, CABLE_TARGET, ()),
     ("cable, fourier", "cable", {"robot": "gantry", "method": "fourier"}, (), 0,
-     (-0.08, 0.04, 0.5), ()),
+     CABLE_TARGET, ()),
     ("cable, the paper's noise", "cable", {"robot": "gantry"},
-     ("contour_noise_px=2.77", "max_iterations=250"), 0, (-0.08, 0.04, 0.5), ()),
+     ("contour_noise_px=2.77", "max_iterations=250"), 0, CABLE_TARGET, ()),
     ("cable, rendered", "cable", {"robot": "gantry", "sensor": "rendered"},
-     ("max_iterations=80",), 0, (-0.08, 0.04, 0.5), ()),
+     ("max_iterations=80",), 0, CABLE_TARGET, ()),
     ("box_arm, rendered", "box_arm", {}, ("max_iterations=80",), 1, (0.03, 0.02, 0.1), ()),
     ("box_marker", "box_marker", {}, ("max_iterations=50",), 0, (0.03, 0.02, 0.1), ()),
     ("l_shape", "l_shape", {}, ("max_iterations=150",), 0, (0.03, 0.02, 0.1), ()),

@@ -74,9 +74,10 @@ def render_sponge_targets(numbers: dict) -> list[tuple[str, str]]:
         ("title", "## The sponge: shape servoing (paper Sect. 6)"),
         ("setup", f"{numbers['targets']} seeded targets per cell (+-2 cm, +-0.2 rad), the far "
                   "end clamped, the paper profile (alpha 0.01); the arm holds the sponge by a "
-                  "handle (`sponge_arm`). Success: the paper's termination with final ASE < "
-                  "1 px. Pose error: the gripper's distance from the target pose (the clamp "
-                  "fixes the rest). One servo iteration of the rigid box (gantry, projected) "
+                  "handle (`sponge_arm`). Success: the paper's termination, met with the robot "
+                  "at its command, with final ASE < 1 px. Pose error: the gripper's distance "
+                  "from the target pose (the clamp fixes the rest). One servo iteration of the "
+                  "rigid box (gantry, projected) "
                   f"costs {numbers['box_iteration_ms']:.1f} ms here."),
         ("table", table(["robot, sensor", "control", "success", "median its", "p90 its",
                          "median final ASE px", "median pose error mm", "ms / iteration"],
