@@ -59,6 +59,7 @@ from systems.servo_state import MOVING, NO_LAG, REST_PX, TERMINATED, ServoState,
 from systems.termination import (
     at_rest,
     contour_converged,
+    robot_at_rest,
     robust_termination_met,
     settled,
     stall_met,
@@ -632,11 +633,13 @@ class ServoController(LeafSystem):
         return self._decided(previous, draft, ServoStatus.SETTLING, command)
 
     def _settling(self, previous: ServoState, draft: ServoState) -> ServoState | None:
-        """A frame while SETTLING: converged once the robot has arrived with the contour on
-        the target; still settling (held) while it travels, for ``settle_frames``; else
-        None: the servo goes on (the settled contour is off the target, or the robot did
-        not arrive)."""
-        arrived = settled(draft.lag, self._lag_bound)
+        """A frame while SETTLING: converged once the robot has arrived, or come to rest
+        short of the held pose (a loaded robot's static offset: a bent cable pulls the
+        gantry's PD a few mm off), with the contour on the target; still settling (held)
+        while it travels, for ``settle_frames``; else None: the servo goes on (the settled
+        contour is off the target, or the robot neither arrived nor stopped)."""
+        arrived = settled(draft.lag, self._lag_bound) or robot_at_rest(
+            previous.lag, draft.lag, self._lag_bound)
         if arrived and self._on_target(draft):
             return self._hold(previous, dataclasses.replace(draft, settle_start=-1),
                               ServoStatus.CONVERGED)

@@ -65,6 +65,19 @@ def settled(lag: np.ndarray, bound: np.ndarray) -> bool:
     return bool(np.all(np.isnan(lag)) or np.all(lag <= bound))
 
 
+#: A robot whose lag from a held command changes by less than this fraction of the lag
+#: bound in a frame has stopped (3.75 mm/s for the 50 cm cable).
+AT_REST_FRACTION = 0.05
+
+
+def robot_at_rest(previous_lag: np.ndarray, lag: np.ndarray, bound: np.ndarray) -> bool:
+    """Whether a robot held at one command has stopped: its lag (translation m, rotation
+    rad) changed by at most ``AT_REST_FRACTION`` x ``bound`` since the previous frame;
+    unknown lags (NaN) say nothing (False)."""
+    change = np.abs(np.asarray(lag, dtype=float) - np.asarray(previous_lag, dtype=float))
+    return bool(np.all(np.isfinite(change)) and np.all(change <= AT_REST_FRACTION * bound))
+
+
 def noise_allowance(num_samples: int, sigma: float, quantile: float = 0.95) -> float:
     """How far (px) white Gaussian contour noise of ``sigma`` per coordinate puts the
     farthest of K samples from where it should be, at ``quantile``: each sample's

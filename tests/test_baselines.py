@@ -180,8 +180,8 @@ def test_moments_refuses_a_cable_with_a_clear_message(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name, method, offset", [
-    ("box", "moments", (0.05, 0.03, 0.2)),
-    ("box", "fourier", (0.05, 0.03, 0.2)),
+    pytest.param("box", "moments", (0.05, 0.03, 0.2), marks=pytest.mark.slow),
+    pytest.param("box", "fourier", (0.05, 0.03, 0.2), marks=pytest.mark.slow),
     ("cable", "fourier", (-0.04, -0.03, 0.5)),
 ])
 def test_baselines_converge_in_the_same_scene(name, method, offset):

@@ -245,6 +245,7 @@ def test_a_signal_mid_run_writes_the_partial_result(tmp_path, signum):
     assert not list(out.glob(".staging-*")) and not list(frames.glob(".staging-*"))
 
 
+@pytest.mark.slow  # a rendered run in a subprocess; the lock itself is tested in-process
 def test_a_killed_run_leaves_the_previous_result_and_a_second_run_is_refused(tmp_path):
     """The previous run's files are replaced only by a complete new set: a run killed
     outright (no chance to write) leaves them; two runs on one folder: the second refuses

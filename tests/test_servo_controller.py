@@ -545,16 +545,16 @@ def test_a_wrong_end_hidden_in_the_average_is_not_converged():
 def test_met_while_the_robot_lags_it_settles_where_the_contour_met_it_then_converges():
     """The rule met with the measured pose 2 cm from the command: SETTLING, the command
     becomes the measured pose (not the one the robot has not reached), held while the
-    robot travels; once the robot is there (within settle_lag x the amplitudes) and the
-    contour is still on target, CONVERGED. A robot that never arrives: servoing again
-    after settle_frames. Every step in the Context."""
+    robot travels; once the robot is there (within settle_lag x the amplitudes), or at rest
+    short of it, and the contour is still on target, CONVERGED. A robot that neither
+    arrives nor stops: servoing again after settle_frames. Every step in the Context."""
     controller = make_controller(initial_pose=(0.1, 0.0, 0.0), settle_frames=4)
     target = np.linspace(100, 200, 2 * K)
     context = fixed_controller_context(controller, target + 0.001, target, M + 5,
                                        ServoStatus.SERVOING, 0.0005, max_sample_error=0.01)
     lagging = np.array([0.08, 0.0, 0.0])  # 2 cm short of the command, 0.1
     controller.get_measured_pose_input_port().FixValue(context, lagging)
-    fresh = context.Clone()
+    fresh, start = context.Clone(), context.Clone()
     advance_periodic(controller, context)
     assert controller.phase(context) == ServoStatus.SETTLING and controller.settles(context) == 1
     np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context), lagging)
@@ -566,15 +566,26 @@ def test_met_while_the_robot_lags_it_settles_where_the_contour_met_it_then_conve
     advance_periodic(controller, context)
     assert controller.phase(context) == ServoStatus.CONVERGED
     np.testing.assert_allclose(controller.get_pose_command_output_port().Eval(context), lagging)
-    # The same start, a robot that never arrives (it keeps going the other way):
-    # settling gives up after settle_frames (the first among them), and the servo goes on.
+    # The same start, a robot that neither arrives nor stops (it keeps going the other
+    # way): settling gives up after settle_frames (the first among them), the servo goes on.
     advance_periodic(controller, fresh)
-    controller.get_measured_pose_input_port().FixValue(fresh, lagging - [0.03, 0, 0])
-    advance_periodic(controller, fresh, 3)
-    assert controller.phase(fresh) == ServoStatus.SETTLING
+    for step in range(1, 4):
+        controller.get_measured_pose_input_port().FixValue(fresh, lagging - [0.01 * step, 0, 0])
+        advance_periodic(controller, fresh)
+        assert controller.phase(fresh) == ServoStatus.SETTLING
+    controller.get_measured_pose_input_port().FixValue(fresh, lagging - [0.04, 0, 0])
     advance_periodic(controller, fresh)
     assert controller.phase(fresh) not in (ServoStatus.SETTLING, ServoStatus.CONVERGED)
     assert controller.settles(fresh) == 1
+    # A robot that stops short of the held pose (a loaded robot's static offset) has come
+    # to rest where it will stay: converged there, the contour still on target.
+    resting = start.Clone()
+    advance_periodic(controller, resting)
+    short = lagging - [3 * bound[0], 0, 0]
+    for _ in range(2):
+        controller.get_measured_pose_input_port().FixValue(resting, short)
+        advance_periodic(controller, resting)
+    assert controller.phase(resting) == ServoStatus.CONVERGED
 
 
 def test_the_bound_and_the_lag_come_from_the_config_or_the_sensor():
@@ -589,3 +600,25 @@ def test_the_bound_and_the_lag_come_from_the_config_or_the_sensor():
     for bad in ({"max_sample_error_px": 0.0}, {"settle_lag": 0.0}, {"settle_frames": 0},
                 {"max_sample_error_px": np.nan}):
         assert ServoConfig(**bad).problems(), bad
+
+
+def test_the_sensors_bounds_are_the_ones_the_committed_measurement_picks():
+    """The largest-sample bound of each sensor is measured (benchmarks.reproduce
+    sample_error_bounds): the committed sweep's pick is the code's default; the rule takes
+    the largest floor among the runs that reached their target pose, rounded up."""
+    import json
+
+    from benchmarks.experiments.ours import chosen_bounds
+    from benchmarks.tables import RESULTS
+    from diagrams.sensors import Projected, Rendered
+
+    numbers = json.loads((RESULTS / "results.json").read_text())["sample_error_bounds"]
+    assert chosen_bounds(numbers) == {"projected": Projected.max_sample_error_px,
+                                      "rendered": Rendered.max_sample_error_px}
+
+    def row(floor, mm, mrad):
+        return {"floor_px": floor, "position_error_mm": mm, "rotation_error_mrad": mrad}
+
+    made_up = {"cells": {"a": {"sensor": "projected", "rows": [
+        row(0.3, 1.0, 5.0), row(2.4, 4.0, 20.0), row(9.0, 30.0, 400.0)]}}}
+    assert chosen_bounds(made_up) == {"projected": 3.0}  # 2.4 rounded up; 9 px not reached

@@ -212,6 +212,7 @@ def test_the_rendered_sponge_is_extracted_like_the_projected_outline():
     assert error.mean() < 1.0 and error.max() < 4.5
 
 
+@pytest.mark.slow  # 3.5 s: the default suite keeps its minute (the notebook shapes it too)
 def test_the_servo_shapes_the_sponge_unchanged():
     """The servo of the other objects, parameters unchanged, on the clamped sponge (its
     default mesh, 4 x 3 x 1 cells): the ASE falls at every servo iteration until it is

@@ -448,9 +448,10 @@ def test_the_script_takes_the_step_policy_and_termination_and_records_them(tmp_p
 
 
 def test_the_readme_run_ends_with_its_contour_on_its_target(tmp_path, capsys):
-    """The README's first command, as written (its output folder moved here): converged,
-    every sample of the final contour (result.json's, recomputed) within the sensor's
-    bound of the target's, and the summary line says so with significant digits."""
+    """The README's first command, as written (its output folder moved here; the replay
+    too, in the slow set): converged, every sample of the final contour (result.json's,
+    recomputed) within the sensor's bound of the target's, and the summary line says so
+    with significant digits."""
     import re
     import shlex
 
@@ -460,8 +461,9 @@ def test_the_readme_run_ends_with_its_contour_on_its_target(tmp_path, capsys):
     readme = (ROOT / "README.md").read_text()
     command = next(line for line in readme.splitlines() if "diagrams.simulate" in line)
     argv = shlex.split(command.split("-m diagrams.simulate", 1)[1])
-    for flag, name in (("--output", "cable"), ("--record", "replay.html")):
-        argv[argv.index(flag) + 1] = str(tmp_path / name)
+    argv[argv.index("--output") + 1] = str(tmp_path / "cable")
+    record = argv.index("--record")
+    del argv[record:record + 2]  # the replay costs a second; test_meshcat_recording's
     assert main([*argv, "--quiet"]) == 0
     result = json.loads((tmp_path / "cable" / "result.json").read_text())
     assert result["status"] == "converged" and result["scenario"] == "cable"
@@ -469,10 +471,9 @@ def test_the_readme_run_ends_with_its_contour_on_its_target(tmp_path, capsys):
     errors = sample_errors(final, target, result["params"]["servo"]["num_samples"])
     assert errors.max() == pytest.approx(result["final_max_sample_error_px"])
     assert errors.max() <= result["max_sample_error_bound_px"] == 2.0
-    line = capsys.readouterr().out.strip().splitlines()[-2]
+    line = capsys.readouterr().out.strip().splitlines()[-1]
     assert re.search(r"converged after \d+ iterations, final ASE [0-9.e-]+ px \(largest "
                      r"sample [0-9.e-]+ px, RMS [0-9.e-]+ px\)", line), line
-    assert (tmp_path / "replay.html").stat().st_size > 100_000
 
 
 def test_the_summary_line_shows_small_errors_in_significant_digits():

@@ -265,10 +265,12 @@ def receding_horizon_vs_broyden(output: Path, quick: bool, progress: bool) -> di
     seeds = CLAIM_SEEDS[:2] if quick else CLAIM_SEEDS
     numbers = {"iterations": iterations, "seeds": list(seeds), "readings": {}, "totals": {}}
     for control in tqdm(READINGS, desc="receding_horizon_vs_broyden", disable=not progress):
+        # The termination must not steer this run: no hold, and no settling (a settle
+        # commands the pose the robot was at, a step back the predictions would count).
         scenario = paper_scenario("cable", f"max_iterations={iterations}",
                                   f"post_termination_iterations={iterations}",
                                   "servo.stall_iterations=0", "servo.hold_on_convergence=false",
-                                  control=control, robot="gantry")
+                                  "servo.settle_lag=100", control=control, robot="gantry")
         config, totals = scenario.servo, {}
         for seed in seeds:
             contours, poses = servo_log(scenario, np.array([-0.08, 0.04, 0.5]), seed)
