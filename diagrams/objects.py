@@ -23,6 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel, planar_outline_model, rectangle_vertices
+from systems.object_points import ShapePoints
 from systems.ranges import Range, range_problems
 
 OBJECT_CLEARANCE = 0.002  # m between the table top and the object's underside
@@ -32,7 +33,8 @@ OBJECT_CLEARANCE = 0.002  # m between the table top and the object's underside
 class HeldObject:
     """An object kind in a plant: its contour model for the sensors, and the hooks the
     station calls (``connect`` after Finalize, ``initialize`` on a new context,
-    ``visualize`` with Meshcat)."""
+    ``visualize`` with Meshcat) and its shape points (the true shape error's: the
+    contour model's outline points unless given, e.g. the sponge's whole top face)."""
 
     body: RigidBody | None  # None for a cable (many bodies)
     contour_model: ContourModel
@@ -40,6 +42,11 @@ class HeldObject:
     initialize: Callable[[MultibodyPlant, object], None] = lambda plant, context: None
     # What Meshcat's plant visualizer does not draw: (builder, plant, meshcat, period).
     visualize: Callable = lambda builder, plant, meshcat, period: None
+    shape_points: ShapePoints | None = None
+
+    def points(self) -> ShapePoints:
+        """The points whose 3-D positions define the object's shape."""
+        return self.shape_points or ShapePoints.of_outline(self.contour_model)
 
 
 class LyingFlat:

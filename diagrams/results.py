@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from systems.object_points import shape_error
 from systems.pose_space import PLANAR, PoseSpace
 from systems.servo_controller import ServoStatus
 
@@ -85,7 +86,8 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
               depth_error: np.ndarray | None = None,
               max_sample_error: np.ndarray | None = None, lag: np.ndarray | None = None,
               bounds: dict | None = None, settles: int = 0,
-              contours: dict | None = None) -> dict:
+              contours: dict | None = None, object_points: np.ndarray | None = None,
+              target_points: np.ndarray | None = None) -> dict:
     """The ``result.json`` dictionary of one run from its logs: ``ase``, ``status``,
     ``max_sample_error`` (px), ``lag`` (the robot's distance from its command, m and rad)
     and ``commands`` at each iteration, ``poses`` at each sampling instant (one more
@@ -104,7 +106,9 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
     their errors per axis (m; the rotation a world-frame rotation vector, rad).
     ``depth_error``: the RGB-D contour's RMS depth difference from the target at each
     iteration (m), reported for RGB-D runs as ``depth_error_mm`` and
-    ``final_depth_error_mm``."""
+    ``final_depth_error_mm``. ``object_points``: the object's shape points at each sampling
+    instant (rows as ``poses``), ``target_points`` at the target: the true shape error
+    (mm, ``shape_errors``), None where either is unknown."""
     space = servo.pose_space
     bounds = bounds or {}
     statuses = [ServoStatus(int(code)) for code in status]
@@ -214,6 +218,8 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
                                           servo.window_size, space),
         **(depth_errors(depth_error, final_iteration, termination_iteration)
            if servo.rgbd else {}),
+        **shape_errors(object_points, target_points, count, final_iteration,
+                       termination_iteration),
         **({"unfollowed_commands": len(missed),
             "first_unfollowed_iteration": missed[0] if missed else None}
            if space.spatial else {}),
@@ -242,11 +248,15 @@ def significant(value: float | None, unit: str, digits: int = 3) -> str:
 
 def summary_line(result: dict, output) -> str:
     """The one line a run prints: its outcome, and what a user checks of the object at the
-    end: the ASE, the largest and RMS sample errors (and an RGB-D run's depths)."""
+    end: the ASE, the largest and RMS sample errors (and an RGB-D run's depths), and its
+    true shape error where the plant knows it."""
     errors = [f"largest sample {significant(result['final_max_sample_error_px'], 'px')}",
               f"RMS {significant(result['final_rms_sample_error_px'], 'px')}"]
     if result.get("final_depth_error_mm") is not None:
         errors.append(f"depths {significant(result['final_depth_error_mm'], 'mm')} RMS")
+    if result.get("final_shape_error_mm") is not None:
+        errors.append(f"shape {significant(result['final_shape_error_mm']['max'], 'mm')} "
+                      "max")
     final = significant(result["final_ase"], "px")
     if result["final_ase"] is not None:
         final += f" ({', '.join(errors)})"
@@ -274,6 +284,29 @@ def depth_errors(depth_error: np.ndarray | None, final_iteration: int | None,
             None if final_iteration is None else millimetres[final_iteration],
             "termination_depth_error_mm": None if termination_iteration is None else
             millimetres[termination_iteration]}
+
+
+def shape_errors(object_points: np.ndarray | None, target_points: np.ndarray | None,
+                 count: int, final_iteration: int | None,
+                 termination_iteration: int | None = None) -> dict:
+    """The true shape error (mm, ``systems.object_points.shape_error``): its largest point
+    distance at each of ``count`` iterations (``shape_error_mm``), and max and RMS at the
+    final iteration (the last sampling instant without one) and at the termination's; all
+    None where the plant or the target cannot know the shape (a real arm, a given target
+    contour)."""
+    if object_points is None or target_points is None or not len(object_points):
+        return {"shape_error_mm": None, "final_shape_error_mm": None,
+                "termination_shape_error_mm": None}
+    errors = [shape_error(row, target_points) for row in object_points]
+
+    def at(i):
+        return errors[min(i, len(errors) - 1)]
+
+    return {"shape_error_mm": [None if e is None else e["max"] for e in errors[:count]],
+            "final_shape_error_mm": at(len(errors) - 1 if final_iteration is None
+                                       else final_iteration),
+            "termination_shape_error_mm": None if termination_iteration is None else
+            at(termination_iteration)}
 
 
 def readable_poses(space: PoseSpace, poses) -> np.ndarray:

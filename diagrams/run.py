@@ -29,7 +29,7 @@ from diagrams.outputs import interrupt_reason
 from diagrams.results import save_debug_frame, summarize, write_atomically
 from diagrams.scenario import Scenario, scenario_as_dict
 from diagrams.servo import make_servo_diagram
-from diagrams.station import Station, make_station, record_contour_at, seeded_context
+from diagrams.station import Station, make_station, record_target, seeded_context
 from diagrams.visualization import show_target_contour
 from systems.contour_depth import plane_depths, rgbd_contour
 from systems.fault_injector import FaultInjector
@@ -137,6 +137,8 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     sources = {"servo": servo, "station": station_system}
     period = scenario.servo.period
     loggers = {}
+    if station.diagram.HasOutputPort("object_points") and "object_points" not in log:
+        log = (*log, "object_points")  # the true shape, where the plant knows it
     for name in log:
         source = sources[LOGGED.get(name, "station")]
         loggers[name] = LogVectorOutput(source.GetOutputPort(name), builder, period)
@@ -264,12 +266,13 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         raise ValueError(f"target offset of a {space.name} scenario must be "
                          f"{space.dimension} finite numbers: {names}")
     target_pose = scenario.target_pose(target_offset)
-    recorded = target_contour is None
+    recorded, target_points = target_contour is None, None
     if recorded:
         if scenario.driver.kind != "simulated":
             raise ValueError("with a real arm the target contour is given (record it with "
                              "the arm at the target pose); it is not simulated")
-        target_contour = record_contour_at(scenario, target_pose, target_noise_seed(seed))
+        target_contour, target_points = record_target(scenario, target_pose,
+                                                      target_noise_seed(seed))
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
     loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults,
                              target_pose if recorded else None)
@@ -322,7 +325,9 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         bounds={"max_sample_error_px": loop.controller.max_sample_error_bound,
                 "lag": loop.controller.lag_bound},
         contours={"final": loop.controller.get_latest_contour_input_port().Eval(
-            controller_context), "target": loop.target_contour})
+            controller_context), "target": loop.target_contour},
+        object_points=loop.log("object_points", root) if "object_points" in loop.loggers
+        else None, target_points=target_points)
     result["faults"] = [str(fault) for fault in faults]
     if loop.diagram.HasOutputPort("robot_status_received"):
         _lcm_record(result, loop.diagram, root)

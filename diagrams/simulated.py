@@ -10,7 +10,12 @@ from pydrake.systems.framework import DiagramBuilder
 from diagrams.sensors import Projected
 from diagrams.station import Station, export_sensor
 from diagrams.visualization import add_visualization
-from diagrams.world import add_projected_sensor, add_world, gripper_occlusion_px
+from diagrams.world import (
+    add_object_points,
+    add_projected_sensor,
+    add_world,
+    gripper_occlusion_px,
+)
 
 
 @dataclass
@@ -41,6 +46,8 @@ class Simulated:
             ports = scenario.sensor.add_depth(builder, world, ports, projected, servo)
         contour = export_sensor(builder, ports, scenario)
         builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
+        points = add_object_points(builder, plant, held)
+        builder.ExportOutput(points.get_object_points_output_port(), "object_points")
         if meshcat is not None:
             height = scenario.object.contour_height()
             shown = contour

@@ -55,6 +55,7 @@ from diagrams.sponge_mesh import (
 from diagrams.visualization import DeformableMeshVisualizer
 from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel
+from systems.object_points import ShapePoints
 from systems.ranges import Range, range_problems
 
 MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
@@ -276,7 +277,10 @@ class Sponge(LyingFlat):
             builder.Connect(plant.get_deformable_body_configuration_output_port(),
                             drawn.get_deformable_configuration_input_port())
 
+        # Its shape: every vertex of the top face (the outline and the face's inside).
+        top = np.flatnonzero(vertices[:, 2] >= vertices[:, 2].max() - 1e-6)
         return HeldObject(None, ContourModel(
             np.zeros(len(outline), dtype=int), p_WQ, True, num_samples,
             int(gripper.body().index()), p_BG, deformable_id=geometry_id,
-            deformable_vertices=outline), visualize=visualize)
+            deformable_vertices=outline), visualize=visualize, shape_points=ShapePoints(
+                np.zeros(len(top), dtype=int), vertices[top], geometry_id, top))

@@ -5,6 +5,7 @@ simulation and on a real arm (the shape of ``manipulation``'s ``MakeHardwareStat
                                                  gripper_pose (measured x, y, theta),
                                                  color_image (rendered sensor, real camera),
                                                  true_contour (simulation: the exact projection),
+                                                 object_points (simulation: the true shape),
                                                  marker_status (marker tracking)
 
 ``make_station(scenario)`` asks the scenario's driver kind to build it, the way robot,
@@ -17,6 +18,7 @@ plus the servo subdiagram (``diagrams.run``); ``OpenLoop`` moves the station alo
 """
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common import RandomDistribution, RandomGenerator
@@ -142,10 +144,23 @@ class OpenLoop:
         return np.array(self.station.diagram.GetOutputPort(name).Eval(self.context), copy=True)
 
 
+class Recorded(NamedTuple):
+    """What a target recording saw: the contour, and the object's shape points in the
+    world (m; None where the station cannot know them: a real arm)."""
+
+    contour: np.ndarray
+    object_points: np.ndarray | None
+
+
 def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
+    """The contour ``record_target`` records at ``pose``."""
+    return record_target(scenario, pose, seed).contour
+
+
+def record_target(scenario, pose, seed: int = 0) -> Recorded:
     """Command the robot to ``pose`` from the initial pose, let the object settle for
     ``scenario.settle_time`` and return the contour the sensor sees (with the scenario's
-    contour noise, seeded by ``seed``)."""
+    contour noise, seeded by ``seed``) and the object's points there."""
     pose = np.asarray(pose, dtype=float)
     if not scenario.workspace_contains(pose):
         space = scenario.servo_workspace()
@@ -168,4 +183,5 @@ def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
             f"the camera cannot see the object's contour at the target pose "
             f"{np.round(pose, 4).tolist()} ({status.name.lower()}): it is occluded or "
             "leaves the image; move the camera or choose another target")
-    return contour
+    known = loop.station.diagram.HasOutputPort("object_points")
+    return Recorded(contour, loop.read("object_points") if known else None)

@@ -19,6 +19,7 @@ from diagrams.rendering import no_lcm_buses
 from systems.appearance import TABLE_RGBA
 from systems.camera_model import PinholeCamera
 from systems.contour_sensor import ProjectedContourSensor
+from systems.object_points import ObjectPoints
 
 TABLE_SIZE = (2.0, 2.0, 0.05)
 
@@ -67,6 +68,17 @@ def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,
         builder.Connect(plant.get_deformable_body_configuration_output_port(),
                         projected.get_deformable_configuration_input_port())
     return projected
+
+
+def add_object_points(builder: DiagramBuilder, plant: MultibodyPlant,
+                      held: HeldObject) -> ObjectPoints:
+    """The held object's shape points in the world (the true shape), wired to the plant."""
+    points = builder.AddNamedSystem("object_points", ObjectPoints(held.points()))
+    builder.Connect(plant.get_body_poses_output_port(), points.get_body_poses_input_port())
+    if points.get_deformable_configuration_input_port() is not None:
+        builder.Connect(plant.get_deformable_body_configuration_output_port(),
+                        points.get_deformable_configuration_input_port())
+    return points
 
 
 def gripper_occlusion_px(scenario, camera: PinholeCamera) -> float:

@@ -473,7 +473,11 @@ def test_the_readme_run_ends_with_its_contour_on_its_target(tmp_path, capsys):
     assert errors.max() <= result["max_sample_error_bound_px"] == 2.0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert re.search(r"converged after \d+ iterations, final ASE [0-9.e-]+ px \(largest "
-                     r"sample [0-9.e-]+ px, RMS [0-9.e-]+ px\)", line), line
+                     r"sample [0-9.e-]+ px, RMS [0-9.e-]+ px, shape [0-9.e-]+ mm max\)",
+                     line), line
+    # The cable itself is where it was when the target was recorded: every node within
+    # 2 mm (0.43 mm measured; a curled tip was 10 px and tens of mm off).
+    assert result["final_shape_error_mm"]["max"] < 2.0
 
 
 def test_the_summary_line_shows_small_errors_in_significant_digits():
@@ -486,6 +490,8 @@ def test_the_summary_line_shows_small_errors_in_significant_digits():
     assert "final ASE 2.3e-05 px (largest sample 0.00076 px, RMS 0.00048 px)" in line
     assert "0.000 px" not in line
     assert "final ASE none" in summary_line(dict(result, final_ase=None), "out")
+    shaped = summary_line(dict(result, final_shape_error_mm={"max": 0.4276, "rms": 0.2}), "out")
+    assert "RMS 0.00048 px, shape 0.428 mm max)" in shaped
 
 
 def test_a_closed_contour_is_drawn_closed_and_an_open_one_open():
