@@ -142,15 +142,35 @@ class Cable:
                 plant, plant.GetMyMutableContextFromRoot(context)))
 
 
+@dataclass(frozen=True)
+class NodeJoint:
+    """One revolute joint at each node of the chain: its name, its axis (the segment
+    frame's, +x along the cable) and the stiffness it discretizes."""
+
+    name: str
+    axis: tuple[float, float, float]
+    stiffness: str  # "bending" (EI) or "torsion" (GJ)
+
+
+#: The planar cable: one joint about the table normal per node.
+PLANAR_NODE = (NodeJoint("joint", (0.0, 0.0, 1.0), "bending"),)
+#: The spatial cable: twist about the tangent, then bending about both normals.
+SPATIAL_NODE = (NodeJoint("twist", (1.0, 0.0, 0.0), "torsion"),
+                NodeJoint("bend_y", (0.0, 1.0, 0.0), "bending"),
+                NodeJoint("bend_z", (0.0, 0.0, 1.0), "bending"))
+
+
 @dataclass
 class CableBody:
-    """The cable in a plant: its segments and joints."""
+    """The cable in a plant: its segments and joints (``node`` joints per node, in order,
+    node by node)."""
 
-    config: Cable
+    config: object  # Cable | Cable3d
     model_instance: ModelInstanceIndex
     segments: list[RigidBody]
     joints: list[RevoluteJoint]
     height: float
+    node: tuple[NodeJoint, ...] = PLANAR_NODE
 
     @property
     def segment_length(self) -> float:
@@ -158,7 +178,18 @@ class CableBody:
 
     @staticmethod
     def add_to(plant: MultibodyPlant, config: Cable, height: float) -> "CableBody":
-        """Add the cable (before Finalize), left tip clamped at ``config.left_tip``."""
+        """Add the planar cable (before Finalize), left tip clamped at ``config.left_tip``."""
+        x, y, heading = np.asarray(config.left_tip, dtype=float)
+        return CableBody.add_chain(plant, config, RigidTransform(
+            RotationMatrix.MakeZRotation(heading), [x, y, height]), PLANAR_NODE)
+
+    @staticmethod
+    def add_chain(plant: MultibodyPlant, config, X_WClamp: RigidTransform,
+                  node: tuple[NodeJoint, ...]) -> "CableBody":
+        """Add a cable (before Finalize) whose left tip is clamped at ``X_WClamp`` (+x along
+        the cable), ``node`` joints at each node, each with its spring-damper (a PD
+        actuator: implicit in SAP). A node of several joints chains them through
+        massless links (the segment's inertia makes the mass matrix regular)."""
         instance = plant.AddModelInstance("cable")
         N, h, r = config.num_segments, segment_length(config.length, config.num_segments), \
             config.radius
@@ -166,11 +197,13 @@ class CableBody:
         # Solid cylinder along x about its centre, shifted to the segment's start.
         inertia = SpatialInertia.SolidCylinderWithMass(mass, r, h, [1.0, 0.0, 0.0]).Shift(
             [-0.5 * h, 0.0, 0.0])
-        x, y, heading = np.asarray(config.left_tip, dtype=float)
-        clamp = plant.AddFrame(FixedOffsetFrame(
-            "cable_clamp", plant.world_frame(),
-            RigidTransform(RotationMatrix.MakeZRotation(heading), [x, y, height]), instance))
-        stiffness = bending_spring_stiffnesses(config.bending_stiffness, config.length, N)
+        clamp = plant.AddFrame(FixedOffsetFrame("cable_clamp", plant.world_frame(), X_WClamp,
+                                                instance))
+        stiffness = {"bending": bending_spring_stiffnesses(config.bending_stiffness,
+                                                           config.length, N)}
+        if any(joint.stiffness == "torsion" for joint in node):
+            stiffness["torsion"] = bending_spring_stiffnesses(config.torsional_stiffness,
+                                                              config.length, N)
         tip_inertia = SpatialInertia.SolidCylinderWithMass(
             mass + config.tip_mass, r, h, [1.0, 0.0, 0.0]).Shift([-0.5 * h, 0.0, 0.0])
         segments, joints = [], []
@@ -183,14 +216,21 @@ class CableBody:
                                              CABLE_RGBA)
             parent = clamp if i == 0 else plant.AddFrame(FixedOffsetFrame(
                 f"cable_end_{i - 1}", segments[-1].body_frame(), RigidTransform([h, 0, 0])))
-            joint = plant.AddJoint(RevoluteJoint(f"cable_joint_{i}", parent, body.body_frame(),
-                                                 [0.0, 0.0, 1.0]))
-            actuator = plant.AddJointActuator(f"cable_bending_{i}", joint)
-            actuator.set_controller_gains(PdControllerGains(
-                p=stiffness[i], d=config.relaxation_time * stiffness[i]))
+            for j, kind in enumerate(node):
+                child = body if j == len(node) - 1 else plant.AddRigidBody(
+                    f"cable_link_{kind.name}_{i}", instance, SpatialInertia.Zero())
+                joint = plant.AddJoint(RevoluteJoint(f"cable_{kind.name}_{i}", parent,
+                                                     child.body_frame(), list(kind.axis)))
+                actuator = plant.AddJointActuator(f"cable_{kind.stiffness}_{kind.name}_{i}",
+                                                  joint)
+                k = stiffness[kind.stiffness][i]
+                actuator.set_controller_gains(PdControllerGains(
+                    p=k, d=config.relaxation_time * k))
+                joints.append(joint)
+                parent = child.body_frame()
             segments.append(body)
-            joints.append(joint)
-        return CableBody(config, instance, segments, joints, height)
+        return CableBody(config, instance, segments, joints, float(X_WClamp.translation()[2]),
+                         node)
 
     def hold_right_tip(self, plant: MultibodyPlant, gripper_body: RigidBody,
                        X_BG: RigidTransform) -> None:
@@ -202,7 +242,7 @@ class CableBody:
     def connect_bending_springs(self, builder: DiagramBuilder, plant: MultibodyPlant) -> None:
         """The springs' set-point: straight joints (zero angle, zero velocity)."""
         zero = builder.AddNamedSystem("cable_rest_shape", ConstantVectorSource(
-            np.zeros(2 * self.config.num_segments)))
+            np.zeros(2 * len(self.joints))))
         builder.Connect(zero.get_output_port(),
                         plant.get_desired_state_input_port(self.model_instance))
 
@@ -210,13 +250,16 @@ class CableBody:
         return plant.GetPositions(plant_context, self.model_instance)
 
     def set_joint_angles(self, plant: MultibodyPlant, plant_context, angles) -> None:
+        """Every joint's angle, node by node (``node`` joints each), at rest."""
         plant.SetPositions(plant_context, self.model_instance, np.asarray(angles, dtype=float))
-        plant.SetVelocities(plant_context, self.model_instance,
-                            np.zeros(self.config.num_segments))
+        plant.SetVelocities(plant_context, self.model_instance, np.zeros(len(self.joints)))
 
     def set_initial_arc(self, plant: MultibodyPlant, plant_context) -> None:
-        self.set_joint_angles(plant, plant_context, arc_joint_angles(
-            self.config.initial_curvature, self.config.length, self.config.num_segments))
+        """The initial arc, bent about the clamp frame's z (the last joint of each node)."""
+        angles = np.zeros((self.config.num_segments, len(self.node)))
+        angles[:, -1] = arc_joint_angles(self.config.initial_curvature, self.config.length,
+                                         self.config.num_segments)
+        self.set_joint_angles(plant, plant_context, angles.ravel())
 
     def contour_model(self, num_samples: int) -> ContourModel:
         """The centre line's N + 1 vertices, left tip first (an open contour)."""

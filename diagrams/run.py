@@ -147,7 +147,8 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
         builder.AddNamedSystem(f"companion_{j}", part.diagram)
     if meshcat is not None:
         shown, weight = target_contour, scenario.servo.depth_weight if size == 3 * K else None
-        if weight is None and target_pose is not None and scenario.servo.pose_space.spatial:
+        if weight is None and target_pose is not None and scenario.servo.pose_space.spatial \
+                and hasattr(held_kind, "contour_plane"):  # a plate's plane (a cable has none)
             plane = held_kind.contour_plane(pose_to_transform(target_pose, 0.0, SPATIAL))
             shown, weight = rgbd_contour(target_contour, plane_depths(
                 station.camera, target_contour.reshape(-1, 2), *plane), 1.0), 1.0

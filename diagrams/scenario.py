@@ -29,6 +29,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.visualization import VisualizationConfig
 
 from diagrams.cable import Cable
+from diagrams.cable_3d import Cable3d
 from diagrams.gantry import SPATIAL_NEEDS_AN_ARM, Gantry
 from diagrams.hardware import Lcm, lcm_bus_problems
 from diagrams.kuka_arm import Arm, ContactArm
@@ -66,8 +67,12 @@ MAX_NAME = 100  # characters of a scenario's name
 MIN_TIME_STEP = 1e-5  # s
 MAX_STEPS_PER_PERIOD = 1000
 ROBOTS = {"gantry": Gantry, "arm": Arm}
-#: The object kinds a spatial servo moves (rigid plates).
-SPATIAL_OBJECTS = ("box", "l_shape")
+#: The object kinds a spatial servo moves (the rigid plates and the cable in space), and
+#: those an RGB-D contour is measured on (the plates).
+SPATIAL_OBJECTS = ("box", "l_shape", "cable_3d")
+RGBD_OBJECTS = ("box", "l_shape")
+#: The object kinds only a spatial servo moves.
+SPATIAL_ONLY = ("cable_3d",)
 SENSORS = {"projected": Projected, "rendered": Rendered}
 
 
@@ -148,7 +153,7 @@ class Scenario:
     # pca-inverse | pca-direct | pca-broyden | fourier | moments (the CLI may override)
     method: str = "pca-inverse"
     robot: Gantry | Arm = field(default_factory=Gantry)
-    object: Box | LPlate | Cable | Sponge = field(default_factory=Box)
+    object: Box | LPlate | Cable | Sponge | Cable3d = field(default_factory=Box)
     sensor: Projected | Rendered = field(default_factory=Projected)
     driver: Simulated | Lcm = field(default_factory=Simulated)
     # The poses the interaction-matrix estimator pairs with the contours: "commanded"
@@ -268,29 +273,35 @@ class Scenario:
     def _pose_problems(self, spatial: bool) -> list[str]:
         """The initial pose and target offset against the motion dimension; what a
         spatial servo needs (an arm, a rigid plate, a PCA or Fourier method)."""
+        # A cable's initial pose is the end of its initial arc (the file's is not used).
+        given = () if self.object.kind in ("cable", "cable_3d") else (self.initial_pose,)
         if not spatial:
-            return [message for values, message in (
-                (self.initial_pose, "initial_pose needs 3 values (x, y, theta)"),
+            problems = [message for values, message in (
+                *((values, "initial_pose needs 3 values (x, y, theta)") for values in given),
                 (self.target_offset, "target_offset needs 3 values (dx, dy, dtheta)"))
                 if len(values) != 3]
+            if self.object.kind in SPATIAL_ONLY:
+                problems.append(f"object {self.object.kind!r} hangs in space: it needs a "
+                                "spatial servo (servo.motion_dimension: 6)")
+            return problems
         problems = [message for values, message in (
-            (self.initial_pose, "initial_pose of a spatial servo needs 6 values (x, y, z, "
-                                "roll, pitch, yaw)"),
+            *((values, "initial_pose of a spatial servo needs 6 values (x, y, z, roll, "
+                       "pitch, yaw)") for values in given),
             (self.target_offset, "target_offset of a spatial servo needs 6 values (dx, dy, "
                                  "dz, droll, dpitch, dyaw)")) if len(values) != 6]
         if self.robot.kind != "arm":
             problems.append(SPATIAL_NEEDS_AN_ARM)
         if self.object.kind not in SPATIAL_OBJECTS:
-            problems.append(f"a spatial servo moves a rigid plate (object kinds "
-                            f"{SPATIAL_OBJECTS}), got {self.object.kind!r}: cables and "
-                            "sponges are planar")
+            problems.append(f"a spatial servo moves a rigid plate or the cable in space "
+                            f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}: "
+                            "the planar cable and the sponge are planar")
         return problems
 
     def _rgbd_problems(self) -> list[str]:
         """What an RGB-D contour needs beyond a PCA method: a plate."""
-        if self.object.kind not in SPATIAL_OBJECTS:
+        if self.object.kind not in RGBD_OBJECTS:
             return [f"an RGB-D contour (servo.contour rgbd) needs a rigid plate "
-                    f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}"]
+                    f"(object kinds {RGBD_OBJECTS}), got {self.object.kind!r}"]
         return []
 
     @property
@@ -350,7 +361,7 @@ class Scenario:
         arc for a cable; spatial, the given position and roll-pitch-yaw as position and
         unit quaternion (x, y, z, qw, qx, qy, qz)."""
         if self.servo.pose_space.spatial:
-            pose = np.asarray(self.initial_pose, dtype=float)
+            pose = np.asarray(self.object.initial_gripper_pose(self.initial_pose), dtype=float)
             return np.concatenate([pose[:3], rpy_quaternion(pose[3:])])
         return self.object.initial_gripper_pose(self.initial_pose)
 
@@ -371,10 +382,11 @@ class Scenario:
         return self.object.lowest_height(pose_to_transform(pose, 0.0, SPATIAL))
 
     def table_problem(self, pose) -> str | None:
-        """What is wrong with a pose that puts the held plate into the table (None:
+        """What is wrong with a pose that puts the held object into the table (None:
         nothing)."""
         lowest = self.table_clearance(pose)
-        return None if lowest >= 0 else (f"puts the plate {-1e3 * lowest:.0f} mm into the "
+        what = "the held tip" if self.object.kind == "cable_3d" else "the plate"
+        return None if lowest >= 0 else (f"puts {what} {-1e3 * lowest:.0f} mm into the "
                                          "table: lift it or tilt it less")
 
     def servo_workspace(self) -> PlanarWorkspace | SpatialWorkspace:
@@ -384,7 +396,8 @@ class Scenario:
         workspace = self.workspace
         if self.servo.pose_space.spatial:
             return SpatialWorkspace.of((workspace.lower, workspace.upper, workspace.max_tilt,
-                                        workspace.yaw_lower, workspace.yaw_upper),
+                                        workspace.yaw_lower, workspace.yaw_upper,
+                                        *self.object.reach()),
                                        self.initial_pose_array()[3:])
         return PlanarWorkspace.of((workspace.lower, workspace.upper, *self.object.reach()))
 

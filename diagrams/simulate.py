@@ -61,6 +61,7 @@ from diagrams.scenario import (
     resolve_scenario,
 )
 from diagrams.sensors import TRACKINGS
+from diagrams.station import target_pose_problem
 from systems.fault_injector import FAULT_HELP, Fault
 from systems.servo_config import CONTOURS, SERVO_METHODS, STEP_POLICIES, TERMINATIONS
 
@@ -214,6 +215,7 @@ def _checked_run(parser, args, outputs: list) -> int:
                                              robot=args.robot, sensor=args.sensor)
         target_contour = None if args.target_contour is None else \
             _read_target_contour(args.target_contour, scenario.servo)
+        _check_target(scenario, target_contour)
         outputs.append(RunOutputs(args.output, args.record, args.debug_frames,
                                   create=not args.check))
     except (FileNotFoundError, ValueError, RuntimeError) as error:
@@ -227,6 +229,19 @@ def _checked_run(parser, args, outputs: list) -> int:
     except ValueError as error:  # the lock, or an unwritable result: one line
         parser.exit(1 if str(error).startswith("cannot write") else 2,
                     f"{parser.prog}: error: {str(error).splitlines()[0]}\n")
+
+
+def _check_target(scenario, target_contour) -> None:
+    """A target pose the robot cannot be sent to (outside the workspace or the object's
+    reach, the object in the table) refused before any output exists (ValueError)."""
+    offset = np.asarray(scenario.target_offset, dtype=float)
+    space = scenario.servo.pose_space
+    if target_contour is not None or scenario.driver.kind != "simulated" or \
+            offset.shape != (space.dimension,) or not np.all(np.isfinite(offset)):
+        return  # given, a real arm's, or malformed (the run says how)
+    problem = target_pose_problem(scenario, scenario.target_pose(offset))
+    if problem:
+        raise ValueError(problem)
 
 
 def _simulate(parser, args, scenario, applied, target_contour, outputs: RunOutputs) -> int:

@@ -152,6 +152,24 @@ class Recorded(NamedTuple):
     object_points: np.ndarray | None
 
 
+def target_pose_problem(scenario, pose) -> str | None:
+    """Why the robot cannot be sent to ``pose`` to record a target (None: it can): outside
+    the workspace or the held object's reach, or the held object in the table."""
+    pose = np.asarray(pose, dtype=float)
+    if not scenario.workspace_contains(pose):
+        space = scenario.servo_workspace()
+        reach = "" if not np.isfinite(getattr(space, "reach_radius", np.inf)) else (
+            f" or beyond {space.reach_radius:.3f} m of {np.round(space.reach_center, 4).tolist()}"
+            " (the held object's reach)")
+        return (f"target pose {np.round(pose, 4).tolist()} is outside the workspace box "
+                f"{scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
+    problem = scenario.table_problem(pose)
+    if problem:
+        return (f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} (x, y, z, roll, "
+                f"pitch, yaw) {problem}")
+    return None
+
+
 def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
     """The contour ``record_target`` records at ``pose``."""
     return record_target(scenario, pose, seed).contour
@@ -162,17 +180,9 @@ def record_target(scenario, pose, seed: int = 0) -> Recorded:
     ``scenario.settle_time`` and return the contour the sensor sees (with the scenario's
     contour noise, seeded by ``seed``) and the object's points there."""
     pose = np.asarray(pose, dtype=float)
-    if not scenario.workspace_contains(pose):
-        space = scenario.servo_workspace()
-        reach = "" if not np.isfinite(getattr(space, "reach_radius", np.inf)) else (
-            f" or beyond {space.reach_radius:.3f} m of {np.round(space.reach_center, 4).tolist()}"
-            " (the held object's reach)")
-        raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
-                         f"box {scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
-    problem = scenario.table_problem(pose)
+    problem = target_pose_problem(scenario, pose)
     if problem:
-        raise ValueError(f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} (x, y, "
-                         f"z, roll, pitch, yaw) {problem}")
+        raise ValueError(problem)
     # No frame tracking while it settles: nothing is rendered until the one look.
     loop = OpenLoop(make_station(scenario, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)

@@ -86,11 +86,14 @@ class SpatialWorkspace(NamedTuple):
     max_tilt: float = np.pi
     yaw_lower: float = -np.pi
     yaw_upper: float = np.pi
+    reach_center: np.ndarray = np.zeros(3)  # a ball of gripper positions (a cable's reach)
+    reach_radius: float = np.inf
 
     @staticmethod
     def of(workspace, initial_orientation) -> SpatialWorkspace:
-        """From None (unbounded), (lower, upper) positions, (lower, upper, max_tilt) or
-        (lower, upper, max_tilt, yaw_lower, yaw_upper), about ``initial_orientation``."""
+        """From None (unbounded), (lower, upper) positions, (lower, upper, max_tilt),
+        (lower, upper, max_tilt, yaw_lower, yaw_upper) or that and (reach centre, reach
+        radius), about ``initial_orientation``."""
         initial = normalized_quaternion(initial_orientation)
         if workspace is None:
             return SpatialWorkspace(np.full(3, -np.inf), np.full(3, np.inf), initial)
@@ -105,8 +108,13 @@ class SpatialWorkspace(NamedTuple):
         if not (0 < tilt <= np.pi and -np.pi <= yaw_lower < yaw_upper <= np.pi):
             raise ValueError(f"a spatial workspace needs a max tilt in (0, pi] and a yaw "
                              f"range within [-pi, pi], got {tilt}, [{yaw_lower}, {yaw_upper}]")
+        center, radius = (np.zeros(3), np.inf) if len(limits) < 5 else (
+            np.asarray(limits[3], dtype=float), float(limits[4]))
+        if center.shape != (3,) or not np.all(np.isfinite(center)) or not radius > 0:
+            raise ValueError("a spatial workspace reach needs a finite centre (x, y, z) and "
+                             "a radius > 0")
         return SpatialWorkspace(lower, upper, initial, float(tilt), float(yaw_lower),
-                                float(yaw_upper))
+                                float(yaw_upper), center, radius)
 
     def _tilt_and_yaw(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         return swing_twist(quaternion_product(q, self.initial * [1.0, -1.0, -1.0, -1.0]))
@@ -115,17 +123,27 @@ class SpatialWorkspace(NamedTuple):
         swing, yaw = self._tilt_and_yaw(pose[3:])
         slack = 1e-12
         return bool(np.all(pose[:3] >= self.lower) and np.all(pose[:3] <= self.upper) and
+                    np.linalg.norm(pose[:3] - self.reach_center) <=
+                    self.reach_radius * (1 + 1e-12) and
                     np.linalg.norm(swing) <= self.max_tilt + slack and
                     self.yaw_lower - slack <= yaw <= self.yaw_upper + slack)
 
     def clamp(self, command: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-        """``command`` moved into the workspace: its position into the box, its tilt
-        scaled down to ``max_tilt`` (same axis), its yaw clipped into the range
-        (``fallback`` is unused: every clamp lands inside); a command inside unchanged."""
-        del fallback
+        """``command`` moved into the workspace: its position into the box, onto the
+        reach ball towards its centre and into the box again, its tilt scaled down to
+        ``max_tilt`` (same axis), its yaw clipped into the range; ``fallback`` (a pose
+        inside: the current one) in the rare corner where the position still leaves the
+        ball; a command inside unchanged."""
         if self.contains(command):
             return np.array(command, dtype=float)
         position = np.clip(command[:3], self.lower, self.upper)
+        offset = position - self.reach_center
+        distance = float(np.linalg.norm(offset))
+        if distance > self.reach_radius:
+            position = np.clip(self.reach_center + offset * (self.reach_radius / distance),
+                               self.lower, self.upper)
+            if np.linalg.norm(position - self.reach_center) > self.reach_radius * (1 + 1e-12):
+                position = np.asarray(fallback[:3], dtype=float)
         swing, yaw = self._tilt_and_yaw(command[3:])
         tilt = float(np.linalg.norm(swing))
         if tilt > self.max_tilt:

@@ -79,7 +79,7 @@ def test_the_hardware_station_has_the_simulated_stations_ports():
     names = {simulated.get_output_port(i).get_name() for i in range(simulated.num_output_ports())}
     assert {hardware.get_output_port(i).get_name()
             for i in range(hardware.num_output_ports())} == \
-        names - {"true_contour"} | {"robot_status_received", "lcm_dropped"}
+        names - {"true_contour", "object_points"} | {"robot_status_received", "lcm_dropped"}
     assert hardware.get_input_port(0).get_name() == "pose_command"
     assert shared_lcm(DrakeLcmParams(lcm_url="memq://")) is \
         shared_lcm(DrakeLcmParams(lcm_url="memq://"))

@@ -118,13 +118,3 @@ def test_a_run_reports_its_true_shape_error_and_none_where_it_cannot_know_it():
     assert given_target["final_shape_error_mm"] is None
     assert given_target["shape_error_mm"] is None
 
-
-def test_a_real_arms_station_has_no_shape_to_report():
-    """Over LCM the station sees the arm's status and the camera, not the object's 3-D
-    points: no ``object_points`` port, so every shape error of such a run is null."""
-    from diagrams.overrides import Override
-
-    scenario = load_scenario("box_arm_lcm", [Override.set(
-        "lcm_buses.default={lcm_url: 'memq://'}")])
-    assert not make_station(scenario).diagram.HasOutputPort("object_points")
-    assert make_station(load_scenario("box_arm")).diagram.HasOutputPort("object_points")

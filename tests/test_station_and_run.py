@@ -285,7 +285,8 @@ def test_the_station_has_the_same_ports_for_every_kind(name, extra):
     assert [station.get_input_port(i).get_name()
             for i in range(station.num_input_ports())] == ["pose_command"]
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
-    assert outputs == {"gripper_pose", "contour", "contour_status", "true_contour"} | extra
+    assert outputs == {"gripper_pose", "contour", "contour_status", "true_contour",
+                       "object_points"} | extra
     assert station.GetOutputPort("contour").size() == 100
 
 
