@@ -164,3 +164,36 @@ def test_the_default_scene_converges_with_its_cable_on_the_target(tmp_path):
     assert result["status"] == "converged"
     assert result["final_max_sample_error_px"] <= result["max_sample_error_bound_px"] == 2.0
     assert result["final_shape_error_mm"]["max"] < 10.0
+
+
+def resampled(points: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points evenly spaced by arc length along a 3-D polyline."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    along = np.linspace(0.0, arc[-1], count)
+    return np.column_stack([np.interp(along, arc, points[:, j]) for j in range(3)])
+
+
+def hanging_centre_line(num_segments: int, offset) -> np.ndarray:
+    """The scene's cable (``num_segments``) with the arm at the initial pose + ``offset``,
+    settled for 1 s: its centre line at 101 points."""
+    from diagrams.station import OpenLoop, make_station
+
+    scenario = load_scenario("cable_3d")
+    scenario.object.num_segments = num_segments
+    loop = OpenLoop(make_station(scenario))
+    loop.move_to(scenario.target_pose(np.asarray(offset, dtype=float)), 1.0)
+    return resampled(loop.read("object_points").reshape(-1, 3), 101)
+
+
+@pytest.mark.slow
+def test_the_hanging_equilibrium_converges_with_the_number_of_segments():
+    """Clamped on its post, held by the arm at the default target (lifted, tilted and
+    turned), sagging: the largest deviation from N = 80 measured N = 10: 8.1 mm, 20:
+    3.5 mm, 40: 1.5 mm (another target: 3.1, 1.1, 0.36 mm). The default N = 20 is within
+    4 mm: the modelling error of the shape the servo compares with itself."""
+    offset = [-0.03, -0.02, 0.03, 0.1, -0.15, 0.3]
+    reference = hanging_centre_line(80, offset)
+    deviation = {N: 1e3 * np.linalg.norm(hanging_centre_line(N, offset) - reference,
+                                         axis=1).max() for N in (10, 20, 40)}
+    assert deviation[10] > deviation[20] > deviation[40]
+    assert deviation[20] < 4.0, deviation
