@@ -31,7 +31,7 @@ from diagrams.scenario import Scenario, scenario_as_dict
 from diagrams.servo import make_servo_diagram
 from diagrams.station import Station, make_station, record_target, seeded_context
 from diagrams.visualization import show_target_contour
-from systems.contour_depth import plane_depths, rgbd_contour
+from systems.contour_depth import curve_depths, plane_depths, rgbd_contour
 from systems.fault_injector import FaultInjector
 from systems.frame_gate import FrameVerdict
 from systems.gripper_pose import pose_to_transform
@@ -84,15 +84,17 @@ class ClosedLoop:
 
 def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int = 0,
                       meshcat: Meshcat | None = None, log=tuple(LOGGED),
-                      companions=(), faults=(), target_pose=None) -> ClosedLoop:
+                      companions=(), faults=(), target_pose=None,
+                      target_points=None) -> ClosedLoop:
     """Station + servo + constant target contour; exports the station's outputs and the
     servo's ``SERVO_OUTPUTS``; logs ``log`` (names of ``LOGGED``, or ``contour``) every
     servo period. ``companions``: parts simulated in the same diagram, each with a
     ``diagram`` and ``initialize(root_context)`` (e.g. the simulated arm behind an LCM
     driver, ``diagrams.hardware.make_simulated_arm``). ``faults``: ``Fault``s injected
     between the station's contour and the servo's (``systems.fault_injector``, seeded by
-    ``seed``). ``target_pose``: where the target contour was recorded (display only: a
-    spatial scene's 2-D target drawn at the plate's depth there)."""
+    ``seed``). ``target_pose``, ``target_points``: where the target contour was recorded
+    and the object's points there (display only: a spatial scene's 2-D target drawn at
+    the plate's depth there, or the cable's)."""
     K = scenario.servo.num_samples
     target_contour = np.asarray(target_contour, dtype=float)
     size = scenario.servo.contour_size
@@ -147,11 +149,15 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
         builder.AddNamedSystem(f"companion_{j}", part.diagram)
     if meshcat is not None:
         shown, weight = target_contour, scenario.servo.depth_weight if size == 3 * K else None
-        if weight is None and target_pose is not None and scenario.servo.pose_space.spatial \
-                and hasattr(held_kind, "contour_plane"):  # a plate's plane (a cable has none)
-            plane = held_kind.contour_plane(pose_to_transform(target_pose, 0.0, SPATIAL))
-            shown, weight = rgbd_contour(target_contour, plane_depths(
-                station.camera, target_contour.reshape(-1, 2), *plane), 1.0), 1.0
+        if weight is None and target_pose is not None and scenario.servo.pose_space.spatial:
+            uv = target_contour.reshape(-1, 2)
+            if hasattr(held_kind, "contour_plane"):  # a plate's plane
+                plane = held_kind.contour_plane(pose_to_transform(target_pose, 0.0, SPATIAL))
+                depths = plane_depths(station.camera, uv, *plane)
+            else:  # a cable's centre line
+                depths = None if target_points is None else curve_depths(
+                    station.camera, uv, np.asarray(target_points).reshape(-1, 3))
+            shown, weight = rgbd_contour(target_contour, depths, 1.0), 1.0
         show_target_contour(meshcat, station.camera, shown, held_kind.contour_height(), weight,
                             held_kind.closed_contour)
     diagram = builder.Build()
@@ -276,7 +282,7 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
                                                       target_noise_seed(seed))
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
     loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults,
-                             target_pose if recorded else None)
+                             target_pose if recorded else None, target_points)
     simulator = Simulator(loop.diagram, loop.create_context())
     simulator.set_target_realtime_rate(realtime_rate)
     bar = tqdm(total=scenario.max_iterations, unit="it", desc=f"{scenario.name}/"

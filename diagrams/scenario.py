@@ -67,10 +67,9 @@ MAX_NAME = 100  # characters of a scenario's name
 MIN_TIME_STEP = 1e-5  # s
 MAX_STEPS_PER_PERIOD = 1000
 ROBOTS = {"gantry": Gantry, "arm": Arm}
-#: The object kinds a spatial servo moves (the rigid plates and the cable in space), and
-#: those an RGB-D contour is measured on (the plates).
+#: The object kinds a spatial servo moves and an RGB-D contour is measured on (the rigid
+#: plates and the cable in space).
 SPATIAL_OBJECTS = ("box", "l_shape", "cable_3d")
-RGBD_OBJECTS = ("box", "l_shape")
 #: The object kinds only a spatial servo moves.
 SPATIAL_ONLY = ("cable_3d",)
 SENSORS = {"projected": Projected, "rendered": Rendered}
@@ -298,10 +297,10 @@ class Scenario:
         return problems
 
     def _rgbd_problems(self) -> list[str]:
-        """What an RGB-D contour needs beyond a PCA method: a plate."""
-        if self.object.kind not in RGBD_OBJECTS:
-            return [f"an RGB-D contour (servo.contour rgbd) needs a rigid plate "
-                    f"(object kinds {RGBD_OBJECTS}), got {self.object.kind!r}"]
+        """What an RGB-D contour needs beyond a PCA method: a plate or the cable in space."""
+        if self.object.kind not in SPATIAL_OBJECTS:
+            return [f"an RGB-D contour (servo.contour rgbd) needs a rigid plate or the cable "
+                    f"in space (object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}"]
         return []
 
     @property

@@ -18,7 +18,7 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from diagrams.rendering import DEPTH_RANGE, CameraConfig, add_rendered_camera
 from systems.appearance import BLUE_HSV
-from systems.contour_depth import ImageContourDepth, PlaneContourDepth
+from systems.contour_depth import CurveContourDepth, ImageContourDepth, PlaneContourDepth
 from systems.contour_extractor import (
     END_TOLERANCE,
     EXTRACTION_METHODS,
@@ -27,6 +27,7 @@ from systems.contour_extractor import (
 )
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
+from systems.object_points import ObjectPoints, ShapePoints
 from systems.segmentation import Segmentation
 
 TRACKINGS = ("ideal", "marker")
@@ -73,8 +74,20 @@ class Projected:
     def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,
                   projected: ProjectedContourSensor, servo) -> SensorPorts:
         """The RGB-D contour: ``ports``' contour and each sample's exact depth (the
-        plate's outline plane, ``PlaneContourDepth``)."""
+        plate's outline plane, ``PlaneContourDepth``; a cable's centre line in space,
+        ``CurveContourDepth``)."""
         model = projected.contour_model
+        if not model.closed and model.deformable_id is None:
+            outline = builder.AddNamedSystem("outline_points", ObjectPoints(
+                ShapePoints.of_outline(model)))
+            builder.Connect(world.plant.get_body_poses_output_port(),
+                            outline.get_body_poses_input_port())
+            depth = builder.AddNamedSystem("contour_depth", CurveContourDepth(
+                projected.camera, servo.num_samples, servo.depth_weight, len(model.p_BQ)))
+            builder.Connect(ports.contour, depth.get_contour_input_port())
+            builder.Connect(outline.get_object_points_output_port(),
+                            depth.get_outline_points_input_port())
+            return dataclasses.replace(ports, contour=depth.get_rgbd_contour_output_port())
         heights = model.p_BQ[:, 2]
         if model.deformable_id is not None or np.unique(model.body_indices).size != 1 or \
                 np.ptp(heights) > 0:

@@ -50,16 +50,12 @@ class Simulated:
         builder.ExportOutput(points.get_object_points_output_port(), "object_points")
         if meshcat is not None:
             height = scenario.object.contour_height()
-            shown, in_3d = contour, rgbd
-            # A plate's 2-D contour drawn where the plate is, in 3-D (a cable has no plane:
-            # at the clamp's height).
-            if servo.pose_space.spatial and not rgbd and hasattr(scenario.object,
-                                                                 "contour_plane"):
+            shown = contour
+            if servo.pose_space.spatial and not rgbd:  # drawn where the object is, in 3-D
                 shown = Projected.add_depth(builder, world, ports, projected, servo).contour
-                in_3d = True
             add_visualization(builder, world, scenario.visualization, meshcat, camera,
                               shown, servo.period, height,
-                              servo.depth_weight if in_3d else None)
+                              servo.depth_weight if servo.pose_space.spatial or rgbd else None)
             held.visualize(builder, plant, meshcat, scenario.servo.period)
         diagram = builder.Build()
         diagram.set_name(f"station_{scenario.name}")

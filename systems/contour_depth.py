@@ -11,6 +11,8 @@ Two sources of depth:
 
 * ``PlaneContourDepth``: exact, for the projected sensor. The outline of a plate lies in
   one plane of one body; each sample's ray meets that plane at its depth.
+* ``CurveContourDepth``: exact, for the projected sensor's open contours (a cable's centre
+  line in space): each sample's ray meets the polyline of the outline's world points.
 * ``ImageContourDepth``: from a depth image (Drake's ``RgbdSensor``, ``ImageDepth32F``).
   Each sample reads the nearest valid depth in a small window around its pixel (a sample
   lies on the silhouette's edge, where half the pixels are the background behind the
@@ -112,6 +114,81 @@ def repaired_depths(depths: np.ndarray, closed: bool,
     repaired = depths.copy()
     repaired[invalid] = np.interp(index[invalid], known, values)
     return repaired
+
+
+def curve_depths(camera: PinholeCamera, uv: np.ndarray, points_W: np.ndarray) -> np.ndarray | None:
+    """Depth along the camera's axis (m) of the point of a 3-D polyline (N x 3, world)
+    each pixel's ray (K x 2) passes closest to (by angle: the nearest in the image), on
+    the segment it passes closest to; None when a point is behind the camera."""
+    X_CW = camera.X_CW
+    points = np.asarray(points_W, dtype=float) @ X_CW.rotation().matrix().T + \
+        X_CW.translation()
+    start, step = points[:-1], np.diff(points, axis=0)  # segments (S, 3)
+    rays = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
+                            (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
+    # The closest approach of the ray t r and each segment A + s d, s in [0, 1].
+    a = np.sum(rays * rays, axis=1)[:, None]
+    b = rays @ step.T
+    c = np.sum(step * step, axis=1)[None, :]
+    alpha, beta = rays @ start.T, np.sum(step * start, axis=1)[None, :]
+    denominator = a * c - b * b
+    t = np.where(denominator > 1e-15, (c * alpha - b * beta) / np.where(
+        denominator > 1e-15, denominator, 1.0), alpha / a)
+    s = np.clip(np.where(c > 1e-15, (b * t - beta) / np.where(c > 1e-15, c, 1.0), 0.0),
+                0.0, 1.0)
+    on_segment = start[None, :, :] + s[:, :, None] * step[None, :, :]  # (K, S, 3)
+    depth = on_segment[:, :, 2]
+    if np.any(depth <= 0):
+        return None
+    # The angle between the ray and the segment's point, as the image distance it makes.
+    along = np.sum(on_segment * rays[:, None, :], axis=2) / a
+    miss = np.linalg.norm(on_segment - along[:, :, None] * rays[:, None, :], axis=2) / depth
+    return depth[np.arange(len(uv)), np.argmin(miss, axis=1)]
+
+
+class CurveContourDepth(LeafSystem):
+    """The exact RGB-D contour of an open outline in space (a cable's centre line).
+
+    .. pydrake_system::
+
+        name: CurveContourDepth
+        input_ports:
+        - contour
+        - outline_points
+        output_ports:
+        - rgbd_contour
+
+    ``contour``: the 2-D contour (2K, NaN: none); ``outline_points``: the outline's world
+    points in order (3N, ``systems.object_points.ObjectPoints``). ``rgbd_contour`` (3K) as
+    in the module, each depth from ``curve_depths``; NaN when the contour is.
+    """
+
+    def __init__(self, camera: PinholeCamera, num_samples: int, weight: float,
+                 num_points: int):
+        super().__init__()
+        self._camera, self._weight = camera, checked_weight(weight)
+        self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
+        self._points_port = self.DeclareVectorInputPort("outline_points", 3 * num_points)
+        self._output_port = self.DeclareVectorOutputPort(
+            "rgbd_contour", 3 * num_samples, self._calc,
+            {self._contour_port.ticket(), self._points_port.ticket()})
+
+    def get_contour_input_port(self):
+        return self._contour_port
+
+    def get_outline_points_input_port(self):
+        return self._points_port
+
+    def get_rgbd_contour_output_port(self):
+        return self._output_port
+
+    def _calc(self, context, output):
+        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
+        points = np.asarray(self._points_port.Eval(context), dtype=float).reshape(-1, 3)
+        depths = None
+        if np.all(np.isfinite(contour)) and np.all(np.isfinite(points)):
+            depths = curve_depths(self._camera, contour.reshape(-1, 2), points)
+        output.SetFromVector(rgbd_contour(contour, depths, self._weight))
 
 
 class PlaneContourDepth(LeafSystem):

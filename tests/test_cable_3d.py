@@ -5,8 +5,10 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
@@ -21,6 +23,8 @@ from diagrams.cable import SPATIAL_NODE, CableBody
 from diagrams.cable_3d import Cable3d
 from diagrams.scenario import load_scenario
 from diagrams.simulate import main
+from systems.camera_model import PinholeCamera
+from systems.contour_depth import CurveContourDepth, curve_depths
 from tests.test_cable_physics import fit_circle_curvature
 
 GRAVITY = 9.81
@@ -154,16 +158,18 @@ def test_bad_scenes_are_one_line_errors(tmp_path, capsys, flags, message):
 
 
 @pytest.mark.slow
-def test_the_default_scene_converges_with_its_cable_on_the_target(tmp_path):
-    """``--scenario cable_3d --output DIR`` alone (its default 6-DoF target: lift 3 cm,
-    shift, tilt and turn): converged, every sample within the projected sensor's 2 px,
-    and the cable itself within 10 mm of its target shape at every node (5.3 mm
-    measured; the 2-D contour leaves depth along the camera's rays to the perspective)."""
-    assert main(["--scenario", "cable_3d", "--output", str(tmp_path), "--quiet"]) == 0
+@pytest.mark.parametrize("contour, shape_mm", [("2d", 10.0), ("rgbd", 1.0)])
+def test_the_default_scene_converges_with_its_cable_on_the_target(tmp_path, contour, shape_mm):
+    """``--scenario cable_3d --output DIR`` (its default 6-DoF target: lift 3 cm, shift,
+    tilt and turn): converged, every sample within the projected sensor's 2 px, and the
+    cable itself near its target shape at every node: 2-D 5.3 mm measured (the contour
+    leaves the depth along the camera's rays to the perspective), RGB-D 0.10 mm."""
+    assert main(["--scenario", "cable_3d", "--contour", contour, "--output", str(tmp_path),
+                 "--quiet"]) == 0
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["status"] == "converged"
     assert result["final_max_sample_error_px"] <= result["max_sample_error_bound_px"] == 2.0
-    assert result["final_shape_error_mm"]["max"] < 10.0
+    assert result["final_shape_error_mm"]["max"] < shape_mm
 
 
 def resampled(points: np.ndarray, count: int) -> np.ndarray:
@@ -197,3 +203,57 @@ def test_the_hanging_equilibrium_converges_with_the_number_of_segments():
                                          axis=1).max() for N in (10, 20, 40)}
     assert deviation[10] > deviation[20] > deviation[40]
     assert deviation[20] < 4.0, deviation
+
+
+def distance_to_polyline(point: np.ndarray, nodes: np.ndarray) -> float:
+    start, step = nodes[:-1], np.diff(nodes, axis=0)
+    s = np.clip(np.sum((point - start) * step, axis=1) / np.sum(step * step, axis=1), 0, 1)
+    return float(np.linalg.norm(start + s[:, None] * step - point, axis=1).min())
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2 ** 31), st.integers(2, 30))
+def test_curve_depths_are_the_depths_of_the_polyline_points_that_project_there(seed, count):
+    """Points on a random 3-D polyline in front of a tilted camera: the depth read at each
+    one's pixel puts a point on the polyline (its own, or another segment's where two
+    cross in the image: either is what the camera sees there); pixels of the straight
+    polyline (one segment) get exactly their own point's depth."""
+    camera = PinholeCamera.from_fov(640, 480, 60.0, RigidTransform(
+        RotationMatrix.MakeXRotation(2.5), [0.3, -0.4, 0.8]))
+    rng = np.random.default_rng(seed)
+    nodes = np.array([0.2, 0.1, 0.1]) + rng.uniform(-0.15, 0.15, (count, 3))
+    segment = rng.integers(0, count - 1, 12)
+    along = rng.uniform(0.0, 1.0, 12)[:, None]
+    points = nodes[segment] + along * (nodes[segment + 1] - nodes[segment])
+    uv = camera.project(points)
+    found = curve_depths(camera, uv, nodes)
+    rays = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
+                            (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
+    seen = camera.X_WC.multiply((found[:, None] * rays).T).T  # back in the world
+    for point in seen:
+        assert distance_to_polyline(point, nodes) < 1e-9
+    if count == 2:
+        X_CW = camera.X_WC.inverse()
+        depths = (points @ X_CW.rotation().matrix().T + X_CW.translation())[:, 2]
+        np.testing.assert_allclose(found, depths, rtol=1e-12)
+
+
+def test_the_cables_rgbd_contour_is_nan_without_a_contour_and_exact_with_one():
+    """CurveContourDepth, the Drake way (FixValue, Eval): a contour and the nodes give
+    (u, v, w d); a NaN contour or NaN nodes give NaN (the servo holds), never a crash."""
+    camera = PinholeCamera.from_fov(640, 480, 60.0, RigidTransform(
+        RotationMatrix.MakeXRotation(2.5), [0.3, -0.4, 0.8]))
+    nodes = np.array([[0.1, 0.0, 0.1], [0.2, 0.05, 0.12], [0.3, 0.0, 0.15]])
+    uv = camera.project(np.array([[0.15, 0.025, 0.11], [0.25, 0.025, 0.135], nodes[2]]))
+    system = CurveContourDepth(camera, 3, 250.0, 3)
+    context = system.CreateDefaultContext()
+    system.get_outline_points_input_port().FixValue(context, nodes.ravel())
+    system.get_contour_input_port().FixValue(context, uv.ravel())
+    value = system.get_rgbd_contour_output_port().Eval(context)
+    np.testing.assert_allclose(value[:6], uv.ravel())
+    np.testing.assert_allclose(value[6:], 250.0 * curve_depths(camera, uv, nodes))
+    system.get_contour_input_port().FixValue(context, np.full(6, np.nan))
+    assert np.isnan(system.get_rgbd_contour_output_port().Eval(context)).all()
+    system.get_contour_input_port().FixValue(context, uv.ravel())
+    system.get_outline_points_input_port().FixValue(context, np.full(9, np.nan))
+    assert np.isnan(system.get_rgbd_contour_output_port().Eval(context)).all()
