@@ -206,6 +206,7 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "lag_mrad": [1e3 * float(v) if np.isfinite(v) else None for v in lag[:, 1]],
         "converged": converged,
         "termination": servo.termination,
+        "dofs": servo.commanded_dofs,
         "motion_limited_iterations": statuses.count(ServoStatus.MOTION_LIMITED),
         "workspace_limited_iterations": statuses.count(ServoStatus.WORKSPACE_LIMITED),
         "holding_iterations": statuses.count(ServoStatus.HOLDING),

@@ -143,8 +143,11 @@ class InteractionMatrixEstimator(LeafSystem):
         scale = config.motion_amplitudes(object_length) if config.normalize_motions \
             else np.ones(num_dof)
         self._space, pose_size = pose_space, pose_space.size
-        self._scale, self._rcond = scale, config.pseudo_inverse_rcond
-        self._k, self._n, self._M = num_features, num_dof, window_size
+        # Only the commanded DoFs (``ServoConfig.dofs``) are estimated; the matrices the
+        # ports give have zero columns (direct) or rows (inverse) for the others.
+        self._mask = config.dof_mask
+        self._scale, self._rcond = scale[self._mask], config.pseudo_inverse_rcond
+        self._k, self._n, self._M = num_features, int(self._mask.sum()), window_size
         self._method, self._estimate = method.estimator, method.estimate
         self._tikhonov, self._gain = config.tikhonov, config.broyden_gain
         num_contour_coordinates, period = config.contour_size, config.period
@@ -159,7 +162,7 @@ class InteractionMatrixEstimator(LeafSystem):
         self._count_state = self.DeclareDiscreteState(1)
         # Broyden memory: the estimated matrix (direct k x n or inverse n x k) and
         # whether it has been initialised.
-        self._broyden_state = self.DeclareDiscreteState(num_features * num_dof)
+        self._broyden_state = self.DeclareDiscreteState(num_features * self._n)
         self._broyden_ready_state = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
 
@@ -195,12 +198,19 @@ class InteractionMatrixEstimator(LeafSystem):
         return self._inverse_port
 
     def _matrix(self, context, which: str) -> np.ndarray:
-        """L_hat (``which`` "direct", k x n) or L_hat_+ ("inverse", n x k) for this
-        context, in physical motion units (dr = scale * dr_normalised)."""
+        """L_hat (``which`` "direct", k x m) or L_hat_+ ("inverse", m x k) for this
+        context, in physical motion units (dr = scale * dr_normalised); zero for the DoFs
+        the servo does not command."""
         J = self._estimate_cache.Eval(context)
         if which != self._estimate:
             J = np.linalg.pinv(J, rcond=self._rcond)
-        return J / self._scale[None, :] if which == "direct" else J * self._scale[:, None]
+        if which == "direct":
+            full = np.zeros((self._k, self._mask.size))
+            full[:, self._mask] = J / self._scale[None, :]
+        else:
+            full = np.zeros((self._mask.size, self._k))
+            full[self._mask] = J * self._scale[:, None]
+        return full
 
     def pose_window(self, context) -> np.ndarray:
         """The filled part of R_i (pose size x count), oldest first."""
@@ -213,7 +223,8 @@ class InteractionMatrixEstimator(LeafSystem):
         count = R.shape[1]
         S = np.asarray(self._projected_window_port.Eval(context)).reshape(
             self._k, self._M + 1, order="F")[:, self._M + 1 - count:]
-        return S[:, 1:] - S[:, :-1], self._space.differences(R) / self._scale[:, None]
+        return S[:, 1:] - S[:, :-1], \
+            self._space.differences(R)[self._mask] / self._scale[:, None]
 
     def _receding_horizon(self, dS, dR) -> np.ndarray:
         """The chosen estimate (direct L_hat or inverse L_hat_+) from the window."""

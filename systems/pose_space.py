@@ -143,6 +143,12 @@ class PoseSpace:
         relative = ((_CONJUGATE_PRODUCT @ b[3:]).reshape(4, 4, -1) * a[3:]).sum(axis=1)
         return np.concatenate([b[:3] - a[:3], quaternion_rotation_vector(relative)])
 
+    @property
+    def dof_names(self) -> tuple[str, ...]:
+        """The motion DoFs by name: translations along world x, y, z and rotations about
+        them (a planar pose's theta is ``rz``)."""
+        return ("x", "y", "z", "rx", "ry", "rz") if self.spatial else ("x", "y", "rz")
+
     def amplitudes(self, translation: float, rotation: float) -> np.ndarray:
         """Per-DoF amplitudes (m) of a translation and a rotation amplitude: (t, t, r)
         planar, (t, t, t, r, r, r) spatial (the paper's rule on every DoF)."""

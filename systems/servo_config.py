@@ -88,6 +88,11 @@ class ServoConfig:
     # m: 3 = planar motions (x, y, theta; the paper's experiments), 6 = spatial ones (a
     # world-frame twist: x, y, z and a rotation vector; systems/pose_space.py).
     motion_dimension: int = 3
+    # The DoFs the servo commands (of its pose space's ``dof_names``: x, y, z, rx, ry, rz
+    # spatial, x, y, rz planar); the others hold their initial value, no motion is asked
+    # of them and the estimator leaves them out. None: all m. A direction the contour
+    # cannot see (a torsion-free cable's roll about its tangent) is one to leave out.
+    dofs: list[str] | None = None
     # The contour (CONTOURS): "2d" (the paper) or "rgbd" (u, v of each sample, then its
     # depth along the camera's axis times depth_weight, px per m: no intrinsics, as the
     # paper; the ASE and its threshold stay on (u, v)). The default weight is the one
@@ -266,7 +271,31 @@ class ServoConfig:
             (self.num_samples <= MAX_SAMPLES,
              f"num_samples K must be <= {MAX_SAMPLES}, got {self.num_samples}"),
         ]
-        return [message for ok, message in checks if not ok]
+        return [message for ok, message in checks if not ok] + self._dof_problems()
+
+    def _dof_problems(self) -> list[str]:
+        if self.dofs is None or self.motion_dimension not in POSE_SPACES:
+            return []
+        names = self.pose_space.dof_names
+        unknown = [name for name in self.dofs if name not in names]
+        if unknown or not self.dofs or len(set(self.dofs)) != len(self.dofs):
+            what = f"unknown {unknown}" if unknown else "empty" if not self.dofs else \
+                f"repeated {sorted({n for n in self.dofs if list(self.dofs).count(n) > 1})}"
+            return [f"servo.dofs must be distinct names among {list(names)} (the "
+                    f"{self.pose_space.name} servo's), at least one; got {list(self.dofs)}: "
+                    f"{what}"]
+        return []
+
+    @property
+    def commanded_dofs(self) -> list[str]:
+        """The names of the DoFs the servo commands (all of its pose space's by default)."""
+        names = self.pose_space.dof_names
+        return list(names) if self.dofs is None else [n for n in names if n in self.dofs]
+
+    @property
+    def dof_mask(self) -> np.ndarray:
+        """Which of the m motion DoFs the servo commands (bool, in the pose space's order)."""
+        return np.array([name in self.commanded_dofs for name in self.pose_space.dof_names])
 
     def validate(self) -> None:
         """Raise ValueError with a readable one-line message for an impossible configuration."""

@@ -164,6 +164,9 @@ class ServoController(LeafSystem):
         self._config = config
         self._space = pose_space = config.pose_space
         self._amplitudes = config.motion_amplitudes(object_length)
+        # The random motions (initialisation, excitation, recovery) only move the DoFs the
+        # servo commands (``ServoConfig.dofs``): the others hold.
+        self._excited = self._amplitudes * config.dof_mask
         self._motion_limit = config.motion_limit_factor * self._amplitudes
         self._local_target = method.feature == "pca"
         normalized = method.normalized_control or config.control == "normalized"
@@ -226,7 +229,7 @@ class ServoController(LeafSystem):
             history=np.full(history, np.nan), max_history=np.full(history, np.nan),
             gain=config.gain, motion=np.zeros(self._m), lag=np.array(NO_LAG))
         self._state_index = self.DeclareDiscreteState(self._layout.pack(self._initial_state))
-        motions = initialization_motions(seed, self._M, self._amplitudes)
+        motions = initialization_motions(seed, self._M, self._excited)
         self._motions_param = self.DeclareNumericParameter(BasicVector(motions.ravel()))
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, config.latency, self._decide)
 
@@ -542,7 +545,7 @@ class ServoController(LeafSystem):
                 feature - target_i.feature)) / direction if direction > 0 else 0.0
         if config.excitation > 0:
             motion = motion + excitation_motion(self._seed, previous.iteration,
-                                                config.excitation, self._amplitudes)
+                                                config.excitation, self._excited)
         status = ServoStatus.SERVOING if terminated is None else terminated
         if self._robust and terminated is None and at_rest(motion, self._amplitudes):
             # A fixed point: no motion will change the next frame. On the target the ASE
@@ -604,7 +607,7 @@ class ServoController(LeafSystem):
     def _recovery(self, previous: ServoState, draft: ServoState) -> ServoState:
         """This iteration's motion of the burst; the stall clock restarts after it."""
         motion = recovery_motion(self._seed, draft.recoveries,
-                                 previous.iteration - draft.recovery_start, self._amplitudes)
+                                 previous.iteration - draft.recovery_start, self._excited)
         draft = dataclasses.replace(draft, best_ase=np.inf,
                                     best_iteration=draft.recovery_start + self._M)
         return self._move(previous, draft, motion, ServoStatus.RECOVERING)
