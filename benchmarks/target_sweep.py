@@ -47,7 +47,7 @@ from systems.servo_config import SERVO_METHODS, STEP_POLICIES
 
 ROW_KEYS = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s",
-            "simulated_time_s")
+            "simulated_time_s", "final_max_sample_error_px", "final_shape_error_mm")
 
 
 def sweep_offsets(count: int, seed: int, max_translation: float,
@@ -94,7 +94,7 @@ def failed_row(seed: int, offset, status: str, error: str) -> dict:
             "final_pose_error": [float("nan")] * len(offset), "motion_limited_iterations": 0,
             "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
             "initial_ase": float("nan"), "servo_wall_time_s": 0.0, "frames": 0,
-            "error": error}
+            "final_max_sample_error_px": None, "final_shape_error_mm": None, "error": error}
 
 
 def run_sweep(scenario, offsets, progress: bool = False) -> list[dict]:
@@ -121,14 +121,20 @@ def status_counts(rows: list[dict]) -> dict:
 
 def summarize(rows: list[dict]) -> dict:
     """Success rate (terminated with final ASE < 1 px), median and 90th-percentile
-    iterations of the successful runs, median wall time per run."""
+    iterations of the successful runs, median wall time per run, and the successes' median
+    and largest true shape error (mm; None where the plant cannot know it)."""
     success = successful(rows)
     iterations = np.array([row["iterations"] for row in success], dtype=float)
+    shapes = [row["final_shape_error_mm"]["max"] for row in success
+              if row.get("final_shape_error_mm") is not None]
     return {"runs": len(rows), "successes": len(success),
             "success_rate": len(success) / len(rows) if rows else float("nan"),
             "median_iterations": float(np.median(iterations)) if success else float("nan"),
             "p90_iterations": float(np.percentile(iterations, 90)) if success else float("nan"),
-            "median_wall_s": float(np.median([row["wall_time_s"] for row in rows]))}
+            "median_wall_s": float(np.median([row["wall_time_s"] for row in rows])),
+            # The true shape error (max over the object's points, mm) of the successes.
+            "median_shape_error_mm": float(np.median(shapes)) if shapes else None,
+            "max_shape_error_mm": float(np.max(shapes)) if shapes else None}
 
 
 def _parser() -> OneLineErrorParser:
