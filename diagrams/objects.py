@@ -52,7 +52,8 @@ class HeldObject:
 class LyingFlat:
     """What objects lying flat on the table share (plates, the sponge): held in the
     table plane at mid-thickness, seen by the outline of their top face, starting where
-    the scenario puts the gripper. Needs ``length``, ``thickness`` and ``clearance``."""
+    the scenario puts the gripper. Needs ``length``, ``thickness``, ``grasp_point``,
+    ``clearance`` and ``boxes``."""
 
     closed_contour: ClassVar[bool] = True
     clearance: ClassVar[float] = OBJECT_CLEARANCE  # m between the table and the underside
@@ -76,6 +77,26 @@ class LyingFlat:
     def reach(self) -> tuple:
         """No reach limit beyond the workspace box (a cable has one: ``Cable.reach``)."""
         return ()
+
+    def lowest_height(self, X_WG: RigidTransform) -> float:
+        """The lowest z (m) of the object as it rests (its ``boxes``, ``thickness`` thick:
+        a plate with its handle; a sponge undeformed), held by a gripper at X_WG (the
+        table top is z = 0)."""
+        grasp = np.asarray(self.grasp_point, dtype=float)
+        signs = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5)
+                          for sz in (-0.5, 0.5)])
+        corners = np.vstack([np.column_stack([centre[0] - grasp[0] + signs[:, 0] * size[0],
+                                              centre[1] - grasp[1] + signs[:, 1] * size[1],
+                                              signs[:, 2] * self.thickness])
+                             for centre, size in self.boxes()])
+        return float(np.min(X_WG.multiply(corners.T)[2]))
+
+    def contour_plane(self, X_WG: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+        """A point and the normal (world frame) of the plane the contour lies in (the top
+        face; a sponge's as it rests), held by a gripper at X_WG."""
+        grasp = np.asarray(self.grasp_point, dtype=float)
+        point = X_WG.multiply(np.array([-grasp[0], -grasp[1], 0.5 * self.thickness]))
+        return point, X_WG.rotation().matrix()[:, 2]
 
 
 @dataclass
@@ -139,26 +160,10 @@ class _Plate(LyingFlat):
             return [str(error)]
         return []
 
-    def lowest_height(self, X_WG: RigidTransform) -> float:
-        """The lowest z (m) of the plate, handle included, held by a gripper at X_WG (the
-        table top is z = 0)."""
-        grasp = np.asarray(self.grasp_point, dtype=float)
+    def boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The plate and its handle as axis-aligned rectangles: (centre xy, size xy) each."""
         handle = self.handle()
-        pieces = self.pieces() + ([] if handle is None else [handle])
-        signs = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5)
-                          for sz in (-0.5, 0.5)])
-        corners = np.vstack([np.column_stack([centre[0] - grasp[0] + signs[:, 0] * size[0],
-                                              centre[1] - grasp[1] + signs[:, 1] * size[1],
-                                              signs[:, 2] * self.thickness])
-                             for centre, size in pieces])
-        return float(np.min(X_WG.multiply(corners.T)[2]))
-
-    def contour_plane(self, X_WG: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
-        """A point and the normal (world frame) of the plane the contour lies in (the top
-        face), held by a gripper at X_WG."""
-        grasp = np.asarray(self.grasp_point, dtype=float)
-        point = X_WG.multiply(np.array([-grasp[0], -grasp[1], 0.5 * self.thickness]))
-        return point, X_WG.rotation().matrix()[:, 2]
+        return self.pieces() + ([] if handle is None else [handle])
 
     def payload(self) -> tuple[float, float]:
         """Mass (kg) and moment of inertia about the table normal through the grasp

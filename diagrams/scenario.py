@@ -68,8 +68,8 @@ MIN_TIME_STEP = 1e-5  # s
 MAX_STEPS_PER_PERIOD = 1000
 ROBOTS = {"gantry": Gantry, "arm": Arm}
 #: The object kinds a spatial servo moves and an RGB-D contour is measured on (the rigid
-#: plates and the cable in space).
-SPATIAL_OBJECTS = ("box", "l_shape", "cable_3d")
+#: plates, the cable in space, the sponge).
+SPATIAL_OBJECTS = ("box", "l_shape", "cable_3d", "sponge")
 #: The object kinds only a spatial servo moves.
 SPATIAL_ONLY = ("cable_3d",)
 SENSORS = {"projected": Projected, "rendered": Rendered}
@@ -291,16 +291,18 @@ class Scenario:
         if self.robot.kind != "arm":
             problems.append(SPATIAL_NEEDS_AN_ARM)
         if self.object.kind not in SPATIAL_OBJECTS:
-            problems.append(f"a spatial servo moves a rigid plate or the cable in space "
-                            f"(object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}: "
-                            "the planar cable and the sponge are planar")
+            problems.append(f"a spatial servo moves a rigid plate, the cable in space or "
+                            f"the sponge (object kinds {SPATIAL_OBJECTS}), got "
+                            f"{self.object.kind!r}: the planar cable is planar (cable_3d "
+                            "hangs in space)")
         return problems
 
     def _rgbd_problems(self) -> list[str]:
-        """What an RGB-D contour needs beyond a PCA method: a plate or the cable in space."""
+        """What an RGB-D contour needs beyond a PCA method: an object a spatial servo moves."""
         if self.object.kind not in SPATIAL_OBJECTS:
-            return [f"an RGB-D contour (servo.contour rgbd) needs a rigid plate or the cable "
-                    f"in space (object kinds {SPATIAL_OBJECTS}), got {self.object.kind!r}"]
+            return [f"an RGB-D contour (servo.contour rgbd) needs a rigid plate, the cable "
+                    f"in space or the sponge (object kinds {SPATIAL_OBJECTS}), got "
+                    f"{self.object.kind!r}"]
         return []
 
     @property

@@ -17,6 +17,7 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from diagrams.rendering import DEPTH_RANGE, CameraConfig, add_rendered_camera
+from diagrams.world import add_object_points
 from systems.appearance import BLUE_HSV
 from systems.contour_depth import CurveContourDepth, ImageContourDepth, PlaneContourDepth
 from systems.contour_extractor import (
@@ -27,7 +28,7 @@ from systems.contour_extractor import (
 )
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
-from systems.object_points import ObjectPoints, ShapePoints
+from systems.object_points import ShapePoints
 from systems.segmentation import Segmentation
 
 TRACKINGS = ("ideal", "marker")
@@ -74,25 +75,21 @@ class Projected:
     def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,
                   projected: ProjectedContourSensor, servo) -> SensorPorts:
         """The RGB-D contour: ``ports``' contour and each sample's exact depth (the
-        plate's outline plane, ``PlaneContourDepth``; a cable's centre line in space,
-        ``CurveContourDepth``)."""
+        plate's outline plane, ``PlaneContourDepth``; else the outline's polyline: a
+        cable's centre line in space, a sponge's deformed top face, ``CurveContourDepth``)."""
         model = projected.contour_model
-        if not model.closed and model.deformable_id is None:
-            outline = builder.AddNamedSystem("outline_points", ObjectPoints(
-                ShapePoints.of_outline(model)))
-            builder.Connect(world.plant.get_body_poses_output_port(),
-                            outline.get_body_poses_input_port())
+        heights = model.p_BQ[:, 2]
+        if model.deformable_id is not None or np.unique(model.body_indices).size != 1 or \
+                np.ptp(heights) > 0:  # not one plane of one body: the outline's points
+            outline = add_object_points(builder, world.plant, ShapePoints.of_outline(model),
+                                        "outline_points")
             depth = builder.AddNamedSystem("contour_depth", CurveContourDepth(
-                projected.camera, servo.num_samples, servo.depth_weight, len(model.p_BQ)))
+                projected.camera, servo.num_samples, servo.depth_weight, len(model.p_BQ),
+                model.closed))
             builder.Connect(ports.contour, depth.get_contour_input_port())
             builder.Connect(outline.get_object_points_output_port(),
                             depth.get_outline_points_input_port())
             return dataclasses.replace(ports, contour=depth.get_rgbd_contour_output_port())
-        heights = model.p_BQ[:, 2]
-        if model.deformable_id is not None or np.unique(model.body_indices).size != 1 or \
-                np.ptp(heights) > 0:
-            raise ValueError("an RGB-D contour from the projected sensor needs an outline in "
-                             "one plane of one body (a plate)")
         depth = builder.AddNamedSystem("contour_depth", PlaneContourDepth(
             projected.camera, servo.num_samples, servo.depth_weight,
             int(model.body_indices[0]), RigidTransform([0.0, 0.0, float(heights[0])])))

@@ -46,7 +46,7 @@ class Simulated:
             ports = scenario.sensor.add_depth(builder, world, ports, projected, servo)
         contour = export_sensor(builder, ports, scenario)
         builder.ExportOutput(projected.get_contour_output_port(), "true_contour")
-        points = add_object_points(builder, plant, held)
+        points = add_object_points(builder, plant, held.points())
         builder.ExportOutput(points.get_object_points_output_port(), "object_points")
         if meshcat is not None:
             height = scenario.object.contour_height()

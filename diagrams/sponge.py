@@ -55,7 +55,9 @@ from diagrams.sponge_mesh import (
 from diagrams.visualization import DeformableMeshVisualizer
 from systems.appearance import OBJECT_RGBA, TOOL_RGBA
 from systems.contour_sensor import ContourModel
+from systems.gripper_pose import pose_to_transform
 from systems.object_points import ShapePoints
+from systems.pose_space import PLANAR, SPATIAL
 from systems.ranges import Range, range_problems
 
 MATERIALS = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
@@ -126,6 +128,10 @@ class Sponge(LyingFlat):
     def payload(self) -> tuple[float, float]:
         """A 14 g sponge: negligible against the robot's gains."""
         return 0.0, 0.0
+
+    def boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The sponge as it rests: one length x width rectangle (centre xy, size xy)."""
+        return [(np.zeros(2), np.array([self.length, self.width]))]
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices (object frame: centred, z from -thickness/2) and tetrahedra."""
@@ -235,11 +241,12 @@ class Sponge(LyingFlat):
         plant.RegisterCollisionGeometry(
             plant.world_body(), RigidTransform([0, 0, -0.5 * TABLE_COLLISION_SIZE[2]]),
             Box(*TABLE_COLLISION_SIZE), "table_collision", table)
-        x, y, theta = np.asarray(initial_pose, dtype=float)
+        initial_pose = np.asarray(initial_pose, dtype=float)
         grasp = np.asarray(self.grasp_point, dtype=float)
         # Object frame S from the gripper frame G: the grasp point at G's origin.
         X_GS = RigidTransform([-grasp[0], -grasp[1], 0.0])
-        X_WG = RigidTransform(RotationMatrix.MakeZRotation(theta), [x, y, self.rest_height()])
+        X_WG = pose_to_transform(initial_pose, self.rest_height(),
+                                 SPATIAL if initial_pose.size == SPATIAL.size else PLANAR)
         X_WS = X_WG.multiply(X_GS)
         model = plant.mutable_deformable_model()
         body = self.register(plant, X_WS)
@@ -262,8 +269,15 @@ class Sponge(LyingFlat):
                 Box(length, 0.02, 0.01), "sponge_handle_visual", TOOL_RGBA)
         if self.clamp_point:
             clamp = Box(self.clamp_length + BOX_MARGIN, 2.0 * self.width, 2.0 * self.thickness)
-            model.AddFixedConstraint(body, plant.world_body(), X_WS, clamp, X_WS.multiply(
-                RigidTransform([self.clamp_point[0], self.clamp_point[1], 0.0])))
+            X_WC = X_WS.multiply(RigidTransform([self.clamp_point[0], self.clamp_point[1], 0.0]))
+            model.AddFixedConstraint(body, plant.world_body(), X_WS, clamp, X_WC)
+            below = X_WC.translation()[2] - 0.5 * self.thickness  # the clamp's underside
+            if below > 0.01 and plant.geometry_source_is_registered():  # lifted: on a post
+                base = X_WC.translation()
+                plant.RegisterVisualGeometry(
+                    plant.world_body(), RigidTransform([base[0], base[1], 0.5 * below]),
+                    Box(self.clamp_length, 0.5 * self.width, below), "sponge_post_visual",
+                    TOOL_RGBA)
         vertices, tets = self.mesh()
         outline = top_outline(vertices, tets)
         p_WQ = (vertices[outline] @ X_WS.rotation().matrix().T) + X_WS.translation()

@@ -19,7 +19,7 @@ from diagrams.rendering import no_lcm_buses
 from systems.appearance import TABLE_RGBA
 from systems.camera_model import PinholeCamera
 from systems.contour_sensor import ProjectedContourSensor
-from systems.object_points import ObjectPoints
+from systems.object_points import ObjectPoints, ShapePoints
 
 TABLE_SIZE = (2.0, 2.0, 0.05)
 
@@ -70,10 +70,11 @@ def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,
     return projected
 
 
-def add_object_points(builder: DiagramBuilder, plant: MultibodyPlant,
-                      held: HeldObject) -> ObjectPoints:
-    """The held object's shape points in the world (the true shape), wired to the plant."""
-    points = builder.AddNamedSystem("object_points", ObjectPoints(held.points()))
+def add_object_points(builder: DiagramBuilder, plant: MultibodyPlant, shape: ShapePoints,
+                      name: str = "object_points") -> ObjectPoints:
+    """Points of the held object in the world (its shape points: the true shape; its
+    outline's: a depth), wired to the plant."""
+    points = builder.AddNamedSystem(name, ObjectPoints(shape))
     builder.Connect(plant.get_body_poses_output_port(), points.get_body_poses_input_port())
     if points.get_deformable_configuration_input_port() is not None:
         builder.Connect(plant.get_deformable_body_configuration_output_port(),

@@ -11,8 +11,9 @@ Two sources of depth:
 
 * ``PlaneContourDepth``: exact, for the projected sensor. The outline of a plate lies in
   one plane of one body; each sample's ray meets that plane at its depth.
-* ``CurveContourDepth``: exact, for the projected sensor's open contours (a cable's centre
-  line in space): each sample's ray meets the polyline of the outline's world points.
+* ``CurveContourDepth``: exact, for the projected sensor's other outlines (a cable's centre
+  line in space, a sponge's deformed top face): each sample's ray meets the polyline of
+  the outline's world points.
 * ``ImageContourDepth``: from a depth image (Drake's ``RgbdSensor``, ``ImageDepth32F``).
   Each sample reads the nearest valid depth in a small window around its pixel (a sample
   lies on the silhouette's edge, where half the pixels are the background behind the
@@ -116,13 +117,16 @@ def repaired_depths(depths: np.ndarray, closed: bool,
     return repaired
 
 
-def curve_depths(camera: PinholeCamera, uv: np.ndarray, points_W: np.ndarray) -> np.ndarray | None:
-    """Depth along the camera's axis (m) of the point of a 3-D polyline (N x 3, world)
-    each pixel's ray (K x 2) passes closest to (by angle: the nearest in the image), on
-    the segment it passes closest to; None when a point is behind the camera."""
+def curve_depths(camera: PinholeCamera, uv: np.ndarray, points_W: np.ndarray,
+                 closed: bool = False) -> np.ndarray | None:
+    """Depth along the camera's axis (m) of the point of a 3-D polyline (N x 3, world;
+    ``closed``: its last point joined to its first) each pixel's ray (K x 2) passes
+    closest to (by angle: the nearest in the image), on the segment it passes closest to;
+    None when a point is behind the camera."""
     X_CW = camera.X_CW
-    points = np.asarray(points_W, dtype=float) @ X_CW.rotation().matrix().T + \
-        X_CW.translation()
+    points = np.asarray(points_W, dtype=float)
+    points = np.vstack([points, points[:1]]) if closed else points
+    points = points @ X_CW.rotation().matrix().T + X_CW.translation()
     start, step = points[:-1], np.diff(points, axis=0)  # segments (S, 3)
     rays = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
                             (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
@@ -147,7 +151,8 @@ def curve_depths(camera: PinholeCamera, uv: np.ndarray, points_W: np.ndarray) ->
 
 
 class CurveContourDepth(LeafSystem):
-    """The exact RGB-D contour of an open outline in space (a cable's centre line).
+    """The exact RGB-D contour of an outline in space (a cable's centre line, a sponge's
+    deformed top face: ``closed``).
 
     .. pydrake_system::
 
@@ -164,9 +169,10 @@ class CurveContourDepth(LeafSystem):
     """
 
     def __init__(self, camera: PinholeCamera, num_samples: int, weight: float,
-                 num_points: int):
+                 num_points: int, closed: bool = False):
         super().__init__()
         self._camera, self._weight = camera, checked_weight(weight)
+        self._closed = bool(closed)
         self._contour_port = self.DeclareVectorInputPort("contour", 2 * num_samples)
         self._points_port = self.DeclareVectorInputPort("outline_points", 3 * num_points)
         self._output_port = self.DeclareVectorOutputPort(
@@ -187,7 +193,7 @@ class CurveContourDepth(LeafSystem):
         points = np.asarray(self._points_port.Eval(context), dtype=float).reshape(-1, 3)
         depths = None
         if np.all(np.isfinite(contour)) and np.all(np.isfinite(points)):
-            depths = curve_depths(self._camera, contour.reshape(-1, 2), points)
+            depths = curve_depths(self._camera, contour.reshape(-1, 2), points, self._closed)
         output.SetFromVector(rgbd_contour(contour, depths, self._weight))
 
 
