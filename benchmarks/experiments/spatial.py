@@ -22,6 +22,10 @@ from benchmarks.experiments.common import (
 
 #: The targets: up to 5 cm per translation axis, 0.3 rad per rotation axis (issue 20).
 MAX_TRANSLATION, MAX_ROTATION = 0.05, 0.3
+#: spatial_targets' deformables in space: scene -> (its share of the plate's targets, the
+#: targets' bounds: m per translation axis, rad per rotation axis). The sponge's far end
+#: is clamped 14 cm from the gripper: 1.5 cm and 0.2 rad already stretch and twist it.
+SPATIAL_SCENES = {"cable_3d": (1.0, (0.05, 0.3)), "sponge_6dof": (0.5, (0.015, 0.2))}
 #: The plate's lowest point must stay this far above the table at a target (m).
 TABLE_CLEARANCE = 0.005
 CONTOURS = ("2d", "rgbd")
@@ -59,13 +63,15 @@ DEPTH_WEIGHTS = (100.0, 250.0, 500.0, 1000.0, 2000.0)
 VALIDATION_SEED = 7
 
 
-def spatial_offsets(scenario, count: int, seed: int = 2026) -> np.ndarray:
+def spatial_offsets(scenario, count: int, seed: int = 2026,
+                    bounds=(MAX_TRANSLATION, MAX_ROTATION)) -> np.ndarray:
     """``count`` seeded target offsets (dx, dy, dz, droll, dpitch, dyaw), uniform within
-    the bounds, keeping those inside the workspace whose plate stays above the table
-    (drawn in order: the first ``count`` that do)."""
+    ``bounds`` (m per translation axis, rad per rotation axis), keeping those inside the
+    workspace whose object stays above the table (drawn in order: the first ``count``
+    that do)."""
     from benchmarks.target_sweep import sweep_offsets
 
-    candidates = sweep_offsets(20 * count, seed, MAX_TRANSLATION, MAX_ROTATION, 6)
+    candidates = sweep_offsets(20 * count, seed, *bounds, 6)
     kept = []
     for offset in candidates:
         pose = scenario.target_pose(offset)
@@ -99,26 +105,40 @@ def spatial_cell(scenario, offsets) -> dict:
                 errors[:, 3:], axis=1)) * 1e3) if good else float("nan")}
 
 
-def spatial_targets(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
-    """plate_6dof over seeded spatial targets: {2-D, RGB-D contour} x {constant alpha,
-    adaptive} x {projected, rendered}."""
-    del output
-    count = 1 if quick else targets
-    base = default_scenario("plate_6dof")
-    offsets = spatial_offsets(base, count)
-    numbers = {"targets": count, "offsets": offsets.tolist(), "cells": {}}
+def _scene_cells(scene: str, offsets, quick: bool, progress: bool) -> dict:
+    """``scene`` over ``offsets``: {2-D, RGB-D contour} x {constant alpha, adaptive} x
+    {projected, rendered} (the first cell alone when ``quick``)."""
     cells = [(sensor, contour, policy) for sensor in SENSORS for contour in CONTOURS
              for policy in POLICIES]
-    for sensor, contour, policy in tqdm(cells[:1] if quick else cells, desc="spatial_targets",
-                                        disable=not progress):
+    numbers = {}
+    for sensor, contour, policy in tqdm(cells[:1] if quick else cells,
+                                        desc=f"spatial_targets {scene}", disable=not progress):
         cap = 40 if quick else MAX_ITERATIONS[sensor]
-        scenario = default_scenario("plate_6dof", f"servo.contour={contour}",
+        scenario = default_scenario(scene, f"servo.contour={contour}",
                                     f"servo.step_policy={policy}", f"max_iterations={cap}",
                                     sensor=sensor)
-        numbers["cells"][f"{sensor}/{contour}/{policy}"] = {
+        numbers[f"{sensor}/{contour}/{policy}"] = {
             "sensor": sensor, "contour": contour, "policy": policy,
             "gain": scenario.servo.gain, "max_iterations": cap,
             **spatial_cell(scenario, offsets)}
+    return numbers
+
+
+def spatial_targets(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
+    """plate_6dof over seeded spatial targets, and the deformables in space
+    (``SPATIAL_SCENES``: their share of the targets, within their bounds): {2-D, RGB-D
+    contour} x {constant alpha, adaptive} x {projected, rendered} each."""
+    del output
+    count = 1 if quick else targets
+    offsets = spatial_offsets(default_scenario("plate_6dof"), count)
+    numbers = {"targets": count, "offsets": offsets.tolist(),
+               "cells": _scene_cells("plate_6dof", offsets, quick, progress), "scenes": {}}
+    for scene, (share, bounds) in SPATIAL_SCENES.items():
+        scene_count = 1 if quick else round(share * targets)
+        scene_offsets = spatial_offsets(default_scenario(scene), scene_count, bounds=bounds)
+        numbers["scenes"][scene] = {
+            "targets": scene_count, "bounds": list(bounds), "offsets": scene_offsets.tolist(),
+            "cells": _scene_cells(scene, scene_offsets, quick, progress)}
     return numbers
 
 
@@ -322,7 +342,61 @@ def render_spatial_targets(numbers: dict) -> list[tuple[str, str]]:
                          "p90 its", "median position error mm", "median rotation error mrad",
                          "median error per axis", "stalls"], rows)),
         ("verdict", spatial_verdict(numbers)),
+        *(_scenes_parts(numbers["scenes"]) if numbers.get("scenes") else []),
     ]
+
+
+#: The deformables' goals (issue 26): converged of their targets, median shape error (mm).
+SCENE_GOALS = {"cable_3d": (16 / 20, 5.0), "sponge_6dof": (8 / 10, 5.0)}
+
+
+def _scenes_parts(scenes: dict) -> list[tuple[str, str]]:
+    """The deformables' table (the true shape error: the largest distance of one of the
+    object's points from where it was at the target) and the goals judged."""
+    rows = [[scene, cell["sensor"], cell["contour"], f"{cell['policy']} (alpha {cell['gain']:g})",
+             success_text(cell), count_fmt(cell["median_iterations"]),
+             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_shape_error_mm"], 1),
+             count_fmt(cell["max_shape_error_mm"], 1), cell["stalls"]]
+            for scene, numbers in scenes.items() for cell in numbers["cells"].values()]
+    counts = ", ".join(
+        f"`{scene}` {numbers['targets']} (up to {1e3 * numbers['bounds'][0]:g} mm per "
+        f"translation axis, {numbers['bounds'][1]:g} rad per rotation axis)"
+        for scene, numbers in scenes.items())
+    return [
+        ("scenes_setup", "The deformables in space, over seeded targets drawn as the plate's: "
+                         f"{counts}; the same cells, caps and success. Their measure of "
+                         "success is the true shape error (the largest 3-D distance of one of "
+                         "the object's points, the cable's nodes or every vertex of the "
+                         "sponge's top face, from where it was when the target was "
+                         "recorded), median and largest over the successful runs."),
+        ("scenes_table", table(["scene", "sensor", "contour", "step policy", "success",
+                                "median its", "p90 its", "median shape error mm",
+                                "largest shape error mm", "stalls"], rows)),
+        ("scenes_verdict", " ".join(_scene_verdict(scene, numbers)
+                                    for scene, numbers in scenes.items())),
+    ]
+
+
+def _scene_verdict(scene: str, numbers: dict) -> str:
+    """A deformable's goal (projected, adaptive, RGB-D: converged share and median shape
+    error) and the rendered cell against a factor 2 of the projected shape error."""
+    share, bound = SCENE_GOALS.get(scene, (0.9, 5.0))
+    runs, cells = numbers["targets"], numbers["cells"]
+    goal, rendered = cells.get("projected/rgbd/adaptive"), cells.get("rendered/rgbd/adaptive")
+    if goal is None:
+        return f"`{scene}`: the goal's cell (projected, RGB-D, adaptive) was not measured."
+    shape = goal["median_shape_error_mm"]
+    met = goal["successes"] >= share * runs and shape is not None and shape <= bound
+    text = (f"`{scene}` goal (projected, adaptive, RGB-D: >= {share * runs:.0f}/{runs} "
+            f"converged, median shape error <= {bound:g} mm): {'met' if met else 'NOT met'} "
+            f"({goal['successes']}/{goal['runs']}, {count_fmt(shape, 1)} mm).")
+    if rendered is None or shape is None:
+        return text
+    seen = rendered["median_shape_error_mm"]
+    inside = seen is not None and seen <= 2.0 * shape
+    return text + (f" Rendered (RGB-D, adaptive: {rendered['successes']}/{rendered['runs']}, "
+                   f"{count_fmt(seen, 1)} mm): within a factor 2 of the projected shape error: "
+                   f"{'yes' if inside else 'no'}.")
 
 
 AXES = ("x", "y", "z", "about x", "about y", "about z")
