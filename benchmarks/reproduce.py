@@ -22,6 +22,7 @@ from pathlib import Path
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
 from benchmarks.experiments import (
     comparisons,
+    dofs,
     faults,
     features,
     ours,
@@ -40,7 +41,7 @@ from diagrams.cli import (
 from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
-               for module in (features, comparisons, sponge, ours, faults, spatial,
+               for module in (features, comparisons, sponge, ours, faults, spatial, dofs,
                               regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
