@@ -18,19 +18,21 @@ the loop, and whole scenes (``--check`` names them).
   contour each time;
 * scenes: the box (gantry, projected), the cable (arm, projected), the cable (arm,
   rendered), box_arm (arm, rendered), plate_6dof (projected RGB-D; rendered 2-D and
-  RGB-D), and with ``--gl`` the rendered cable and box_arm again with
-  RenderEngineGl instead of RenderEngineVtk (an X display is needed: ``xvfb-run -a``):
-  servo iterations per second of
+  RGB-D), cable_3d and sponge_6dof (projected RGB-D, rendered 2-D), and with ``--gl``
+  the rendered cable and box_arm again with RenderEngineGl instead of RenderEngineVtk
+  (an X display is needed: ``xvfb-run -a``): servo iterations per second of
   ``diagrams.run.run`` (start-up excluded), the real-time factor (simulated time /
-  wall time of the loop) and the start-up (scene build and target recording) to the
-  first servo iteration.
+  wall time of the loop), the start-up (scene build and target recording) to the
+  first servo iteration, and the Python share of the loop (``python_share``: our
+  LeafSystems against Drake's C++, from a profile of a shorter run).
 
 Prints medians and p90 (scenes: one run each, a mean over its iterations) and writes
 the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
 ``core_over_floor``, ``core_step_p90_us``, ``k400_over_k50``, ``spatial_core_step_us``,
 ``spatial_over_planar``,
 ``servo_diagram_step_us``, ``servo_diagram_step_p90_us``, per scene
-``iterations_per_s``, ``real_time_factor``, ``startup_s``; ``depth_frame_ms``: what the
+``iterations_per_s``, ``real_time_factor``, ``startup_s``, ``python_share``;
+``depth_frame_ms``: what the
 depth image of an RGB-D contour adds to a rendered frame, from the rendered plate's two
 scenes).
 """
@@ -76,7 +78,15 @@ SCENES = (("box, gantry, projected", "box", "gantry", "projected", ()),
           ("plate_6dof, arm, projected, RGB-D", "plate_6dof", "arm", "projected",
            ("servo.contour=rgbd",)),
           (PLATE_2D, "plate_6dof", "arm", "rendered", ()),
-          (PLATE_RGBD, "plate_6dof", "arm", "rendered", ("servo.contour=rgbd",)))
+          (PLATE_RGBD, "plate_6dof", "arm", "rendered", ("servo.contour=rgbd",)),
+          ("cable_3d, arm, projected, RGB-D", "cable_3d", "arm", "projected",
+           ("servo.contour=rgbd",)),
+          ("cable_3d, arm, rendered (VTK), 2-D", "cable_3d", "arm", "rendered", ()),
+          ("sponge_6dof, arm, projected, RGB-D", "sponge_6dof", "arm", "projected",
+           ("servo.contour=rgbd",)),
+          ("sponge_6dof, arm, rendered (VTK), 2-D", "sponge_6dof", "arm", "rendered", ()))
+#: Servo iterations of the profiled run that measures a scene's Python share.
+PROFILED_ITERATIONS = 60
 #: With --gl (an X display: xvfb-run -a ...), the rendered scenes again with OpenGL.
 GL = ("camera.renderer_class=!RenderEngineGlParams {lights: [{type: point, frame: camera, "
       "position: [0, 0, 0], intensity: 1.0}]}")
@@ -190,9 +200,30 @@ def scene_figures(scenario_name: str, robot: str, sensor: str, settings,
                              robot=robot, sensor=sensor)
     result = run(scenario, 0)
     frames, loop = len(result["ase"]), result["servo_wall_time_s"]
+    scenario.max_iterations = scenario.post_termination_iterations = min(
+        iterations, PROFILED_ITERATIONS)
     return {"iterations_per_s": frames / loop,
             "real_time_factor": frames * scenario.servo.period / loop,
-            "startup_s": result["wall_time_s"] - loop, "iterations": frames}
+            "startup_s": result["wall_time_s"] - loop, "iterations": frames,
+            "python_share": python_share(scenario)}
+
+
+def python_share(scenario) -> float:
+    """The share of the simulation loop (``Simulator.AdvanceTo``) spent in Python: our
+    LeafSystems' callbacks and what they call (numpy, OpenCV), from a profile of one run;
+    the rest is Drake's C++ (the plant, SAP, the renderer, the framework). An upper bound:
+    the profiler's own cost per Python call lands on the Python side."""
+    import cProfile
+    import pstats
+
+    profile = cProfile.Profile()
+    profile.enable()
+    run(scenario, 0)
+    profile.disable()
+    stats = pstats.Stats(profile).stats  # function -> (calls, ..., cumulative, callers)
+    loop = next(key for key in stats if key[2].endswith("AdvanceTo>"))
+    inside = sum(entry[4][loop][3] for entry in stats.values() if loop in entry[4])
+    return float(inside / stats[loop][3])
 
 
 def machine() -> dict:
@@ -218,14 +249,17 @@ def render(figures: dict) -> list[tuple[str, str]]:
              f"{figures['servo_diagram_step_us']:.0f} us",
              f"{figures['servo_diagram_step_p90_us']:.0f} us"]]
     scenes = [[name, f"{scene['iterations_per_s']:.0f}", f"{scene['real_time_factor']:.2f}",
-               f"{scene['startup_s']:.2f} s"] for name, scene in figures["scenes"].items()]
+               f"{scene['startup_s']:.2f} s",
+               f"{scene['python_share']:.0%}" if "python_share" in scene else "-"]
+              for name, scene in figures["scenes"].items()]
     when = figures["machine"]
     depth = (f"\n\nThe depth image of an RGB-D contour (one more render per frame and each "
              f"sample's depth read from it): {figures['depth_frame_ms']:.1f} ms per frame, the "
              f"difference of the rendered plate's periods with the RGB-D and the 2-D contour.")
     return [("core", table(["figure", "median", "p90"], core)),
             ("scenes", table(["scene", "iterations / s", "x real time (30 fps)",
-                               "start-up to the first iteration"], scenes) + depth),
+                               "start-up to the first iteration",
+                               "Python share of the loop"], scenes) + depth),
             ("machine", f"Measured {when['date']} on {when['cores']} cores, load average "
                         f"{when['load_average']:.1f} at the end.")]
 
