@@ -292,22 +292,27 @@ def shape_errors(object_points: np.ndarray | None, target_points: np.ndarray | N
                  termination_iteration: int | None = None) -> dict:
     """The true shape error (mm, ``systems.object_points.shape_error``): its largest point
     distance at each of ``count`` iterations (``shape_error_mm``), and max and RMS at the
-    final iteration (the last sampling instant without one) and at the termination's; all
-    None where the plant or the target cannot know the shape (a real arm, a given target
-    contour)."""
+    final iteration (the last sampling instant without one) and at the termination's; the
+    object's points there and at the target (m, N x 3); all None where the plant or the
+    target cannot know the shape (a real arm, a given target contour)."""
     if object_points is None or target_points is None or not len(object_points):
         return {"shape_error_mm": None, "final_shape_error_mm": None,
-                "termination_shape_error_mm": None}
+                "termination_shape_error_mm": None, "final_object_points": None,
+                "target_object_points": None}
     errors = [shape_error(row, target_points) for row in object_points]
+    final = min(len(errors) - 1 if final_iteration is None else final_iteration,
+                len(errors) - 1)
 
-    def at(i):
-        return errors[min(i, len(errors) - 1)]
+    def points(row) -> list[list[float]] | None:
+        row = np.asarray(row, dtype=float).reshape(-1, 3)
+        return row.tolist() if np.all(np.isfinite(row)) else None
 
     return {"shape_error_mm": [None if e is None else e["max"] for e in errors[:count]],
-            "final_shape_error_mm": at(len(errors) - 1 if final_iteration is None
-                                       else final_iteration),
+            "final_shape_error_mm": errors[final],
             "termination_shape_error_mm": None if termination_iteration is None else
-            at(termination_iteration)}
+            errors[min(termination_iteration, len(errors) - 1)],
+            "final_object_points": points(object_points[final]),
+            "target_object_points": points(target_points)}
 
 
 def readable_poses(space: PoseSpace, poses) -> np.ndarray:

@@ -107,6 +107,8 @@ def test_a_run_reports_its_true_shape_error_and_none_where_it_cannot_know_it():
         result["termination_max_sample_error_px"]
     shape = result["shape_error_mm"]
     assert len(shape) == len(result["ase"]) and shape[0] > 10.0  # it started far off
+    assert shape_error(result["final_object_points"], result["target_object_points"]) == \
+        pytest.approx(final)  # the points themselves, 4 corners each
     target = record_target(box, box.initial_pose_array() + offset).object_points.reshape(-1, 3)
     pivot = np.asarray(result["target_pose"][:2])
     corners = planar_motion(target, pivot, result["final_pose_error"])
@@ -116,5 +118,5 @@ def test_a_run_reports_its_true_shape_error_and_none_where_it_cannot_know_it():
     given_target = run(box, seed=0, target_offset=offset,
                        target_contour=np.array(result["target_contour"]))
     assert given_target["final_shape_error_mm"] is None
-    assert given_target["shape_error_mm"] is None
+    assert given_target["shape_error_mm"] is None and given_target["final_object_points"] is None
 
