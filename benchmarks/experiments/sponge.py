@@ -1,6 +1,6 @@
 """The sponge (paper Sect. 6): shape servoing of a deformable closed contour over random
 targets, and the paper's two "move and shape" experiments; the paper profile, both
-readings of its control normalisation."""
+readings of its control normalisation. Beyond the paper: "move and shape" in space."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from benchmarks.experiments.common import (
     READINGS,
     Experiment,
     count_fmt,
+    default_scenario,
     paper_scenario,
     plot_terminated,
     px,
@@ -137,7 +138,61 @@ def render_move_and_shape(numbers: dict) -> list[tuple[str, str]]:
         ("figure", f"![ASE](move_and_shape.png) ({READINGS[0]} control)")]
 
 
+def move_and_shape_3d(output: Path, quick: bool, progress: bool) -> dict:
+    """"Move and shape" in space (``move_and_shape_3d``): the sponge lifted into the
+    locked arm's tool (contact from above), its default target, each sensor and contour
+    kind, our default profile; the contact's own mark on the target: the largest distance
+    of a top-face vertex at the target pose with the tool from where it is without it."""
+    from diagrams.station import record_target
+    from systems.object_points import shape_error
+
+    del output
+    cases = [(sensor, contour) for sensor in SPONGE_SENSORS for contour in ("2d", "rgbd")]
+    numbers = {"runs": {}}
+    for sensor, contour in tqdm(cases[:1] if quick else cases, desc="move_and_shape_3d",
+                                disable=not progress):
+        scenario = default_scenario("move_and_shape_3d", f"servo.contour={contour}",
+                                    *(("max_iterations=20",) if quick else ()), sensor=sensor)
+        result = run(scenario, 0)
+        numbers["runs"][f"{sensor}/{contour}"] = {
+            "sensor": sensor, "contour": contour, **run_summary(result),
+            "final_max_sample_error_px": result["final_max_sample_error_px"],
+            "final_shape_error_mm": result["final_shape_error_mm"]}
+    scenario = default_scenario("move_and_shape_3d")
+    pose = scenario.target_pose(scenario.target_offset)
+    pressed = record_target(scenario, pose).object_points
+    scenario.contact_arm = None
+    numbers["contact_deformation_mm"] = shape_error(
+        pressed, record_target(scenario, pose).object_points)["max"]
+    return numbers
+
+
+def render_move_and_shape_3d(numbers: dict) -> list[tuple[str, str]]:
+    def shape(run):
+        error = run["final_shape_error_mm"]
+        return "-" if error is None else f"{error['max']:.1f}"
+
+    rows = [[run["sensor"], run["contour"], run["status"], run["iterations"],
+             px(run["initial_ase"], 2), px(run["final_ase"]),
+             count_fmt(run["final_max_sample_error_px"], 2), shape(run)]
+            for run in numbers["runs"].values()]
+    return [
+        ("title", "## Move and shape in space (beyond the paper)"),
+        ("setup", "`move_and_shape_3d`: the sponge of `sponge_6dof`, free but for the arm's "
+                  "grip, lifted 3 cm into the tool of a second, locked LWR IV pointing down "
+                  "from above its far end (the target contour is recorded there, the tool "
+                  "denting and bending the sponge: its top face "
+                  f"{numbers['contact_deformation_mm']:.1f} mm from where it is at the same "
+                  "pose without the tool); the servo starts in free space; our default "
+                  "profile, the 6-DoF servo. The measure of success is the true shape "
+                  "error: the largest distance of a top-face vertex from where it was at the "
+                  "target."),
+        ("table", table(["sensor", "contour", "status", "iterations", "ASE_0", "final ASE",
+                         "largest sample px", "shape error mm"], rows))]
+
+
 EXPERIMENTS = (
     Experiment("sponge_targets", sponge_targets, render_sponge_targets),
     Experiment("move_and_shape", move_and_shape, render_move_and_shape),
+    Experiment("move_and_shape_3d", move_and_shape_3d, render_move_and_shape_3d),
 )
