@@ -224,8 +224,11 @@ class CableBody:
                 actuator = plant.AddJointActuator(f"cable_{kind.stiffness}_{kind.name}_{i}",
                                                   joint)
                 k = stiffness[kind.stiffness][i]
+                # A torsion-free cable (GJ = 0) keeps the bending joints' damping on its
+                # twist: undamped, the chain's tiny inertia about its axis would spin off.
+                damped = k if k > 0 else stiffness["bending"][i]
                 actuator.set_controller_gains(PdControllerGains(
-                    p=k, d=config.relaxation_time * k))
+                    p=k, d=config.relaxation_time * damped))
                 joints.append(joint)
                 parent = child.body_frame()
             segments.append(body)
