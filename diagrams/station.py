@@ -5,6 +5,7 @@ simulation and on a real arm (the shape of ``manipulation``'s ``MakeHardwareStat
                                                  gripper_pose (measured x, y, theta),
                                                  color_image (rendered sensor, real camera),
                                                  true_contour (simulation: the exact projection),
+                                                 object_points (simulation: the true shape),
                                                  marker_status (marker tracking)
 
 ``make_station(scenario)`` asks the scenario's driver kind to build it, the way robot,
@@ -17,6 +18,7 @@ plus the servo subdiagram (``diagrams.run``); ``OpenLoop`` moves the station alo
 """
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common import RandomDistribution, RandomGenerator
@@ -142,22 +144,45 @@ class OpenLoop:
         return np.array(self.station.diagram.GetOutputPort(name).Eval(self.context), copy=True)
 
 
-def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
-    """Command the robot to ``pose`` from the initial pose, let the object settle for
-    ``scenario.settle_time`` and return the contour the sensor sees (with the scenario's
-    contour noise, seeded by ``seed``)."""
+class Recorded(NamedTuple):
+    """What a target recording saw: the contour, and the object's shape points in the
+    world (m; None where the station cannot know them: a real arm)."""
+
+    contour: np.ndarray
+    object_points: np.ndarray | None
+
+
+def target_pose_problem(scenario, pose) -> str | None:
+    """Why the robot cannot be sent to ``pose`` to record a target (None: it can): outside
+    the workspace or the held object's reach, or the held object in the table."""
     pose = np.asarray(pose, dtype=float)
     if not scenario.workspace_contains(pose):
         space = scenario.servo_workspace()
         reach = "" if not np.isfinite(getattr(space, "reach_radius", np.inf)) else (
             f" or beyond {space.reach_radius:.3f} m of {np.round(space.reach_center, 4).tolist()}"
             " (the held object's reach)")
-        raise ValueError(f"target pose {np.round(pose, 4).tolist()} is outside the workspace "
-                         f"box {scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
+        return (f"target pose {np.round(pose, 4).tolist()} is outside the workspace box "
+                f"{scenario.workspace.lower} .. {scenario.workspace.upper}{reach}")
     problem = scenario.table_problem(pose)
     if problem:
-        raise ValueError(f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} (x, y, "
-                         f"z, roll, pitch, yaw) {problem}")
+        return (f"target pose {np.round(SPATIAL.readable(pose), 4).tolist()} (x, y, z, roll, "
+                f"pitch, yaw) {problem}")
+    return None
+
+
+def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
+    """The contour ``record_target`` records at ``pose``."""
+    return record_target(scenario, pose, seed).contour
+
+
+def record_target(scenario, pose, seed: int = 0) -> Recorded:
+    """Command the robot to ``pose`` from the initial pose, let the object settle for
+    ``scenario.settle_time`` and return the contour the sensor sees (with the scenario's
+    contour noise, seeded by ``seed``) and the object's points there."""
+    pose = np.asarray(pose, dtype=float)
+    problem = target_pose_problem(scenario, pose)
+    if problem:
+        raise ValueError(problem)
     # No frame tracking while it settles: nothing is rendered until the one look.
     loop = OpenLoop(make_station(scenario, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)
@@ -168,4 +193,5 @@ def record_contour_at(scenario, pose, seed: int = 0) -> np.ndarray:
             f"the camera cannot see the object's contour at the target pose "
             f"{np.round(pose, 4).tolist()} ({status.name.lower()}): it is occluded or "
             "leaves the image; move the camera or choose another target")
-    return contour
+    known = loop.station.diagram.HasOutputPort("object_points")
+    return Recorded(contour, loop.read("object_points") if known else None)
