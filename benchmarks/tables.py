@@ -39,6 +39,7 @@ def ranges_table() -> str:
     the code is the source)."""
     from benchmarks.experiments.common import table
     from diagrams.cable import Cable
+    from diagrams.cable_3d import Cable3d
     from diagrams.gantry import Gantry
     from diagrams.kuka_arm import Arm, ContactArm
     from diagrams.objects import Box
@@ -53,7 +54,8 @@ def ranges_table() -> str:
         (CameraConfig, "camera."),
         (Gantry, "robot: !Gantry "), (Arm, "robot: !Arm "), (ContactArm, "contact_arm."),
         (Box, "object: !Box / !LPlate "), (Cable, "object: !Cable "),
-        (Sponge, "object: !Sponge ")) for row in range_rows(kind, prefix)]
+        (Cable3d, "object: !Cable3d "), (Sponge, "object: !Sponge "))
+        for row in range_rows(kind, prefix)]
     return table(["parameter", "range", "why / unit"], rows)
 
 

@@ -138,6 +138,7 @@ def test_the_measured_pose_window_removes_the_arms_pca_direct_stall():
         scenario.validate()
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_a_converged_arm_run_is_on_target_at_its_end_where_the_arm_is():
     """The arm-held cable on a larger target (the issue's seed 11, 0.8 rad): under the
     ASE alone it met the rule while the gripper lagged its command by 17-81 mm, and ended

@@ -114,6 +114,7 @@ def clamped_centre_line(num_segments: int, offset, settle: float = 1.0) -> np.nd
     return resample_polyline(vertices, 101, closed=False)
 
 
+@pytest.mark.slow  # 3 s: the default suite keeps its minute
 @pytest.mark.parametrize("offset", [[-0.08, 0.04, 0.5], [0.03, -0.05, -0.4]])
 def test_clamped_clamped_equilibrium_converges_with_the_number_of_segments(offset):
     """Measured here (max deviation from N = 160): N = 10: 1.4-4.2 mm, 20: 0.35-1.7 mm,

@@ -39,6 +39,7 @@ def test_all_dofs_listed_is_the_default_servo_exactly():
     assert ServoConfig(motion_dimension=6, dofs=["rz", "x"]).commanded_dofs == ["x", "rz"]
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_a_servo_of_the_translations_holds_the_orientation_and_estimates_no_rotation():
     """plate_6dof with servo.dofs [x, y, z] on a target that only translates: converged,
     its orientation commands are the initial one at every iteration (bit for bit: nothing

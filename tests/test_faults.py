@@ -400,7 +400,7 @@ def test_the_fault_matrix_is_truthful(tmp_path):
     assert "48 of 48 runs judged truthful." in (tmp_path / "report.md").read_text()
 
 
-@pytest.mark.parametrize("termination", ["robust", "paper"])
+@pytest.mark.parametrize("termination", ["robust", pytest.param("paper", marks=pytest.mark.slow)])
 def test_a_frozen_camera_is_not_convergence(termination):
     """The issue's case: the box 3 cm from its target, the camera freezes while the
     constant alpha = 0.01 servo still moves (ASE 0.96 px): not at rest, not converged

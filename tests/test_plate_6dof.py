@@ -103,6 +103,7 @@ def test_a_tilt_beyond_the_workspace_or_into_the_table_is_a_clear_error():
         record_contour_at(scenario, scenario.target_pose([0, 0, -0.05, 0, 0.3, 0]))
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_plate_6dof_runs_from_the_cli_and_reports_readable_poses(tmp_path):
     """The scenario's own target (lift 3 cm, shift, tilt 0.15 / -0.1 rad, turn 0.2 rad),
     the 2-D contour, the projected sensor: converged below the 0.1 px threshold (measured:
@@ -165,6 +166,7 @@ def test_the_measured_pose_window_is_what_makes_the_spatial_servo_accurate():
     assert position[1] < 1e-3 < 0.01 < position[0]
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_an_arm_that_cannot_follow_its_commands_is_reported_not_blamed_on_the_camera():
     """An arm whose joints may move at 1e-4 of their speed limits (differential IK cannot
     follow any servo command): the servo's commands are counted as unfollowed and the run

@@ -159,6 +159,7 @@ def test_target_sweeps_report_success_rate_and_percentiles(tmp_path):
     assert "| box | projected | pca-inverse | normalized |" in (tmp_path / "report.md").read_text()
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_unreachable_target_is_not_converged_under_either_reading(tmp_path):
     assert main(["cable_unreachable", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["cable_unreachable"]
@@ -196,6 +197,7 @@ def test_our_default_loop_and_the_step_policies_report(tmp_path):
     assert "| box, projected | 0/1 (1 max_iterations), - / - its | 1/1," in report
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_results_merge_and_the_report_renders_from_them(tmp_path):
     """A second experiment keeps the first's numbers; the report renders from the file."""
     from benchmarks.reproduce import render_report

@@ -142,6 +142,7 @@ def sponge_vertices(loop) -> np.ndarray:
                       ).reshape(-1, 3)
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_the_sponge_rests_on_the_table_and_follows_the_gripper():
     """The station of the `sponge` scenario: the sponge lies on the table (at most 1 mm
     into it), its held vertices stay with the gripper under servo-sized and larger

@@ -238,6 +238,7 @@ def test_a_noisy_target_is_the_seed_s_whatever_ran_before(box):
     assert target_noise_seed(4) not in (4, target_noise_seed(5))
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_rendered_camera_closed_loop_converges_with_a_tilted_rolled_camera():
     scenario = load_scenario("box_tilted")
     assert scenario.sensor.kind == "rendered" and scenario.servo.gain == 0.1
@@ -377,8 +378,9 @@ def test_a_stall_is_met_by_fresh_random_motions_before_the_run_is_stalled(box):
     assert result["servo_status"][-1] == "stalled" and min(result["ase"]) > 1.0
 
 
-@pytest.mark.parametrize("name, function", [("cable", "extract_open_contour"),
-                                            ("box", "extract_closed_contour")])
+@pytest.mark.parametrize("name, function", [
+    pytest.param("cable", "extract_open_contour", marks=pytest.mark.slow),
+    ("box", "extract_closed_contour")])
 def test_each_frame_is_rendered_and_extracted_once_a_settling_target_once(name, function,
                                                                         monkeypatch):
     """One extraction per servo iteration (the ROI update's result is the frame's, not
