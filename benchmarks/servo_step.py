@@ -209,10 +209,11 @@ def scene_figures(scenario_name: str, robot: str, sensor: str, settings,
 
 
 def python_share(scenario) -> float:
-    """The share of the simulation loop (``Simulator.AdvanceTo``) spent in Python: our
-    LeafSystems' callbacks and what they call (numpy, OpenCV), from a profile of one run;
-    the rest is Drake's C++ (the plant, SAP, the renderer, the framework). An upper bound:
-    the profiler's own cost per Python call lands on the Python side."""
+    """The share of the simulation loop (``Simulator.AdvanceTo``) spent in our code: our
+    LeafSystems' callbacks and the numpy and OpenCV they call, from a profile of one run
+    (the self time of every call made within the loop, by call edge, that is not
+    Drake's); the rest is Drake's C++ (the plant, SAP, the renderer, the framework). An
+    upper bound: the profiler's own cost per Python call lands on our side."""
     import cProfile
     import pstats
 
@@ -221,9 +222,20 @@ def python_share(scenario) -> float:
     run(scenario, 0)
     profile.disable()
     stats = pstats.Stats(profile).stats  # function -> (calls, ..., cumulative, callers)
+    callees: dict = {}
+    for function, entry in stats.items():
+        for caller, edge in entry[4].items():
+            callees.setdefault(caller, []).append((function, edge[2]))  # its self time
     loop = next(key for key in stats if key[2].endswith("AdvanceTo>"))
-    inside = sum(entry[4][loop][3] for entry in stats.values() if loop in entry[4])
-    return float(inside / stats[loop][3])
+    ours, seen, stack = 0.0, {loop}, [loop]
+    while stack:
+        for function, self_time in callees.get(stack.pop(), []):
+            if "pydrake" not in function[0] and "pydrake" not in function[2]:
+                ours += self_time
+            if function not in seen:
+                seen.add(function)
+                stack.append(function)
+    return float(ours / stats[loop][3])
 
 
 def machine() -> dict:
