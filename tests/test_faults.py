@@ -395,8 +395,9 @@ def test_the_fault_matrix_is_truthful(tmp_path):
             assert row["status"] == "lost", row
         if row["fault"] == "garbage:0.05" and row["rule"] == "paper's rule" and \
                 row["policy"] == "constant":
-            # The paper's rule is met on a garbage frame: it ends the run, not converged.
-            assert row["status"] == "terminated_above_threshold" and row["final_ase"] > 5.0
+            # The paper's rule alone was met on a garbage frame (it ended the run, not
+            # converged); with the bound on the largest sample it is not met there at all.
+            assert row["status"] in ("stalled", "max_iterations"), row
     assert "48 of 48 runs judged truthful." in (tmp_path / "report.md").read_text()
 
 
