@@ -98,7 +98,7 @@ def render_dof_and_local_minima(numbers: dict) -> list[tuple[str, str]]:
     return [
         ("title", "## DoF and local minima: the paper's worry, measured (beyond the paper)"),
         ("setup", f"{numbers['targets']} seeded targets per scene that differ from the start "
-                  f"only in the plane (dx, dy up to, dyaw up to: {bounds}), the projected "
+                  f"only in the plane (|dx| and |dy| up to, |dyaw| up to: {bounds}), the projected "
                   "sensor, the adaptive step, the default profile; the servo commands the "
                   "plane's three DoFs (`servo.dofs: [x, y, rz]`, the others held) or all six "
                   "(the extra three free to wander). Success as in the spatial targets; the "
