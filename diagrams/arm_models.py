@@ -20,14 +20,13 @@ Sources of the numbers: KUKA LWR 4+ specification (link lengths 0.31 / 0.4 /
 """
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from xml.sax.saxutils import escape
 
 import numpy as np
 
 # Beside this package: the repository's models/ in a clone, contour_servo/models in a wheel.
-MODELS_DIR = Path(str(resources.files(__package__))).resolve().parent / "models"
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ defaults=base)``), so shared blocks are written once.
 """
 
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import ClassVar
 
@@ -60,7 +59,7 @@ from systems.termination import noise_allowance
 from systems.workspace import PlanarWorkspace, SpatialWorkspace
 
 # The built-in scenarios: package data of this package (in a clone and in a wheel).
-SCENARIO_DIR = Path(str(resources.files(__package__) / "scenarios"))
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 ESTIMATOR_POSES = ("commanded", "measured")
 MAX_NAME = 100  # characters of a scenario's name
 #: Plant steps: the shortest one, and the most in one servo period (what a run can afford).

@@ -185,7 +185,8 @@ def test_sponge_experiments_run_and_report(tmp_path):
 @pytest.mark.slow
 def test_our_default_loop_and_the_step_policies_report(tmp_path):
     """Quick versions: one target each; the adaptive policy converges on the box target
-    where the constant alpha = 0.01 is still far from it at the 60-iteration cap."""
+    (78 iterations: on to every sample within 2 px) where the constant alpha = 0.01 is
+    still far from it at the 100-iteration cap (it needs 1138)."""
     assert main(["default_targets", "step_policies", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())
     (scene,) = numbers["default_targets"]["cells"].values()

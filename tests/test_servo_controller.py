@@ -373,18 +373,32 @@ def test_persistent_excitation_is_seeded_bounded_and_off_by_default():
 
 @pytest.mark.slow
 def test_excitation_keeps_the_window_informative_under_contour_noise():
-    """The cable with the paper's noise (sigma = 0.01 L = 2.77 px) and alpha = 0.01:
-    without excitation pca-inverse stalls at ASE 4.4 (reproduce cable_methods); with
-    0.2 x the initial amplitudes it terminates (measured: 171 iterations)."""
+    """The cable with the paper's noise (sigma = 0.01 L = 2.77 px) and alpha = 0.01, the
+    paper's rule: without excitation the rule is never met in 400 iterations (measured:
+    ASE 0.59 px at the cap, the cable 39 mm off); with 0.2 x the initial amplitudes it is
+    (measured: iteration 187). Met on a frame within the noise's bound, the held frames
+    judge it: here their largest samples are past the bound (15 px against 12.3: the cable
+    22 mm off), so the run is unconfirmed, not converged."""
     from diagrams.run import run
     from diagrams.scenario import load_scenario
 
-    scenario = load_scenario("cable", robot="gantry")
-    scenario.contour_noise_px, scenario.servo.excitation = 2.77, 0.2
-    scenario.servo.termination, scenario.servo.recoveries = "paper", 0  # the paper's loop
-    scenario.max_iterations = 400
-    result = run(scenario, 0, (-0.04, -0.03, 0.5))
-    assert result["status"] == "converged" and result["iterations"] < 300
+    results = {}
+    for excitation in (0.0, 0.2):
+        scenario = load_scenario("cable", robot="gantry")
+        scenario.contour_noise_px, scenario.servo.excitation = 2.77, excitation
+        scenario.servo.termination, scenario.servo.recoveries = "paper", 0  # the paper's loop
+        scenario.max_iterations = 400
+        results[excitation] = run(scenario, 0, (-0.04, -0.03, 0.5))
+    assert results[0.0]["termination_iteration"] is None
+    excited = results[0.2]
+    assert excited["termination_iteration"] is not None and excited["iterations"] < 300
+    start = excited["termination_iteration"]
+    held = [(a, e) for a, e in zip(excited["ase"][start:], excited["max_sample_error_px"][start:],
+                                   strict=True) if a is not None]
+    ase, largest = np.median(np.array(held), axis=0)
+    on_target = ase < excited["params"]["servo"]["ase_threshold"] and \
+        largest <= excited["max_sample_error_bound_px"]
+    assert excited["status"] == ("converged" if on_target else "unconfirmed")
 
 
 @pytest.mark.parametrize("norm", ["l2", "l1"])

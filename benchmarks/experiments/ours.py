@@ -117,7 +117,7 @@ def step_policies(output: Path, quick: bool, progress: bool) -> dict:
     for (label, name, robot, sensor, bounds, count, settings), policy in tqdm(
             cells, desc="step_policies", disable=not progress):
         count = 1 if quick else count
-        settings = ("max_iterations=60",) if quick else settings
+        settings = ("max_iterations=100",) if quick else settings
         scenario = default_scenario(name, *settings, "servo.gain=0.01",
                                     f"servo.step_policy={policy}", robot=robot, sensor=sensor)
         numbers["cells"][f"{label}/{policy}"] = {
