@@ -43,20 +43,11 @@ from systems.ranges import Range, range_problems
 
 
 @dataclass
-class Cable:
-    """Scenario kind ``object: !Cable {...}``: a cable discretized into N rigid segments
-    joined by revolute joints about the table normal, with bending stiffness EI; left
-    tip clamped to the table, right tip held by the gripper (a SAP weld constraint).
+class ChainCable:
+    """What the cables share (not a scenario kind by itself): N rigid segments with
+    bending springs EI, a connector at the held tip, quasi-static relaxation, the
+    initial arc's curvature, the grasp's yaw and the reach clamp."""
 
-    The initial shape is a circular arc of curvature ``initial_curvature`` leaving the
-    left tip at ``left_tip`` (x, y, heading); it is an exact equilibrium (pure end
-    moment), and fixes the initial gripper pose. Quasi-static settling: each joint's
-    spring-damper relaxes with time constant ``relaxation_time`` (stiffness-proportional
-    damping) and the linear density is scaled down so inertia does not ring for
-    longer than a servo period (statics do not depend on it).
-    """
-
-    kind: ClassVar[str] = "cable"
     closed_contour: ClassVar[bool] = False
     length: float = 0.5  # m
     radius: float = 0.006  # m
@@ -65,7 +56,6 @@ class Cable:
     linear_density: float = 5e-3  # kg/m
     tip_mass: float = 0.05  # kg, the connector at the held tip (stiffens SAP's weld)
     relaxation_time: float = 0.007  # s
-    left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
     initial_curvature: float = 2.0  # 1/m
     # The gripper's x axis relative to the cable's tangent at the held tip (pi: the
     # gripper faces back along the cable, e.g. when the cable lies beyond the gripper).
@@ -86,7 +76,6 @@ class Cable:
         "linear_density": Range(0, 100, "kg/m", open_low=True),
         "tip_mass": Range(0, 10, "kg"),
         "relaxation_time": Range(1e-4, 1, "s"),
-        "left_tip": Range(-10, 10, "m, m, rad"),
         "initial_curvature": Range(-1e3, 1e3, "1/m"),
         "grasp_yaw": Range(-10, 10, "rad"),
     }
@@ -94,6 +83,37 @@ class Cable:
     @property
     def characteristic_length(self) -> float:
         return float(self.length)
+
+    def payload(self) -> tuple[float, float]:
+        """The cable's tip load on the gripper is negligible."""
+        return 0.0, 0.0
+
+    def reach_problems(self) -> list[str]:
+        if not (0.0 < self.max_reach_fraction <= 1.1 or self.max_reach_fraction == np.inf):
+            return [f"{self.kind} max_reach_fraction must be in (0, 1.1], or .inf (no reach "
+                    "clamp, the paper profile's)"]
+        return []
+
+
+@dataclass
+class Cable(ChainCable):
+    """Scenario kind ``object: !Cable {...}``: a cable discretized into N rigid segments
+    joined by revolute joints about the table normal, with bending stiffness EI; left
+    tip clamped to the table, right tip held by the gripper (a SAP weld constraint).
+
+    The initial shape is a circular arc of curvature ``initial_curvature`` leaving the
+    left tip at ``left_tip`` (x, y, heading); it is an exact equilibrium (pure end
+    moment), and fixes the initial gripper pose. Quasi-static settling: each joint's
+    spring-damper relaxes with time constant ``relaxation_time`` (stiffness-proportional
+    damping) and the linear density is scaled down so inertia does not ring for
+    longer than a servo period (statics do not depend on it).
+    """
+
+    kind: ClassVar[str] = "cable"
+    left_tip: list[float] = field(default_factory=lambda: [-0.25, -0.05, 0.0])  # x, y, heading
+
+    RANGES: ClassVar[dict[str, Range]] = {
+        **ChainCable.RANGES, "left_tip": Range(-10, 10, "m, m, rad")}
 
     def rest_height(self) -> float:
         """Height of the centre line (and the gripper plane) above the table."""
@@ -116,18 +136,11 @@ class Cable:
         clamped tip, ``max_reach_fraction`` of the length."""
         return np.asarray(self.left_tip[:2], dtype=float), self.max_reach_fraction * self.length
 
-    def payload(self) -> tuple[float, float]:
-        """The cable's tip load on the gripper is negligible."""
-        return 0.0, 0.0
-
     def problems(self) -> list[str]:
         problems = range_problems(self, "object.")
         if len(self.left_tip) != 3:
             problems.append("cable left_tip needs 3 values (x, y, heading)")
-        if not (0.0 < self.max_reach_fraction <= 1.1 or self.max_reach_fraction == np.inf):
-            problems.append("cable max_reach_fraction must be in (0, 1.1], or .inf (no "
-                            "reach clamp, the paper profile's)")
-        return problems
+        return problems + self.reach_problems()
 
     def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int,
                initial_pose) -> HeldObject:
@@ -165,7 +178,7 @@ class CableBody:
     """The cable in a plant: its segments and joints (``node`` joints per node, in order,
     node by node)."""
 
-    config: object  # Cable | Cable3d
+    config: ChainCable
     model_instance: ModelInstanceIndex
     segments: list[RigidBody]
     joints: list[RevoluteJoint]

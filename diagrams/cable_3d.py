@@ -26,7 +26,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 
-from diagrams.cable import SPATIAL_NODE, CableBody
+from diagrams.cable import SPATIAL_NODE, CableBody, ChainCable
 from diagrams.cable_geometry import arc_end_pose
 from diagrams.objects import HeldObject
 from systems.appearance import TOOL_RGBA
@@ -53,7 +53,7 @@ def arc_end_transform(clamp, curvature: float, length: float, num_segments: int,
 
 
 @dataclass
-class Cable3d:
+class Cable3d(ChainCable):
     """Scenario kind ``object: !Cable3d {...}``: a cable discretized into N rigid
     segments, three joints per node (twist, two bendings) with stiffnesses GJ and EI,
     its left tip clamped on a post at ``clamp`` (x, y, z, roll, pitch, yaw of the clamp
@@ -61,42 +61,20 @@ class Cable3d:
     spatial servo's object (``servo.motion_dimension: 6``, an arm)."""
 
     kind: ClassVar[str] = "cable_3d"
-    closed_contour: ClassVar[bool] = False
-    length: float = 0.5  # m
-    radius: float = 0.006  # m
-    num_segments: int = 20  # N
-    bending_stiffness: float = 0.05  # EI, N m^2
     torsional_stiffness: float = 0.0385  # GJ, N m^2 (EI / 1.3; 0: torsion free)
     linear_density: float = 0.05  # kg/m (a real cable's: gravity sags it)
-    tip_mass: float = 0.05  # kg, the connector at the held tip
-    relaxation_time: float = 0.007  # s
     clamp: list[float] = field(default_factory=lambda: [0.25, -0.25, 0.15, 0.0, 0.0, 1.22])
     post_radius: float = 0.01  # m (drawn, and seen by the rendered camera)
     initial_curvature: float = 4.0  # 1/m, about the clamp frame's z
-    grasp_yaw: float = 0.0  # rad, the gripper about the held tip's z
-    # The held tip stays within this fraction of the length of the clamp (commands
-    # clamped, WORKSPACE_LIMITED), as for the planar cable.
-    max_reach_fraction: float = 1.05
 
     RANGES: ClassVar[dict[str, Range]] = {
-        "length": Range(0, 5, "m", open_low=True),
-        "radius": Range(0, 0.1, "m", open_low=True),
+        **ChainCable.RANGES,
         "num_segments": Range(2, 100, "segments: each adds three joints and springs to "
                                       "every plant step"),
-        "bending_stiffness": Range(0, 1e3, "N m^2", open_low=True),
         "torsional_stiffness": Range(0, 1e3, "N m^2 (0: torsion free)"),
-        "linear_density": Range(0, 100, "kg/m", open_low=True),
-        "tip_mass": Range(0, 10, "kg"),
-        "relaxation_time": Range(1e-4, 1, "s"),
         "clamp": Range(-10, 10, "m, m, m, rad, rad, rad"),
         "post_radius": Range(0, 0.2, "m", open_low=True),
-        "initial_curvature": Range(-1e3, 1e3, "1/m"),
-        "grasp_yaw": Range(-10, 10, "rad"),
     }
-
-    @property
-    def characteristic_length(self) -> float:
-        return float(self.length)
 
     def rest_height(self) -> float:
         """The clamp's height (the cable hangs around it)."""
@@ -124,9 +102,6 @@ class Cable3d:
         own shape is the plant's to know, not the pose's)."""
         return float(X_WG.translation()[2]) - self.radius - TABLE_MARGIN
 
-    def payload(self) -> tuple[float, float]:
-        return 0.0, 0.0
-
     def problems(self) -> list[str]:
         if len(self.clamp) != 6:
             return ["cable_3d clamp needs 6 values (x, y, z, roll, pitch, yaw)"]
@@ -135,9 +110,7 @@ class Cable3d:
             problems.append(f"cable_3d clamp at z = {self.clamp[2]} m puts the post's top "
                             f"inside the table: it must be at least {self.radius + TABLE_MARGIN}"
                             " m above it")
-        if not (0.0 < self.max_reach_fraction <= 1.1 or self.max_reach_fraction == np.inf):
-            problems.append("cable_3d max_reach_fraction must be in (0, 1.1], or .inf")
-        return problems
+        return problems + self.reach_problems()
 
     def add_to(self, plant: MultibodyPlant, gripper: Frame, num_samples: int,
                initial_pose) -> HeldObject:
