@@ -111,7 +111,7 @@ def test_polygon_moments_of_a_rotated_rectangle():
         polygon_moments(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]))
 
 
-@pytest.mark.parametrize("name", ["box", "box_tilted"])
+@pytest.mark.parametrize("name", ["box", pytest.param("box_tilted", marks=pytest.mark.slow)])
 def test_moments_analytic_matrix_matches_finite_differences_of_the_projected_sensor(name):
     """The analytic L against central differences of s(c(r)) from the exact projection:
     exact for the camera looking down at the table (plane parallel to the image), a
@@ -182,7 +182,7 @@ def test_moments_refuses_a_cable_with_a_clear_message(tmp_path, capsys):
 @pytest.mark.parametrize("name, method, offset", [
     pytest.param("box", "moments", (0.05, 0.03, 0.2), marks=pytest.mark.slow),
     pytest.param("box", "fourier", (0.05, 0.03, 0.2), marks=pytest.mark.slow),
-    ("cable", "fourier", (-0.04, -0.03, 0.5)),
+    pytest.param("cable", "fourier", (-0.04, -0.03, 0.5), marks=pytest.mark.slow),
 ])
 def test_baselines_converge_in_the_same_scene(name, method, offset):
     """Our default loop with a baseline's feature: converged, every sample within the

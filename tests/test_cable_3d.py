@@ -69,7 +69,8 @@ def light_cable(**overrides) -> Cable3d:
                       **overrides})
 
 
-@pytest.mark.parametrize("axis, plane", [(2, (0, 1)), (1, (0, 2))])
+@pytest.mark.parametrize("axis, plane", [(2, (0, 1)),
+                                         pytest.param(1, (0, 2), marks=pytest.mark.slow)])
 def test_an_end_moment_bends_it_into_an_arc_of_curvature_M_over_EI_in_either_plane(axis, plane):
     """A pure end moment about z bends the cable in the x-y plane, about y in the x-z
     plane: an arc of curvature M / EI either way, with no twist and nothing out of the

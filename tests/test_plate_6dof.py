@@ -222,6 +222,7 @@ def test_the_spatial_verdict_reads_the_factor_two_both_ways_and_counts_successes
     assert "projected cell's errors: no" in text and text.endswith("converged: yes.")
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_a_camera_that_projects_exactly_resolves_every_pose():
     """vision_resolution on the projected sensor: the contour is the exact projection at
     every pose, so its error and the error's change are zero (the rendered camera's are
@@ -267,6 +268,7 @@ def test_an_rgbd_run_takes_a_target_contour_of_3k_numbers(tmp_path, capsys):
             assert err.count("\n") == 1 and "3K = 150 numbers" in err and "holds 100" in err
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_garbage_frames_do_not_make_a_wrong_pose_converged():
     """plate_6dof, RGB-D, 5 % garbage frames: under the ASE alone it ended "converged" at
     0.095 px with the plate 10 mm / 51 mrad off. Converged now means every sample within

@@ -469,7 +469,8 @@ def test_the_noise_floor_keeps_the_planned_step_above_the_noise():
     assert noise_floor_gain(step, 2.0, 0.0) == 0.0  # margin 0: no floor
 
 
-@pytest.mark.parametrize("policy, arrives", [("constant", False), ("adaptive", True)])
+@pytest.mark.parametrize("policy, arrives", [
+    pytest.param("constant", False, marks=pytest.mark.slow), ("adaptive", True)])
 def test_with_the_paper_s_noise_the_adaptive_policy_arrives_where_alpha_stalls(
         policy, arrives):
     """The cable (gantry, projected) with the paper's contour noise sigma = 0.01 L =
