@@ -210,3 +210,40 @@ def test_results_merge_and_the_report_renders_from_them(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert report == render_report(results)
     assert report.index("Explained variance") < report.index("unreachable")
+
+
+@pytest.mark.slow
+def test_the_spatial_experiments_run_and_report_the_true_shape_error(tmp_path):
+    """Quick versions of the deformables' experiments: spatial_targets has a cell per
+    scene in space with its shape errors; on an in-plane target the three-DoF plate
+    servo ends on the target's shape; the 3-D move-and-shape's target is really pressed
+    (its contact mark measured: 23 mm)."""
+    assert main(["spatial_targets", "dof_and_local_minima", "move_and_shape_3d", "--output",
+                 str(tmp_path), *QUICK]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())
+    scenes = numbers["spatial_targets"]["scenes"]
+    assert set(scenes) == {"cable_3d", "sponge_6dof"}
+    for scene in scenes.values():
+        ((key, cell),) = scene["cells"].items()
+        assert key == "projected/2d/constant" and len(cell["rows"]) == 1
+        assert cell["rows"][0]["final_shape_error_mm"] is not None
+    plane = numbers["dof_and_local_minima"]["cells"]["plate_6dof/2d/m = 3 (x, y, rz)"]
+    assert plane["successes"] == 1 and plane["max_end_shape_error_mm"] < 0.1
+    assert numbers["move_and_shape_3d"]["contact_deformation_mm"] > 5.0
+    report = (tmp_path / "report.md").read_text()
+    assert "| cable_3d | projected | 2d | constant (alpha 0.01) |" in report
+    assert "## DoF and local minima" in report and "## Move and shape in space" in report
+
+
+@pytest.mark.slow
+def test_the_python_share_of_a_loop_is_a_fraction_and_the_plant_dominates():
+    """benchmarks.servo_step's profile of a projected box run: our Python is part of the
+    loop, not all of it (measured: 24 % for the box on the gantry)."""
+    from benchmarks.servo_step import python_share
+    from diagrams.overrides import Override
+    from diagrams.scenario import load_scenario
+
+    scenario = load_scenario("box", [Override.set(text) for text in (
+        "max_iterations=20", "post_termination_iterations=20",
+        "servo.hold_on_convergence=false", "servo.termination=paper")])
+    assert 0.02 < python_share(scenario) < 0.8
