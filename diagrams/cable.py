@@ -49,6 +49,12 @@ class ChainCable:
     initial arc's curvature, the grasp's yaw and the reach clamp."""
 
     closed_contour: ClassVar[bool] = False
+    #: The initial pose is the end of the initial arc (the scenario's is not used).
+    own_initial_pose: ClassVar[bool] = True
+    #: What a target pose puts into the table (messages).
+    held_part: ClassVar[str] = "the held tip"
+    #: Only a spatial servo moves it.
+    spatial_only: ClassVar[bool] = False
     length: float = 0.5  # m
     radius: float = 0.006  # m
     num_segments: int = 20  # N

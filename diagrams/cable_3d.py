@@ -61,6 +61,7 @@ class Cable3d(ChainCable):
     spatial servo's object (``servo.motion_dimension: 6``, an arm)."""
 
     kind: ClassVar[str] = "cable_3d"
+    spatial_only: ClassVar[bool] = True
     torsional_stiffness: float = 0.0385  # GJ, N m^2 (EI / 1.3; 0: torsion free)
     linear_density: float = 0.05  # kg/m (a real cable's: gravity sags it)
     clamp: list[float] = field(default_factory=lambda: [0.25, -0.25, 0.15, 0.0, 0.0, 1.22])

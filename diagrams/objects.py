@@ -57,6 +57,9 @@ class LyingFlat:
 
     closed_contour: ClassVar[bool] = True
     clearance: ClassVar[float] = OBJECT_CLEARANCE  # m between the table and the underside
+    own_initial_pose: ClassVar[bool] = False  # it starts where the scenario's pose puts it
+    held_part: ClassVar[str] = "the plate"
+    spatial_only: ClassVar[bool] = False
 
     @property
     def characteristic_length(self) -> float:

@@ -69,8 +69,6 @@ ROBOTS = {"gantry": Gantry, "arm": Arm}
 #: The object kinds a spatial servo moves and an RGB-D contour is measured on (the rigid
 #: plates, the cable in space, the sponge).
 SPATIAL_OBJECTS = ("box", "l_shape", "cable_3d", "sponge")
-#: The object kinds only a spatial servo moves.
-SPATIAL_ONLY = ("cable_3d",)
 SENSORS = {"projected": Projected, "rendered": Rendered}
 
 
@@ -271,14 +269,13 @@ class Scenario:
     def _pose_problems(self, spatial: bool) -> list[str]:
         """The initial pose and target offset against the motion dimension; what a
         spatial servo needs (an arm, a rigid plate, a PCA or Fourier method)."""
-        # A cable's initial pose is the end of its initial arc (the file's is not used).
-        given = () if self.object.kind in ("cable", "cable_3d") else (self.initial_pose,)
+        given = () if self.object.own_initial_pose else (self.initial_pose,)
         if not spatial:
             problems = [message for values, message in (
                 *((values, "initial_pose needs 3 values (x, y, theta)") for values in given),
                 (self.target_offset, "target_offset needs 3 values (dx, dy, dtheta)"))
                 if len(values) != 3]
-            if self.object.kind in SPATIAL_ONLY:
+            if self.object.spatial_only:
                 problems.append(f"object {self.object.kind!r} hangs in space: it needs a "
                                 "spatial servo (servo.motion_dimension: 6)")
             return problems
@@ -385,8 +382,8 @@ class Scenario:
         """What is wrong with a pose that puts the held object into the table (None:
         nothing)."""
         lowest = self.table_clearance(pose)
-        what = "the held tip" if self.object.kind == "cable_3d" else "the plate"
-        return None if lowest >= 0 else (f"puts {what} {-1e3 * lowest:.0f} mm into the "
+        return None if lowest >= 0 else (f"puts {self.object.held_part} {-1e3 * lowest:.0f} "
+                                         "mm into the "
                                          "table: lift it or tilt it less")
 
     def servo_workspace(self) -> PlanarWorkspace | SpatialWorkspace:

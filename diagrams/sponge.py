@@ -82,6 +82,7 @@ class Sponge(LyingFlat):
 
     kind: ClassVar[str] = "sponge"
     clearance: ClassVar[float] = SPONGE_CLEARANCE
+    held_part: ClassVar[str] = "the sponge"
     length: float = 0.12  # m, along the object's x axis
     width: float = 0.08  # m
     thickness: float = 0.03  # m

@@ -75,8 +75,9 @@ def add_object_points(builder: DiagramBuilder, plant: MultibodyPlant, shape: Sha
     """Points of the held object in the world (its shape points: the true shape; its
     outline's: a depth), wired to the plant."""
     points = builder.AddNamedSystem(name, ObjectPoints(shape))
-    builder.Connect(plant.get_body_poses_output_port(), points.get_body_poses_input_port())
-    if points.get_deformable_configuration_input_port() is not None:
+    if points.get_body_poses_input_port() is not None:
+        builder.Connect(plant.get_body_poses_output_port(), points.get_body_poses_input_port())
+    else:
         builder.Connect(plant.get_deformable_body_configuration_output_port(),
                         points.get_deformable_configuration_input_port())
     return points

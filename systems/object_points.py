@@ -73,13 +73,14 @@ class ObjectPoints(LeafSystem):
 
         name: ObjectPoints
         input_ports:
-        - body_poses
-        - deformable_configuration (deformable bodies only)
+        - body_poses (rigid bodies' points)
+        - deformable_configuration (a deformable body's vertices)
         output_ports:
         - object_points
 
-    ``body_poses`` takes ``MultibodyPlant.get_body_poses_output_port()``, a deformable
-    body's ``deformable_configuration`` the plant's
+    ``body_poses`` (None for a deformable body's points) takes
+    ``MultibodyPlant.get_body_poses_output_port()``, ``deformable_configuration`` (None for
+    rigid bodies' points) the plant's
     ``get_deformable_body_configuration_output_port()``. ``object_points`` is the 3N
     vector [x_1, y_1, z_1, ...] (m, world frame), in the order of ``points``.
     """
@@ -87,11 +88,12 @@ class ObjectPoints(LeafSystem):
     def __init__(self, points: ShapePoints):
         super().__init__()
         self._points = points
-        self._body_poses_port = self.DeclareAbstractInputPort(
-            "body_poses", AbstractValue.Make([RigidTransform()]))
-        tickets = {self._body_poses_port.ticket()}
-        self._deformable_port = None
-        if points.deformable_id is not None:
+        self._body_poses_port = self._deformable_port = None
+        if points.deformable_id is None:
+            self._body_poses_port = self.DeclareAbstractInputPort(
+                "body_poses", AbstractValue.Make([RigidTransform()]))
+            tickets = {self._body_poses_port.ticket()}
+        else:
             self._deformable_port = self.DeclareAbstractInputPort(
                 "deformable_configuration", AbstractValue.Make(GeometryConfigurationVector()))
             tickets = {self._deformable_port.ticket()}
@@ -108,8 +110,9 @@ class ObjectPoints(LeafSystem):
         return self._points_port
 
     def _calc_points(self, context, output):
-        vertices = None if self._deformable_port is None else \
-            self._deformable_port.Eval(context).value(self._points.deformable_id)
-        poses = None if self._deformable_port is not None else \
-            self._body_poses_port.Eval(context)
+        if self._deformable_port is None:
+            poses, vertices = self._body_poses_port.Eval(context), None
+        else:
+            poses = None
+            vertices = self._deformable_port.Eval(context).value(self._points.deformable_id)
         output.SetFromVector(outline_points(self._points, poses, vertices).ravel())
