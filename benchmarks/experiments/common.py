@@ -195,7 +195,8 @@ def run_summary(result: dict) -> dict:
     """What the report keeps of one run's result.json."""
     return {"status": result["status"], "converged": result["converged"],
             "iterations": result["iterations"], "initial_ase": result["ase"][0],
-            "final_ase": result["final_ase"], "final_pose_error": result["final_pose_error"]}
+            "final_ase": result["final_ase"], "final_pose_error": result["final_pose_error"],
+            "final_shape_error_mm": result["final_shape_error_mm"]}
 
 
 def plot_runs(runs: dict, path: Path) -> None:

@@ -315,17 +315,20 @@ def target_sweeps(output: Path, quick: bool, progress: bool, targets: int = 50) 
 def render_target_sweeps(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["object"], cell["sensor"], cell["method"], cell["control"],
              f"{cell['successes']}/{cell['runs']}", count_fmt(cell["median_iterations"]),
-             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_wall_s"], 1)]
+             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_shape_error_mm"], 1),
+             count_fmt(cell["max_shape_error_mm"], 1), count_fmt(cell["median_wall_s"], 1)]
             for cell in numbers["cells"].values()]
     return [
         ("title", "## Random reachable targets (beyond the paper)"),
         ("setup", f"{numbers['targets']} seeded targets per cell, the arm, the paper profile "
                   "(alpha 0.01); a baseline moves the same under both readings. Success: "
                   "the paper's termination, met with the arm at its command, with final ASE < "
-                  "1 px; iterations of the successful runs, the M = 5 initialisation "
-                  "included."),
+                  "1 px; iterations (the M = 5 initialisation included) and true shape "
+                  "errors (the largest 3-D distance of one of the object's points from where "
+                  "it was at the target) of the successful runs."),
         ("table", table(["object", "sensor", "method", "control", "success", "median its",
-                         "p90 its", "median wall s"], rows))]
+                         "p90 its", "median shape error mm", "largest shape error mm",
+                         "median wall s"], rows))]
 
 
 EXPERIMENTS = (

@@ -76,7 +76,9 @@ def render_default_targets(numbers: dict) -> list[tuple[str, str]]:
              success_text(cell),
              count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
              count_fmt(cell["median_position_error_mm"], 1),
-             count_fmt(cell["median_rotation_error_mrad"]), count_fmt(cell["median_wall_s"], 1)]
+             count_fmt(cell["median_rotation_error_mrad"]),
+             count_fmt(cell["median_shape_error_mm"], 1), count_fmt(cell["max_shape_error_mm"], 1),
+             count_fmt(cell["median_wall_s"], 1)]
             for cell in numbers["cells"].values()]
     return [
         ("title", "## Our default loop in every scene (beyond the paper)"),
@@ -85,10 +87,13 @@ def render_default_targets(numbers: dict) -> list[tuple[str, str]]:
                   "termination behind the frame gate, 2 recoveries). Success: converged (the "
                   "ASE rule with every sample within the sensor's bound and the robot at its "
                   "command, still on target at the held pose) with final ASE < 1 px; "
-                  "iterations (the M = 5 initialisation included) and pose errors of the "
-                  "successful runs."),
+                  "iterations (the M = 5 initialisation included), pose errors and true "
+                  "shape errors (the largest 3-D distance of one of the object's points: the "
+                  "plate's corners, the cable's nodes, the sponge's top-face vertices, from "
+                  "where it was when the target was recorded) of the successful runs."),
         ("table", table(["scene", "robot", "sensor", "success", "median its", "p90 its",
                          "median position error mm", "median rotation error mrad",
+                         "median shape error mm", "largest shape error mm",
                          "median wall s"], rows))]
 
 
@@ -135,7 +140,8 @@ def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
             cell = cells[f"{label}/{policy}"]
             row.append(f"{success_text(cell)}, "
                        f"{count_fmt(cell['median_iterations'])} / "
-                       f"{count_fmt(cell['p90_iterations'])} its")
+                       f"{count_fmt(cell['p90_iterations'])} its, "
+                       f"{count_fmt(cell['median_shape_error_mm'], 1)} mm")
         rows.append(row)
     return [
         ("title", "## The step policies (beyond the paper)"),
@@ -143,7 +149,9 @@ def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
                   "(the plates +-8 cm, +-0.35 rad; the cable +-7 cm, +-0.5 rad), the arm but "
                   "where the cell says; success: converged (every sample within the sensor's "
                   "bound, the robot at its command) with final ASE < 1 px; median / p90 "
-                  "iterations of the successful runs."),
+                  "iterations and the median true shape error (the largest 3-D distance of "
+                  "one of the object's points from where it was at the target) of the "
+                  "successful runs."),
         ("table", table(["cell", "constant alpha = 0.01", "adaptive"], rows))]
 
 

@@ -70,6 +70,7 @@ def render_sponge_targets(numbers: dict) -> list[tuple[str, str]]:
              f"{cell['successes']}/{cell['runs']} ({cell['stalled_below_1px']} stalled below "
              "1 px)", count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
              count_fmt(cell["median_final_ase"], 2), count_fmt(cell["median_pose_error_mm"], 1),
+             count_fmt(cell["median_shape_error_mm"], 1), count_fmt(cell["max_shape_error_mm"], 1),
              count_fmt(cell["iteration_ms"])] for cell in numbers["cells"].values()]
     return [
         ("title", "## The sponge: shape servoing (paper Sect. 6)"),
@@ -77,11 +78,14 @@ def render_sponge_targets(numbers: dict) -> list[tuple[str, str]]:
                   "end clamped, the paper profile (alpha 0.01); the arm holds the sponge by a "
                   "handle (`sponge_arm`). Success: the paper's termination, met with the robot "
                   "at its command, with final ASE < 1 px. Pose error: the gripper's distance "
-                  "from the target pose (the clamp fixes the rest). One servo iteration of the "
+                  "from the target pose (the clamp fixes the rest); shape error: the largest "
+                  "3-D distance of a top-face vertex from where it was at the target, over "
+                  "the successful runs. One servo iteration of the "
                   "rigid box (gantry, projected) "
                   f"costs {numbers['box_iteration_ms']:.1f} ms here."),
         ("table", table(["robot, sensor", "control", "success", "median its", "p90 its",
-                         "median final ASE px", "median pose error mm", "ms / iteration"],
+                         "median final ASE px", "median pose error mm", "median shape error mm",
+                         "largest shape error mm", "ms / iteration"],
                         rows))]
 
 
@@ -123,7 +127,8 @@ def render_move_and_shape(numbers: dict) -> list[tuple[str, str]]:
     rows = [[run["scenario"], run["sensor"], run["control"], run["status"], run["iterations"],
              px(run["initial_ase"], 2), px(run["final_ase"]),
              f"{run['contact_deformation_px']:.1f} "
-             f"({'contact' if run['contact_deformation_px'] > 2.0 else 'no contact'})"]
+             f"({'contact' if run['contact_deformation_px'] > 2.0 else 'no contact'})",
+             count_fmt((run["final_shape_error_mm"] or {}).get("max"), 1)]
             for run in numbers["runs"].values()]
     return [
         ("title", "## Move and shape (paper Sect. 6, two rows)"),
@@ -132,9 +137,10 @@ def render_move_and_shape(numbers: dict) -> list[tuple[str, str]]:
                   "target contour is recorded after pressing the sponge into the post; the "
                   "servo starts in free space; the paper profile. Contact: the final contour's "
                   "largest distance from the contour of the sponge at the same gripper pose "
-                  "without the post."),
+                  "without the post. Shape error: the largest 3-D distance of a top-face "
+                  "vertex at the end from where it was when the target was recorded."),
         ("table", table(["scenario", "sensor", "control", "status", "iterations", "ASE_0",
-                         "final ASE", "contact deformation px"], rows)),
+                         "final ASE", "contact deformation px", "shape error mm"], rows)),
         ("figure", f"![ASE](move_and_shape.png) ({READINGS[0]} control)")]
 
 
