@@ -21,6 +21,7 @@ from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
 from benchmarks.experiments import (
+    cameras,
     comparisons,
     dofs,
     faults,
@@ -42,7 +43,7 @@ from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
                for module in (features, comparisons, sponge, ours, faults, spatial, dofs,
-                              regression)
+                              cameras, regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}

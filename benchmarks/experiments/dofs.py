@@ -3,7 +3,10 @@ in local minima" (Sect. 7). On the plate, the cable in space and the sponge in s
 targets that differ from the start only in the plane (dx, dy, dyaw), servoed with the
 three planar DoFs (``servo.dofs: [x, y, rz]``, the others held) and with all six (the
 extra three free): how often each stalls or ends elsewhere, its iterations, final ASE and
-true shape error (``dof_and_local_minima``)."""
+true shape error (``dof_and_local_minima``). Which DoFs the cable in space should command,
+its torsion stiff (the default) or free: all six, or five without the roll about the held
+tip's tangent (world x there), the one direction a torsion-free cable hides from the
+camera (``cable_dofs``)."""
 
 from __future__ import annotations
 
@@ -19,7 +22,12 @@ from benchmarks.experiments.common import (
     success_text,
     table,
 )
-from benchmarks.experiments.spatial import MAX_TRANSLATION, SPATIAL_SCENES
+from benchmarks.experiments.spatial import (
+    MAX_TRANSLATION,
+    SPATIAL_SCENES,
+    spatial_cell,
+    spatial_offsets,
+)
 
 #: The scenes and their in-plane target bounds (m per translation axis, rad in yaw).
 SCENES = {"plate_6dof": (MAX_TRANSLATION, 0.3), **{scene: bounds for scene, (_, bounds)
@@ -111,5 +119,81 @@ def render_dof_and_local_minima(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
+#: cable_dofs: the cable's torsion (label -> its object.torsional_stiffness setting, None
+#: for the scenario's) and the DoF sets (the held tip's tangent is world x at the start).
+TORSIONS = {"stiff (GJ = EI / 1.3)": None, "free (GJ = 0)": "object.torsional_stiffness=0"}
+CABLE_DOF_SETS = {"all six": "[x, y, z, rx, ry, rz]", "five, no roll": "[x, y, z, ry, rz]"}
+CABLE_TARGETS = 10
+
+
+def cable_dofs(output: Path, quick: bool, progress: bool) -> dict:
+    """cable_3d over the first ``CABLE_TARGETS`` of spatial_targets' targets (which turn
+    the tip about every axis), projected, adaptive, the RGB-D contour, each torsion of
+    ``TORSIONS`` with each DoF set of ``CABLE_DOF_SETS``: success, iterations, the true
+    shape error, and the gripper's roll error (how far the unseen direction drifts)."""
+    del output
+    count = 1 if quick else CABLE_TARGETS
+    _, bounds = SPATIAL_SCENES["cable_3d"]
+    offsets = spatial_offsets(default_scenario("cable_3d"), count, bounds=bounds)
+    numbers = {"targets": count, "cells": {}}
+    cells = [(torsion, dofs) for torsion in TORSIONS for dofs in CABLE_DOF_SETS]
+    for torsion, dofs in tqdm(cells[:1] if quick else cells, desc="cable_dofs",
+                              disable=not progress):
+        settings = [setting for setting in (TORSIONS[torsion],) if setting is not None]
+        scenario = default_scenario("cable_3d", *settings, "servo.contour=rgbd",
+                                    f"servo.dofs={CABLE_DOF_SETS[dofs]}",
+                                    f"max_iterations={40 if quick else MAX_ITERATIONS}")
+        cell = spatial_cell(scenario, offsets)
+        roll = [abs(row["final_pose_error"][3]) for row in cell["rows"]
+                if row["final_pose_error"] is not None]
+        numbers["cells"][f"{torsion}/{dofs}"] = {
+            "torsion": torsion, "dofs": dofs, **cell,
+            "errors": sum(row["status"] == "error" for row in cell["rows"]),
+            "median_roll_error_mrad": 1e3 * float(np.median(roll)) if roll else None,
+            "max_roll_error_mrad": 1e3 * float(np.max(roll)) if roll else None}
+    return numbers
+
+
+def chosen_cable_dofs(numbers: dict) -> dict:
+    """Per torsion, the DoF set cable_dofs picks: the most successes, then the lowest
+    median shape error (the roll the camera cannot see is no success of its own)."""
+    picks = {}
+    for torsion in dict.fromkeys(cell["torsion"] for cell in numbers["cells"].values()):
+        cells = [cell for cell in numbers["cells"].values() if cell["torsion"] == torsion]
+        picks[torsion] = max(cells, key=lambda cell: (cell["successes"], -np.nan_to_num(
+            cell["median_shape_error_mm"] if cell["median_shape_error_mm"] is not None
+            else np.inf, nan=np.inf)))["dofs"]
+    return picks
+
+
+def render_cable_dofs(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["torsion"], cell["dofs"], success_text(cell),
+             count_fmt(cell["median_iterations"]), count_fmt(cell["median_shape_error_mm"], 1),
+             count_fmt(cell["max_shape_error_mm"], 1),
+             count_fmt(cell["median_roll_error_mrad"]), count_fmt(cell["max_roll_error_mrad"]),
+             cell["errors"]]
+            for cell in numbers["cells"].values()]
+    picks = chosen_cable_dofs(numbers)
+    return [
+        ("title", "## The cable in space: which DoFs to command (beyond the paper)"),
+        ("setup", f"`cable_3d` over the first {numbers['targets']} targets of the spatial "
+                  "targets (each turns the held tip about every axis), the projected sensor, "
+                  "the adaptive step, the RGB-D contour; the cable's torsion stiff (the "
+                  "scenario's) or free, the servo commanding all six DoFs or five without "
+                  "the roll about the held tip's tangent (world x there: the direction a "
+                  "torsion-free cable hides from the camera). Success as in the spatial "
+                  "targets; the true shape error of the successes; the gripper's roll error "
+                  "|rx| over every run (how far the direction drifts, or is left); errors: "
+                  "runs whose simulation or estimate failed."),
+        ("table", table(["torsion", "DoFs", "success", "median its", "median shape error mm",
+                         "largest shape error mm", "median roll error mrad",
+                         "largest roll error mrad", "errors"], rows)),
+        ("verdict", "The rule (the most successes, then the lowest median shape error) "
+                    "picks: " + "; ".join(f"torsion {torsion}: {dofs}"
+                                          for torsion, dofs in picks.items()) + "."),
+    ]
+
+
 EXPERIMENTS = (Experiment("dof_and_local_minima", dof_and_local_minima,
-                          render_dof_and_local_minima),)
+                          render_dof_and_local_minima),
+               Experiment("cable_dofs", cable_dofs, render_cable_dofs))

@@ -51,8 +51,8 @@ VARIANTS = (
 )
 #: Finite-difference steps of the contour sensitivity: 1 mm, 10 mrad.
 SENSITIVITY_STEPS = (1e-3, 1e-2)
-#: The rendered camera's pose resolution: poses drawn within 2 mm and 10 mrad per axis of
-#: the target, at each the extraction's error against the exact projection.
+#: The poses: this many drawn within 2 mm per translation axis and 10 mrad per rotation
+#: axis of the target, at each the extraction's error against the exact projection.
 VISION_POSES, VISION_REACH = 12, (2e-3, 1e-2)
 #: spatial_resolution's finer camera: twice the pixels per side, the same field of view.
 FINE_CAMERA = ("camera.width=1280", "camera.height=960")
@@ -170,28 +170,31 @@ def contour_sensitivity(scenario) -> dict:
 
 
 def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
-                      settings=()) -> dict:
-    """How finely a camera (``sensor``, on plate_6dof with the RGB-D contour) tells poses
-    apart near the target: at the target and at ``poses`` seeded poses within
+                      settings=(), scene: str = "plate_6dof", contour: str = "rgbd",
+                      robot: str | None = None) -> dict:
+    """How finely a camera (``sensor`` on ``scene``, its ``robot``, with ``contour``)
+    tells poses apart near the target: at the target and at ``poses`` seeded poses within
     ``VISION_REACH`` of it, its contour's error against the projected sensor's at the same
     pose (the exact projection and the exact depths), e(r) = c(r) - c_exact(r). The servo
     sees e(r) - e(r*) as motion (the target is recorded by the same camera), so its size is
     the smallest change the camera can be trusted with: median and p90 of its ASE (px, on
-    u, v) and median RMS depth change (mm); and the error itself (ASE px, RMS depth mm).
-    ``settings``: overrides of plate_6dof for both (e.g. another camera)."""
+    u, v), the median over poses of its largest sample (px) and median RMS depth change
+    (mm, RGB-D); and the error itself (ASE px, largest sample px, RMS depth mm).
+    ``settings``: overrides of the scene for both (e.g. another camera)."""
     from diagrams.station import OpenLoop, make_station
 
-    scenario = default_scenario("plate_6dof", "servo.contour=rgbd", *settings, sensor=sensor)
+    kinds = {} if robot is None else {"robot": robot}
+    scenarios = [default_scenario(scene, f"servo.contour={contour}", *settings, sensor=kind,
+                                  **kinds) for kind in (sensor, "projected")]
+    scenario = scenarios[0]
     space, K = scenario.servo.pose_space, scenario.servo.num_samples
     weight = scenario.servo.depth_weight
     target = scenario.target_pose(scenario.target_offset)
-    loops = [OpenLoop(make_station(kind, tracking=False)) for kind in (
-        scenario, default_scenario("plate_6dof", "servo.contour=rgbd", *settings,
-                                   sensor="projected"))]
+    loops = [OpenLoop(make_station(kind, tracking=False)) for kind in scenarios]
     rng = np.random.default_rng(seed)
-    reach = np.repeat(VISION_REACH, 3)
+    reach = space.amplitudes(*VISION_REACH)
     errors = []
-    for pose in [target, *(space.step(target, rng.uniform(-1, 1, 6) * reach)
+    for pose in [target, *(space.step(target, rng.uniform(-1, 1, space.dimension) * reach)
                            for _ in range(poses))]:
         for loop in loops:
             loop.move_to(pose, scenario.settle_time)
@@ -199,19 +202,29 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
         errors.append(seen - exact)
     errors = np.array(errors)
     changes = errors[1:] - errors[0]
-    uv, depth = slice(0, 2 * K), slice(2 * K, 3 * K)
+    uv = slice(0, 2 * K)
 
-    def rms_mm(rows):
-        return 1e3 * np.linalg.norm(rows, axis=1) / np.sqrt(K) / weight
+    def ase(rows):
+        return np.linalg.norm(rows[:, uv], axis=1) / (2 * K)
 
-    return {"poses": poses, "reach": list(VISION_REACH), "sensor": sensor, "num_samples": K,
-            "median_change_px": float(np.median(np.linalg.norm(changes[:, uv], axis=1))
-                                      / (2 * K)),
-            "p90_change_px": float(np.percentile(np.linalg.norm(changes[:, uv], axis=1), 90)
-                                   / (2 * K)),
-            "median_error_px": float(np.median(np.linalg.norm(errors[:, uv], axis=1)) / (2 * K)),
-            "median_depth_change_mm": float(np.median(rms_mm(changes[:, depth]))),
-            "median_depth_error_mm": float(np.median(rms_mm(errors[:, depth])))}
+    def largest(rows):  # the largest sample's (u, v) distance, per pose
+        return np.linalg.norm(rows[:, uv].reshape(len(rows), K, 2), axis=2).max(axis=1)
+
+    figures = {"poses": poses, "reach": list(VISION_REACH), "sensor": sensor, "scene": scene,
+               "robot": type(scenario.robot).__name__.lower(), "contour": contour, "num_samples": K,
+               "median_change_px": float(np.median(ase(changes))),
+               "p90_change_px": float(np.percentile(ase(changes), 90)),
+               "median_largest_change_px": float(np.median(largest(changes))),
+               "median_error_px": float(np.median(ase(errors))),
+               "median_largest_error_px": float(np.median(largest(errors))),
+               "median_depth_change_mm": None, "median_depth_error_mm": None}
+    if contour == "rgbd":
+        def rms_mm(rows):
+            return 1e3 * np.linalg.norm(rows[:, 2 * K:], axis=1) / np.sqrt(K) / weight
+
+        figures["median_depth_change_mm"] = float(np.median(rms_mm(changes)))
+        figures["median_depth_error_mm"] = float(np.median(rms_mm(errors)))
+    return figures
 
 
 def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
