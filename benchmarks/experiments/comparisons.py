@@ -315,8 +315,8 @@ def target_sweeps(output: Path, quick: bool, progress: bool, targets: int = 50) 
 def render_target_sweeps(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["object"], cell["sensor"], cell["method"], cell["control"],
              f"{cell['successes']}/{cell['runs']}", count_fmt(cell["median_iterations"]),
-             count_fmt(cell["p90_iterations"]), count_fmt(cell["median_shape_error_mm"], 1),
-             count_fmt(cell["max_shape_error_mm"], 1), count_fmt(cell["median_wall_s"], 1)]
+             count_fmt(cell["p90_iterations"]), count_fmt(cell.get("median_shape_error_mm"), 1),
+             count_fmt(cell.get("max_shape_error_mm"), 1), count_fmt(cell["median_wall_s"], 1)]
             for cell in numbers["cells"].values()]
     return [
         ("title", "## Random reachable targets (beyond the paper)"),

@@ -77,7 +77,8 @@ def render_default_targets(numbers: dict) -> list[tuple[str, str]]:
              count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
              count_fmt(cell["median_position_error_mm"], 1),
              count_fmt(cell["median_rotation_error_mrad"]),
-             count_fmt(cell["median_shape_error_mm"], 1), count_fmt(cell["max_shape_error_mm"], 1),
+             count_fmt(cell.get("median_shape_error_mm"), 1),
+             count_fmt(cell.get("max_shape_error_mm"), 1),
              count_fmt(cell["median_wall_s"], 1)]
             for cell in numbers["cells"].values()]
     return [
@@ -141,7 +142,7 @@ def render_step_policies(numbers: dict) -> list[tuple[str, str]]:
             row.append(f"{success_text(cell)}, "
                        f"{count_fmt(cell['median_iterations'])} / "
                        f"{count_fmt(cell['p90_iterations'])} its, "
-                       f"{count_fmt(cell['median_shape_error_mm'], 1)} mm")
+                       f"{count_fmt(cell.get('median_shape_error_mm'), 1)} mm")
         rows.append(row)
     return [
         ("title", "## The step policies (beyond the paper)"),

@@ -70,7 +70,8 @@ def render_sponge_targets(numbers: dict) -> list[tuple[str, str]]:
              f"{cell['successes']}/{cell['runs']} ({cell['stalled_below_1px']} stalled below "
              "1 px)", count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
              count_fmt(cell["median_final_ase"], 2), count_fmt(cell["median_pose_error_mm"], 1),
-             count_fmt(cell["median_shape_error_mm"], 1), count_fmt(cell["max_shape_error_mm"], 1),
+             count_fmt(cell.get("median_shape_error_mm"), 1),
+             count_fmt(cell.get("max_shape_error_mm"), 1),
              count_fmt(cell["iteration_ms"])] for cell in numbers["cells"].values()]
     return [
         ("title", "## The sponge: shape servoing (paper Sect. 6)"),
@@ -128,7 +129,7 @@ def render_move_and_shape(numbers: dict) -> list[tuple[str, str]]:
              px(run["initial_ase"], 2), px(run["final_ase"]),
              f"{run['contact_deformation_px']:.1f} "
              f"({'contact' if run['contact_deformation_px'] > 2.0 else 'no contact'})",
-             count_fmt((run["final_shape_error_mm"] or {}).get("max"), 1)]
+             count_fmt((run.get("final_shape_error_mm") or {}).get("max"), 1)]
             for run in numbers["runs"].values()]
     return [
         ("title", "## Move and shape (paper Sect. 6, two rows)"),
