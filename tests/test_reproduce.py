@@ -195,7 +195,7 @@ def test_our_default_loop_and_the_step_policies_report(tmp_path):
     assert cells["box, projected/adaptive"]["successes"] == 1
     assert cells["box, projected/constant"]["successes"] == 0
     report = (tmp_path / "report.md").read_text()
-    assert "| box, projected | 0/1 (1 max_iterations), - / - its | 1/1," in report
+    assert "| box, projected | 0/1 (1 max_iterations), - / - its, - mm | 1/1," in report
 
 
 @pytest.mark.slow  # a closed loop: the default suite keeps its minute
@@ -233,6 +233,27 @@ def test_the_spatial_experiments_run_and_report_the_true_shape_error(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "| cable_3d | projected | 2d | constant (alpha 0.01) |" in report
     assert "## DoF and local minima" in report and "## Move and shape in space" in report
+
+
+@pytest.mark.slow
+def test_the_camera_errors_and_the_cable_dofs_run_and_report(tmp_path):
+    """Quick versions: the rendered camera's contour on plate_6dof is off the exact
+    projection (the plate's silhouette: 0.12 px ASE, its worst sample 2.4 px, its depths
+    4.5 mm) by more than that error changes near the target (0.03 px); its servo cell
+    terminates within the rendered sensor's 4 px; the cable's DoF cell has a roll error."""
+    assert main(["camera_errors", "cable_dofs", "--output", str(tmp_path), *QUICK]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())
+    (plate,) = numbers["camera_errors"]["scenes"].values()
+    assert plate["scene"] == "plate_6dof" and plate["poses"] == 1
+    assert 0.0 < plate["median_change_px"] < plate["median_error_px"] / 2
+    assert plate["median_largest_error_px"] > 5 * plate["median_error_px"]
+    assert plate["median_depth_error_mm"] > 1.0
+    (servo,) = numbers["camera_errors"]["servo"].values()
+    assert servo["scene"] == "cable_3d" and servo["bound_px"] == 4.0 and servo["runs"] == 1
+    (cable,) = numbers["cable_dofs"]["cells"].values()
+    assert cable["dofs"] == "all six" and cable["median_roll_error_mrad"] is not None
+    report = (tmp_path / "report.md").read_text()
+    assert "| plate_6dof | arm | rgbd |" in report and "## The cable in space" in report
 
 
 @pytest.mark.slow
