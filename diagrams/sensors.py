@@ -21,6 +21,7 @@ from diagrams.world import add_object_points
 from systems.appearance import BLUE_HSV
 from systems.contour_depth import CurveContourDepth, ImageContourDepth, PlaneContourDepth
 from systems.contour_extractor import (
+    EDGES,
     END_TOLERANCE,
     EXTRACTION_METHODS,
     ContourExtractor,
@@ -124,11 +125,17 @@ class Rendered:
     # Open contours: "mask" (the segmented blob's sides) or "geodesic" (the cheapest path
     # between the known ends; slower, for real light: docs/vision.md).
     extraction: str = "mask"
+    # The outline on the segmented pixels' boundary ("pixel") or moved onto the image's
+    # edge ("subpixel": systems/subpixel.py; a cable's two sides, with extraction mask;
+    # with camera.supersampling > 1, as a real sensor's pixels, docs/vision.md).
+    edges: str = "pixel"
 
     def problems(self) -> list[str]:
         if self.extraction not in EXTRACTION_METHODS:
             return [f"sensor extraction must be one of {EXTRACTION_METHODS}, got "
                     f"{self.extraction!r}"]
+        if self.edges not in EDGES:
+            return [f"sensor edges must be one of {EDGES}, got {self.edges!r}"]
         if self.tracking not in TRACKINGS:
             return [f"sensor tracking must be one of {TRACKINGS}, got {self.tracking!r}"]
         if self.segmentation:
@@ -188,13 +195,14 @@ class Rendered:
                                  "hsv:H1,S1,V1,H2,S2,V2")
             low, high = (segmentation.low, segmentation.high) if segmentation else BLUE_HSV
             extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(
-                K, low, high, start_rule=start_rule))
+                K, low, high, start_rule=start_rule, edges=self.edges))
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
             held_end = max(END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN)
             extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
                 K, period, segmentation or Segmentation("dark"),
-                end_tolerance=(END_TOLERANCE, held_end), method=self.extraction))
+                end_tolerance=(END_TOLERANCE, held_end), method=self.extraction,
+                edges=self.edges))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
             if self.tracking == "marker":

@@ -28,9 +28,13 @@ from systems.contour_sampling import closed_contour_samples, resample_polyline, 
 from systems.geodesic import geodesic_centre_line
 from systems.image_stage import ExtractionStatus, ImageStage, segment_hsv
 from systems.segmentation import Segmentation, component_through, segment
+from systems.subpixel import EDGE_REACH, refine_boundary
 
 DARK = Segmentation("dark")
 EXTRACTION_METHODS = ("mask", "geodesic")
+#: Where the outline's points are: on the segmented pixels' boundary (``pixel``), or moved
+#: onto the image's edge along their normals (``subpixel``: ``systems.subpixel``).
+EDGES = ("pixel", "subpixel")
 
 
 def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | None,
@@ -111,10 +115,12 @@ def _rejected(num_samples: int, roi):
 def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
                          roi: np.ndarray | None = None,
                          segmentation: Segmentation = DARK, min_area: float = 100.0,
-                         roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE)
+                         roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
+                         edges: str = "pixel"
                          ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
     """The centre line c (2K,) of a thin object from ``ends`` = [u0, v0, u1, v1] (first
-    sample first), a status, and the region of interest for the next frame.
+    sample first), a status, and the region of interest for the next frame; ``edges``:
+    of ``EDGES`` (the blob's sides on the image's edges before they are averaged).
 
     Honest status: OBJECT_LOST when nothing of the object is segmented near the ends;
     CONTOUR_REJECTED when no one segmented part reaches both known ends (a crossing
@@ -133,15 +139,18 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
         # the ROI margin since the last frame. Search the whole image, do not cut it.
         mask = segment(rgb, segmentation, ends, None)
     return centre_line_of(mask, ends, num_samples, roi, min_area, roi_dilation,
-                          end_tolerance)
+                          end_tolerance, rgb if edges == "subpixel" else None)
 
 
 def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
                    roi: np.ndarray | None = None, min_area: float = 100.0,
-                   roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE)
+                   roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
+                   image: np.ndarray | None = None
                    ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
     """The shape stages of ``extract_open_contour`` on a segmented ``mask``: the blob
-    through both ends, its sides, their mean, the checks, Algorithm 2."""
+    through both ends, its sides (moved onto ``image``'s edges when given: the profile's
+    inner end within 0.4 of the blob's mean width, so that it stays in the object), their
+    mean, the checks, Algorithm 2."""
     lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
     ends = np.asarray(ends, dtype=float).reshape(2, 2)
     blob, reached = component_through(mask, ends, end_tolerance)
@@ -156,6 +165,10 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
     if (boundary[:, 0].min() <= 0 or boundary[:, 1].min() <= 0
             or boundary[:, 0].max() >= w - 1 or boundary[:, 1].max() >= h - 1):
         return _rejected(num_samples, roi)
+    if image is not None:  # the mean width of a thin blob: twice its area per perimeter
+        width = 2.0 * cv2.contourArea(outline) / max(cv2.arcLength(outline, True), 1.0)
+        boundary = refine_boundary(image, offset_outline(boundary, 0.5),
+                                   reach=min(EDGE_REACH, 0.4 * width))
     try:
         side_a, side_b = split_at_ends(boundary, ends[0], ends[1])
         dense = 4 * num_samples
@@ -183,13 +196,16 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
 
 def extract_closed_contour(rgb: np.ndarray, grasp_point: np.ndarray, num_samples: int,
                            hsv_low=BLUE_HSV[0], hsv_high=BLUE_HSV[1],
-                           min_area: float = 200.0, start_rule: str = "ray"
-                           ) -> tuple[np.ndarray, ExtractionStatus]:
-    """The contour vector c (2K,) of the object in an RGB(A) image, and a status."""
+                           min_area: float = 200.0, start_rule: str = "ray",
+                           edges: str = "pixel") -> tuple[np.ndarray, ExtractionStatus]:
+    """The contour vector c (2K,) of the object in an RGB(A) image, and a status;
+    ``edges``: of ``EDGES``."""
     outline, status = largest_outline(segment_hsv(rgb, hsv_low, hsv_high), min_area)
     if status != ExtractionStatus.OK or not np.all(np.isfinite(grasp_point)):
         lost = ExtractionStatus.OBJECT_LOST if status == ExtractionStatus.OK else status
         return np.full(2 * num_samples, np.nan), lost
+    if edges == "subpixel":
+        outline = refine_boundary(rgb, outline)
     return closed_contour_samples(outline, grasp_point, num_samples, start_rule), status
 
 
@@ -223,14 +239,16 @@ class ContourExtractor(_Extractor):
     ``color_image`` is an ``ImageRgba8U`` (e.g. ``RgbdSensor``'s color port);
     ``grasp_point`` the end-effector's pixel. ``contour`` is the 2K vector
     [u_1, v_1, ...] (NaN unless the status is OK); ``status`` an
-    ``ExtractionStatus`` code.
+    ``ExtractionStatus`` code. ``edges``: of ``EDGES``.
     """
 
     def __init__(self, num_samples: int = 50, hsv_low=BLUE_HSV[0], hsv_high=BLUE_HSV[1],
-                 min_area: float = 200.0, start_rule: str = "ray"):
+                 min_area: float = 200.0, start_rule: str = "ray", edges: str = "pixel"):
         super().__init__(num_samples)
+        if edges not in EDGES:
+            raise ValueError(f"edges must be one of {EDGES}, got {edges!r}")
         self._low, self._high, self._min_area = hsv_low, hsv_high, min_area
-        self._start_rule = start_rule
+        self._start_rule, self._edges = start_rule, edges
         self._grasp_port = self.DeclareVectorInputPort("grasp_point", 2)
         self._declare_contour_outputs({self._grasp_port.ticket()})
 
@@ -244,7 +262,7 @@ class ContourExtractor(_Extractor):
             return
         value.set_value(extract_closed_contour(rgb, np.asarray(self._grasp_port.Eval(context)),
                                                self._K, self._low, self._high,
-                                               self._min_area, self._start_rule))
+                                               self._min_area, self._start_rule, self._edges))
 
 
 class OpenContourExtractor(_Extractor):
@@ -270,17 +288,20 @@ class OpenContourExtractor(_Extractor):
     tracking (a station that only settles and looks once, e.g. to record a target).
     ``segmentation``: see ``systems.segmentation`` (``dark`` for our renders, ``auto``
     for real light). ``method``: ``mask`` (segmentation, the blob, its sides) or
-    ``geodesic`` (the cheapest path between the ends, ``systems.geodesic``).
+    ``geodesic`` (the cheapest path between the ends, ``systems.geodesic``); ``edges``
+    (``mask``): of ``EDGES``.
     """
 
     def __init__(self, num_samples: int = 50, period: float | None = 1.0 / 30.0,
                  segmentation: Segmentation = DARK, min_area: float = 100.0,
                  roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
-                 max_jump: float = 30.0, method: str = "mask"):
+                 max_jump: float = 30.0, method: str = "mask", edges: str = "pixel"):
         super().__init__(num_samples)
         if method not in EXTRACTION_METHODS:
             raise ValueError(f"extraction must be one of {EXTRACTION_METHODS}, got {method!r}")
-        self._max_jump, self._method = float(max_jump), method
+        if edges not in EDGES:
+            raise ValueError(f"edges must be one of {EDGES}, got {edges!r}")
+        self._max_jump, self._method, self._edges = float(max_jump), method, edges
         self._segmentation, self._min_area, self._dilation = segmentation, min_area, roi_dilation
         self._end_tolerance = tuple(float(t) for t in end_tolerance)
         self._ends_port = self.DeclareVectorInputPort("end_points", 4)
@@ -322,7 +343,7 @@ class OpenContourExtractor(_Extractor):
         else:
             contour, status, roi = extract_open_contour(
                 rgb, ends, self._K, roi, self._segmentation, self._min_area, self._dilation,
-                end_tolerance=self._end_tolerance)
+                end_tolerance=self._end_tolerance, edges=self._edges)
         if status != ExtractionStatus.OK:
             value.set_value((contour, status, roi, None))
             return

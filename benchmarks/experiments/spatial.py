@@ -171,7 +171,7 @@ def contour_sensitivity(scenario) -> dict:
 
 def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
                       settings=(), scene: str = "plate_6dof", contour: str = "rgbd",
-                      robot: str | None = None) -> dict:
+                      robot: str | None = None, sensor_settings=()) -> dict:
     """How finely a camera (``sensor`` on ``scene``, its ``robot``, with ``contour``)
     tells poses apart near the target: at the target and at ``poses`` seeded poses within
     ``VISION_REACH`` of it, its contour's error against the projected sensor's at the same
@@ -180,12 +180,14 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
     the smallest change the camera can be trusted with: median and p90 of its ASE (px, on
     u, v), the median over poses of its largest sample (px) and median RMS depth change
     (mm, RGB-D); and the error itself (ASE px, largest sample px, RMS depth mm).
-    ``settings``: overrides of the scene for both (e.g. another camera)."""
+    ``settings``: overrides of the scene for both (e.g. another camera);
+    ``sensor_settings``: for the camera's alone (e.g. ``sensor.edges=subpixel``)."""
     from diagrams.station import OpenLoop, make_station
 
     kinds = {} if robot is None else {"robot": robot}
-    scenarios = [default_scenario(scene, f"servo.contour={contour}", *settings, sensor=kind,
-                                  **kinds) for kind in (sensor, "projected")]
+    scenarios = [default_scenario(scene, f"servo.contour={contour}", *settings, *own,
+                                  sensor=kind, **kinds)
+                 for kind, own in ((sensor, sensor_settings), ("projected", ()))]
     scenario = scenarios[0]
     space, K = scenario.servo.pose_space, scenario.servo.num_samples
     weight = scenario.servo.depth_weight
