@@ -240,20 +240,25 @@ def test_the_camera_errors_and_the_cable_dofs_run_and_report(tmp_path):
     """Quick versions: the rendered camera's contour on plate_6dof is off the exact
     projection (the plate's silhouette: 0.12 px ASE, its worst sample 2.4 px, its depths
     4.5 mm) by more than that error changes near the target (0.03 px); its servo cell
-    terminates within the rendered sensor's 4 px; the cable's DoF cell has a roll error."""
+    terminates within the rendered sensor's 4 px; the cable's DoF cell has a roll error.
+    The supersampled sub-pixel camera's contour changes less (0.009 against 0.037 px,
+    measured over 12 poses: one pose decides nothing, so only its presence is checked)."""
     assert main(["camera_errors", "cable_dofs", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())
-    (plate,) = numbers["camera_errors"]["scenes"].values()
+    pixel, fine = numbers["camera_errors"]["scenes"].values()
+    assert {pixel["sensing"], fine["sensing"]} == {"pixel", "2x2, sub-pixel"}
+    plate = pixel
     assert plate["scene"] == "plate_6dof" and plate["poses"] == 1
     assert 0.0 < plate["median_change_px"] < plate["median_error_px"] / 2
     assert plate["median_largest_error_px"] > 5 * plate["median_error_px"]
     assert plate["median_depth_error_mm"] > 1.0
     (servo,) = numbers["camera_errors"]["servo"].values()
-    assert servo["scene"] == "cable_3d" and servo["bound_px"] == 4.0 and servo["runs"] == 1
+    assert servo["scene"] == "plate_6dof" and servo["bound_px"] == 4.0 and servo["runs"] == 1
     (cable,) = numbers["cable_dofs"]["cells"].values()
     assert cable["dofs"] == "all six" and cable["median_roll_error_mrad"] is not None
     report = (tmp_path / "report.md").read_text()
-    assert "| plate_6dof | arm | rgbd |" in report and "## The cable in space" in report
+    assert "| plate_6dof | arm | rgbd | pixel |" in report and "## The cable in space" in report
+    assert fine["median_change_px"] > 0.0
 
 
 @pytest.mark.slow

@@ -4,9 +4,12 @@ image against the projected sensor's (the exact projection of the object's point
 exact depths) at the same pose. The servo records its target with the same camera, so what
 it cannot tell from motion is that error's change between nearby poses; the error itself
 is the systematic part (a silhouette where the projection draws a face, a surface where
-it draws a centre line). And what that error does to the servo on the deformables in space:
-the rendered RGB-D servo with the largest-sample bound of its termination at the rendered
-sensor's (4 px) and at the projected sensor's (2 px)."""
+it draws a centre line). Each with the camera's pixels as a renderer samples them and the
+outline on their boundary, and with the camera supersampled 2 x 2 (a real sensor's
+pixel area) and the outline on the image's edges (sub-pixel, issue 27). And what the
+error does to the servo in space: the rendered RGB-D servo with each sensing, and the
+pixel one with the largest-sample bound of its termination at the projected sensor's
+(2 px) too."""
 
 from __future__ import annotations
 
@@ -24,6 +27,8 @@ from benchmarks.experiments.common import (
 )
 from benchmarks.experiments.spatial import (
     MAX_ITERATIONS,
+    MAX_ROTATION,
+    MAX_TRANSLATION,
     SPATIAL_SCENES,
     VISION_POSES,
     VISION_REACH,
@@ -38,37 +43,50 @@ CAMERA_SCENES = (
     ("plate_6dof", None, "rgbd"), ("cable_3d", None, "rgbd"), ("sponge_6dof", None, "rgbd"),
     ("box_arm", None, "2d"), ("cable", "arm", "2d"), ("cable", "gantry", "2d"),
     ("sponge", None, "2d"), ("sponge_arm", None, "2d"))
-#: The termination's largest-sample bounds (px) the rendered servo is run with: the
-#: sensor's own (None: Rendered.max_sample_error_px) and the projected sensor's.
-SERVO_BOUNDS = (None, 2.0)
+#: The sensings compared: name -> (settings of the scene, settings of the rendered sensor).
+SENSINGS = {
+    "pixel": ((), ()),
+    "2x2, sub-pixel": (("camera.supersampling=2",), ("sensor.edges=subpixel",)),
+}
+#: The servo's scenes: scene -> (its share of 20 targets, their bounds), spatial_targets'.
+SERVO_SCENES = {"plate_6dof": (1.0, (MAX_TRANSLATION, MAX_ROTATION)), **SPATIAL_SCENES}
+#: The servo cells per scene: (sensing, the termination's largest-sample bound px; None:
+#: the rendered sensor's own), the tighter bound on the deformables.
+SERVO_CELLS = (("pixel", None), ("pixel", 2.0), ("2x2, sub-pixel", None))
 
 
 def camera_errors(output: Path, quick: bool, progress: bool) -> dict:
-    """``vision_resolution`` of the rendered camera on every scene of ``CAMERA_SCENES``;
-    the rendered RGB-D servo (adaptive) on the deformables in space over spatial_targets'
-    targets, with each largest-sample bound of ``SERVO_BOUNDS``."""
+    """``vision_resolution`` of the rendered camera on every scene of ``CAMERA_SCENES``
+    with each sensing of ``SENSINGS``; the rendered RGB-D servo (adaptive) in space over
+    spatial_targets' targets (``SERVO_SCENES``), each cell of ``SERVO_CELLS``."""
     del output
     poses = 1 if quick else VISION_POSES
-    scenes = CAMERA_SCENES[:1] if quick else CAMERA_SCENES
-    numbers = {"poses": poses, "reach": list(VISION_REACH), "scenes": {
-        f"{scene}/{robot or 'default'}/{contour}": vision_resolution(
-            "rendered", poses, scene=scene, contour=contour, robot=robot)
-        for scene, robot, contour in tqdm(scenes, desc="camera_errors", disable=not progress)},
-        "servo": {}}
-    cells = [(scene, bound) for scene in SPATIAL_SCENES for bound in SERVO_BOUNDS]
-    for scene, bound in tqdm(cells[:1] if quick else cells, desc="camera_errors servo",
-                             disable=not progress):
-        share, reach = SPATIAL_SCENES[scene]
+    looks = [(look, sensing) for look in CAMERA_SCENES for sensing in SENSINGS]
+    numbers = {"poses": poses, "reach": list(VISION_REACH), "scenes": {}, "servo": {}}
+    for (scene, robot, contour), sensing in tqdm(looks[:2] if quick else looks,
+                                                 desc="camera_errors", disable=not progress):
+        settings, own = SENSINGS[sensing]
+        numbers["scenes"][f"{scene}/{robot or 'default'}/{contour}/{sensing}"] = {
+            "sensing": sensing, **vision_resolution(
+                "rendered", poses, settings=settings, sensor_settings=own, scene=scene,
+                contour=contour, robot=robot)}
+    cells = [(scene, sensing, bound) for scene in SERVO_SCENES
+             for sensing, bound in SERVO_CELLS if bound is None or scene in SPATIAL_SCENES]
+    for scene, sensing, bound in tqdm(cells[:1] if quick else cells,
+                                      desc="camera_errors servo", disable=not progress):
+        share, reach = SERVO_SCENES[scene]
         offsets = spatial_offsets(default_scenario(scene), 1 if quick else round(20 * share),
                                   bounds=reach)
-        settings = () if bound is None else (f"servo.max_sample_error_px={bound}",)
+        settings, own = SENSINGS[sensing]
+        bounded = () if bound is None else (f"servo.max_sample_error_px={bound}",)
         scenario = default_scenario(
-            scene, "servo.contour=rgbd", "servo.step_policy=adaptive", *settings,
-            f"max_iterations={40 if quick else MAX_ITERATIONS['rendered']}", sensor="rendered")
+            scene, "servo.contour=rgbd", "servo.step_policy=adaptive", *settings, *own,
+            *bounded, f"max_iterations={40 if quick else MAX_ITERATIONS['rendered']}",
+            sensor="rendered")
         cell = spatial_cell(scenario, offsets)
-        numbers["servo"][f"{scene}/{bound}"] = {
-            "scene": scene, "bound_px": scenario.sample_error_bound(), **cell,
-            "mm_per_px": _mm_per_px(cell["rows"])}
+        numbers["servo"][f"{scene}/{sensing}/{bound}"] = {
+            "scene": scene, "sensing": sensing, "bound_px": scenario.sample_error_bound(),
+            **cell, "mm_per_px": _mm_per_px(cell["rows"])}
     return numbers
 
 
@@ -82,7 +100,7 @@ def _mm_per_px(rows: list[dict]) -> float | None:
 
 
 def render_camera_errors(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[figures["scene"], figures["robot"], figures["contour"],
+    rows = [[figures["scene"], figures["robot"], figures["contour"], figures["sensing"],
              f"{figures['median_error_px']:.3f}", f"{figures['median_largest_error_px']:.2f}",
              f"{figures['median_change_px']:.3f}", f"{figures['p90_change_px']:.3f}",
              f"{figures['median_largest_change_px']:.2f}",
@@ -101,22 +119,35 @@ def render_camera_errors(numbers: dict) -> list[tuple[str, str]]:
                   "median over the poses); the change: that error's change from the "
                   "target's, which the servo cannot tell from motion (the target is recorded "
                   "by the same camera), median and p90 of its ASE and its largest sample; "
-                  "the depths (RGB-D): RMS over the samples, median over the poses."),
-        ("table", table(["scene", "robot", "contour", "error ASE px", "error largest px",
+                  "the depths (RGB-D): RMS over the samples, median over the poses. "
+                  "Sensing `pixel`: the camera's pixels as the renderer samples them (at "
+                  "their centres), the outline on the segmented pixels' boundary (the "
+                  "default); `2x2, sub-pixel`: `camera.supersampling: 2` (each pixel the "
+                  "average of 2 x 2 samples, as a real sensor's pixel area) and "
+                  "`sensor.edges: subpixel` (each outline point on the image's edge)."),
+        ("table", table(["scene", "robot", "contour", "sensing", "error ASE px",
+                         "error largest px",
                          "change ASE px", "change p90 px", "change largest px",
                          "depth error mm", "depth change mm"], rows)),
-        ("servo_setup", "The rendered RGB-D servo (adaptive, the default profile) on the "
-                        "deformables in space, over the targets of `spatial_targets`, its "
-                        "termination's largest-sample bound at the rendered sensor's own and "
-                        "at the projected sensor's; success as there; the true shape error "
-                        "of the successes; mm per px: the median over every run of its final "
-                        "shape error per px of its final largest sample error."),
-        ("servo", table(["scene", "largest-sample bound px", "success", "median its",
-                         "median shape error mm", "largest shape error mm", "mm per px"],
-                        [[cell["scene"], f"{cell['bound_px']:g}", success_text(cell),
+        ("servo_setup", "The rendered RGB-D servo (adaptive, the default profile) in space, "
+                        "over the targets of `spatial_targets`, with each sensing, its "
+                        "termination's largest-sample bound the rendered sensor's own (and, "
+                        "on the deformables, the projected sensor's too); success as there; "
+                        "the true shape error (the largest distance of one of the object's "
+                        "points from where it was at the target) and the gripper's pose "
+                        "error of the successes; mm per px: the median over every run of its "
+                        "final shape error per px of its final largest sample error."),
+        ("servo", table(["scene", "sensing", "largest-sample bound px", "success",
+                         "median its", "median shape error mm", "largest shape error mm",
+                         "median position error mm", "median rotation error mrad",
+                         "mm per px"],
+                        [[cell["scene"], cell["sensing"], f"{cell['bound_px']:g}",
+                          success_text(cell),
                           count_fmt(cell["median_iterations"]),
                           count_fmt(cell["median_shape_error_mm"], 1),
                           count_fmt(cell["max_shape_error_mm"], 1),
+                          count_fmt(cell["median_position_error_mm"], 1),
+                          count_fmt(cell["median_rotation_error_mrad"]),
                           count_fmt(cell["mm_per_px"], 1)]
                          for cell in numbers["servo"].values()])),
     ]
