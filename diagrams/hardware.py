@@ -191,7 +191,8 @@ def make_lcm_station(scenario, meshcat: Meshcat | None = None) -> Station:
         scenario.contour_start)
     if rgbd:  # the depth image in the same message: the RGB-D contour, as simulated
         ports.extra["depth_image"] = decoder.depth_image_output_port()
-        ports = add_image_depth(builder, ports, held_kind.closed_contour, scenario.servo)
+        ports = add_image_depth(builder, ports, held_kind.closed_contour, scenario.servo,
+                                scenario.sensor.depth)
     ports = dataclasses.replace(ports, contour=_gated(
         builder, "contour_until_ready", ports.contour, status.get_received_output_port()))
     contour = export_sensor(builder, ports, scenario)

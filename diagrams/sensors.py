@@ -19,7 +19,12 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer
 from diagrams.rendering import DEPTH_RANGE, CameraConfig, add_rendered_camera
 from diagrams.world import add_object_points
 from systems.appearance import BLUE_HSV
-from systems.contour_depth import CurveContourDepth, ImageContourDepth, PlaneContourDepth
+from systems.contour_depth import (
+    DEPTH_READINGS,
+    CurveContourDepth,
+    ImageContourDepth,
+    PlaneContourDepth,
+)
 from systems.contour_extractor import (
     EDGES,
     END_TOLERANCE,
@@ -125,6 +130,10 @@ class Rendered:
     # Open contours: "mask" (the segmented blob's sides) or "geodesic" (the cheapest path
     # between the known ends; slower, for real light: docs/vision.md).
     extraction: str = "mask"
+    # RGB-D: how the depth image is read at the contour (systems/contour_depth.py):
+    # "nearest" in a 5 x 5 window, or "inward" (the object's own depths inside the
+    # outline, extrapolated to it; across a cable's centre line).
+    depth: str = "nearest"
     # The outline on the segmented pixels' boundary ("pixel") or moved onto the image's
     # edge ("subpixel": systems/subpixel.py; a cable's two sides, with extraction mask;
     # with camera.supersampling > 1, as a real sensor's pixels, docs/vision.md).
@@ -136,6 +145,8 @@ class Rendered:
                     f"{self.extraction!r}"]
         if self.edges not in EDGES:
             return [f"sensor edges must be one of {EDGES}, got {self.edges!r}"]
+        if self.depth not in DEPTH_READINGS:
+            return [f"sensor depth must be one of {DEPTH_READINGS}, got {self.depth!r}"]
         if self.tracking not in TRACKINGS:
             return [f"sensor tracking must be one of {TRACKINGS}, got {self.tracking!r}"]
         if self.segmentation:
@@ -162,13 +173,13 @@ class Rendered:
             ports.extra["depth_image"] = rgbd.depth_image_32F_output_port()
         return ports
 
-    @staticmethod
-    def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,
+    def add_depth(self, builder: DiagramBuilder, world, ports: SensorPorts,
                   projected: ProjectedContourSensor, servo) -> SensorPorts:
         """The RGB-D contour: ``ports``' contour and the depth image (its extra
-        ``depth_image``) at each sample (``add_image_depth``)."""
+        ``depth_image``) at each sample (``add_image_depth``, read as ``depth`` says)."""
         del world
-        return add_image_depth(builder, ports, projected.contour_model.closed, servo)
+        return add_image_depth(builder, ports, projected.contour_model.closed, servo,
+                               self.depth)
 
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
@@ -219,13 +230,13 @@ class Rendered:
 
 
 def add_image_depth(builder: DiagramBuilder, ports: SensorPorts, closed: bool,
-                    servo) -> SensorPorts:
+                    servo, reading: str) -> SensorPorts:
     """``ports`` with the RGB-D contour in place of the 2-D one: its contour and the depth
     image of its extra ``depth_image`` at each sample (``ImageContourDepth``: holes
     repaired or the frame rejected); the extra ``invalid_depths`` counts the samples
     without a valid depth. A rendered camera's, or one over LCM."""
     depth = builder.AddNamedSystem("contour_depth", ImageContourDepth(
-        servo.num_samples, servo.depth_weight, closed, DEPTH_RANGE))
+        servo.num_samples, servo.depth_weight, closed, DEPTH_RANGE, reading=reading))
     builder.Connect(ports.contour, depth.get_contour_input_port())
     builder.Connect(ports.extra["depth_image"], depth.get_depth_image_input_port())
     extra = {**ports.extra, "invalid_depths": depth.get_invalid_depths_output_port()}

@@ -14,13 +14,20 @@ Two sources of depth:
 * ``CurveContourDepth``: exact, for the projected sensor's other outlines (a cable's centre
   line in space, a sponge's deformed top face): each sample's ray meets the polyline of
   the outline's world points.
-* ``ImageContourDepth``: from a depth image (Drake's ``RgbdSensor``, ``ImageDepth32F``).
-  Each sample reads the nearest valid depth in a small window around its pixel (a sample
-  lies on the silhouette's edge, where half the pixels are the background behind the
-  object: the nearest depth is the object's). A sample with no valid depth there (holes,
-  out of range) is repaired from its neighbours along the contour; a frame with more
-  than ``max_invalid_fraction`` of its samples invalid is rejected (NaN: the servo
-  holds, as for any missing contour), never NaN in a contour the servo uses.
+* ``ImageContourDepth``: from a depth image (Drake's ``RgbdSensor``, ``ImageDepth32F``),
+  read one of two ways (``DEPTH_READINGS``). ``nearest``: the nearest valid depth in a
+  small window around each sample's pixel (a sample lies on the silhouette's edge, where
+  half the pixels are the background behind the object: the nearest depth is the
+  object's, but also the nearest of the surface's within the window, millimetres in front
+  of the edge on a tilted face). ``inward`` (issue 27): the object's own depths, read
+  along the contour's inward normal 3 to 6 px inside a closed outline (past the pixels
+  the edge crosses) and extrapolated to the sample (inverse depth is linear along a line
+  in the image for a planar surface), or across a cable's centre line at the sample; a
+  sample whose depths are not of one smooth surface there (an occluder's edge, a hole) is
+  invalid. A sample with no valid depth (holes, out of range) is repaired from its
+  neighbours along the contour; a frame with more than ``max_invalid_fraction`` of its
+  samples invalid is rejected (NaN: the servo holds, as for any missing contour), never
+  NaN in a contour the servo uses.
 """
 
 from __future__ import annotations
@@ -36,6 +43,13 @@ from systems.camera_model import PinholeCamera
 
 #: px around a sample in which its depth is looked for (a 5 x 5 window).
 DEPTH_WINDOW_RADIUS = 2
+#: How an image's depth is read at the contour (see the module).
+DEPTH_READINGS = ("nearest", "inward")
+#: ``inward``: px inside a closed outline at which the object's depths are read, and how
+#: far (relative, in inverse depth) they may lie off their line for one smooth surface.
+INWARD_STEPS, INWARD_TOLERANCE = (3.0, 4.0, 5.0, 6.0), 0.003
+#: ``inward`` on a centre line: px across it (along its normal) at which depths are read.
+ACROSS_STEPS = (-1.0, 0.0, 1.0)
 #: The most samples of a frame whose depth may be repaired from their neighbours.
 MAX_INVALID_FRACTION = 0.25
 
@@ -91,6 +105,62 @@ def sampled_depths(depth_image: np.ndarray, uv: np.ndarray, near: float, far: fl
     valid = inside & np.isfinite(values) & (values >= near) & (values <= far)
     nearest = np.where(valid, values, np.inf).min(axis=(1, 2))
     return np.where(np.isfinite(nearest), nearest, np.nan)
+
+
+def _bilinear_depths(image: np.ndarray, points: np.ndarray, near: float,
+                     far: float) -> np.ndarray:
+    """Depths (m) at sub-pixel ``points`` (..., 2) by bilinear interpolation of the four
+    pixels around each, NaN where one of them is invalid (outside [near, far], off the
+    image): no blend of an object's depth with the background's."""
+    height, width = image.shape
+    u, v = points[..., 0], points[..., 1]
+    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = u - u0, v - v0
+    total = np.zeros(u.shape)
+    valid = np.ones(u.shape, bool)
+    for du, dv, share in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)),
+                          (0, 1, (1 - fu) * fv), (1, 1, fu * fv)):
+        rows, columns = v0 + dv, u0 + du
+        inside = (rows >= 0) & (rows < height) & (columns >= 0) & (columns < width)
+        value = image[np.clip(rows, 0, height - 1), np.clip(columns, 0, width - 1)]
+        valid &= inside & np.isfinite(value) & (value >= near) & (value <= far)
+        total += share * np.where(valid, value, 0.0)
+    return np.where(valid, total, np.nan)
+
+
+def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: float,
+                  far: float, steps=INWARD_STEPS, tolerance: float = INWARD_TOLERANCE
+                  ) -> np.ndarray:
+    """The object's own depth (m) at each sample: for a closed outline read at ``steps``
+    px along its inward normal and extrapolated to the sample (a line fitted to the
+    inverse depths: exact for a planar face), NaN unless every step is valid and within
+    ``tolerance`` (relative) of the line; for a centre line (``closed`` False) the
+    median of the valid depths ``ACROSS_STEPS`` px across it."""
+    from systems.subpixel import outward_normals  # the contour's normals, as the edges'
+
+    image = np.asarray(depth_image, dtype=float).reshape(depth_image.shape[0],
+                                                          depth_image.shape[1])
+    uv = np.asarray(uv, dtype=float)
+    normals = outward_normals(uv, closed, half_window=1)
+    if not closed:
+        across = np.asarray(ACROSS_STEPS)
+        values = _bilinear_depths(image, uv[:, None] + across[None, :, None] *
+                                  normals[:, None], near, far)
+        with np.errstate(all="ignore"):
+            found = np.nanmedian(np.where(np.isfinite(values), values, np.nan), axis=1)
+        return np.where(np.isfinite(found), found, np.nan)
+    steps = np.asarray(steps, dtype=float)
+    values = _bilinear_depths(image, uv[:, None] - steps[None, :, None] * normals[:, None],
+                              near, far)
+    inverse = 1.0 / values
+    design = np.column_stack([np.ones_like(steps), steps])
+    fit = np.linalg.lstsq(design, np.nan_to_num(inverse).T, rcond=None)[0]  # (2, K)
+    residual = np.abs(inverse - (design @ fit).T) / np.abs(fit[0])[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = 1.0 / fit[0]
+        good = np.all(np.isfinite(values), axis=1) & np.all(residual <= tolerance, axis=1) \
+            & (depth >= near) & (depth <= far)
+    return np.where(good, depth, np.nan)
 
 
 def repaired_depths(depths: np.ndarray, closed: bool,
@@ -261,15 +331,21 @@ class ImageContourDepth(LeafSystem):
     ``contour``: the 2-D contour (2K, NaN: none) extracted from the colour image of the
     same camera; ``depth_image``: ``ImageDepth32F`` (m; Drake's ``RgbdSensor``
     ``depth_image_32f``). ``rgbd_contour`` (3K) as in the module; ``invalid_depths`` how
-    many samples had no valid depth in their window (repaired, or the frame rejected).
+    many samples had no valid depth (repaired, or the frame rejected). ``reading``: of
+    ``DEPTH_READINGS``.
     """
 
     def __init__(self, num_samples: int, weight: float, closed: bool, depth_range,
-                 max_invalid_fraction: float = MAX_INVALID_FRACTION):
+                 max_invalid_fraction: float = MAX_INVALID_FRACTION,
+                 reading: str = "nearest"):
         super().__init__()
         near, far = (float(value) for value in depth_range)
         if not 0 < near < far:
             raise ValueError(f"the depth range must be 0 < near < far m, got {depth_range}")
+        if reading not in DEPTH_READINGS:
+            raise ValueError(f"the depth reading must be one of {DEPTH_READINGS}, got "
+                             f"{reading!r}")
+        self._reading = reading
         self._weight, self._closed = checked_weight(weight), bool(closed)
         self._range = (near, far)
         self._max_invalid = float(max_invalid_fraction)
@@ -302,7 +378,9 @@ class ImageContourDepth(LeafSystem):
             value.set_value(np.full(contour.size // 2, np.nan))
             return
         image = self._depth_port.Eval(context).data
-        value.set_value(sampled_depths(image, contour.reshape(-1, 2), *self._range))
+        uv = contour.reshape(-1, 2)
+        value.set_value(sampled_depths(image, uv, *self._range) if self._reading == "nearest"
+                        else inward_depths(image, uv, self._closed, *self._range))
 
     def _calc(self, context, output):
         contour = self._contour_port.Eval(context)

@@ -167,26 +167,32 @@ def test_closed_contour_samples_of_the_refined_outline_are_the_exact_ones():
 
 
 def test_a_supersampled_camera_gives_images_of_its_nominal_size():
-    """plate_6dof's rendered RGB-D station with the camera supersampled 2 x 2 and sub-pixel
-    edges: its colour and depth images are 640 x 480 (rendered at 1280 x 960), its contour
-    is found, and its depths are the plate's (0.5 to 1.5 m from the camera)."""
+    """plate_6dof's rendered RGB-D station with the camera supersampled 2 x 2, sub-pixel
+    edges and inward depths: its colour image is 640 x 480 (rendered at 1280 x 960), its
+    contour is found, and its depths are the plate's top face along each sample's ray
+    within 0.2 mm (measured 0.01 mm RMS; the 5 x 5 window's nearest: 3.9 mm)."""
     from benchmarks.experiments.common import default_scenario
+    from benchmarks.experiments.spatial import surface_depths
     from diagrams.station import OpenLoop, make_station
 
     scenario = default_scenario("plate_6dof", "camera.supersampling=2", "servo.contour=rgbd",
-                                "sensor.edges=subpixel", sensor="rendered")
+                                "sensor.edges=subpixel", "sensor.depth=inward",
+                                sensor="rendered")
     loop = OpenLoop(make_station(scenario, tracking=False))
     color = loop.station.diagram.GetOutputPort("color_image").Eval(loop.context)
     assert (color.width(), color.height()) == (640, 480)
     contour = loop.read("contour")
     depths = contour[100:] / scenario.servo.depth_weight
-    assert np.all(np.isfinite(contour)) and np.all((0.5 < depths) & (depths < 1.5))
+    surface = surface_depths(scenario.object, loop.station.camera, contour[:100].reshape(-1, 2),
+                             loop.read("object_points"))
+    assert np.all(np.isfinite(contour)) and np.abs(depths - surface).max() < 2e-4
 
 
 @pytest.mark.parametrize("setting, message", [
     ("camera.supersampling=5", "supersampling"),
     ("camera.supersampling=2.5", "supersampling"),
     ("sensor.edges=blurred", "sensor edges must be one of"),
+    ("sensor.depth=deepest", "sensor depth must be one of"),
 ])
 def test_an_impossible_camera_or_edge_setting_is_one_line(setting, message):
     from benchmarks.experiments.common import default_scenario
@@ -229,3 +235,54 @@ def test_a_cable_s_sub_pixel_centre_line_follows_a_sub_pixel_shift():
             found.append(np.median(np.abs(after[1:-1, 1] - before[1:-1, 1] - shift)))
         errors[edges] = max(found)
     assert errors["subpixel"] < 0.1 < errors["pixel"]
+
+
+def tilted_plate_depths(size=(120, 160), edge_u: float = 100.0) -> tuple[np.ndarray, callable]:
+    """A depth image (m) of a tilted plane (inverse depth linear in u and v: a plane's
+    image) left of u = ``edge_u``, the table 1 m further behind right of it; and the
+    plane's exact depth at any (u, v)."""
+    height, width = size
+    v, u = np.mgrid[0:height, 0:width].astype(float)
+
+    def plane(u, v):
+        return 1.0 / (1.0 / 0.8 + 2e-3 * u - 1e-3 * v)
+
+    image = np.where(u <= edge_u, plane(u, v), plane(u, v) + 1.0).astype(np.float32)
+    return image, plane
+
+
+def test_inward_depths_extrapolate_a_tilted_face_to_its_edge():
+    """Samples on a tilted plate's edge: the depths read 3 to 6 px inside and extrapolated
+    are the plane's at the samples (to 1e-9 m), where the nearest depth in a 5 x 5 window
+    is a surface 2 px in front (measured 1.00 to 1.06 mm off)."""
+    from systems.contour_depth import inward_depths, sampled_depths
+
+    image, plane = tilted_plate_depths()
+    # A closed outline whose right side runs along the edge, clockwise on screen.
+    left, right, top, bottom = 40.0, 100.0, 30.0, 90.0
+    square = np.array([[left, top], [right, top], [right, bottom], [left, bottom]])
+    uv = np.vstack([np.linspace(square[i], square[(i + 1) % 4], 12, endpoint=False)
+                    for i in range(4)])
+    on_edge = (uv[:, 0] == right) & (uv[:, 1] > top + 6) & (uv[:, 1] < bottom - 6)
+    exact = plane(uv[on_edge, 0], uv[on_edge, 1])
+    inward = inward_depths(image, uv, True, 0.06, 4.9)[on_edge]
+    nearest = sampled_depths(image, uv, 0.06, 4.9)[on_edge]
+    assert np.allclose(inward, exact, atol=1e-9)
+    assert np.all(exact - nearest > 0.9e-3)
+
+
+def test_inward_depths_refuse_an_occluder_and_read_a_cable_across_its_centre():
+    """An occluder's edge 4 px inside the outline breaks the one-surface line: NaN (the
+    sample is repaired from its neighbours or the frame rejected), never a blend. A cable's
+    centre line reads the median across it."""
+    from systems.contour_depth import inward_depths
+
+    image, _ = tilted_plate_depths()
+    image[:, 95:97] = 0.5  # a bar in front, 4 to 5 px inside the edge at u = 100
+    uv = np.array([[100.0, 60.0], [70.0, 30.0], [40.0, 60.0], [70.0, 90.0]])
+    depths = inward_depths(image, uv, True, 0.06, 4.9)
+    assert np.isnan(depths[0]) and np.all(np.isfinite(depths[1:]))
+    cable = np.full((40, 60), 2.0, np.float32)
+    cable[18:23, :] = 0.9  # a 5 px wide cable along v = 20
+    line = np.column_stack([np.linspace(5, 55, 10), np.full(10, 20.0)])
+    assert np.allclose(inward_depths(cable, line, False, 0.06, 4.9), 0.9)

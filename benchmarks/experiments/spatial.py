@@ -179,7 +179,10 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
     sees e(r) - e(r*) as motion (the target is recorded by the same camera), so its size is
     the smallest change the camera can be trusted with: median and p90 of its ASE (px, on
     u, v), the median over poses of its largest sample (px) and median RMS depth change
-    (mm, RGB-D); and the error itself (ASE px, largest sample px, RMS depth mm).
+    (mm, RGB-D); and the error itself (ASE px, largest sample px, RMS depth mm), and the
+    depths' RMS error against the object's true surface along the camera's own sample
+    rays (``surface_depths``: where the sample is, not where the projection's is; None for
+    a sponge, whose silhouette is not its top face).
     ``settings``: overrides of the scene for both (e.g. another camera);
     ``sensor_settings``: for the camera's alone (e.g. ``sensor.edges=subpixel``)."""
     from diagrams.station import OpenLoop, make_station
@@ -195,13 +198,17 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
     loops = [OpenLoop(make_station(kind, tracking=False)) for kind in scenarios]
     rng = np.random.default_rng(seed)
     reach = space.amplitudes(*VISION_REACH)
-    errors = []
+    errors, surface_errors = [], []
     for pose in [target, *(space.step(target, rng.uniform(-1, 1, space.dimension) * reach)
                            for _ in range(poses))]:
         for loop in loops:
             loop.move_to(pose, scenario.settle_time)
         seen, exact = (loop.read("contour") for loop in loops)
         errors.append(seen - exact)
+        surface = surface_depths(scenario.object, loops[1].station.camera,
+                                 seen[:2 * K].reshape(K, 2), loops[1].read("object_points"))
+        if contour == "rgbd" and surface is not None:
+            surface_errors.append(seen[2 * K:] / weight - surface)
     errors = np.array(errors)
     changes = errors[1:] - errors[0]
     uv = slice(0, 2 * K)
@@ -226,7 +233,30 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
 
         figures["median_depth_change_mm"] = float(np.median(rms_mm(changes)))
         figures["median_depth_error_mm"] = float(np.median(rms_mm(errors)))
+    figures["median_surface_depth_error_mm"] = float(np.median(
+        1e3 * np.linalg.norm(surface_errors, axis=1) / np.sqrt(K))) if surface_errors else None
     return figures
+
+
+def surface_depths(held, camera, uv: np.ndarray, points: np.ndarray) -> np.ndarray | None:
+    """The depth (m) of the held object's visible surface along each pixel's ray: a plate's
+    top face (the plane of its shape points), a cable's front (its centre line's depth
+    less the radius along the ray); None for another kind (a sponge's silhouette is not
+    its top face) or a ray that misses."""
+    from diagrams.cable import ChainCable
+    from diagrams.objects import Box, LPlate
+    from systems.contour_depth import curve_depths, plane_depths
+
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if isinstance(held, (Box, LPlate)):
+        normal = np.cross(points[1] - points[0], points[2] - points[0])
+        return plane_depths(camera, uv, points[0], normal)
+    if isinstance(held, ChainCable):
+        centre = curve_depths(camera, uv, points)
+        rays = np.column_stack([(uv[:, 0] - camera.cx) / camera.fx,
+                                (uv[:, 1] - camera.cy) / camera.fy, np.ones(len(uv))])
+        return None if centre is None else centre - held.radius / np.linalg.norm(rays, axis=1)
+    return None
 
 
 def spatial_variants(output: Path, quick: bool, progress: bool, targets: int = 20) -> dict:
