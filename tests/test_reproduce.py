@@ -246,12 +246,15 @@ def test_the_camera_errors_and_the_cable_dofs_run_and_report(tmp_path):
     assert main(["camera_errors", "cable_dofs", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())
     pixel, fine = numbers["camera_errors"]["scenes"].values()
-    assert {pixel["sensing"], fine["sensing"]} == {"pixel", "2x2, sub-pixel"}
+    assert {pixel["sensing"], fine["sensing"]} == {"pixel", "2x2, sub-pixel, inward"}
     plate = pixel
     assert plate["scene"] == "plate_6dof" and plate["poses"] == 1
     assert 0.0 < plate["median_change_px"] < plate["median_error_px"] / 2
     assert plate["median_largest_error_px"] > 5 * plate["median_error_px"]
     assert plate["median_depth_error_mm"] > 1.0
+    # The plate's top face along the camera's rays: the window's nearest depth is millimetres
+    # in front (3.9 mm measured), the inward reading on it (0.01 mm).
+    assert fine["median_surface_depth_error_mm"] < 0.5 < plate["median_surface_depth_error_mm"]
     (servo,) = numbers["camera_errors"]["servo"].values()
     assert servo["scene"] == "plate_6dof" and servo["bound_px"] == 4.0 and servo["runs"] == 1
     (cable,) = numbers["cable_dofs"]["cells"].values()

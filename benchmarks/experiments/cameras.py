@@ -5,8 +5,9 @@ exact depths) at the same pose. The servo records its target with the same camer
 it cannot tell from motion is that error's change between nearby poses; the error itself
 is the systematic part (a silhouette where the projection draws a face, a surface where
 it draws a centre line). Each with the camera's pixels as a renderer samples them and the
-outline on their boundary, and with the camera supersampled 2 x 2 (a real sensor's
-pixel area) and the outline on the image's edges (sub-pixel, issue 27). And what the
+outline on their boundary and the depths the nearest in a window, and with the camera
+supersampled 2 x 2 (a real sensor's pixel area), the outline on the image's edges
+(sub-pixel) and the depths the object's own inside it (issue 27). And what the
 error does to the servo in space: the rendered RGB-D servo with each sensing, and the
 pixel one with the largest-sample bound of its termination at the projected sensor's
 (2 px) too."""
@@ -46,13 +47,14 @@ CAMERA_SCENES = (
 #: The sensings compared: name -> (settings of the scene, settings of the rendered sensor).
 SENSINGS = {
     "pixel": ((), ()),
-    "2x2, sub-pixel": (("camera.supersampling=2",), ("sensor.edges=subpixel",)),
+    "2x2, sub-pixel, inward": (("camera.supersampling=2",),
+                               ("sensor.edges=subpixel", "sensor.depth=inward")),
 }
 #: The servo's scenes: scene -> (its share of 20 targets, their bounds), spatial_targets'.
 SERVO_SCENES = {"plate_6dof": (1.0, (MAX_TRANSLATION, MAX_ROTATION)), **SPATIAL_SCENES}
 #: The servo cells per scene: (sensing, the termination's largest-sample bound px; None:
 #: the rendered sensor's own), the tighter bound on the deformables.
-SERVO_CELLS = (("pixel", None), ("pixel", 2.0), ("2x2, sub-pixel", None))
+SERVO_CELLS = (("pixel", None), ("pixel", 2.0), ("2x2, sub-pixel, inward", None))
 
 
 def camera_errors(output: Path, quick: bool, progress: bool) -> dict:
@@ -105,7 +107,8 @@ def render_camera_errors(numbers: dict) -> list[tuple[str, str]]:
              f"{figures['median_change_px']:.3f}", f"{figures['p90_change_px']:.3f}",
              f"{figures['median_largest_change_px']:.2f}",
              count_fmt(figures["median_depth_error_mm"], 1),
-             count_fmt(figures["median_depth_change_mm"], 1)]
+             count_fmt(figures.get("median_surface_depth_error_mm"), 2),
+             count_fmt(figures["median_depth_change_mm"], 2)]
             for figures in numbers["scenes"].values()]
     reach_mm, reach_mrad = (1e3 * value for value in numbers["reach"])
     return [
@@ -119,16 +122,22 @@ def render_camera_errors(numbers: dict) -> list[tuple[str, str]]:
                   "median over the poses); the change: that error's change from the "
                   "target's, which the servo cannot tell from motion (the target is recorded "
                   "by the same camera), median and p90 of its ASE and its largest sample; "
-                  "the depths (RGB-D): RMS over the samples, median over the poses. "
-                  "Sensing `pixel`: the camera's pixels as the renderer samples them (at "
-                  "their centres), the outline on the segmented pixels' boundary (the "
-                  "default); `2x2, sub-pixel`: `camera.supersampling: 2` (each pixel the "
-                  "average of 2 x 2 samples, as a real sensor's pixel area) and "
-                  "`sensor.edges: subpixel` (each outline point on the image's edge)."),
+                  "the depths (RGB-D): RMS over the samples, median over the poses, against "
+                  "the projection's (its samples' depths) and against the object's true "
+                  "surface along the camera's own sample rays (a plate's top face, a "
+                  "cable's front; none for the sponge, whose silhouette is not its top "
+                  "face). Sensing `pixel`: the camera's pixels as the renderer samples them "
+                  "(at their centres), the outline on the segmented pixels' boundary, the "
+                  "nearest depth in a 5 x 5 window (the default); `2x2, sub-pixel, inward`: "
+                  "`camera.supersampling: 2` (each pixel the average of 2 x 2 samples, as a "
+                  "real sensor's pixel area), `sensor.edges: subpixel` (each outline point "
+                  "on the image's edge) and `sensor.depth: inward` (the object's own depths "
+                  "inside the outline, extrapolated to it)."),
         ("table", table(["scene", "robot", "contour", "sensing", "error ASE px",
                          "error largest px",
                          "change ASE px", "change p90 px", "change largest px",
-                         "depth error mm", "depth change mm"], rows)),
+                         "depth error mm", "surface depth error mm", "depth change mm"],
+                        rows)),
         ("servo_setup", "The rendered RGB-D servo (adaptive, the default profile) in space, "
                         "over the targets of `spatial_targets`, with each sensing, its "
                         "termination's largest-sample bound the rendered sensor's own (and, "
