@@ -59,6 +59,7 @@ from systems.servo_state import MOVING, NO_LAG, REST_PX, TERMINATED, ServoState,
 from systems.termination import (
     at_rest,
     contour_converged,
+    depths_within,
     robot_at_rest,
     robust_termination_met,
     settled,
@@ -194,6 +195,7 @@ class ServoController(LeafSystem):
             raise ValueError(f"the largest sample error bound must be > 0 px (.inf: none), "
                              f"got {bound}")
         self._sample_bound = float(bound)
+        self._depth_bound = 1e-3 * float(config.max_depth_error_mm)  # m
         # The lag a converged robot may have: translation (m) and rotation (rad).
         self._lag_bound = config.settle_lag * self._amplitudes[[0, -1]]
         n_coords = config.contour_size
@@ -487,7 +489,8 @@ class ServoController(LeafSystem):
         # too, on the same frames' median as the ASE (one noisy frame does not decide),
         # confirmed by the frame itself (the pose held from here on is this frame's).
         largest_now = np.concatenate([previous.max_history[1:], [largest]])
-        met = met and max(float(np.median(largest_now)), largest) <= self._sample_bound
+        met = met and max(float(np.median(largest_now)), largest) <= self._sample_bound \
+            and depths_within(draft.depth_error, self._depth_bound)
         draft = dataclasses.replace(draft, history=np.concatenate([previous.history[1:],
                                                                     [ase]]),
                                     max_history=largest_now)
@@ -615,7 +618,7 @@ class ServoController(LeafSystem):
     def _on_target(self, state: ServoState) -> bool:
         """Whether the record's last contour was on the target (ASE and largest sample)."""
         return contour_converged(state.ase, state.max_sample_error, self._config.ase_threshold,
-                                 self._sample_bound)
+                                 self._sample_bound, state.depth_error, self._depth_bound)
 
     def _lag(self, context, previous: ServoState) -> np.ndarray:
         """How far the measured pose is from the last command (m, rad; NaN: not known)."""

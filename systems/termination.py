@@ -52,10 +52,19 @@ def at_rest(motion: np.ndarray, amplitudes: np.ndarray) -> bool:
 
 
 def contour_converged(ase: float, max_sample_error: float, threshold: float,
-                      max_sample_bound: float) -> bool:
-    """Whether a contour is on its target: its ASE below the threshold and its largest
-    sample error within the bound (.inf: the paper's ASE alone)."""
-    return bool(ase < threshold and max_sample_error <= max_sample_bound)
+                      max_sample_bound: float, depth_error: float = np.nan,
+                      depth_bound: float = np.inf) -> bool:
+    """Whether a contour is on its target: its ASE below the threshold, its largest
+    sample error within the bound (.inf: the paper's ASE alone) and, an RGB-D contour's,
+    its RMS depth difference (m) within ``depth_bound`` (``depths_within``)."""
+    return bool(ase < threshold and max_sample_error <= max_sample_bound and
+                depths_within(depth_error, depth_bound))
+
+
+def depths_within(depth_error: float, bound: float) -> bool:
+    """An RGB-D contour's RMS depth difference (m) within ``bound`` (.inf: no bound); a
+    2-D contour's (NaN: it has no depths) always is."""
+    return bool(not np.isfinite(depth_error) or depth_error <= bound)
 
 
 def settled(lag: np.ndarray, bound: np.ndarray) -> bool:

@@ -557,6 +557,37 @@ def test_a_wrong_end_hidden_in_the_average_is_not_converged():
     assert controller.phase(context) == ServoStatus.CONVERGED
 
 
+def test_an_rgbd_contour_on_target_in_the_image_but_not_in_depth_is_not_converged():
+    """RGB-D: every (u, v) on its target (the paper's rule met) and every depth 5 mm off:
+    with servo.max_depth_error_mm = 2 the servo goes on, within it (1 mm) it converges; no
+    bound (.inf, the default) converges on the image alone."""
+    weight = 250.0
+    target = np.concatenate([np.linspace(100, 200, 2 * K), np.full(K, weight * 0.8)])
+
+    def outcome(depth_offset_m, **config):
+        controller = make_controller(contour="rgbd", **config)
+        seen = target + np.concatenate([np.full(2 * K, 1e-3), np.full(K, weight *
+                                                                      depth_offset_m)])
+        context = controller.CreateDefaultContext()
+        subspace = pca_subspace(np.column_stack([seen, seen + 1.0]))
+        basis = np.zeros((3 * K, M + 1))
+        basis[:, :2] = subspace.basis
+        controller.get_feature_input_port().FixValue(context, project(subspace, seen, k))
+        controller.get_window_basis_input_port().FixValue(context, basis.ravel(order="F"))
+        controller.get_mean_contour_input_port().FixValue(context, subspace.mean)
+        controller.get_latest_contour_input_port().FixValue(context, seen)
+        controller.get_target_contour_input_port().FixValue(context, target)
+        controller.get_interaction_matrix_inverse_input_port().FixValue(
+            context, np.full(3 * k, 1e-3))
+        controller.set_progress(context, M + 5, ServoStatus.SERVOING, 0.0005, 0.01)
+        advance_periodic(controller, context)
+        return controller.phase(context)
+
+    assert outcome(5e-3, max_depth_error_mm=2.0) != ServoStatus.CONVERGED
+    assert outcome(1e-3, max_depth_error_mm=2.0) == ServoStatus.CONVERGED
+    assert outcome(5e-3) == ServoStatus.CONVERGED
+
+
 def test_met_while_the_robot_lags_it_settles_where_the_contour_met_it_then_converges():
     """The rule met with the measured pose 2 cm from the command: SETTLING, the command
     becomes the measured pose (not the one the robot has not reached), held while the
