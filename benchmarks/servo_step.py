@@ -34,7 +34,11 @@ the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
 ``iterations_per_s``, ``real_time_factor``, ``startup_s``, ``python_share``;
 ``depth_frame_ms``: what the
 depth image of an RGB-D contour adds to a rendered frame, from the rendered plate's two
-scenes).
+scenes; ``sensing``: per frame of the rendered plate_6dof, the colour and depth render
+with the camera at its pixels and supersampled 2 x 2 (``render_ms``, with RenderEngineGl
+too under ``--gl``), the extractor with the pixel and the sub-pixel outline
+(``extract_ms``) and the depth reader's nearest and inward readings (``depth_ms``),
+medians over ``SENSING_FRAMES`` frames).
 """
 
 import os
@@ -85,6 +89,8 @@ SCENES = (("box, gantry, projected", "box", "gantry", "projected", ()),
           ("sponge_6dof, arm, projected, RGB-D", "sponge_6dof", "arm", "projected",
            ("servo.contour=rgbd",)),
           ("sponge_6dof, arm, rendered (VTK), 2-D", "sponge_6dof", "arm", "rendered", ()))
+#: Frames each sensing stage is timed over (sensing_costs).
+SENSING_FRAMES = 30
 #: Servo iterations of the profiled run that measures a scene's Python share.
 PROFILED_ITERATIONS = 60
 #: With --gl (an X display: xvfb-run -a ...), the rendered scenes again with OpenGL.
@@ -238,6 +244,57 @@ def python_share(scenario) -> float:
     return float(ours / stats[loop][3])
 
 
+def sensing_costs(frames: int = SENSING_FRAMES, gl: bool = False) -> dict:
+    """Per frame (ms, medians over ``frames``) of the rendered plate_6dof RGB-D station:
+    the render of the colour and depth images at the camera's pixels and supersampled 2 x 2
+    (each frame with the plate moved by a micrometre, so that nothing is cached), the
+    closed-contour extraction with each ``EDGES`` outline and the depth reader's each
+    ``DEPTH_READINGS``, on the same image."""
+    from diagrams.station import OpenLoop, make_station
+    from systems.contour_depth import DEPTH_READINGS, inward_depths, sampled_depths
+    from systems.contour_extractor import EDGES, extract_closed_contour
+
+    def median_ms(call) -> float:
+        times = []
+        for frame in range(frames):
+            start = time.perf_counter()
+            call(frame)
+            times.append(time.perf_counter() - start)
+        return 1e3 * float(np.median(times))
+
+    renders = {}
+    for label, settings in (("pixels", ()), ("2x2", ("camera.supersampling=2",)),
+                            *((("pixels, GL", (GL,)), ("2x2, GL", (GL,
+                                                                  "camera.supersampling=2")))
+                              if gl else ())):
+        scenario = load_scenario("plate_6dof", [Override.set(text) for text in (
+            "servo.contour=rgbd", *settings)], sensor="rendered")
+        loop = OpenLoop(make_station(scenario, tracking=False))
+        plant, diagram = loop.station.plant, loop.station.diagram
+        plant_context = plant.GetMyMutableContextFromRoot(loop.context)
+        q = plant.GetPositions(plant_context)
+
+        def render_frame(frame, plant=plant, plant_context=plant_context, q=q,
+                         diagram=diagram, context=loop.context):
+            plant.SetPositions(plant_context, q + 1e-6 * (frame % 2))
+            diagram.GetOutputPort("color_image").Eval(context)
+            diagram.GetOutputPort("depth_image").Eval(context)
+
+        renders[label] = median_ms(render_frame)
+        if label == "pixels":
+            rgb = np.array(diagram.GetOutputPort("color_image").Eval(loop.context).data)
+            depth = np.array(diagram.GetOutputPort("depth_image").Eval(loop.context).data)
+            grasp = loop.station.camera.project(np.zeros((1, 3)))[0]
+            K = scenario.servo.num_samples
+    extract = {edges: median_ms(lambda _, edges=edges: extract_closed_contour(
+        rgb, grasp, K, edges=edges)) for edges in EDGES}
+    uv = extract_closed_contour(rgb, grasp, K)[0].reshape(K, 2)
+    readers = {"nearest": lambda _: sampled_depths(depth, uv, 0.06, 4.9),
+               "inward": lambda _: inward_depths(depth, uv, True, 0.06, 4.9)}
+    return {"render_ms": renders, "extract_ms": extract,
+            "depth_ms": {reading: median_ms(readers[reading]) for reading in DEPTH_READINGS}}
+
+
 def machine() -> dict:
     """When and on what the figures were taken: the date, the load average, the cores."""
     return {"date": time.strftime("%Y-%m-%d %H:%M"), "load_average": os.getloadavg()[0],
@@ -268,7 +325,18 @@ def render(figures: dict) -> list[tuple[str, str]]:
     depth = (f"\n\nThe depth image of an RGB-D contour (one more render per frame and each "
              f"sample's depth read from it): {figures['depth_frame_ms']:.1f} ms per frame, the "
              f"difference of the rendered plate's periods with the RGB-D and the 2-D contour.")
+    sensing = figures.get("sensing")
+    stages = [] if sensing is None else (
+        [[f"render (colour and depth), {label}", f"{ms:.1f} ms"]
+         for label, ms in sensing["render_ms"].items()] +
+        [[f"extraction, {edges} outline", f"{ms:.2f} ms"]
+         for edges, ms in sensing["extract_ms"].items()] +
+        [[f"depth reading, {reading}", f"{ms:.3f} ms"]
+         for reading, ms in sensing["depth_ms"].items()])
     return [("core", table(["figure", "median", "p90"], core)),
+            ("sensing", table(["stage, per frame of the rendered plate_6dof (RGB-D)",
+                               "median"], stages) if stages else
+             "Not measured in this file (the sensing costs came later)."),
             ("scenes", table(["scene", "iterations / s", "x real time (30 fps)",
                                "start-up to the first iteration",
                                "Python share of the loop"], scenes) + depth),
@@ -334,6 +402,7 @@ def main(argv=None) -> int:
             scenes, desc="scenes", disable=not show_progress(args.quiet)):
         figures["scenes"][name] = scene_figures(scenario, robot, sensor, settings,
                                                 args.iterations)
+    figures["sensing"] = sensing_costs(gl=args.gl)
     figures["depth_frame_ms"] = 1e3 * (1.0 / figures["scenes"][PLATE_RGBD]["iterations_per_s"]
                                        - 1.0 / figures["scenes"][PLATE_2D]["iterations_per_s"])
     figures["machine"] = machine()

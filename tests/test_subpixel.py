@@ -286,3 +286,17 @@ def test_inward_depths_refuse_an_occluder_and_read_a_cable_across_its_centre():
     cable[18:23, :] = 0.9  # a 5 px wide cable along v = 20
     line = np.column_stack([np.linspace(5, 55, 10), np.full(10, 20.0)])
     assert np.allclose(inward_depths(cable, line, False, 0.06, 4.9), 0.9)
+
+
+@pytest.mark.slow  # two rendered stations
+def test_the_sensing_costs_are_timed_per_stage():
+    """benchmarks.servo_step's sensing costs: every stage timed; the 2 x 2 render draws four
+    times the pixels (measured 5x the time under VTK, asserted > 1.5x) and the sub-pixel
+    outline costs more than the pixel one (measured 2.8x)."""
+    from benchmarks.servo_step import sensing_costs
+
+    costs = sensing_costs(frames=3)
+    assert costs["render_ms"]["2x2"] > 1.5 * costs["render_ms"]["pixels"] > 0
+    assert costs["extract_ms"]["subpixel"] > costs["extract_ms"]["pixel"] > 0
+    assert set(costs["depth_ms"]) == {"nearest", "inward"}
+    assert all(ms > 0 for ms in costs["depth_ms"].values())
