@@ -47,7 +47,8 @@ from systems.servo_config import SERVO_METHODS, STEP_POLICIES
 
 ROW_KEYS = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s",
-            "simulated_time_s", "final_max_sample_error_px", "final_shape_error_mm")
+            "simulated_time_s", "final_max_sample_error_px", "final_shape_error_mm",
+            "final_depth_error_mm")
 
 
 def sweep_offsets(count: int, seed: int, max_translation: float,
@@ -94,7 +95,8 @@ def failed_row(seed: int, offset, status: str, error: str) -> dict:
             "final_pose_error": [float("nan")] * len(offset), "motion_limited_iterations": 0,
             "wall_time_s": 0.0, "simulated_time_s": 0.0, "max_ase": float("nan"),
             "initial_ase": float("nan"), "servo_wall_time_s": 0.0, "frames": 0,
-            "final_max_sample_error_px": None, "final_shape_error_mm": None, "error": error}
+            "final_max_sample_error_px": None, "final_shape_error_mm": None,
+            "final_depth_error_mm": None, "error": error}
 
 
 def run_sweep(scenario, offsets, progress: bool = False) -> list[dict]:
