@@ -26,7 +26,7 @@ PAPER = (
      "contour is still skipped)"),
     ("servo.max_sample_error_px", ".inf",
      "the ASE alone terminates, no bound on the largest sample error"),
-    ("servo.max_depth_error_mm", ".inf", "nor on an RGB-D contour's depths"),
+    ("servo.max_depth_error_mm", "null", "nor on an RGB-D contour's depths"),
     ("servo.recoveries", "0", "no re-excitation after a stall"),
     ("servo.local_target_norm", "l1", "Psi of Algorithm 1 as written: sums of |s^p_j|"),
     ("servo.excitation", "0.0", "no persistent excitation"),

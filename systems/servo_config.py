@@ -33,10 +33,6 @@ MOMENTS_NEED_A_CLOSED_CONTOUR = (
     "cable's contour is open: use pca-inverse, pca-direct, pca-broyden or fourier")
 
 
-#: The float parameters whose .inf means "no limit".
-UNBOUNDED = ("motion_limit_factor", "max_depth_error_mm")
-
-
 @dataclass(frozen=True)
 class ServoMethod:
     """Which stages a ``--method`` name wires: the feature stage, how the interaction
@@ -155,9 +151,9 @@ class ServoConfig:
     max_sample_error_px: float | None = None
     # RGB-D (issue 27): the RMS depth difference (mm) of the contour from the target's for
     # the termination to be met (either rule; the image's (u, v) can meet the ASE with the
-    # object millimetres nearer or further). .inf: none (the paper profile, and the default
-    # until a threshold is measured); a 2-D contour has no depths to bound.
-    max_depth_error_mm: float = np.inf
+    # object millimetres nearer or further). None: no bound (the paper profile, and the
+    # default until a threshold is measured); a 2-D contour has no depths to bound.
+    max_depth_error_mm: float | None = None
     # Every profile: converged only with the robot where its command is, within this
     # fraction of the initial motion amplitudes (translation and rotation apart). Met
     # while the robot lags, the servo holds the pose the robot was at when the contour met
@@ -200,7 +196,7 @@ class ServoConfig:
         "ase_threshold": Range(0, 1000, "pixels", open_low=True),
         "termination_median": Range(1, 100, "frames"),
         "max_sample_error_px": Range(0, np.inf, "px (.inf: no bound)", open_low=True),
-        "max_depth_error_mm": Range(0, np.inf, "mm RMS (.inf: no bound)", open_low=True),
+        "max_depth_error_mm": Range(0, 1e3, "mm RMS (None: no bound)", open_low=True),
         "settle_lag": Range(0, 100, "x the initial amplitudes", open_low=True),
         "settle_frames": Range(1, 10000, "frames"),
         "outlier_run": Range(1, 100, "frames"),
@@ -210,10 +206,9 @@ class ServoConfig:
     }
 
     def problems(self) -> list[str]:
-        """What is wrong with these values (empty when they are valid; .inf only where
-        ``UNBOUNDED``)."""
+        """What is wrong with these values (empty when they are valid)."""
         floats = {f.name: getattr(self, f.name) for f in fields(self)
-                  if f.type is float and f.name not in UNBOUNDED}
+                  if f.type is float and f.name != "motion_limit_factor"}
         problems = [f"{name} must be finite, got {value}" for name, value in floats.items()
                     if not np.isfinite(value)]
         problems += range_problems(self, "servo.")

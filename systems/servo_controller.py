@@ -195,7 +195,8 @@ class ServoController(LeafSystem):
             raise ValueError(f"the largest sample error bound must be > 0 px (.inf: none), "
                              f"got {bound}")
         self._sample_bound = float(bound)
-        self._depth_bound = 1e-3 * float(config.max_depth_error_mm)  # m
+        self._depth_bound = np.inf if config.max_depth_error_mm is None else \
+            1e-3 * float(config.max_depth_error_mm)  # m
         # The lag a converged robot may have: translation (m) and rotation (rad).
         self._lag_bound = config.settle_lag * self._amplitudes[[0, -1]]
         n_coords = config.contour_size

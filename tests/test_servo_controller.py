@@ -560,7 +560,7 @@ def test_a_wrong_end_hidden_in_the_average_is_not_converged():
 def test_an_rgbd_contour_on_target_in_the_image_but_not_in_depth_is_not_converged():
     """RGB-D: every (u, v) on its target (the paper's rule met) and every depth 5 mm off:
     with servo.max_depth_error_mm = 2 the servo goes on, within it (1 mm) it converges; no
-    bound (.inf, the default) converges on the image alone."""
+    bound (None, the default) converges on the image alone."""
     weight = 250.0
     target = np.concatenate([np.linspace(100, 200, 2 * K), np.full(K, weight * 0.8)])
 
