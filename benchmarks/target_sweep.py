@@ -47,8 +47,7 @@ from systems.servo_config import SERVO_METHODS, STEP_POLICIES
 
 ROW_KEYS = ("seed", "target_offset", "converged", "status", "iterations", "final_ase",
             "final_pose_error", "motion_limited_iterations", "wall_time_s",
-            "simulated_time_s", "final_max_sample_error_px", "final_shape_error_mm",
-            "final_depth_error_mm")
+            "simulated_time_s", "final_max_sample_error_px", "final_shape_error_mm")
 
 
 def sweep_offsets(count: int, seed: int, max_translation: float,
@@ -79,6 +78,7 @@ def sweep_row(job: dict) -> dict:
     except ValueError as error:
         return failed_row(job["seed"], job["target_offset"], "invalid", str(error))
     row = {key: result[key] for key in ROW_KEYS}
+    row["final_depth_error_mm"] = result.get("final_depth_error_mm")  # RGB-D runs only
     if row["final_ase"] is None:  # no usable frame (lost): a number in the tables
         row["final_ase"] = float("nan")
     ase = np.array([np.nan if a is None else a for a in result["ase"]], dtype=float)
