@@ -106,7 +106,7 @@ def fixed_controller_context(controller, contour, target, iteration, status, pre
                              max_sample_error=0.0):
     context = controller.CreateDefaultContext()
     subspace = pca_subspace(np.column_stack([contour, contour + 1.0]))
-    basis = np.zeros((2 * K, M + 1))  # the port's shape: M + 1 columns
+    basis = np.zeros((contour.size, M + 1))  # the port's shape: M + 1 columns
     basis[:, :2] = subspace.basis
     controller.get_feature_input_port().FixValue(context, project(subspace, contour, k))
     controller.get_window_basis_input_port().FixValue(context, basis.ravel(order="F"))
@@ -568,18 +568,8 @@ def test_an_rgbd_contour_on_target_in_the_image_but_not_in_depth_is_not_converge
         controller = make_controller(contour="rgbd", **config)
         seen = target + np.concatenate([np.full(2 * K, 1e-3), np.full(K, weight *
                                                                       depth_offset_m)])
-        context = controller.CreateDefaultContext()
-        subspace = pca_subspace(np.column_stack([seen, seen + 1.0]))
-        basis = np.zeros((3 * K, M + 1))
-        basis[:, :2] = subspace.basis
-        controller.get_feature_input_port().FixValue(context, project(subspace, seen, k))
-        controller.get_window_basis_input_port().FixValue(context, basis.ravel(order="F"))
-        controller.get_mean_contour_input_port().FixValue(context, subspace.mean)
-        controller.get_latest_contour_input_port().FixValue(context, seen)
-        controller.get_target_contour_input_port().FixValue(context, target)
-        controller.get_interaction_matrix_inverse_input_port().FixValue(
-            context, np.full(3 * k, 1e-3))
-        controller.set_progress(context, M + 5, ServoStatus.SERVOING, 0.0005, 0.01)
+        context = fixed_controller_context(controller, seen, target, M + 5,
+                                           ServoStatus.SERVOING, 0.0005, 0.01)
         advance_periodic(controller, context)
         return controller.phase(context)
 
