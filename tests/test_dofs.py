@@ -60,3 +60,34 @@ def test_a_servo_of_the_translations_holds_the_orientation_and_estimates_no_rota
     inverse = estimator.get_interaction_matrix_inverse_output_port().Eval(context).reshape(
         6, -1, order="F")
     assert np.all(inverse[3:] == 0.0) and np.linalg.norm(inverse[:3]) > 0
+
+
+def test_the_cable_in_space_commands_the_dofs_the_committed_measurement_picks():
+    """docs/results/results.json's cable_dofs: for the stiff cable (cable_3d's torsion) five
+    DoFs and six tie by the shape error (measured +0.05, standard error 0.44), so cable_3d
+    keeps all six; for a torsion-free one five are decidedly better (+0.86, 0.25), the
+    docs' advice. The rule on made-up rows: five lower only beyond the 10 % margin."""
+    import json
+    from pathlib import Path
+
+    from benchmarks.experiments.dofs import CABLE_DOF_SETS, TORSIONS, cable_dofs_verdicts
+    from diagrams.scenario import load_scenario
+
+    numbers = json.loads((Path(__file__).parents[1] / "docs" / "results" /
+                          "results.json").read_text())["cable_dofs"]
+    verdicts = cable_dofs_verdicts(numbers)
+    stiff, free = (verdicts[torsion] for torsion in TORSIONS)
+    scenario = load_scenario("cable_3d")
+    default = "[" + ", ".join(scenario.servo.commanded_dofs) + "]"
+    assert CABLE_DOF_SETS[stiff["pick"]] == default
+    assert free["pick"] == "five, no roll"
+
+    def row(error):
+        return {"converged": True, "final_shape_error_mm": {"max": error}}
+
+    def cells(six, five):
+        return {"cells": {f"t/{dofs}": {"torsion": "t", "rows": [row(e) for e in errors]}
+                          for dofs, errors in (("all six", six), ("five, no roll", five))}}
+
+    assert cable_dofs_verdicts(cells([2.0, 3.0], [1.0, 1.5]))["t"]["pick"] == "five, no roll"
+    assert cable_dofs_verdicts(cells([2.0, 3.0], [1.95, 2.9]))["t"]["pick"] == "all six"

@@ -19,6 +19,7 @@ from benchmarks.experiments.common import (
     Experiment,
     count_fmt,
     default_scenario,
+    paired_verdict,
     success_text,
     table,
 )
@@ -154,16 +155,27 @@ def cable_dofs(output: Path, quick: bool, progress: bool) -> dict:
     return numbers
 
 
-def chosen_cable_dofs(numbers: dict) -> dict:
-    """Per torsion, the DoF set cable_dofs picks: the most successes, then the lowest
-    median shape error (the roll the camera cannot see is no success of its own)."""
-    picks = {}
-    for torsion in dict.fromkeys(cell["torsion"] for cell in numbers["cells"].values()):
-        cells = [cell for cell in numbers["cells"].values() if cell["torsion"] == torsion]
-        picks[torsion] = max(cells, key=lambda cell: (cell["successes"], -np.nan_to_num(
-            cell["median_shape_error_mm"] if cell["median_shape_error_mm"] is not None
-            else np.inf, nan=np.inf)))["dofs"]
-    return picks
+def cable_dofs_verdicts(numbers: dict) -> dict:
+    """Per torsion, five DoFs against six: ``paired_verdict`` of their true shape errors
+    over the targets both converged on (five ``lower``, ``higher`` or a ``tie`` within
+    10 %), and the DoF set that picks: five when lower, all six otherwise (every spatial
+    scene's default, kept unless a smaller set is measured better)."""
+    cells = numbers["cells"]
+    verdicts = {}
+    for torsion in dict.fromkeys(cell["torsion"] for cell in cells.values()):
+        six, five = (cells.get(f"{torsion}/{dofs}") for dofs in CABLE_DOF_SETS)
+        if six is None or five is None:
+            continue
+        pairs = np.array([(fewer["final_shape_error_mm"]["max"],
+                           every["final_shape_error_mm"]["max"])
+                          for every, fewer in zip(six["rows"], five["rows"], strict=True)
+                          if every["converged"] and fewer["converged"]]).reshape(-1, 2)
+        if not len(pairs):
+            continue
+        verdict = paired_verdict(pairs[:, 0], pairs[:, 1])  # five's against six's
+        verdicts[torsion] = {**verdict, "pick": "five, no roll" if verdict["verdict"] == "lower"
+                             else "all six"}
+    return verdicts
 
 
 def render_cable_dofs(numbers: dict) -> list[tuple[str, str]]:
@@ -173,7 +185,7 @@ def render_cable_dofs(numbers: dict) -> list[tuple[str, str]]:
              count_fmt(cell["median_roll_error_mrad"]), count_fmt(cell["max_roll_error_mrad"]),
              cell["errors"]]
             for cell in numbers["cells"].values()]
-    picks = chosen_cable_dofs(numbers)
+    verdicts = cable_dofs_verdicts(numbers)
     return [
         ("title", "## The cable in space: which DoFs to command (beyond the paper)"),
         ("setup", f"`cable_3d` over the first {numbers['targets']} targets of the spatial "
@@ -188,9 +200,14 @@ def render_cable_dofs(numbers: dict) -> list[tuple[str, str]]:
         ("table", table(["torsion", "DoFs", "success", "median its", "median shape error mm",
                          "largest shape error mm", "median roll error mrad",
                          "largest roll error mrad", "errors"], rows)),
-        ("verdict", "The rule (the most successes, then the lowest median shape error) "
-                    "picks: " + "; ".join(f"torsion {torsion}: {dofs}"
-                                          for torsion, dofs in picks.items()) + "."),
+        ("verdict", "Five DoFs against all six, by the true shape error over the targets "
+                    "both converged on, paired by target, a 10 % margin (five are picked only "
+                    "when lower: all six is every spatial scene's default): " + "; ".join(
+                        f"torsion {torsion}: five {verdict['verdict']} (mean relative "
+                        f"difference {verdict['mean']:+.2f}, standard error "
+                        f"{verdict['standard_error']:.2f}, {verdict['seeds']} targets"
+                        f"{'' if verdict['decided'] else ', undecided'}): {verdict['pick']}"
+                        for torsion, verdict in verdicts.items()) + "."),
     ]
 
 
