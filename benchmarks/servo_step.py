@@ -244,55 +244,67 @@ def python_share(scenario) -> float:
     return float(ours / stats[loop][3])
 
 
+def _median_ms(call, frames: int) -> float:
+    """Median wall time (ms) of ``call(frame)`` over ``frames`` frames."""
+    times = []
+    for frame in range(frames):
+        start = time.perf_counter()
+        call(frame)
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
+def _rendered_plate(settings, frames: int) -> tuple[float, tuple]:
+    """The rendered plate_6dof RGB-D station with ``settings``: the median time (ms) of its
+    colour and depth render (the plate moved by a micrometre each frame, so that nothing
+    is cached), and its first frame (colour, depth, grasp pixel, K). The station is gone
+    on return (one renderer alive at a time: two OpenGL contexts in a process fail)."""
+    from diagrams.station import OpenLoop, make_station
+
+    scenario = load_scenario("plate_6dof", [Override.set(text) for text in (
+        "servo.contour=rgbd", *settings)], sensor="rendered")
+    loop = OpenLoop(make_station(scenario, tracking=False))
+    plant, diagram = loop.station.plant, loop.station.diagram
+    plant_context = plant.GetMyMutableContextFromRoot(loop.context)
+    q = plant.GetPositions(plant_context)
+
+    def render_frame(frame):
+        plant.SetPositions(plant_context, q + 1e-6 * (frame % 2))
+        diagram.GetOutputPort("color_image").Eval(loop.context)
+        diagram.GetOutputPort("depth_image").Eval(loop.context)
+
+    ms = _median_ms(render_frame, frames)
+    first = (np.array(diagram.GetOutputPort("color_image").Eval(loop.context).data),
+             np.array(diagram.GetOutputPort("depth_image").Eval(loop.context).data),
+             loop.station.camera.project(np.zeros((1, 3)))[0], scenario.servo.num_samples)
+    return ms, first
+
+
 def sensing_costs(frames: int = SENSING_FRAMES, gl: bool = False) -> dict:
     """Per frame (ms, medians over ``frames``) of the rendered plate_6dof RGB-D station:
     the render of the colour and depth images at the camera's pixels and supersampled 2 x 2
-    (each frame with the plate moved by a micrometre, so that nothing is cached), the
-    closed-contour extraction with each ``EDGES`` outline and the depth reader's each
-    ``DEPTH_READINGS``, on the same image."""
-    from diagrams.station import OpenLoop, make_station
+    (``_rendered_plate``; with ``gl`` by RenderEngineGl too), the closed-contour extraction
+    with each ``EDGES`` outline and the depth reader's each ``DEPTH_READINGS``, on the same
+    image."""
     from systems.contour_depth import DEPTH_READINGS, inward_depths, sampled_depths
     from systems.contour_extractor import EDGES, extract_closed_contour
 
-    def median_ms(call) -> float:
-        times = []
-        for frame in range(frames):
-            start = time.perf_counter()
-            call(frame)
-            times.append(time.perf_counter() - start)
-        return 1e3 * float(np.median(times))
-
-    renders = {}
+    renders, first = {}, None
     for label, settings in (("pixels", ()), ("2x2", ("camera.supersampling=2",)),
                             *((("pixels, GL", (GL,)), ("2x2, GL", (GL,
                                                                   "camera.supersampling=2")))
                               if gl else ())):
-        scenario = load_scenario("plate_6dof", [Override.set(text) for text in (
-            "servo.contour=rgbd", *settings)], sensor="rendered")
-        loop = OpenLoop(make_station(scenario, tracking=False))
-        plant, diagram = loop.station.plant, loop.station.diagram
-        plant_context = plant.GetMyMutableContextFromRoot(loop.context)
-        q = plant.GetPositions(plant_context)
-
-        def render_frame(frame, plant=plant, plant_context=plant_context, q=q,
-                         diagram=diagram, context=loop.context):
-            plant.SetPositions(plant_context, q + 1e-6 * (frame % 2))
-            diagram.GetOutputPort("color_image").Eval(context)
-            diagram.GetOutputPort("depth_image").Eval(context)
-
-        renders[label] = median_ms(render_frame)
-        if label == "pixels":
-            rgb = np.array(diagram.GetOutputPort("color_image").Eval(loop.context).data)
-            depth = np.array(diagram.GetOutputPort("depth_image").Eval(loop.context).data)
-            grasp = loop.station.camera.project(np.zeros((1, 3)))[0]
-            K = scenario.servo.num_samples
-    extract = {edges: median_ms(lambda _, edges=edges: extract_closed_contour(
-        rgb, grasp, K, edges=edges)) for edges in EDGES}
+        renders[label], frame = _rendered_plate(settings, frames)
+        first = first or frame
+    rgb, depth, grasp, K = first
+    extract = {edges: _median_ms(lambda _, edges=edges: extract_closed_contour(
+        rgb, grasp, K, edges=edges), frames) for edges in EDGES}
     uv = extract_closed_contour(rgb, grasp, K)[0].reshape(K, 2)
     readers = {"nearest": lambda _: sampled_depths(depth, uv, 0.06, 4.9),
                "inward": lambda _: inward_depths(depth, uv, True, 0.06, 4.9)}
     return {"render_ms": renders, "extract_ms": extract,
-            "depth_ms": {reading: median_ms(readers[reading]) for reading in DEPTH_READINGS}}
+            "depth_ms": {reading: _median_ms(readers[reading], frames)
+                         for reading in DEPTH_READINGS}}
 
 
 def machine() -> dict:
@@ -397,12 +409,12 @@ def main(argv=None) -> int:
                "spatial_over_planar": float(np.median(core6) / np.median(core)),
                "servo_diagram_step_us": summary(diagram)[0],
                "servo_diagram_step_p90_us": summary(diagram)[1], "scenes": {}}
+    figures["sensing"] = sensing_costs(gl=args.gl)  # first: one renderer alive at a time
     scenes = SCENES + (GL_SCENES if args.gl else ())
     for name, scenario, robot, sensor, settings in tqdm(
             scenes, desc="scenes", disable=not show_progress(args.quiet)):
         figures["scenes"][name] = scene_figures(scenario, robot, sensor, settings,
                                                 args.iterations)
-    figures["sensing"] = sensing_costs(gl=args.gl)
     figures["depth_frame_ms"] = 1e3 * (1.0 / figures["scenes"][PLATE_RGBD]["iterations_per_s"]
                                        - 1.0 / figures["scenes"][PLATE_2D]["iterations_per_s"])
     figures["machine"] = machine()
