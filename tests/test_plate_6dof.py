@@ -121,6 +121,7 @@ def test_plate_6dof_runs_from_the_cli_and_reports_readable_poses(tmp_path):
     assert result["tracking_error"]["servoing"]["position_mm_median"] < 1.0
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_the_rgbd_contour_servos_the_plate_too():
     """The same target with the RGB-D contour (the exact depth at each sample): converged
     (measured: 31 iterations, 0.15 mm and 0.34 mrad from the target), and result.json says

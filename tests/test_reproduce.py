@@ -29,6 +29,7 @@ def test_large_motions_stay_reachable_and_need_more_components(tmp_path):
     assert upsilon[1] < 0.95  # large motions are not one-dimensional
 
 
+@pytest.mark.slow  # the default suite keeps its minute
 def test_quick_explained_variance_report(tmp_path):
     assert main(["explained_variance_small", "--output", str(tmp_path), *QUICK]) == 0
     numbers = json.loads((tmp_path / "results.json").read_text())["explained_variance_small"]

@@ -338,6 +338,7 @@ def test_a_yaml_method_is_honoured_and_old_files_name_the_new_form(tmp_path):
         load_scenario(str(old))
 
 
+@pytest.mark.slow  # the default suite keeps its minute
 def test_script_runs_the_broyden_method_and_a_scenario_method(tmp_path):
     out = tmp_path / "broyden"
     assert main(["--scenario", "box", "--method", "pca-broyden", "--seed", "0",

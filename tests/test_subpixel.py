@@ -166,6 +166,7 @@ def test_closed_contour_samples_of_the_refined_outline_are_the_exact_ones():
     assert ase["subpixel"] < 0.015 and ase["subpixel"] < ase["pixel"] / 2
 
 
+@pytest.mark.slow  # a rendered station at 1280 x 960: the default suite keeps its minute
 def test_a_supersampled_camera_gives_images_of_its_nominal_size():
     """plate_6dof's rendered RGB-D station with the camera supersampled 2 x 2, sub-pixel
     edges and inward depths: its colour image is 640 x 480 (rendered at 1280 x 960), its
