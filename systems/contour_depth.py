@@ -146,9 +146,12 @@ def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: f
         across = np.asarray(ACROSS_STEPS)
         values = _bilinear_depths(image, uv[:, None] + across[None, :, None] *
                                   normals[:, None], near, far)
-        with np.errstate(all="ignore"):
-            found = np.nanmedian(np.where(np.isfinite(values), values, np.nan), axis=1)
-        return np.where(np.isfinite(found), found, np.nan)
+        valid = np.isfinite(values)
+        if valid.all():
+            return np.median(values, axis=1)
+        # The median of each row's valid depths (NaN where none is: a hole, invalid).
+        return np.array([np.median(row[ok]) if ok.any() else np.nan
+                         for row, ok in zip(values, valid, strict=True)])
     steps = np.asarray(steps, dtype=float)
     values = _bilinear_depths(image, uv[:, None] - steps[None, :, None] * normals[:, None],
                               near, far)

@@ -301,3 +301,20 @@ def test_the_sensing_costs_are_timed_per_stage():
     assert costs["extract_ms"]["subpixel"] > costs["extract_ms"]["pixel"] > 0
     assert set(costs["depth_ms"]) == {"nearest", "inward"}
     assert all(ms > 0 for ms in costs["depth_ms"].values())
+
+
+def test_a_cable_sample_over_a_hole_has_no_depth_and_no_warning():
+    """A centre-line sample whose pixels across are all holes is NaN (repaired from its
+    neighbours downstream), silently; one valid pixel across is enough."""
+    import warnings
+
+    from systems.contour_depth import inward_depths
+
+    cable = np.full((40, 60), 2.0, np.float32)
+    cable[18:23, :] = 0.9
+    cable[15:26, 28:33] = 0.0  # a hole across the cable
+    line = np.column_stack([np.linspace(5, 55, 11), np.full(11, 20.0)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        depths = inward_depths(cable, line, False, 0.06, 4.9)
+    assert np.isnan(depths[5]) and np.allclose(np.delete(depths, 5), 0.9)
