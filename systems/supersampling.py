@@ -56,13 +56,19 @@ def depth_downsample(depth: np.ndarray, factor: int, near: float, far: float) ->
     """An (H, W) depth image (m) averaged over each block's depths within [near, far];
     where a block has none, inf if one of its samples was beyond ``far``, else 0."""
     height, width = _checked(depth.shape, factor)
-    blocks = np.asarray(depth, dtype=np.float32).reshape(height, factor, width, factor)
-    valid = np.isfinite(blocks) & (blocks >= near) & (blocks <= far)
-    count = valid.sum(axis=(1, 3))
-    total = np.where(valid, blocks, 0.0).sum(axis=(1, 3))
-    too_far = np.any(blocks > far, axis=(1, 3))
+    depth = np.asarray(depth, dtype=np.float32)
+    valid = (np.isfinite(depth) & (depth >= near) & (depth <= far)).astype(np.float32)
+    size = (width, height)
+    # Block means by OpenCV's area resampling (exact for a whole factor): the valid depths'
+    # sum and count per block, as means, so their ratio is the valid depths' mean.
+    total = cv2.resize(np.where(valid > 0, depth, 0.0).astype(np.float32), size,
+                       interpolation=cv2.INTER_AREA)
+    count = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
+    too_far = cv2.resize((depth > far).astype(np.float32), size,
+                         interpolation=cv2.INTER_AREA) > 0
     empty = np.where(too_far, np.inf, 0.0)
-    return np.where(count > 0, total / np.maximum(count, 1), empty).astype(np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / count, empty).astype(np.float32)
 
 
 class AreaDownsampler(LeafSystem):

@@ -89,7 +89,8 @@ def test_a_rotated_plate_outline_lands_on_its_edges(u, v, angle, shading):
     the refined boundary is within 0.08 px of the true edges at its median and 0.35 px
     at its worst away from the corners (which it cuts), and never further off than the
     pixel boundary (0.22 px at its median for a plate turned by 0.4 rad, 0 for edges on
-    the pixel grid)."""
+    the pixel grid) by more than the synthetic camera's own raster (1/16 px: OpenCV's
+    polygon fill includes the boundary's fine pixels on some sides)."""
     polygon = rotated_rectangle((u, v), (50.0, 30.0), angle)
     image = area_image(polygon, shading=shading)
     outline, _ = largest_outline(segment_hsv(image, *BLUE_HSV), 50.0)
@@ -97,7 +98,7 @@ def test_a_rotated_plate_outline_lands_on_its_edges(u, v, angle, shading):
     before, after = distance_to_polygon(outline, polygon), distance_to_polygon(refined, polygon)
     corners = np.min(np.linalg.norm(refined[:, None] - polygon[None], axis=2), axis=1) < 3.0
     assert np.median(after) < 0.08 and np.max(after[~corners]) < 0.35
-    assert np.median(after) <= np.median(before) + 0.02
+    assert np.median(after) <= np.median(before) + 1.0 / FINE + 0.01
 
 
 def test_sub_pixel_samples_follow_a_sub_pixel_shift():
