@@ -123,6 +123,7 @@ def test_frame_pose_system_fix_value_eval():
     assert pose[2] == pytest.approx(0.3)
 
 
+@pytest.mark.slow  # a closed loop: the default suite keeps its minute
 def test_the_measured_pose_window_removes_the_arms_pca_direct_stall():
     """The LWR tracks commands with lag, so r_{i+1} = r_i + dr_i (the paper's pose
     window) is off; on this target (50-target sweep seed 2) pca-direct stalls at ASE

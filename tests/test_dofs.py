@@ -28,6 +28,7 @@ def test_a_bad_dof_list_is_a_one_line_error(tmp_path, capsys, scenario, dofs, me
     assert len(error.splitlines()) == 1 and "servo.dofs" in error and message in error, error
 
 
+@pytest.mark.slow  # two closed loops: the default suite keeps its minute
 def test_all_dofs_listed_is_the_default_servo_exactly():
     box = load_scenario("box")
     box.max_iterations = 25
