@@ -40,6 +40,7 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from systems._framework import object_cache_producer
 from systems.camera_model import PinholeCamera
+from systems.subpixel import outward_normals
 
 #: px around a sample in which its depth is looked for (a 5 x 5 window).
 DEPTH_WINDOW_RADIUS = 2
@@ -136,8 +137,6 @@ def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: f
     inverse depths: exact for a planar face), NaN unless every step is valid and within
     ``tolerance`` (relative) of the line; for a centre line (``closed`` False) the
     median of the valid depths ``ACROSS_STEPS`` px across it."""
-    from systems.subpixel import outward_normals  # the contour's normals, as the edges'
-
     image = np.asarray(depth_image, dtype=float).reshape(depth_image.shape[0],
                                                           depth_image.shape[1])
     uv = np.asarray(uv, dtype=float)

@@ -24,17 +24,24 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 
 from systems.appearance import BLUE_HSV
-from systems.contour_sampling import closed_contour_samples, resample_polyline, signed_area
+from systems.contour_sampling import closed_contour_samples, resample_polyline
 from systems.geodesic import geodesic_centre_line
 from systems.image_stage import ExtractionStatus, ImageStage, segment_hsv
 from systems.segmentation import Segmentation, component_through, segment
-from systems.subpixel import EDGE_REACH, refine_boundary
+from systems.subpixel import EDGE_REACH, outward_normals, refine_boundary
 
 DARK = Segmentation("dark")
 EXTRACTION_METHODS = ("mask", "geodesic")
 #: Where the outline's points are: on the segmented pixels' boundary (``pixel``), or moved
 #: onto the image's edge along their normals (``subpixel``: ``systems.subpixel``).
 EDGES = ("pixel", "subpixel")
+
+
+def checked_edges(edges: str) -> str:
+    """``edges`` if it is one of ``EDGES``; a ValueError naming them otherwise."""
+    if edges not in EDGES:
+        raise ValueError(f"edges must be one of {EDGES}, got {edges!r}")
+    return edges
 
 
 def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | None,
@@ -60,14 +67,9 @@ def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | Non
 
 
 def offset_outline(points: np.ndarray, distance: float) -> np.ndarray:
-    """Move each vertex of a closed polygon ``distance`` along its outward normal."""
-    tangent = np.roll(points, -1, axis=0) - np.roll(points, 1, axis=0)
-    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-    # Outward: for a positive shoelace area (clockwise on screen), (t_v, -t_u) points out.
-    sign = 1.0 if signed_area(points) > 0 else -1.0
-    return points + sign * distance * normal
+    """Move each vertex of a closed polygon ``distance`` along its outward normal (from
+    its two neighbours: ``outward_normals`` over one vertex either side)."""
+    return points + distance * outward_normals(points, closed=True, half_window=1)
 
 
 def split_at_ends(boundary: np.ndarray, first_end: np.ndarray,
@@ -245,10 +247,8 @@ class ContourExtractor(_Extractor):
     def __init__(self, num_samples: int = 50, hsv_low=BLUE_HSV[0], hsv_high=BLUE_HSV[1],
                  min_area: float = 200.0, start_rule: str = "ray", edges: str = "pixel"):
         super().__init__(num_samples)
-        if edges not in EDGES:
-            raise ValueError(f"edges must be one of {EDGES}, got {edges!r}")
         self._low, self._high, self._min_area = hsv_low, hsv_high, min_area
-        self._start_rule, self._edges = start_rule, edges
+        self._start_rule, self._edges = start_rule, checked_edges(edges)
         self._grasp_port = self.DeclareVectorInputPort("grasp_point", 2)
         self._declare_contour_outputs({self._grasp_port.ticket()})
 
@@ -299,9 +299,8 @@ class OpenContourExtractor(_Extractor):
         super().__init__(num_samples)
         if method not in EXTRACTION_METHODS:
             raise ValueError(f"extraction must be one of {EXTRACTION_METHODS}, got {method!r}")
-        if edges not in EDGES:
-            raise ValueError(f"edges must be one of {EDGES}, got {edges!r}")
-        self._max_jump, self._method, self._edges = float(max_jump), method, edges
+        self._max_jump, self._method = float(max_jump), method
+        self._edges = checked_edges(edges)
         self._segmentation, self._min_area, self._dilation = segmentation, min_area, roi_dilation
         self._end_tolerance = tuple(float(t) for t in end_tolerance)
         self._ends_port = self.DeclareVectorInputPort("end_points", 4)

@@ -12,8 +12,8 @@ lies that far from the profile's inner end (exact for an edge along the pixel gr
 half-way crossing of the interpolated profile is not: 0.08 px off for an edge 0.3 px
 into a pixel). ``refine_boundary`` moves each point there; a point whose profile has too
 little contrast or never crosses half-way keeps its pixel position. The normals come from
-the boundary's
-tangent over several vertices: a pixel chain's own tangent is 0, 45 or 90 degrees.
+the boundary's tangent over several vertices: a pixel chain's own tangent is 0, 45 or 90
+degrees.
 """
 
 import cv2

@@ -205,10 +205,11 @@ def vision_resolution(sensor: str, poses: int = VISION_POSES, seed: int = 0,
             loop.move_to(pose, scenario.settle_time)
         seen, exact = (loop.read("contour") for loop in loops)
         errors.append(seen - exact)
-        surface = surface_depths(scenario.object, loops[1].station.camera,
-                                 seen[:2 * K].reshape(K, 2), loops[1].read("object_points"))
-        if contour == "rgbd" and surface is not None:
-            surface_errors.append(seen[2 * K:] / weight - surface)
+        if contour == "rgbd":
+            surface = surface_depths(scenario.object, loops[1].station.camera,
+                                     seen[:2 * K].reshape(K, 2), loops[1].read("object_points"))
+            if surface is not None:
+                surface_errors.append(seen[2 * K:] / weight - surface)
     errors = np.array(errors)
     changes = errors[1:] - errors[0]
     uv = slice(0, 2 * K)
