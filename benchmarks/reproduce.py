@@ -26,6 +26,7 @@ from benchmarks.experiments import (
     dofs,
     faults,
     features,
+    occlusions,
     ours,
     regression,
     spatial,
@@ -43,7 +44,7 @@ from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
                for module in (features, comparisons, sponge, ours, faults, spatial, dofs,
-                              cameras, regression)
+                              cameras, occlusions, regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}

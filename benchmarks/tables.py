@@ -43,6 +43,7 @@ def ranges_table() -> str:
     from diagrams.gantry import Gantry
     from diagrams.kuka_arm import Arm, ContactArm
     from diagrams.objects import Box
+    from diagrams.occluder import OccluderConfig
     from diagrams.rendering import CameraConfig
     from diagrams.scenario import Scenario, WorkspaceConfig
     from diagrams.sponge import Sponge
@@ -53,6 +54,7 @@ def ranges_table() -> str:
         (Scenario, ""), (ServoConfig, "servo."), (WorkspaceConfig, "workspace."),
         (CameraConfig, "camera."),
         (Gantry, "robot: !Gantry "), (Arm, "robot: !Arm "), (ContactArm, "contact_arm."),
+        (OccluderConfig, "occluder."),
         (Box, "object: !Box / !LPlate "), (Cable, "object: !Cable "),
         (Cable3d, "object: !Cable3d "), (Sponge, "object: !Sponge "))
         for row in range_rows(kind, prefix)]

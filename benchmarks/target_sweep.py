@@ -79,6 +79,7 @@ def sweep_row(job: dict) -> dict:
         return failed_row(job["seed"], job["target_offset"], "invalid", str(error))
     row = {key: result[key] for key in ROW_KEYS}
     row["final_depth_error_mm"] = result.get("final_depth_error_mm")  # RGB-D runs only
+    row["occlusion"] = result.get("occlusion")  # with an occluder only
     if row["final_ase"] is None:  # no usable frame (lost): a number in the tables
         row["final_ase"] = float("nan")
     ase = np.array([np.nan if a is None else a for a in result["ase"]], dtype=float)

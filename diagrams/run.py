@@ -141,6 +141,8 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     loggers = {}
     if station.diagram.HasOutputPort("object_points") and "object_points" not in log:
         log = (*log, "object_points")  # the true shape, where the plant knows it
+    if station.diagram.HasOutputPort("hidden_fraction") and "hidden_fraction" not in log:
+        log = (*log, "hidden_fraction")  # what the scenario's occluder hides
     for name in log:
         source = sources[LOGGED.get(name, "station")]
         loggers[name] = LogVectorOutput(source.GetOutputPort(name), builder, period)
@@ -336,6 +338,12 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         object_points=loop.log("object_points", root) if "object_points" in loop.loggers
         else None, target_points=target_points)
     result["faults"] = [str(fault) for fault in faults]
+    if "hidden_fraction" in loop.loggers:
+        hidden = loop.log("hidden_fraction", root)[1:, 0]
+        result["occlusion"] = {
+            "max_hidden_fraction": float(np.max(hidden, initial=0.0)),
+            "final_hidden_fraction": float(hidden[-1]) if hidden.size else 0.0,
+            "frames_hidden": int(np.count_nonzero(hidden > 0))}
     if loop.diagram.HasOutputPort("robot_status_received"):
         _lcm_record(result, loop.diagram, root)
     if log_contours:

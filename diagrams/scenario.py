@@ -33,6 +33,7 @@ from diagrams.gantry import SPATIAL_NEEDS_AN_ARM, Gantry
 from diagrams.hardware import Lcm, lcm_bus_problems
 from diagrams.kuka_arm import Arm, ContactArm
 from diagrams.objects import Box, LPlate
+from diagrams.occluder import OccluderConfig
 from diagrams.overrides import (
     MAX_YAML_BYTES,
     YAML_SHAPE_ERRORS,
@@ -180,6 +181,9 @@ class Scenario:
     target_offset: list[float] = field(default_factory=lambda: [-0.08, 0.04, 0.5])
     # A second arm fixed in the workspace, the contact of "move and shape" (None: none).
     contact_arm: ContactArm | None = None
+    # A bar that crosses the camera's view mid-run and stays (None: none;
+    # diagrams/occluder.py): the projected sensor hides the samples behind it.
+    occluder: OccluderConfig | None = None
     settle_time: float = 1.0  # s, to reach the target pose when recording the target contour
     max_iterations: int = 3000  # servo iterations before giving up
     post_termination_iterations: int = 20  # iterations recorded after termination
@@ -233,6 +237,8 @@ class Scenario:
             problems += self._rgbd_problems()
         if self.contact_arm is not None:
             problems += self.contact_arm.problems()
+        if self.occluder is not None:
+            problems += self.occluder.problems()
         if self.driver.kind == "lcm":
             problems += lcm_bus_problems(self.lcm_buses, self.driver.lcm_bus)
             if self.sensor.kind != "rendered":

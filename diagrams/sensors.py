@@ -35,6 +35,7 @@ from systems.contour_extractor import (
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
 from systems.object_points import ShapePoints
+from systems.occluder import OccludedContour
 from systems.segmentation import Segmentation
 
 TRACKINGS = ("ideal", "marker")
@@ -55,8 +56,9 @@ class SensorPorts:
 @dataclass
 class Projected:
     """The paper's numerical-simulation sensor: the exact pinhole projection of the
-    object's outline, sampled by Algorithm 2; like a camera, it sees no contour (NaN,
-    status contour_rejected) once part of the outline leaves the image."""
+    object's outline, sampled by Algorithm 2; like a camera, it does not see the samples
+    outside the image (NaN, status contour_rejected) nor those the scenario's occluder
+    hides (NaN, ``systems.occluder.OccludedContour``; the extra ``hidden_fraction``)."""
 
     kind: ClassVar[str] = "projected"
     #: alpha for a scenario switched to this sensor (the paper's)
@@ -73,9 +75,24 @@ class Projected:
     def add_to(self, builder: DiagramBuilder, world, camera_config: CameraConfig,
                projected: ProjectedContourSensor, period: float,
                gripper_occlusion_px: float, depth: bool = False) -> SensorPorts:
-        del builder, world, camera_config, period, gripper_occlusion_px, depth
-        return SensorPorts(projected.get_visible_contour_output_port(),
-                           projected.get_status_output_port(), {})
+        del camera_config, period, gripper_occlusion_px, depth
+        ports = SensorPorts(projected.get_visible_contour_output_port(),
+                            projected.get_status_output_port(), {})
+        if world.occluder is None:
+            return ports
+        model = projected.contour_model
+        outline = add_object_points(builder, world.plant, ShapePoints.of_outline(model),
+                                    "occluded_outline_points")
+        occluded = builder.AddNamedSystem("occluded_contour", OccludedContour(
+            projected.camera, model.num_samples, len(model.p_BQ), model.closed,
+            world.occluder.path.half_extents))
+        builder.Connect(ports.contour, occluded.get_contour_input_port())
+        builder.Connect(outline.get_object_points_output_port(),
+                        occluded.get_outline_points_input_port())
+        builder.Connect(world.occluder.get_pose_output_port(),
+                        occluded.get_occluder_pose_input_port())
+        return SensorPorts(occluded.get_contour_output_port(), ports.status,
+                           {"hidden_fraction": occluded.get_hidden_fraction_output_port()})
 
     @staticmethod
     def add_depth(builder: DiagramBuilder, world, ports: SensorPorts,

@@ -11,6 +11,10 @@ way (with ``termination: robust``)::
                              [InteractionMatrixEstimator] --G_i-----------'
                  pose_command (or measured pose) --> pose
 
+``ContourCompletion`` (``servo.occlusion: complete`` only) fills the samples a sensor
+could not see from the PCA window's model and tells the gate and the controller which
+were seen (``systems.occlusion``).
+
 All stages sample at the same servo period (default one 30 fps camera frame),
 at the same instants, so the contour window and the pose window stay paired.
 
@@ -35,6 +39,7 @@ from systems.fourier_feature import FourierFeature
 from systems.frame_gate import FrameGate
 from systems.image_moments import ImageMomentsFeature
 from systems.interaction_matrix_estimator import InteractionMatrixEstimator
+from systems.occlusion import ContourCompletion
 from systems.pca_feature import PcaFeature
 from systems.servo_config import (
     SERVO_METHODS,
@@ -144,7 +149,23 @@ def make_servo_diagram(config: ServoConfig, method: str, object_length: float,
                     controller.get_latest_contour_input_port())
     builder.Connect(feature.get_contour_valid_output_port(),
                     controller.get_contour_valid_input_port())
-    builder.ExportInput(gate.get_contour_input_port(), "contour")
+    if config.occlusion == "complete":  # a PCA method (method_problems)
+        completion = builder.AddNamedSystem("contour_completion", ContourCompletion(config))
+        builder.ExportInput(completion.get_contour_input_port(), "contour")
+        builder.Connect(completion.get_contour_output_port(), gate.get_contour_input_port())
+        builder.Connect(completion.get_visibility_output_port(),
+                        gate.get_visibility_input_port())
+        builder.Connect(gate.get_visibility_output_port(),
+                        controller.get_visibility_input_port())
+        for source, sink in ((feature.get_mean_contour_output_port(),
+                              completion.get_mean_contour_input_port()),
+                             (feature.get_window_basis_output_port(),
+                              completion.get_window_basis_input_port()),
+                             (feature.get_window_count_output_port(),
+                              completion.get_window_count_input_port())):
+            builder.Connect(source, sink)
+    else:
+        builder.ExportInput(gate.get_contour_input_port(), "contour")
     builder.Connect(gate.get_contour_output_port(), feature.get_contour_input_port())
     builder.Connect(gate.get_last_verdict_output_port(),
                     controller.get_frame_verdict_input_port())

@@ -17,6 +17,7 @@ plus the servo subdiagram (``diagrams.run``); ``OpenLoop`` moves the station alo
 (targets, experiments that move and settle).
 """
 
+import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -184,7 +185,9 @@ def record_target(scenario, pose, seed: int = 0) -> Recorded:
     if problem:
         raise ValueError(problem)
     # No frame tracking while it settles: nothing is rendered until the one look.
-    loop = OpenLoop(make_station(scenario, tracking=False), seed)
+    # The target as the camera saw it before the run: no occluder in the way.
+    unoccluded = dataclasses.replace(scenario, occluder=None)
+    loop = OpenLoop(make_station(unoccluded, tracking=False), seed)
     loop.move_to(pose, scenario.settle_time)
     contour = loop.read("contour")
     if not np.all(np.isfinite(contour)):

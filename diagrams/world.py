@@ -34,6 +34,7 @@ class World:
     held_object: HeldObject
     fixtures: tuple  # the rest of the world that sets itself up (a contact arm)
     lcm_buses: object  # the builder's LcmBuses: the null bus of what publishes nothing
+    occluder: object = None  # the scenario's systems.occluder.Occluder (None: none)
 
 
 def add_world(builder: DiagramBuilder, scenario) -> World:
@@ -53,7 +54,9 @@ def add_world(builder: DiagramBuilder, scenario) -> World:
     fixtures = () if scenario.contact_arm is None else (scenario.contact_arm.add_to(plant),)
     plant.Finalize()
     held.connect(builder, plant)
-    return World(plant, scene_graph, robot, held, fixtures, no_lcm_buses(builder))
+    occluder = None if scenario.occluder is None else scenario.occluder.add_to(builder,
+                                                                            scene_graph)
+    return World(plant, scene_graph, robot, held, fixtures, no_lcm_buses(builder), occluder)
 
 
 def add_projected_sensor(builder: DiagramBuilder, plant: MultibodyPlant,

@@ -56,13 +56,33 @@ MAX_INVALID_FRACTION = 0.25
 
 
 def rgbd_contour(contour: np.ndarray, depths: np.ndarray | None, weight: float) -> np.ndarray:
-    """(u, v per sample, then weight x depth per sample); all NaN when the 2-D contour or
-    the depths are missing (None or not finite)."""
+    """(u, v per sample, then weight x depth per sample); all NaN when the depths are
+    missing (None); a sample whose (u, v) or depth is not finite is NaN in all three (a
+    sample the sensor could not see: ``systems.occlusion``)."""
     contour = np.asarray(contour, dtype=float)
     num_samples = contour.size // 2
-    if depths is None or not (np.all(np.isfinite(contour)) and np.all(np.isfinite(depths))):
+    if depths is None:
         return np.full(3 * num_samples, np.nan)
-    return np.concatenate([contour, weight * np.asarray(depths, dtype=float)])
+    uv = contour.reshape(num_samples, 2)
+    depths = weight * np.asarray(depths, dtype=float)
+    seen = np.all(np.isfinite(uv), axis=1) & np.isfinite(depths)
+    return np.concatenate([np.where(seen[:, None], uv, np.nan).ravel(),
+                           np.where(seen, depths, np.nan)])
+
+
+def seen_depths(contour: np.ndarray, depths_of) -> np.ndarray | None:
+    """Depths (K) of a contour's finite samples by ``depths_of(uv)`` (None: a miss, then
+    None), NaN at the others; None when no sample is finite."""
+    uv = np.asarray(contour, dtype=float).reshape(-1, 2)
+    seen = np.all(np.isfinite(uv), axis=1)
+    if not seen.any():
+        return None
+    found = depths_of(uv[seen])
+    if found is None:
+        return None
+    depths = np.full(len(uv), np.nan)
+    depths[seen] = found
+    return depths
 
 
 def checked_weight(weight: float) -> float:
@@ -235,9 +255,10 @@ class CurveContourDepth(LeafSystem):
         output_ports:
         - rgbd_contour
 
-    ``contour``: the 2-D contour (2K, NaN: none); ``outline_points``: the outline's world
-    points in order (3N, ``systems.object_points.ObjectPoints``). ``rgbd_contour`` (3K) as
-    in the module, each depth from ``curve_depths``; NaN when the contour is.
+    ``contour``: the 2-D contour (2K, NaN: none; a NaN sample stays NaN);
+    ``outline_points``: the outline's world points in order (3N,
+    ``systems.object_points.ObjectPoints``). ``rgbd_contour`` (3K) as in the module, each
+    depth from ``curve_depths``; NaN when the contour is.
     """
 
     def __init__(self, camera: PinholeCamera, num_samples: int, weight: float,
@@ -264,8 +285,9 @@ class CurveContourDepth(LeafSystem):
         contour = np.asarray(self._contour_port.Eval(context), dtype=float)
         points = np.asarray(self._points_port.Eval(context), dtype=float).reshape(-1, 3)
         depths = None
-        if np.all(np.isfinite(contour)) and np.all(np.isfinite(points)):
-            depths = curve_depths(self._camera, contour.reshape(-1, 2), points, self._closed)
+        if np.all(np.isfinite(points)):
+            depths = seen_depths(contour, lambda uv: curve_depths(self._camera, uv, points,
+                                                                   self._closed))
         output.SetFromVector(rgbd_contour(contour, depths, self._weight))
 
 
@@ -309,11 +331,9 @@ class PlaneContourDepth(LeafSystem):
 
     def _calc(self, context, output):
         contour = np.asarray(self._contour_port.Eval(context), dtype=float)
-        depths = None
-        if np.all(np.isfinite(contour)):
-            X_WP = self._poses_port.Eval(context)[self._body].multiply(self._X_BP)
-            depths = plane_depths(self._camera, contour.reshape(-1, 2), X_WP.translation(),
-                                  X_WP.rotation().matrix()[:, 2])
+        X_WP = self._poses_port.Eval(context)[self._body].multiply(self._X_BP)
+        depths = seen_depths(contour, lambda uv: plane_depths(
+            self._camera, uv, X_WP.translation(), X_WP.rotation().matrix()[:, 2]))
         output.SetFromVector(rgbd_contour(contour, depths, self._weight))
 
 

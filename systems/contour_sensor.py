@@ -138,7 +138,8 @@ class ProjectedContourSensor(LeafSystem):
     is an ``ExtractionStatus`` code: OK when every sample lies in the image,
     CONTOUR_REJECTED when one does not (the contour is output all the same: this
     sensor is the ground truth). ``visible_contour`` is what a camera delivers: the
-    contour while every sample is in the image, NaN otherwise (the servo holds).
+    contour with each sample outside the image NaN (a partial view: the servo holds, or
+    with ``servo.occlusion: complete`` completes it, ``systems.occlusion``).
     ``grasp_point`` is the grasp point's pixel (closed outlines; the ideal marker
     tracker the vision pipeline uses to order its contour). ``end_points`` are the
     pixels of the outline's first and last points [u0, v0, u1, v1] (for a cable: the
@@ -210,17 +211,18 @@ class ProjectedContourSensor(LeafSystem):
         output.SetFromVector(project_contour(self._camera, self._model, poses,
                                              self._vertex_positions(context)))
 
-    def _calc_status(self, context, output):
+    def _inside(self, context) -> np.ndarray:
         uv = np.asarray(self._contour_port.Eval(context)).reshape(-1, 2)
-        inside = np.all((uv >= -0.5) & (uv <= [self._camera.width - 0.5,
-                                                  self._camera.height - 0.5]))
-        output.SetFromVector([float(ExtractionStatus.OK if inside
+        return np.all((uv >= -0.5) & (uv <= [self._camera.width - 0.5,
+                                             self._camera.height - 0.5]), axis=1)
+
+    def _calc_status(self, context, output):
+        output.SetFromVector([float(ExtractionStatus.OK if self._inside(context).all()
                                     else ExtractionStatus.CONTOUR_REJECTED)])
 
     def _calc_visible(self, context, output):
-        contour = self._contour_port.Eval(context)
-        visible = self._status_port.Eval(context)[0] == ExtractionStatus.OK
-        output.SetFromVector(contour if visible else np.full(contour.size, np.nan))
+        uv = np.asarray(self._contour_port.Eval(context)).reshape(-1, 2)
+        output.SetFromVector(np.where(self._inside(context)[:, None], uv, np.nan).ravel())
 
     def _calc_grasp(self, context, output):
         if not self._model.closed:

@@ -15,13 +15,23 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 
 def average_sample_error(contour: np.ndarray, target: np.ndarray,
-                         num_samples: int | None = None) -> float:
+                         num_samples: int | None = None,
+                         visible: np.ndarray | None = None) -> float:
     """ASE = ||c - c*||_2 / 2K (paper eq. ASE), pixels, on the (u, v) part of the contours
     (their first 2K entries, K = ``num_samples``; all of them when None): an RGB-D
     contour's depths are not in it. The frame gate's and the controller's measure of a
-    contour against the target."""
+    contour against the target. ``visible`` (K bools; None: all): the samples seen (a
+    contour seen in part, ``systems.occlusion``), on which the norm is taken and scaled
+    to the whole contour's, ||c_V - c*_V|| / 2 sqrt(K K_V) (the same value when each
+    sample's error is the same)."""
     n = contour.size if num_samples is None else 2 * num_samples
-    return float(np.linalg.norm(contour[:n] - target[:n]) / n)
+    if visible is None or np.all(visible):
+        return float(np.linalg.norm(contour[:n] - target[:n]) / n)
+    rows = np.repeat(np.asarray(visible, dtype=bool), 2)
+    if not rows.any():
+        return float("nan")
+    return float(np.linalg.norm(contour[:n][rows] - target[:n][rows])
+                 / np.sqrt(n * np.count_nonzero(rows)))
 
 
 def sample_errors(contour: np.ndarray, target: np.ndarray, num_samples: int) -> np.ndarray:
@@ -33,14 +43,16 @@ def sample_errors(contour: np.ndarray, target: np.ndarray, num_samples: int) -> 
 
 
 def depth_error(contour: np.ndarray, target: np.ndarray, num_samples: int,
-                weight: float) -> float:
+                weight: float, visible: np.ndarray | None = None) -> float:
     """The RMS depth difference (m) of an RGB-D contour from its target: their depth parts
-    (the entries after the first 2K, each a depth times ``weight`` px per m), per sample;
-    NaN for 2-D contours (no depths)."""
+    (the entries after the first 2K, each a depth times ``weight`` px per m), per sample
+    (of the ``visible`` ones; None: all); NaN for 2-D contours (no depths)."""
     n = 2 * num_samples
     if contour.size <= n:
         return float("nan")
-    return float(np.linalg.norm(contour[n:] - target[n:]) / np.sqrt(num_samples) / weight)
+    seen = slice(None) if visible is None else np.asarray(visible, dtype=bool)
+    difference = (contour[n:] - target[n:])[seen]
+    return float(np.linalg.norm(difference) / np.sqrt(difference.size) / weight)
 
 
 def check_contour(contour: np.ndarray, num_samples: int, per_sample: int = 2) -> bool:

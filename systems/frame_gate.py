@@ -9,6 +9,8 @@ withholds it (NaN: the windows skip the instant and the controller holds the
 pose). Its verdict per frame (``FrameVerdict``):
 
 * MISSING: the sensor sent no contour (NaN or infinite coordinates);
+* OCCLUDED: part of it, too little to servo on (``systems.occlusion``: the frame withheld
+  though the ``visibility`` input shows visible samples);
 * DUPLICATE: the contour equals the previous frame's bit for bit (a camera that
   delivers the same frame twice, or forever: no new measurement of the pose just
   reached; a servo at rest is told apart by the controller, which then terminates
@@ -48,16 +50,19 @@ class FrameVerdict(enum.IntEnum):
     MISSING = 1
     DUPLICATE = 2
     OUTLIER = 3
+    OCCLUDED = 4
 
 
 def judge_frame(contour: np.ndarray, previous: np.ndarray, ase: float,
-                history: np.ndarray, outlier_run: int, config: ServoConfig) -> FrameVerdict:
+                history: np.ndarray, outlier_run: int, config: ServoConfig,
+                visible: np.ndarray | None = None) -> FrameVerdict:
     """The verdict on one frame (see the module), a pure function: ``ase`` its ASE
     against the target, ``previous`` the last frame received (NaN before any),
     ``history`` the accepted frames' ASE (NaN padded), ``outlier_run`` the outliers just
-    before this frame."""
+    before this frame, ``visible`` which samples the sensor saw (None: all or none)."""
     if not np.all(np.isfinite(contour)):
-        return FrameVerdict.MISSING
+        seen = visible is not None and np.any(visible)
+        return FrameVerdict.OCCLUDED if seen else FrameVerdict.MISSING
     if np.array_equal(contour, previous):
         return FrameVerdict.DUPLICATE
     if config.termination == "paper":
@@ -80,10 +85,12 @@ class FrameGate(LeafSystem):
         - contour
         - target_contour
         - expects_change (optional)
+        - visibility (optional)
         output_ports:
         - contour
         - counts
         - last_verdict
+        - visibility
 
     ``contour`` out is the frame (2K) when its verdict (``verdict()``) is NEW (or, in the
     paper's loop, DUPLICATE), else NaN
@@ -92,7 +99,10 @@ class FrameGate(LeafSystem):
     computed once for both); ``counts`` the frames
     judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER); ``last_verdict`` the
     verdict of the last sampling instant (state: constant until the next one, for the
-    controller deciding after it).
+    controller deciding after it); ``visibility`` which samples of the last frame passed
+    on the sensor saw (K: 1 seen, 0 hidden; all 1 while the optional input of the same name,
+    ``systems.occlusion.ContourCompletion``'s, is not connected): the controller's ASE is
+    on those, the window's latest contour's.
     """
 
     def __init__(self, config: ServoConfig):
@@ -104,14 +114,19 @@ class FrameGate(LeafSystem):
         self._target_port = self.DeclareVectorInputPort("target_contour", n_coords)
         # The controller's: the last step should change this frame (optional: no).
         self._expects_port = self.DeclareVectorInputPort("expects_change", 1)
+        # The completion's (optional): which samples the sensor saw.
+        self._visibility_port = self.DeclareVectorInputPort("visibility",
+                                                            config.num_samples)
         self._previous_state = self.DeclareDiscreteState(np.full(n_coords, np.nan))
         self._history_state = self.DeclareDiscreteState(np.full(GATE_HISTORY, np.nan))
         self._outlier_run_state = self.DeclareDiscreteState(1)
         self._counts_state = self.DeclareDiscreteState(len(FrameVerdict))
         self._last_state = self.DeclareDiscreteState([float(FrameVerdict.MISSING)])
+        self._seen_state = self.DeclareDiscreteState(np.ones(config.num_samples))
         self.DeclarePeriodicDiscreteUpdateEvent(config.period, 0.0, self._advance)
         self._robust = config.termination == "robust"
-        inputs = {self._contour_port.ticket(), self._target_port.ticket()}
+        inputs = {self._contour_port.ticket(), self._target_port.ticket(),
+                  self._visibility_port.ticket()}
         judged = inputs | {self.discrete_state_ticket(s) for s in (
             self._previous_state, self._history_state, self._outlier_run_state)}
         self._verdict_cache = self.DeclareCacheEntry(
@@ -122,6 +137,7 @@ class FrameGate(LeafSystem):
             verdict | {self._contour_port.ticket(), self._expects_port.ticket()})
         self._counts_port = self.DeclareStateOutputPort("counts", self._counts_state)
         self._last_port = self.DeclareStateOutputPort("last_verdict", self._last_state)
+        self._seen_port = self.DeclareStateOutputPort("visibility", self._seen_state)
 
     def get_contour_input_port(self):
         return self._contour_port
@@ -132,8 +148,14 @@ class FrameGate(LeafSystem):
     def get_expects_change_input_port(self):
         return self._expects_port
 
+    def get_visibility_input_port(self):
+        return self._visibility_port
+
     def get_contour_output_port(self):
         return self._out_port
+
+    def get_visibility_output_port(self):
+        return self._seen_port
 
     def get_counts_output_port(self):
         return self._counts_port
@@ -159,12 +181,18 @@ class FrameGate(LeafSystem):
             raise ValueError(f"contour must have {target.size} entries (the target's), got "
                              f"{contour.size}")
         # Once per frame: judge and history.
-        ase = average_sample_error(contour, target, self._config.num_samples)
+        visible = self._visible(context)
+        ase = average_sample_error(contour, target, self._config.num_samples, visible)
         verdict = judge_frame(contour, self._state(context, self._previous_state), ase,
                               self._state(context, self._history_state),
                               int(self._state(context, self._outlier_run_state)[0]),
-                              self._config)
+                              self._config, visible)
         value.set_value((verdict, ase))
+
+    def _visible(self, context) -> np.ndarray | None:
+        if not self._visibility_port.HasValue(context):
+            return None
+        return np.asarray(self._visibility_port.Eval(context)) > 0.5
 
     def _calc_contour(self, context, output: BasicVector):
         verdict = self.verdict(context)
@@ -182,8 +210,12 @@ class FrameGate(LeafSystem):
         counts[verdict] += 1
         discrete_state.get_mutable_vector(self._counts_state).SetFromVector(counts)
         discrete_state.get_mutable_vector(self._last_state).SetFromVector([float(verdict)])
-        if verdict != FrameVerdict.MISSING:
+        if verdict not in (FrameVerdict.MISSING, FrameVerdict.OCCLUDED):
             discrete_state.get_mutable_vector(self._previous_state).SetFromVector(contour)
+        visible = self._visible(context)
+        if visible is not None and np.all(np.isfinite(self._out_port.Eval(context))):
+            discrete_state.get_mutable_vector(self._seen_state).SetFromVector(
+                visible.astype(float))
         run = self._state(context, self._outlier_run_state)[0]
         run = run + 1 if verdict == FrameVerdict.OUTLIER else 0
         discrete_state.get_mutable_vector(self._outlier_run_state).SetFromVector([run])

@@ -24,6 +24,9 @@ PSI_NORMS = ("l1", "l2")
 TERMINATIONS = ("robust", "paper")
 STEP_POLICIES = ("constant", "adaptive")
 CONTROLS = ("proportional", "normalized")
+#: What the servo does with a frame some of whose samples the sensor could not see (NaN):
+#: "hold" (the paper's: no contour), "complete" (systems/occlusion.py).
+OCCLUSIONS = ("hold", "complete")
 MAX_SAMPLES = 2000  # K: more samples than a camera's outline carries
 #: The contours a servo takes: "2d", (u, v) per sample (2K); "rgbd", (u, v) per sample
 #: then the depth of each one, weighted into pixels (3K: systems/contour_depth.py).
@@ -64,6 +67,10 @@ def method_problems(config: "ServoConfig", method: str, closed_contour: bool) ->
     if spec.feature != "pca" and config.rgbd:
         problems.append("an RGB-D contour needs a PCA method (pca-inverse, pca-direct, "
                         "pca-broyden): the baselines' features are of the 2-D outline")
+    if spec.feature != "pca" and config.occlusion == "complete":
+        problems.append("servo.occlusion complete needs a PCA method (pca-inverse, "
+                        "pca-direct, pca-broyden): the hidden samples come from the PCA "
+                        "window's model")
     if spec.feature == "moments":
         if config.pose_space.spatial:
             problems.append("the image-moments baseline is planar (its analytic interaction "
@@ -168,6 +175,15 @@ class ServoConfig:
     outlier_run: int = 3
     # LOST (the run ends) after this many frames in a row without a usable contour.
     lost_frames: int = 30
+    # Hidden samples (issue 27; a sensor marks a sample it cannot see NaN: an occluder in
+    # front of it, outside the image). "hold" (the default, the paper's): such a frame is
+    # no contour, the servo holds. "complete" (PCA methods): the hidden samples are filled
+    # from the receding window's PCA model fitted on the visible ones
+    # (systems/occlusion.py) and the termination's ASE, largest sample and depth errors
+    # count the visible samples only; a frame with fewer than min_visible_fraction of its
+    # samples visible is OCCLUDED (held; LOST after lost_frames in a row).
+    occlusion: str = "hold"
+    min_visible_fraction: float = 0.5
     hold_on_convergence: bool = True  # hold the pose once the termination is met
     # STALLED (and hold) when the best ASE has not improved by stall_tolerance (relative)
     # for stall_iterations servo iterations after the initialisation (0 disables).
@@ -201,6 +217,7 @@ class ServoConfig:
         "settle_frames": Range(1, 10000, "frames"),
         "outlier_run": Range(1, 100, "frames"),
         "lost_frames": Range(1, 10000, "frames"),
+        "min_visible_fraction": Range(0, 1, "of the K samples", open_low=True),
         "stall_iterations": Range(0, 100000, "iterations (0: off)"),
         "recoveries": Range(0, 100, "bursts"),
     }
@@ -273,6 +290,8 @@ class ServoConfig:
             (self.contour in CONTOURS,
              f"contour must be one of {CONTOURS}, got {self.contour!r}"),
             (self.lost_frames >= 1, "lost_frames must be >= 1"),
+            (self.occlusion in OCCLUSIONS,
+             f"occlusion must be one of {OCCLUSIONS}, got {self.occlusion!r}"),
             (self.recoveries >= 0, "recoveries must be >= 0"),
             (self.num_samples <= MAX_SAMPLES,
              f"num_samples K must be <= {MAX_SAMPLES}, got {self.num_samples}"),

@@ -85,6 +85,7 @@ class ServoController(LeafSystem):
         - interaction_matrix_inverse
         - contour_valid
         - frame_verdict (optional)
+        - visibility (optional)
         - window_noise (optional)
         - measured_pose (optional)
         output_ports:
@@ -109,7 +110,10 @@ class ServoController(LeafSystem):
     (px), ``depth_error`` the same contour's RMS depth difference from the target's (m;
     NaN for 2-D contours), ``tracking_lag`` how far the robot's ``measured_pose`` was from
     the command at the decision (m, rad; NaN without a measured pose), ``local_target``
-    s*_i.
+    s*_i. ``visibility`` (the frame gate's, optional: all seen when unconnected): which
+    samples of ``latest_contour`` the sensor saw; the ASE, the largest sample error and the
+    depth error are those of the seen samples (the others are the PCA window's model,
+    ``systems.occlusion``), and a frame withheld as OCCLUDED makes the status OCCLUDED.
 
     Termination (either rule) also needs the largest sample error within its bound (an
     average hides a wrong end), and the robot where its command is (a lag within
@@ -218,6 +222,8 @@ class ServoController(LeafSystem):
         self._valid_port = self.DeclareVectorInputPort("contour_valid", 1)
         # The frame gate's verdict (optional): tells a repeated frame from a missing one.
         self._verdict_port = self.DeclareVectorInputPort("frame_verdict", 1)
+        # The frame gate's (optional): which samples of the latest contour were seen.
+        self._visibility_port = self.DeclareVectorInputPort("visibility", config.num_samples)
         # The PCA window's noise level (optional): the adaptive policy's gain floor.
         self._noise_port = self.DeclareVectorInputPort("window_noise", 1)
         # The robot's measured pose (optional): converged only where the command is.
@@ -251,7 +257,8 @@ class ServoController(LeafSystem):
 
         self._command_port = field_output("pose_command", pose_space.size, lambda s: s.pose)
         self._status_port = field_output("status", 1, lambda s: [float(
-            ServoStatus.HOLDING if s.holding and s.status != ServoStatus.LOST else s.status)])
+            (ServoStatus.OCCLUDED if s.occluded else ServoStatus.HOLDING)
+            if s.holding and s.status != ServoStatus.LOST else s.status)])
         self._ase_port = field_output("ase", 1, lambda s: [s.ase])
         self._max_sample_error_port = field_output("max_sample_error", 1,
                                                    lambda s: [s.max_sample_error])
@@ -291,6 +298,9 @@ class ServoController(LeafSystem):
 
     def get_frame_verdict_input_port(self):
         return self._verdict_port
+
+    def get_visibility_input_port(self):
+        return self._visibility_port
 
     def get_window_noise_input_port(self):
         return self._noise_port
@@ -399,7 +409,10 @@ class ServoController(LeafSystem):
     def _calc_step(self, context, value):
         previous = self.state(context)
         if self._valid_port.HasValue(context) and self._valid_port.Eval(context)[0] < 0.5:
-            value.set_value(self._step_without_contour(context, previous))
+            occluded = self._verdict_port.HasValue(context) and \
+                self._verdict_port.Eval(context)[0] == FrameVerdict.OCCLUDED
+            value.set_value(dataclasses.replace(
+                self._step_without_contour(context, previous), occluded=occluded))
         else:
             value.set_value(self._step_with_contour(context, previous))
 
@@ -437,7 +450,8 @@ class ServoController(LeafSystem):
         return dataclasses.replace(
             draft, pose=command, motion=self._space.difference(previous.pose, command),
             status=status,
-            iteration=previous.iteration + 1, frame=frame, holding=False, holding_run=0,
+            iteration=previous.iteration + 1, frame=frame, holding=False, occluded=False,
+            holding_run=0,
             termination_frame=terminated,
             local_target=np.zeros(self._k) if target is None else target)
 
@@ -472,11 +486,13 @@ class ServoController(LeafSystem):
             raise RuntimeError("the servo controller decided before any contour was sampled: "
                                "its latency must be > 0 after the PCA feature's sampling")
         i, config, threshold = previous.iteration, self._config, self._config.ase_threshold
-        ase = average_sample_error(contour, target, self._K)
-        largest = float(np.max(sample_errors(contour, target, self._K)))
+        seen = np.asarray(self._visibility_port.Eval(context)) > 0.5 if \
+            self._visibility_port.HasValue(context) else np.ones(self._K, dtype=bool)
+        ase = average_sample_error(contour, target, self._K, seen)
+        largest = float(np.max(sample_errors(contour, target, self._K)[seen]))
         draft = dataclasses.replace(
             previous, ase=ase, max_sample_error=largest, lag=self._lag(context, previous),
-            depth_error=depth_error(contour, target, self._K, config.depth_weight))
+            depth_error=depth_error(contour, target, self._K, config.depth_weight, seen))
         if ase < previous.best_ase * (1.0 - config.stall_tolerance):
             draft = dataclasses.replace(draft, best_ase=ase, best_iteration=i)
         if i < self._M:  # initialisation: the i-th random motion

@@ -39,6 +39,9 @@ class ServoStatus(enum.IntEnum):
     #: the termination rule was met with the robot away from its command: holding the pose
     #: the robot was at when the contour met it until the robot is there, then confirming
     SETTLING = 10
+    #: too little of the contour is visible this frame (``servo.min_visible_fraction``,
+    #: ``systems.occlusion``): holding the pose (LOST after ``lost_frames`` in a row)
+    OCCLUDED = 11
 
 
 #: Statuses of a servo whose termination rule was met (the run ends after it).
@@ -66,6 +69,7 @@ class ServoState:
     frame: int = 0  # decision instants (frames), with or without a contour
     status: ServoStatus = ServoStatus.INITIALISING  # the phase (LOST ends the run)
     holding: bool = False  # the last frame had no usable contour
+    occluded: bool = False  # ... because too little of it was visible (OCCLUDED)
     ase: float = np.nan  # ASE of the last iteration
     max_sample_error: float = np.nan  # its largest sample distance from the target's (px)
     depth_error: float = np.nan  # its RMS depth difference (m; RGB-D contours, else NaN)

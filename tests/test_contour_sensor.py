@@ -115,9 +115,10 @@ def test_sensor_projects_and_samples_each_body():
         ContourModel(np.zeros(3, int), np.zeros((3, 3)), True, 3)
 
 
-def test_the_projected_sensor_sees_no_contour_once_it_leaves_the_image():
-    """A camera delivers nothing of an object partly out of view: the station's
-    projected contour is NaN (the servo holds), the ground truth stays."""
+def test_the_projected_sensor_does_not_see_the_samples_outside_the_image():
+    """A camera delivers nothing of the part of an object out of view: the station's
+    projected contour is NaN there and only there (the paper's servo holds on any NaN,
+    ``servo.occlusion: complete`` completes them), the ground truth stays."""
     from diagrams.scenario import load_scenario
     from diagrams.station import OpenLoop, make_station
 
@@ -127,8 +128,13 @@ def test_the_projected_sensor_sees_no_contour_once_it_leaves_the_image():
     assert np.all(np.isfinite(loop.read("contour")))
     loop.move_to(scenario.initial_pose_array() + [0.6, 0.0, 0.0], 0.2)  # out to the right
     assert loop.read("contour_status")[0] == ExtractionStatus.CONTOUR_REJECTED
-    assert np.all(np.isnan(loop.read("contour")))
-    assert np.all(np.isfinite(loop.read("true_contour")))
+    truth = loop.read("true_contour").reshape(-1, 2)
+    outside = (truth[:, 0] > scenario.camera.width - 0.5) | (truth[:, 0] < -0.5) | \
+        (truth[:, 1] > scenario.camera.height - 0.5) | (truth[:, 1] < -0.5)
+    assert 0 < outside.sum() < len(truth)
+    contour = loop.read("contour").reshape(-1, 2)
+    np.testing.assert_array_equal(np.isnan(contour[:, 0]), outside)
+    np.testing.assert_array_equal(contour[~outside], truth[~outside])
 
 
 def test_the_harmonic_start_is_the_papers_on_a_circle_and_smooth_on_an_l():

@@ -1,0 +1,209 @@
+"""Hidden samples (issue 27): the completion from the PCA window, the occluder's rays, the
+gate's OCCLUDED verdict, the visible samples' ASE, and the servo through an occluder."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pydrake.math import RigidTransform
+
+from diagrams.occluder import OccluderConfig
+from systems.camera_model import PinholeCamera, look_at
+from systems.contour_window import average_sample_error, depth_error
+from systems.frame_gate import FrameVerdict
+from systems.occluder import OccludedContour, OccluderPath, hidden_by_box, ray_box_entry
+from systems.occlusion import ContourCompletion, complete_contour, visible_samples
+from systems.pca_feature import PcaFeature, pca_subspace
+from systems.servo_config import ServoConfig
+from tests.conftest import advance_periodic
+from tests.test_faults import TARGET, gate_after
+
+K = 50
+
+
+def window_of(rng, count: int, per_sample: int = 2) -> np.ndarray:
+    """``count`` contours (columns) moving in a 3-dimensional affine subspace."""
+    mean = rng.uniform(100, 400, per_sample * K)
+    directions = rng.normal(size=(per_sample * K, 3))
+    return mean[:, None] + directions @ rng.normal(size=(3, count))
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), hidden_fraction=st.floats(0.0, 0.5),
+       per_sample=st.sampled_from([2, 3]))
+def test_a_contour_in_the_windows_span_is_completed_exactly(seed, hidden_fraction,
+                                                            per_sample):
+    """Any contour of the window's affine span is its visible rows' least squares: the
+    hidden samples come back to round-off (the ridge's 1e-4 aside), the visible ones
+    untouched."""
+    rng = np.random.default_rng(seed)
+    window = window_of(rng, 6, per_sample)
+    subspace = pca_subspace(window)
+    truth = window @ rng.dirichlet(np.ones(6)) + subspace.basis[:, :3] @ rng.normal(size=3)
+    hidden = rng.permutation(K)[:int(hidden_fraction * K)]
+    seen = np.ones(K, dtype=bool)
+    seen[hidden] = False
+    contour = truth.copy()
+    contour[:2 * K].reshape(K, 2)[~seen] = np.nan
+    if per_sample == 3:
+        contour[2 * K:][~seen] = np.nan
+    np.testing.assert_array_equal(visible_samples(contour, K), seen)
+    completed = complete_contour(contour, seen, subspace.mean, subspace.basis)
+    np.testing.assert_allclose(completed, truth, atol=1e-2)
+    kept = np.isfinite(contour)
+    np.testing.assert_array_equal(completed[kept], contour[kept])
+
+
+def test_an_undetermined_fit_is_refused():
+    rng = np.random.default_rng(0)
+    subspace = pca_subspace(window_of(rng, 6))
+    seen = np.zeros(K, dtype=bool)
+    seen[:2] = True  # 4 visible rows for a rank-5 model
+    contour = np.where(np.repeat(seen, 2), 1.0, np.nan)
+    assert complete_contour(contour, seen, subspace.mean, subspace.basis) is None
+
+
+def test_the_visible_samples_ase_is_the_whole_contours_for_equal_errors():
+    error = np.tile([3.0, 4.0], K)  # every sample 5 px off
+    seen = np.arange(K) % 3 > 0
+    assert average_sample_error(TARGET + error, TARGET, K, seen) == pytest.approx(
+        average_sample_error(TARGET + error, TARGET, K))
+    # A wrong hidden sample does not count; a wrong seen one does.
+    wrong = TARGET.copy()
+    wrong[0:2] += 100.0
+    assert average_sample_error(wrong, TARGET, K, seen) == 0.0
+    assert average_sample_error(wrong, TARGET, K, ~seen) > 1.0
+    rgbd, target = np.r_[TARGET, np.full(K, 250.0)], np.r_[TARGET, np.full(K, 250.0)]
+    rgbd[2 * K] += 2.5  # sample 0's depth 1 cm off at 250 px/m
+    assert depth_error(rgbd, target, K, 250.0, seen) == 0.0
+    assert depth_error(rgbd, target, K, 250.0, ~seen) > 0.0
+
+
+def test_the_completion_stage_fills_withholds_and_tells_what_was_seen():
+    """FixValue -> Eval: a frame with 30 % hidden is completed from the PCA window's
+    outputs, one with 60 % hidden (below min_visible_fraction 0.5) is withheld, and one
+    before any window is withheld."""
+    config = ServoConfig(occlusion="complete")
+    rng = np.random.default_rng(1)
+    window = window_of(rng, config.window_size + 1)
+    pca = PcaFeature(config)
+    pca_context = pca.CreateDefaultContext()
+    for column in window.T:
+        pca.get_contour_input_port().FixValue(pca_context, column)
+        advance_periodic(pca, pca_context)
+    completion = ContourCompletion(config)
+    context = completion.CreateDefaultContext()
+    for port in ("mean_contour", "window_basis", "window_count"):
+        completion.GetInputPort(port).FixValue(
+            context, pca.GetOutputPort(port).Eval(pca_context))
+    truth = window[:, -1] + 0.5 * (window[:, -1] - window[:, 0])
+    for hidden, expect in ((15, "completed"), (30, "withheld")):
+        contour = truth.copy()
+        contour[:2 * hidden] = np.nan
+        completion.get_contour_input_port().FixValue(context, contour)
+        out = completion.get_contour_output_port().Eval(context)
+        seen = completion.get_visibility_output_port().Eval(context)
+        assert seen.sum() == K - hidden
+        if expect == "completed":
+            np.testing.assert_allclose(out, truth, atol=1e-2)
+        else:
+            assert np.all(np.isnan(out))
+    completion.get_window_count_input_port().FixValue(context, [0.0])
+    contour = truth.copy()
+    contour[:2] = np.nan
+    completion.get_contour_input_port().FixValue(context, contour)
+    assert np.all(np.isnan(completion.get_contour_output_port().Eval(context)))
+
+
+def test_the_gate_says_occluded_and_keeps_the_passed_frames_visibility():
+    config = ServoConfig(occlusion="complete")
+    seen = np.ones(K)
+    seen[:10] = 0.0
+    gate, context = gate_after([TARGET + 1.0, np.full(2 * K, np.nan)], config)
+    assert gate.verdict(context) == FrameVerdict.MISSING  # no visibility input: missing
+    gate.get_visibility_input_port().FixValue(context, seen)
+    assert gate.verdict(context) == FrameVerdict.OCCLUDED
+    gate.get_visibility_input_port().FixValue(context, np.zeros(K))
+    assert gate.verdict(context) == FrameVerdict.MISSING  # nothing seen: no contour
+    gate.get_contour_input_port().FixValue(context, TARGET + 2.0)
+    gate.get_visibility_input_port().FixValue(context, seen)
+    np.testing.assert_array_equal(gate.get_visibility_output_port().Eval(context), np.ones(K))
+    advance_periodic(gate, context)
+    np.testing.assert_array_equal(gate.get_visibility_output_port().Eval(context), seen)
+
+
+def test_rays_enter_boxes_where_the_slabs_say():
+    center, half = np.array([0.0, 0.0, 1.0]), np.array([0.1, 0.2, 0.05])
+    rays = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.05, 0.0, 1.0],
+                     [0.2, 0.0, 1.0]])
+    entry = ray_box_entry(np.zeros(3), rays, center, half)
+    np.testing.assert_allclose(entry[[0, 3]], [0.95, 0.95])
+    assert np.all(np.isinf(entry[[1, 2, 4]]))  # behind, parallel outside, beside
+    assert ray_box_entry(center, rays[:1], center, half)[0] == 0.0  # from inside
+    # A camera over the box hides the sample behind it, not the one in front of it.
+    camera = PinholeCamera.from_fov(64, 48, 60.0, look_at(np.array([0.0, 0.0, 2.0]),
+                                                          np.zeros(3)))
+    uv = camera.project(np.zeros((1, 3)))
+    assert hidden_by_box(camera, np.repeat(uv, 2, axis=0), np.array([2.0, 0.5]), center,
+                         half).tolist() == [True, False]
+
+
+def test_the_occluded_contour_hides_the_samples_behind_the_bar():
+    """A square outline on the floor under a camera, a bar over its left half: the
+    samples with x < 0 are hidden (and the hidden fraction says so)."""
+    camera = PinholeCamera.from_fov(640, 480, 60.0, look_at(np.array([0.0, 0.0, 2.0]),
+                                                            np.zeros(3)))
+    corners = np.array([[-0.2, -0.2, 0], [0.2, -0.2, 0], [0.2, 0.2, 0], [-0.2, 0.2, 0.0]])
+    t = np.linspace(0, 4, K, endpoint=False)
+    points = np.array([corners[int(s)] + (s % 1) * (corners[(int(s) + 1) % 4] - corners[int(s)])
+                       for s in t])
+    occluded = OccludedContour(camera, K, 4, True, np.array([0.125, 0.5, 0.05]))
+    context = occluded.CreateDefaultContext()
+    occluded.get_contour_input_port().FixValue(context, camera.project(points).ravel())
+    occluded.get_outline_points_input_port().FixValue(context, corners.ravel())
+    occluded.get_occluder_pose_input_port().FixValue(context, RigidTransform([-0.125, 0, 1]))
+    out = occluded.get_contour_output_port().Eval(context).reshape(K, 2)
+    hidden = np.isnan(out[:, 0])
+    np.testing.assert_array_equal(hidden, points[:, 0] < -1e-9)
+    assert occluded.get_hidden_fraction_output_port().Eval(context)[0] == hidden.mean()
+
+
+def test_an_occluder_moves_then_stays_and_bad_ones_are_one_line_errors():
+    path = OccluderPath((0.1, 0.1, 0.1), (0.0, 0.0, 1.0), (1.0, 0.0, 1.0), 0.5, 1.0)
+    np.testing.assert_allclose([path.position(t)[0] for t in (0.0, 1.0, 1.5, 9.0)],
+                               [0.0, 0.5, 1.0, 1.0])
+    with pytest.raises(ValueError, match="positive size"):
+        OccluderPath((0.0, 0.1, 0.1), (0.0, 0.0, 1.0), (1.0, 0.0, 1.0), 0.0, 1.0)
+    assert OccluderConfig(size=[0.1, 0.1]).problems() == [
+        "occluder needs a size, a start and an end of 3 numbers each"]
+    assert "occluder.duration" in OccluderConfig(duration=0.0).problems()[0]
+    assert ServoConfig(occlusion="guess").problems() == [
+        "occlusion must be one of ('hold', 'complete'), got 'guess'"]
+
+
+def plate_through_a_bar(occlusion: str, contour: str = "2d"):
+    from diagrams.overrides import Override
+    from diagrams.run import run
+    from diagrams.scenario import load_scenario
+
+    scenario = load_scenario("plate_6dof", [Override.set(f"servo.occlusion={occlusion}"),
+                                            Override.set(f"servo.contour={contour}")])
+    bar = OccluderConfig(size=[0.04, 0.6, 0.04], start=[0.9, -0.22, 0.36],
+                         end=[0.35, -0.22, 0.36], start_time=0.3, duration=0.5)
+    return run(dataclasses.replace(scenario, occluder=bar, max_iterations=300), seed=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("contour", ["2d", "rgbd"])
+def test_the_plate_converges_behind_a_bar_that_hides_a_third_of_it(contour):
+    """The bar comes in after the initialisation and hides about a third of the plate's
+    outline at the target: completed from the window, the servo converges there (pose
+    within a millimetre); holding on every partial frame, the paper's loop is lost."""
+    result = plate_through_a_bar("complete", contour)
+    assert result["status"] == "converged"
+    assert result["occlusion"]["final_hidden_fraction"] >= 0.25
+    assert np.linalg.norm(result["final_pose_error"][:3]) < 1e-3
+    assert result["final_shape_error_mm"]["max"] < 1.0
+    assert plate_through_a_bar("hold", contour)["status"] == "lost"
