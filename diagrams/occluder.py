@@ -51,9 +51,18 @@ class OccluderConfig:
             return ["occluder needs a size, a start and an end of 3 numbers each"]
         return range_problems(self, "occluder.")
 
-    def path(self, time_offset: float = 0.0) -> OccluderPath:
+    def camera_problems(self, camera_position) -> list[str]:
+        """The camera inside the bar on its way (it would see nothing but the bar)."""
+        half, camera = 0.5 * np.asarray(self.size), np.asarray(camera_position, dtype=float)
+        start, end = np.asarray(self.start), np.asarray(self.end)
+        along = np.linspace(0.0, 1.0, 101)[:, None]
+        inside = np.all(np.abs(start + along * (end - start) - camera) <= half, axis=1)
+        return ["occluder: the camera is inside the bar on its way from start to end"] \
+            if inside.any() else []
+
+    def path(self) -> OccluderPath:
         return OccluderPath(tuple(self.size), tuple(self.start), tuple(self.end),
-                            self.start_time + time_offset, self.duration)
+                            self.start_time, self.duration)
 
     def add_to(self, builder: DiagramBuilder, scene_graph: SceneGraph) -> Occluder:
         """The bar in ``scene_graph`` (illustration and perception) and its ``Occluder``

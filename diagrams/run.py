@@ -141,8 +141,9 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     loggers = {}
     if station.diagram.HasOutputPort("object_points") and "object_points" not in log:
         log = (*log, "object_points")  # the true shape, where the plant knows it
-    if station.diagram.HasOutputPort("hidden_fraction") and "hidden_fraction" not in log:
-        log = (*log, "hidden_fraction")  # what the scenario's occluder hides
+    for name in ("hidden_fraction", "true_hidden_fraction"):  # what an occluder hides
+        if station.diagram.HasOutputPort(name) and name not in log:
+            log = (*log, name)
     for name in log:
         source = sources[LOGGED.get(name, "station")]
         loggers[name] = LogVectorOutput(source.GetOutputPort(name), builder, period)
@@ -166,6 +167,22 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,
                       tuple(companions))
+
+
+def occlusion_summary(hidden: np.ndarray | None, truth: np.ndarray | None) -> dict:
+    """What a run's sensor found hidden per frame (``hidden``: the share of samples; None:
+    it tells none) and what the occluder hid (``truth``: the projection's; None: not
+    known): the largest and the final share and the frames with any, of each."""
+    summary = {}
+    for prefix, values in (("", hidden), ("true_", truth)):
+        if values is None:
+            continue
+        values = values[np.isfinite(values)]  # a frame without the object: not known
+        summary.update({
+            f"max_{prefix}hidden_fraction": float(np.max(values, initial=0.0)),
+            f"final_{prefix}hidden_fraction": float(values[-1]) if values.size else 0.0,
+            f"frames_{prefix}hidden": int(np.count_nonzero(values > 0))})
+    return summary
 
 
 def target_noise_seed(seed: int) -> int:
@@ -338,12 +355,10 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         object_points=loop.log("object_points", root) if "object_points" in loop.loggers
         else None, target_points=target_points)
     result["faults"] = [str(fault) for fault in faults]
-    if "hidden_fraction" in loop.loggers:
-        hidden = loop.log("hidden_fraction", root)[1:, 0]
-        result["occlusion"] = {
-            "max_hidden_fraction": float(np.max(hidden, initial=0.0)),
-            "final_hidden_fraction": float(hidden[-1]) if hidden.size else 0.0,
-            "frames_hidden": int(np.count_nonzero(hidden > 0))}
+    if "hidden_fraction" in loop.loggers or "true_hidden_fraction" in loop.loggers:
+        result["occlusion"] = occlusion_summary(
+            *(loop.log(name, root)[1:, 0] if name in loop.loggers else None
+              for name in ("hidden_fraction", "true_hidden_fraction")))
     if loop.diagram.HasOutputPort("robot_status_received"):
         _lcm_record(result, loop.diagram, root)
     if log_contours:

@@ -238,7 +238,12 @@ class Scenario:
         if self.contact_arm is not None:
             problems += self.contact_arm.problems()
         if self.occluder is not None:
-            problems += self.occluder.problems()
+            problems += self.occluder.problems() or self.occluder.camera_problems(
+                self.camera.position)
+        if getattr(self.sensor, "occlusions", "none") != "none" and \
+                not self.object.closed_contour:
+            problems.append("sensor occlusions depth tells hidden samples of a closed outline "
+                            "(a plate, a sponge): a cable's contour has none yet")
         if self.driver.kind == "lcm":
             problems += lcm_bus_problems(self.lcm_buses, self.driver.lcm_bus)
             if self.sensor.kind != "rendered":

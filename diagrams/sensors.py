@@ -35,10 +35,12 @@ from systems.contour_extractor import (
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
 from systems.object_points import ShapePoints
+from systems.occluded_outline import OccludedContourExtractor
 from systems.occluder import OccludedContour
 from systems.segmentation import Segmentation
 
 TRACKINGS = ("ideal", "marker")
+OCCLUSION_SENSING = ("none", "depth")
 #: px beyond the robot's occlusion radius a held end may lie from the segmented object
 #: (the occluder's anti-aliased edge, the mask's opening).
 OCCLUSION_MARGIN = 5.0
@@ -80,17 +82,7 @@ class Projected:
                             projected.get_status_output_port(), {})
         if world.occluder is None:
             return ports
-        model = projected.contour_model
-        outline = add_object_points(builder, world.plant, ShapePoints.of_outline(model),
-                                    "occluded_outline_points")
-        occluded = builder.AddNamedSystem("occluded_contour", OccludedContour(
-            projected.camera, model.num_samples, len(model.p_BQ), model.closed,
-            world.occluder.path.half_extents))
-        builder.Connect(ports.contour, occluded.get_contour_input_port())
-        builder.Connect(outline.get_object_points_output_port(),
-                        occluded.get_outline_points_input_port())
-        builder.Connect(world.occluder.get_pose_output_port(),
-                        occluded.get_occluder_pose_input_port())
+        occluded = add_occluded_contour(builder, world, projected)
         return SensorPorts(occluded.get_contour_output_port(), ports.status,
                            {"hidden_fraction": occluded.get_hidden_fraction_output_port()})
 
@@ -120,6 +112,24 @@ class Projected:
         builder.Connect(world.plant.get_body_poses_output_port(),
                         depth.get_body_poses_input_port())
         return dataclasses.replace(ports, contour=depth.get_rgbd_contour_output_port())
+
+
+def add_occluded_contour(builder: DiagramBuilder, world,
+                         projected: ProjectedContourSensor) -> OccludedContour:
+    """The projected contour with the samples ``world``'s occluder hides NaN."""
+    model = projected.contour_model
+    outline = add_object_points(builder, world.plant, ShapePoints.of_outline(model),
+                                "occluded_outline_points")
+    occluded = builder.AddNamedSystem("occluded_contour", OccludedContour(
+        projected.camera, model.num_samples, len(model.p_BQ), model.closed,
+        world.occluder.path.half_extents))
+    builder.Connect(projected.get_visible_contour_output_port(),
+                    occluded.get_contour_input_port())
+    builder.Connect(outline.get_object_points_output_port(),
+                    occluded.get_outline_points_input_port())
+    builder.Connect(world.occluder.get_pose_output_port(),
+                    occluded.get_occluder_pose_input_port())
+    return occluded
 
 
 @dataclass
@@ -155,6 +165,11 @@ class Rendered:
     # edge ("subpixel": systems/subpixel.py; a cable's two sides, with extraction mask;
     # with camera.supersampling > 1, as a real sensor's pixels, docs/vision.md).
     edges: str = "pixel"
+    # Which samples an occluder hides (closed contours): "none" (every sample is the
+    # object's, the default) or "depth" (a depth discontinuity toward the camera at the
+    # outline, or the image border: systems/occluded_outline.py; the camera renders depth
+    # for it). The hidden samples are NaN: servo.occlusion complete fills them.
+    occlusions: str = "none"
 
     def problems(self) -> list[str]:
         if self.extraction not in EXTRACTION_METHODS:
@@ -164,6 +179,9 @@ class Rendered:
             return [f"sensor edges must be one of {EDGES}, got {self.edges!r}"]
         if self.depth not in DEPTH_READINGS:
             return [f"sensor depth must be one of {DEPTH_READINGS}, got {self.depth!r}"]
+        if self.occlusions not in OCCLUSION_SENSING:
+            return [f"sensor occlusions must be one of {OCCLUSION_SENSING}, got "
+                    f"{self.occlusions!r}"]
         if self.tracking not in TRACKINGS:
             return [f"sensor tracking must be one of {TRACKINGS}, got {self.tracking!r}"]
         if self.segmentation:
@@ -178,16 +196,22 @@ class Rendered:
                gripper_occlusion_px: float, depth: bool = False) -> SensorPorts:
         """The rendered camera in ``world`` (``diagrams.world.World``) and the vision;
         ``depth``: the camera also renders a depth image (the extra ``depth_image``)."""
+        occlusions = self.occlusions == "depth"
         rgbd = add_rendered_camera(builder, camera_config, world.plant, world.scene_graph,
-                                   world.lcm_buses, depth=depth)
+                                   world.lcm_buses, depth=depth or occlusions)
+        depth_image = rgbd.depth_image_32F_output_port() if depth or occlusions else None
         ports = self.add_extraction(builder, rgbd.color_image_output_port(),
                                     projected.get_grasp_point_output_port(),
                                     projected.get_end_points_output_port(),
                                     projected.contour_model.closed,
                                     projected.contour_model.num_samples, period,
-                                    gripper_occlusion_px, projected.contour_model.start_rule)
+                                    gripper_occlusion_px, projected.contour_model.start_rule,
+                                    depth_image)
         if depth:
-            ports.extra["depth_image"] = rgbd.depth_image_32F_output_port()
+            ports.extra["depth_image"] = depth_image
+        if world.occluder is not None:  # what the camera should find hidden
+            ports.extra["true_hidden_fraction"] = add_occluded_contour(
+                builder, world, projected).get_hidden_fraction_output_port()
         return ports
 
     def add_depth(self, builder: DiagramBuilder, world, ports: SensorPorts,
@@ -201,14 +225,16 @@ class Rendered:
     def add_extraction(self, builder: DiagramBuilder, image: OutputPort,
                        grasp_pixel: OutputPort, end_points: OutputPort, closed: bool,
                        num_samples: int, period: float | None,
-                       gripper_occlusion_px: float, start_rule: str) -> SensorPorts:
+                       gripper_occlusion_px: float, start_rule: str,
+                       depth_image: OutputPort | None = None) -> SensorPorts:
         """The vision on ``image`` (any image source: a render, a real camera): the
         contour extractor (closed or open), the marker tracker when ``tracking`` is
         ``marker``. ``grasp_pixel`` (closed) and ``end_points`` (open: clamp, gripper)
         are the ideal tracker's known pixels; the marker replaces the gripper's.
         ``gripper_occlusion_px``: how much of the held end the robot may hide;
         ``period``: of the frame tracking (None: none, see ``make_station``);
-        ``start_rule``: where a closed contour's ordering starts."""
+        ``start_rule``: where a closed contour's ordering starts; ``depth_image``: the
+        same camera's (``occlusions: depth`` needs it)."""
         K = num_samples
         extra = {"color_image": image}
         if self.tracking == "marker":
@@ -222,8 +248,18 @@ class Rendered:
                 raise ValueError("a closed contour is segmented by colour: sensor segmentation "
                                  "hsv:H1,S1,V1,H2,S2,V2")
             low, high = (segmentation.low, segmentation.high) if segmentation else BLUE_HSV
-            extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(
-                K, low, high, start_rule=start_rule, edges=self.edges))
+            if self.occlusions == "depth":
+                if depth_image is None:
+                    raise ValueError("sensor occlusions depth needs the camera's depth image")
+                extractor = builder.AddNamedSystem(
+                    "contour_extractor", OccludedContourExtractor(
+                        K, low, high, DEPTH_RANGE, period, start_rule=start_rule,
+                        edges=self.edges))
+                builder.Connect(depth_image, extractor.get_depth_image_input_port())
+                extra["hidden_fraction"] = extractor.get_hidden_fraction_output_port()
+            else:
+                extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(
+                    K, low, high, start_rule=start_rule, edges=self.edges))
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
             held_end = max(END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN)

@@ -128,7 +128,7 @@ def sampled_depths(depth_image: np.ndarray, uv: np.ndarray, near: float, far: fl
     return np.where(np.isfinite(nearest), nearest, np.nan)
 
 
-def _bilinear_depths(image: np.ndarray, points: np.ndarray, near: float,
+def bilinear_depths(image: np.ndarray, points: np.ndarray, near: float,
                      far: float) -> np.ndarray:
     """Depths (m) at sub-pixel ``points`` (..., 2) by bilinear interpolation of the four
     pixels around each, NaN where one of them is invalid (outside [near, far], off the
@@ -163,7 +163,7 @@ def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: f
     normals = outward_normals(uv, closed, half_window=1)
     if not closed:
         across = np.asarray(ACROSS_STEPS)
-        values = _bilinear_depths(image, uv[:, None] + across[None, :, None] *
+        values = bilinear_depths(image, uv[:, None] + across[None, :, None] *
                                   normals[:, None], near, far)
         valid = np.isfinite(values)
         if valid.all():
@@ -172,7 +172,7 @@ def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: f
         return np.array([np.median(row[ok]) if ok.any() else np.nan
                          for row, ok in zip(values, valid, strict=True)])
     steps = np.asarray(steps, dtype=float)
-    values = _bilinear_depths(image, uv[:, None] - steps[None, :, None] * normals[:, None],
+    values = bilinear_depths(image, uv[:, None] - steps[None, :, None] * normals[:, None],
                               near, far)
     inverse = 1.0 / values
     design = np.column_stack([np.ones_like(steps), steps])
@@ -395,21 +395,30 @@ class ImageContourDepth(LeafSystem):
         return self._invalid_port
 
     def _calc_depths(self, context, value):
-        contour = np.asarray(self._contour_port.Eval(context), dtype=float)
-        if not np.all(np.isfinite(contour)):
-            value.set_value(np.full(contour.size // 2, np.nan))
-            return
-        image = self._depth_port.Eval(context).data
-        uv = contour.reshape(-1, 2)
-        value.set_value(sampled_depths(image, uv, *self._range) if self._reading == "nearest"
-                        else inward_depths(image, uv, self._closed, *self._range))
+        """The depths of the contour's seen samples (NaN at a hidden one: a sample NaN in
+        the contour, ``systems.occlusion``), read along the seen ones' own polyline."""
+        uv = np.asarray(self._contour_port.Eval(context), dtype=float).reshape(-1, 2)
+        seen = np.all(np.isfinite(uv), axis=1)
+        depths = np.full(len(uv), np.nan)
+        if np.count_nonzero(seen) >= 3:
+            image = self._depth_port.Eval(context).data
+            depths[seen] = sampled_depths(image, uv[seen], *self._range) \
+                if self._reading == "nearest" else inward_depths(image, uv[seen], self._closed,
+                                                                 *self._range)
+        value.set_value((depths, seen))
 
     def _calc(self, context, output):
         contour = self._contour_port.Eval(context)
-        depths = repaired_depths(self._depths_cache.Eval(context), self._closed,
-                                 self._max_invalid)
-        output.SetFromVector(rgbd_contour(contour, depths, self._weight))
+        depths, seen = self._depths_cache.Eval(context)
+        found = repaired_depths(depths[seen], self._closed, self._max_invalid) \
+            if seen.any() else None
+        full = None
+        if found is not None:
+            full = np.full(seen.size, np.nan)
+            full[seen] = found
+        output.SetFromVector(rgbd_contour(contour, full, self._weight))
 
     def _calc_invalid(self, context, output):
-        output.SetFromVector([float(np.count_nonzero(~np.isfinite(
-            self._depths_cache.Eval(context))))])
+        depths, seen = self._depths_cache.Eval(context)
+        output.SetFromVector([float(np.count_nonzero(~np.isfinite(depths[seen])) if seen.any()
+                                    else seen.size)])

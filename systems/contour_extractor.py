@@ -221,6 +221,27 @@ class _Extractor(ImageStage):
     def _declare_contour_outputs(self, prerequisites: set) -> None:
         self._declare_outputs("contour", 2 * self._K, prerequisites)
 
+    def _declare_frame_state(self):
+        """This frame's result, stamped with its time, for an extractor that tracks state
+        from frame to frame: Drake applies its unrestricted update before the servo's
+        discrete ones at the same instant, and the new state would make them extract the
+        same image again. Returns the state's ticket."""
+        self._frame_state = self.DeclareAbstractState(AbstractValue.Make((np.nan, None)))
+        return self.abstract_state_ticket(self._frame_state)
+
+    def _tracked_extraction(self, context, value, lost: tuple, extract) -> None:
+        """``value``: the result the update stored for this instant's frame, else
+        ``lost`` for an empty image, else ``extract(context, rgb)``."""
+        stamp, extracted = context.get_abstract_state(self._frame_state).get_value()
+        if stamp != context.get_time():  # not extracted by the update yet
+            rgb = self._rgb(context)
+            extracted = lost if rgb.size == 0 else extract(context, rgb)
+        value.set_value(extracted)
+
+    def _stamp(self, context, state, extracted) -> None:
+        state.get_mutable_abstract_state(int(self._frame_state)).set_value(
+            (context.get_time(), extracted))
+
     def get_contour_output_port(self):
         return self._value_port
 
@@ -307,16 +328,13 @@ class OpenContourExtractor(_Extractor):
         self._roi_state = self.DeclareAbstractState(AbstractValue.Make(_NoRoi()))
         self._previous_state = self.DeclareAbstractState(AbstractValue.Make(
             np.full(2 * num_samples, np.nan)))
-        # This frame's result, stamped with its time: Drake applies this unrestricted
-        # update before the servo's discrete ones at the same instant, and the new ROI
-        # would make them extract the same image again.
-        self._frame_state = self.DeclareAbstractState(AbstractValue.Make((np.nan, None)))
+        frame_ticket = self._declare_frame_state()
         if period is not None:  # None: no tracking (each evaluation searches afresh)
             self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._track_roi)
         self._declare_contour_outputs({self._ends_port.ticket(),
                                        self.abstract_state_ticket(self._roi_state),
                                        self.abstract_state_ticket(self._previous_state),
-                                       self.abstract_state_ticket(self._frame_state)})
+                                       frame_ticket})
 
     def get_end_points_input_port(self):
         return self._ends_port
@@ -326,15 +344,12 @@ class OpenContourExtractor(_Extractor):
         return None if isinstance(roi, _NoRoi) else roi
 
     def _calc_extraction(self, context, value):
-        stamp, extracted = context.get_abstract_state(self._frame_state).get_value()
-        if stamp == context.get_time():  # this frame was extracted by the update
-            value.set_value(extracted)
-            return
-        rgb = self._rgb(context)
+        self._tracked_extraction(context, value, (
+            np.full(2 * self._K, np.nan), ExtractionStatus.OBJECT_LOST, None, None),
+            self._extract)
+
+    def _extract(self, context, rgb: np.ndarray) -> tuple:
         nothing = np.full(2 * self._K, np.nan)
-        if rgb.size == 0:
-            value.set_value((nothing, ExtractionStatus.OBJECT_LOST, None, None))
-            return
         ends, roi = np.asarray(self._ends_port.Eval(context)), self.region_of_interest(context)
         if self._method == "geodesic":
             contour, status, roi = geodesic_centre_line(rgb, ends, self._K, roi,
@@ -344,20 +359,17 @@ class OpenContourExtractor(_Extractor):
                 rgb, ends, self._K, roi, self._segmentation, self._min_area, self._dilation,
                 end_tolerance=self._end_tolerance, edges=self._edges)
         if status != ExtractionStatus.OK:
-            value.set_value((contour, status, roi, None))
-            return
+            return contour, status, roi, None
         previous = context.get_abstract_state(self._previous_state).get_value()
         jump = np.mean(np.linalg.norm((contour - previous).reshape(-1, 2), axis=1))
         if np.all(np.isfinite(previous)) and jump > self._max_jump:
-            value.set_value((nothing, ExtractionStatus.CONTOUR_REJECTED, roi, contour))
-            return
-        value.set_value((contour, status, roi, contour))
+            return nothing, ExtractionStatus.CONTOUR_REJECTED, roi, contour
+        return contour, status, roi, contour
 
     def _track_roi(self, context, state):
         extracted = self._cache.Eval(context)
         _, _, roi, candidate = extracted
-        state.get_mutable_abstract_state(int(self._frame_state)).set_value(
-            (context.get_time(), extracted))
+        self._stamp(context, state, extracted)
         if candidate is not None:  # extracted (even if rejected as a jump)
             state.get_mutable_abstract_state(int(self._roi_state)).set_value(roi)
             state.get_mutable_abstract_state(int(self._previous_state)).set_value(

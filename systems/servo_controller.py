@@ -54,6 +54,7 @@ from systems.control_law import (
 )
 from systems.frame_gate import FrameVerdict
 from systems.local_target import LocalTarget, local_target
+from systems.occlusion import complete_contour, sample_rows
 from systems.servo_config import ServoConfig, ServoMethod
 from systems.servo_state import MOVING, NO_LAG, REST_PX, TERMINATED, ServoState, ServoStatus
 from systems.termination import (
@@ -532,7 +533,21 @@ class ServoController(LeafSystem):
             return self._stuck(previous, draft)
         if terminated is not None and config.hold_on_convergence:
             return self._hold(previous, draft, terminated)
+        if not seen.all() and self._local_target:
+            target = self._seen_target(context, target, seen)
         return self._servo_motion(context, previous, draft, contour, target, terminated)
+
+    def _seen_target(self, context, target: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """The target as the window's model sees it where this frame's samples are hidden:
+        its hidden samples completed from its seen ones, as the contour's were
+        (``systems.occlusion``), so that the feature errors compare like with like (the
+        fit of the same rows); the target itself where the fit is not determined."""
+        basis = np.asarray(self._basis_port.Eval(context)).reshape(
+            target.size, self._basis_columns, order="F")
+        rows = sample_rows(seen, self._config.coordinates_per_sample)
+        completed = complete_contour(np.where(rows, target, np.nan), seen,
+                                     np.asarray(self._mean_port.Eval(context)), basis)
+        return target if completed is None else completed
 
     def _servo_motion(self, context, previous: ServoState, draft: ServoState,
                       contour: np.ndarray, target: np.ndarray,

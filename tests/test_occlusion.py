@@ -179,6 +179,8 @@ def test_an_occluder_moves_then_stays_and_bad_ones_are_one_line_errors():
     assert OccluderConfig(size=[0.1, 0.1]).problems() == [
         "occluder needs a size, a start and an end of 3 numbers each"]
     assert "occluder.duration" in OccluderConfig(duration=0.0).problems()[0]
+    assert OccluderConfig().camera_problems([0.5, 0.0, 0.0]) == []
+    assert "camera is inside" in OccluderConfig().camera_problems([0.0, -0.3, 0.35])[0]
     assert ServoConfig(occlusion="guess").problems() == [
         "occlusion must be one of ('hold', 'complete'), got 'guess'"]
 
@@ -207,3 +209,90 @@ def test_the_plate_converges_behind_a_bar_that_hides_a_third_of_it(contour):
     assert np.linalg.norm(result["final_pose_error"][:3]) < 1e-3
     assert result["final_shape_error_mm"]["max"] < 1.0
     assert plate_through_a_bar("hold", contour)["status"] == "lost"
+
+
+# The camera's side: a blue plate on a table at 1 m, a grey bar at 0.6 m across one end.
+PLATE = np.array([[200.0, 200.0], [420.0, 200.0], [420.0, 270.0], [200.0, 270.0]])
+GRASP = np.array([215.0, 235.0])
+BAR_COLUMNS = (380, 440)
+
+
+def camera_images(bar: bool, shift: float = 0.0):
+    """(rgb, depth) of the plate moved ``shift`` px right, with or without the bar."""
+    import cv2
+
+    rgb = np.full((480, 640, 3), (216, 216, 204), np.uint8)
+    depth = np.full((480, 640), 1.2, np.float32)
+    corners = np.round((PLATE + [shift, 0.0]) * 16).astype(np.int32)
+    cv2.fillPoly(rgb, [corners], (25, 75, 230), cv2.LINE_8, 4)
+    cv2.fillPoly(depth, [corners], 1.0, cv2.LINE_8, 4)
+    if bar:
+        rgb[:, BAR_COLUMNS[0]:BAR_COLUMNS[1]] = (140, 140, 150)
+        depth[:, BAR_COLUMNS[0]:BAR_COLUMNS[1]] = 0.6
+    return rgb, depth
+
+
+def extracted(rgb, depth, previous=None):
+    from systems.appearance import BLUE_HSV
+    from systems.occluded_outline import extract_occluded_contour
+
+    return extract_occluded_contour(rgb, depth, GRASP, K, *BLUE_HSV, (0.06, 4.9), previous)
+
+
+def test_the_bars_edge_is_hidden_and_the_plates_own_edges_are_seen():
+    from systems.appearance import BLUE_HSV
+    from systems.image_stage import segment_hsv
+    from systems.occluded_outline import blob_outlines, hidden_outline_points
+
+    rgb, depth = camera_images(bar=True)
+    outline = blob_outlines(segment_hsv(rgb, *BLUE_HSV), 200.0)[0]
+    hidden = hidden_outline_points(outline, depth, 0.06, 4.9)
+    on_bar = outline[:, 0] > BAR_COLUMNS[0] - 2
+    assert hidden[on_bar].all()  # the cut along the bar
+    assert not hidden[outline[:, 0] < BAR_COLUMNS[0] - 8].any()  # the plate's own edges
+
+
+def test_a_plate_seen_whole_then_behind_a_bar_keeps_its_seen_samples():
+    """At rest, the bar arriving changes no seen sample (the whole outline remembered,
+    registered onto the seen stretches, fills the hidden one), hides the samples behind
+    it, and moved 3 px the seen samples follow within a tenth of a pixel of the whole
+    plate's own; with no memory the seen samples slide (the first frame only)."""
+    whole, status, memory, share = extracted(*camera_images(bar=False))
+    assert status == 0 and share == 0.0
+    cut, _, _, share = extracted(*camera_images(bar=True), memory)
+    seen = np.isfinite(cut.reshape(K, 2)[:, 0])
+    behind = whole.reshape(K, 2)[:, 0] > BAR_COLUMNS[0]
+    np.testing.assert_array_equal(~seen, behind)
+    assert share == pytest.approx(behind.mean())
+    np.testing.assert_allclose(cut.reshape(K, 2)[seen], whole.reshape(K, 2)[seen], atol=1e-9)
+    moved_whole = extracted(*camera_images(bar=False, shift=-3.0))[0].reshape(K, 2)
+    moved = extracted(*camera_images(bar=True, shift=-3.0), memory)[0].reshape(K, 2)
+    seen = np.isfinite(moved[:, 0])
+    assert np.abs(moved[seen] - moved_whole[seen]).max() < 0.1
+    forgetful = extracted(*camera_images(bar=True, shift=-3.0))[0].reshape(K, 2)
+    assert np.nanmax(np.abs(forgetful - moved_whole)) > 1.0
+
+
+def test_the_occluded_extractor_system_and_its_one_line_errors():
+    from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+    from systems.appearance import BLUE_HSV
+    from systems.occluded_outline import OccludedContourExtractor
+
+    system = OccludedContourExtractor(K, *BLUE_HSV, (0.06, 4.9), period=None)
+    context = system.CreateDefaultContext()
+    rgb, depth = camera_images(bar=True)
+    color = ImageRgba8U(640, 480)
+    color.mutable_data[:, :, :3] = rgb
+    color.mutable_data[:, :, 3] = 255
+    image = ImageDepth32F(640, 480)
+    image.mutable_data[:, :, 0] = depth
+    system.get_color_image_input_port().FixValue(context, color)
+    system.get_depth_image_input_port().FixValue(context, image)
+    system.get_grasp_point_input_port().FixValue(context, GRASP)
+    contour = system.get_contour_output_port().Eval(context)
+    assert 0 < np.isnan(contour).sum() < contour.size
+    assert system.get_hidden_fraction_output_port().Eval(context)[0] > 0.1
+    system.get_depth_image_input_port().FixValue(context, ImageDepth32F(320, 240))
+    with pytest.raises(ValueError, match="one camera's two images"):
+        system.get_contour_output_port().Eval(context)

@@ -23,7 +23,10 @@ SCENE = "plate_6dof"
 FRACTIONS = (0.0, 0.1, 0.2, 0.3)
 CONTOURS = ("2d", "rgbd")
 TARGETS = 20
-MAX_ITERATIONS = 1500
+MAX_ITERATIONS = {"projected": 1500, "rendered": 600}
+#: The rendered cells: the RGB-D contour, unoccluded and at the largest share, the
+#: camera telling its hidden samples by depth (sensor.occlusions depth).
+RENDERED_FRACTIONS = (0.0, 0.3)
 #: The bar: long along y, it comes in along -x, at this share of the way from the plate's
 #: centre to the camera; in after the M = 8 initial frames (0.27 s), 0.5 s on its way.
 BAR_SIZE = (0.04, 0.6, 0.04)
@@ -61,13 +64,20 @@ def _cell(rows: list[dict], hidden: list[float]) -> dict:
     sizes = np.array([[1e3 * np.linalg.norm(row["final_pose_error"][:3]),
                        1e3 * np.linalg.norm(row["final_pose_error"][3:])]
                       for row in converged]).reshape(-1, 2)
-    final = [row["occlusion"]["final_hidden_fraction"] for row in rows
-             if row.get("occlusion")]
+    final = [row["occlusion"].get("final_true_hidden_fraction",
+                                  row["occlusion"].get("final_hidden_fraction"))
+             for row in rows if row.get("occlusion")]
+    found = [row["occlusion"]["final_hidden_fraction"] for row in rows
+             if row.get("occlusion") and "final_true_hidden_fraction" in row["occlusion"]]
     return {**summarize(rows), "rows": rows, "statuses": status_counts(rows),
             "target_hidden": hidden,
             "median_final_hidden": float(np.median(final)) if final else None,
-            "max_hidden": max((row["occlusion"]["max_hidden_fraction"] for row in rows
-                               if row.get("occlusion")), default=None),
+            # What a camera found hidden at the end (rendered: the projection knows the
+            # truth, above), median.
+            "median_final_found_hidden": float(np.median(found)) if found else None,
+            "max_hidden": max((row["occlusion"].get("max_true_hidden_fraction",
+                                                    row["occlusion"].get("max_hidden_fraction"))
+                               for row in rows if row.get("occlusion")), default=None),
             "median_position_mm": float(np.median(sizes[:, 0])) if len(sizes) else None,
             "median_rotation_mrad": float(np.median(sizes[:, 1])) if len(sizes) else None,
             "max_position_mm": float(np.max(sizes[:, 0])) if len(sizes) else None,
@@ -90,16 +100,20 @@ def occlusions(output: Path, quick: bool, progress: bool) -> dict:
     offsets = spatial_offsets(base, count)
     camera = make_station(base, tracking=False).camera
     recorded = [record_target(base, base.target_pose(offset)) for offset in offsets]
-    cells = [(contour, fraction, "complete") for contour in CONTOURS for fraction in FRACTIONS]
-    cells += [(contour, FRACTIONS[-1], "hold") for contour in CONTOURS]
+    cells = [("projected", contour, fraction, "complete") for contour in CONTOURS
+             for fraction in FRACTIONS]
+    cells += [("projected", contour, FRACTIONS[-1], "hold") for contour in CONTOURS]
+    cells += [("rendered", "rgbd", fraction, "complete") for fraction in RENDERED_FRACTIONS]
     numbers = {"targets": count, "bar": {"size": list(BAR_SIZE), "share": BAR_SHARE,
                                          "start_time": BAR_START_TIME,
                                          "duration": BAR_DURATION}, "cells": {}}
-    for contour, fraction, occlusion in tqdm(cells[:2] if quick else cells,
-                                             desc="occlusions", disable=not progress):
+    for sensor, contour, fraction, occlusion in tqdm(
+            cells[:2] if quick else cells, desc="occlusions", disable=not progress):
+        vision = ("sensor.occlusions=depth",) if sensor == "rendered" else ()
         scenario = default_scenario(SCENE, f"servo.contour={contour}",
-                                    f"servo.occlusion={occlusion}",
-                                    f"max_iterations={40 if quick else MAX_ITERATIONS}")
+                                    f"servo.occlusion={occlusion}", *vision,
+                                    f"max_iterations={40 if quick else MAX_ITERATIONS[sensor]}",
+                                    sensor=sensor)
         jobs, hidden = [], []
         for j, (offset, target) in enumerate(zip(offsets, recorded, strict=True)):
             bar = None
@@ -109,9 +123,9 @@ def occlusions(output: Path, quick: bool, progress: bool) -> dict:
                 hidden.append(share)
             jobs.append(scenario_job(dataclasses.replace(scenario, occluder=bar), j, offset))
         rows = run_cases(sweep_row, jobs, False, "targets")
-        numbers["cells"][f"{contour}/{fraction:g}/{occlusion}"] = {
-            "contour": contour, "fraction": fraction, "occlusion": occlusion,
-            **_cell(rows, hidden)}
+        numbers["cells"][f"{sensor}/{contour}/{fraction:g}/{occlusion}"] = {
+            "sensor": sensor, "contour": contour, "fraction": fraction,
+            "occlusion": occlusion, **_cell(rows, hidden)}
     return numbers
 
 
@@ -120,9 +134,11 @@ def _statuses(cell: dict) -> str:
 
 
 def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[cell["contour"], f"{cell['fraction']:.0%}", cell["occlusion"],
-             f"{cell['successes']}/{cell['runs']}", _statuses(cell),
+    rows = [[cell.get("sensor", "projected"), cell["contour"], f"{cell['fraction']:.0%}",
+             cell["occlusion"], f"{cell['successes']}/{cell['runs']}", _statuses(cell),
              count_fmt(cell["median_final_hidden"] and 100 * cell["median_final_hidden"]),
+             count_fmt(cell.get("median_final_found_hidden") and
+                       100 * cell["median_final_found_hidden"]),
              count_fmt(cell["max_hidden"] and 100 * cell["max_hidden"]),
              count_fmt(cell["median_iterations"]),
              count_fmt(cell["median_position_mm"], 2), count_fmt(cell["median_rotation_mrad"], 1),
@@ -134,8 +150,10 @@ def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
         ("title", "## Occlusions: a bar across the view (issue 27)"),
         ("setup", f"`{SCENE}`, {numbers['targets']} of spatial_targets' targets, the projected "
                   "sensor (which samples are hidden is known exactly: this measures what the "
-                  "servo does with a partial contour, not how a camera finds one), the "
-                  "adaptive step. A bar "
+                  "servo does with a partial contour, not how a camera finds one) and the "
+                  "rendered camera telling its hidden samples by depth (`sensor.occlusions: "
+                  "depth`, systems/occluded_outline.py: found hidden, its median share at "
+                  "the end), the adaptive step. A bar "
                   f"{' x '.join(f'{1e3 * s:g}' for s in bar['size'])} mm, "
                   f"{bar['share']:.0%} of the way from the plate to the camera, comes in at "
                   f"t = {bar['start_time']:g} s (after the initial motions) over "
@@ -147,8 +165,9 @@ def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
                   "(median) and at any frame (max); pose errors of the converged runs; a "
                   f"wrong verdict is a run converged more than {WRONG_MM:g} mm or "
                   f"{WRONG_MRAD:g} mrad from the target pose."),
-        ("table", table(["contour", "hidden at target", "servo.occlusion", "success",
-                         "statuses", "median hidden % at end", "max hidden %",
+        ("table", table(["sensor", "contour", "hidden at target", "servo.occlusion", "success",
+                         "statuses", "median hidden % at end", "found hidden % at end",
+                         "max hidden %",
                          "median its", "median mm", "median mrad", "max mm", "max mrad",
                          "wrong verdicts"], rows)),
     ]
