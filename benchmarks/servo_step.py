@@ -36,9 +36,9 @@ the same figures with ``--json`` (``core_step_us``, ``floor_step_us``,
 depth image of an RGB-D contour adds to a rendered frame, from the rendered plate's two
 scenes; ``sensing``: per frame of the rendered plate_6dof, the colour and depth render
 with the camera at its pixels and supersampled 2 x 2 (``render_ms``, with RenderEngineGl
-too under ``--gl``), the extractor with the pixel and the sub-pixel outline
-(``extract_ms``) and the depth reader's nearest and inward readings (``depth_ms``),
-medians over ``SENSING_FRAMES`` frames).
+too under ``--gl``), the extractor with the pixel and the sub-pixel outline and the
+depth-detected occlusions' (``extract_ms``) and the depth reader's nearest and inward
+readings (``depth_ms``), medians over ``SENSING_FRAMES`` frames).
 """
 
 import os
@@ -89,6 +89,9 @@ SCENES = (("box, gantry, projected", "box", "gantry", "projected", ()),
           ("sponge_6dof, arm, projected, RGB-D", "sponge_6dof", "arm", "projected",
            ("servo.contour=rgbd",)),
           ("sponge_6dof, arm, rendered (VTK), 2-D", "sponge_6dof", "arm", "rendered", ()))
+#: plate_6dof_occluded's bar, in place from the start (sensing_costs).
+BAR_IN_PLACE = ("size: [0.04, 0.6, 0.04], start: [0.35, -0.22, 0.36], "
+                "end: [0.35, -0.22, 0.36], start_time: 0.0, duration: 1.0")
 #: Frames each sensing stage is timed over (sensing_costs).
 SENSING_FRAMES = 30
 #: Servo iterations of the profiled run that measures a scene's Python share.
@@ -286,8 +289,11 @@ def sensing_costs(frames: int = SENSING_FRAMES, gl: bool = False) -> dict:
     (``_rendered_plate``; with ``gl`` by RenderEngineGl too), the closed-contour extraction
     with each ``EDGES`` outline and the depth reader's each ``DEPTH_READINGS``, on the same
     image."""
+    from diagrams.rendering import DEPTH_RANGE
+    from systems.appearance import BLUE_HSV
     from systems.contour_depth import DEPTH_READINGS, inward_depths, sampled_depths
     from systems.contour_extractor import EDGES, extract_closed_contour
+    from systems.occluded_outline import extract_occluded_contour
 
     renders, first = {}, None
     for label, settings in (("pixels", ()), ("2x2", ("camera.supersampling=2",)),
@@ -299,6 +305,17 @@ def sensing_costs(frames: int = SENSING_FRAMES, gl: bool = False) -> dict:
     rgb, depth, grasp, K = first
     extract = {edges: _median_ms(lambda _, edges=edges: extract_closed_contour(
         rgb, grasp, K, edges=edges), frames) for edges in EDGES}
+    # The depth-detected occlusions: on the same frame (nothing hidden), and behind the
+    # bar of plate_6dof_occluded (in place from the start), the whole outline remembered.
+    _, barred = _rendered_plate((f"occluder={{{BAR_IN_PLACE}}}",), 1)
+    memory = extract_occluded_contour(rgb, depth[:, :, 0], grasp, K, *BLUE_HSV,
+                                      DEPTH_RANGE)[2]
+    extract["occlusions by depth, nothing hidden"] = _median_ms(
+        lambda _: extract_occluded_contour(rgb, depth[:, :, 0], grasp, K, *BLUE_HSV,
+                                           DEPTH_RANGE, memory), frames)
+    extract["occlusions by depth, behind the bar"] = _median_ms(
+        lambda _: extract_occluded_contour(barred[0], barred[1][:, :, 0], grasp, K,
+                                           *BLUE_HSV, DEPTH_RANGE, memory), frames)
     uv = extract_closed_contour(rgb, grasp, K)[0].reshape(K, 2)
     readers = {"nearest": lambda _: sampled_depths(depth, uv, 0.06, 4.9),
                "inward": lambda _: inward_depths(depth, uv, True, 0.06, 4.9)}
@@ -341,8 +358,8 @@ def render(figures: dict) -> list[tuple[str, str]]:
     stages = [] if sensing is None else (
         [[f"render (colour and depth), {label}", f"{ms:.1f} ms"]
          for label, ms in sensing["render_ms"].items()] +
-        [[f"extraction, {edges} outline", f"{ms:.2f} ms"]
-         for edges, ms in sensing["extract_ms"].items()] +
+        [[f"extraction, {edges}" + (" outline" if edges in ("pixel", "subpixel") else ""),
+          f"{ms:.2f} ms"] for edges, ms in sensing["extract_ms"].items()] +
         [[f"depth reading, {reading}", f"{ms:.3f} ms"]
          for reading, ms in sensing["depth_ms"].items()])
     return [("core", table(["figure", "median", "p90"], core)),
