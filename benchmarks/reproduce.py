@@ -23,6 +23,7 @@ from benchmarks.cluster import add_cluster_arguments, sweep_cluster
 from benchmarks.experiments import (
     cameras,
     comparisons,
+    depth_bound,
     dofs,
     faults,
     features,
@@ -44,7 +45,7 @@ from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
                for module in (features, comparisons, sponge, ours, faults, spatial, dofs,
-                              cameras, occlusions, regression)
+                              cameras, occlusions, depth_bound, regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}

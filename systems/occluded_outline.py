@@ -204,7 +204,7 @@ def hidden_samples(samples: np.ndarray, points: np.ndarray, flags: np.ndarray) -
 
 def extract_occluded_contour(rgb: np.ndarray, depth_image: np.ndarray,
                              grasp_point: np.ndarray, num_samples: int, hsv_low, hsv_high,
-                             depth_range, previous: np.ndarray | None = None,
+                             depth_range, previous: tuple | None = None,
                              min_area: float = 200.0, start_rule: str = "ray",
                              edges: str = "pixel"):
     """The closed contour c (2K, its hidden samples NaN), a status, the memory of the

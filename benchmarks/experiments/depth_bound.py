@@ -1,0 +1,92 @@
+"""A termination that reads the depths too (issue 27 item 4): the ASE rule met with the
+object millimetres nearer or further than at the target is not convergence.
+``servo.max_depth_error_mm`` bounds the RMS depth difference of the RGB-D contour from the
+target's for either rule to be met; how often a bound turns a wrong end into a run that
+servos on (or stalls), and what it costs, on plate_6dof over spatial_targets' targets
+(``depth_bounds``): the projected sensor (exact depths) and the rendered camera (its depth
+image read in a 5 x 5 window), unoccluded, and the rendered camera behind
+``occlusions``' bar."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from benchmarks.experiments.common import Experiment, count_fmt, default_scenario, table
+from benchmarks.experiments.occlusions import (
+    SCENE,
+    WRONG_MM,
+    WRONG_MRAD,
+    _cell,
+    _occluded_rows,
+    _targets_seen,
+)
+from benchmarks.experiments.spatial import spatial_offsets
+
+TARGETS = 20
+#: (sensor, share of the target hidden, bounds in mm: None is none, the default).
+CELLS = (("projected", 0.0, (None, 1.0)),
+         ("rendered", 0.0, (None, 2.0, 3.0, 5.0)),
+         ("rendered", 0.3, (None, 3.0)))
+MAX_ITERATIONS = {"projected": 1500, "rendered": 600}
+
+
+def depth_bounds(output: Path, quick: bool, progress: bool) -> dict:
+    """Each cell of ``CELLS`` over ``TARGETS`` targets: RGB-D, adaptive, completed
+    occlusions (``occlusions``' bar where a share is hidden), each bound."""
+    del output
+    count = 1 if quick else TARGETS
+    offsets = spatial_offsets(default_scenario(SCENE), count)
+    seen = _targets_seen(SCENE, offsets)
+    runs = [(sensor, fraction, bound) for sensor, fraction, bounds in CELLS
+            for bound in bounds]
+    numbers = {"targets": count, "cells": {}}
+    for sensor, fraction, bound in tqdm(runs[:1] if quick else runs, desc="depth_bounds",
+                                        disable=not progress):
+        settings = ["servo.contour=rgbd", "servo.occlusion=complete",
+                    f"max_iterations={40 if quick else MAX_ITERATIONS[sensor]}"]
+        if sensor == "rendered":
+            settings.append("sensor.occlusions=depth")
+        if bound is not None:
+            settings.append(f"servo.max_depth_error_mm={bound}")
+        scenario = default_scenario(SCENE, *settings, sensor=sensor)
+        rows, hidden = _occluded_rows(scenario, offsets, seen, fraction)
+        depths = [row["final_depth_error_mm"] for row in rows
+                  if row["status"] == "converged" and row.get("final_depth_error_mm")
+                  is not None]
+        numbers["cells"][f"{sensor}/{fraction:g}/{bound}"] = {
+            "sensor": sensor, "fraction": fraction, "bound_mm": bound,
+            "median_depth_error_mm": float(np.median(depths)) if depths else None,
+            **_cell(rows, hidden)}
+    return numbers
+
+
+def render_depth_bounds(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["sensor"], f"{cell['fraction']:.0%}",
+             "none" if cell["bound_mm"] is None else f"{cell['bound_mm']:g}",
+             f"{cell['successes']}/{cell['runs']}",
+             ", ".join(f"{n} {status}" for status, n in cell["statuses"].items()),
+             count_fmt(cell["median_iterations"]),
+             count_fmt(cell["median_position_mm"], 2), count_fmt(cell["median_rotation_mrad"], 1),
+             count_fmt(cell["max_position_mm"], 2), count_fmt(cell["max_rotation_mrad"], 1),
+             count_fmt(cell["median_depth_error_mm"], 2), cell["wrong_verdicts"]]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## A termination that reads the depths (issue 27)"),
+        ("setup", f"`{SCENE}`, the RGB-D contour, {numbers['targets']} of spatial_targets' "
+                  "targets, the adaptive step, `servo.occlusion: complete` (with the "
+                  "rendered camera `sensor.occlusions: depth`; hidden: `occlusions`' bar "
+                  "at that share of the target); `servo.max_depth_error_mm`: the RMS depth "
+                  "difference from the target's the termination also needs (none: the "
+                  "default, the paper's). Pose errors and the depth error of the converged "
+                  f"runs; a wrong verdict is a run converged more than {WRONG_MM:g} mm or "
+                  f"{WRONG_MRAD:g} mrad from the target pose."),
+        ("table", table(["sensor", "hidden at target", "depth bound mm", "success",
+                         "statuses", "median its", "median mm", "median mrad", "max mm",
+                         "max mrad", "median depth error mm", "wrong verdicts"], rows)),
+    ]
+
+
+EXPERIMENTS = (Experiment("depth_bounds", depth_bounds, render_depth_bounds),)
