@@ -97,7 +97,7 @@ class FrameGate(LeafSystem):
     (direct feedthrough: the frame is judged against the Context's previous frame and
     history, which the gate's own update at the same instant then advances, its ASE
     computed once for both); ``counts`` the frames
-    judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER); ``last_verdict`` the
+    judged so far per verdict (NEW, MISSING, DUPLICATE, OUTLIER, OCCLUDED); ``last_verdict`` the
     verdict of the last sampling instant (state: constant until the next one, for the
     controller deciding after it); ``visibility`` which samples of the last frame passed
     on the sensor saw (K: 1 seen, 0 hidden; all 1 while the optional input of the same name,
