@@ -296,3 +296,18 @@ def test_the_occluded_extractor_system_and_its_one_line_errors():
     system.get_depth_image_input_port().FixValue(context, ImageDepth32F(320, 240))
     with pytest.raises(ValueError, match="one camera's two images"):
         system.get_contour_output_port().Eval(context)
+
+
+def test_completion_without_hidden_samples_is_the_papers_loop_bit_for_bit():
+    """Nothing hidden, nothing completed: servo.occlusion complete runs the same servo
+    as hold (the committed results' loop), iteration for iteration."""
+    from diagrams.overrides import Override
+    from diagrams.run import run
+    from diagrams.scenario import load_scenario
+
+    results = [run(load_scenario("box", [Override.set(f"servo.occlusion={mode}"),
+                                         Override.set("max_iterations=60")]), seed=3)
+               for mode in ("hold", "complete")]
+    assert results[0]["ase"] == results[1]["ase"]
+    assert results[0]["final_pose"] == results[1]["final_pose"]
+    assert results[1]["frames"]["occluded"] == 0
