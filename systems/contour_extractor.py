@@ -44,6 +44,21 @@ def checked_edges(edges: str) -> str:
     return edges
 
 
+def blob_contours(mask: np.ndarray, min_area: float, min_piece: float | None = None
+                  ) -> list[np.ndarray]:
+    """The outer boundaries (each N x 2, through the centres of the blob's border pixels)
+    of the mask's blobs, the largest first (the first found on a tie), those of at least
+    ``min_piece`` px (None: the largest alone); none unless the largest has ``min_area``."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    areas = [cv2.contourArea(contour) for contour in contours]
+    if not contours or max(areas) < min_area:
+        return []
+    order = sorted(range(len(contours)), key=lambda j: -areas[j])
+    kept = order[:1] if min_piece is None else [
+        j for j in order if areas[j] >= min(min_piece, min_area) and len(contours[j]) >= 3]
+    return [contours[j][:, 0, :].astype(float) for j in kept]
+
+
 def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | None,
                                                                 ExtractionStatus]:
     """The outer boundary (N, 2) of the largest blob, in pixel coordinates, and a status.
@@ -52,13 +67,10 @@ def largest_outline(mask: np.ndarray, min_area: float) -> tuple[np.ndarray | Non
     half a pixel outwards (along the polygon's normals) so that it lies on the
     object's edge, where the projected (exact) outline is.
     """
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
+    blobs = blob_contours(mask, min_area)
+    if not blobs:
         return None, ExtractionStatus.OBJECT_LOST
-    largest = max(contours, key=cv2.contourArea)
-    if cv2.contourArea(largest) < min_area:
-        return None, ExtractionStatus.OBJECT_LOST
-    points = largest[:, 0, :].astype(float)
+    points = blobs[0]
     h, w = mask.shape
     if (points[:, 0].min() <= 0 or points[:, 1].min() <= 0 or points[:, 0].max() >= w - 1
             or points[:, 1].max() >= h - 1):

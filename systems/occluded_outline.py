@@ -18,14 +18,18 @@ the others shifted by the difference in length: the first frame only).
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.sensors import ImageDepth32F
 from scipy.spatial import cKDTree
 
 from systems.contour_depth import bilinear_depths
-from systems.contour_extractor import _Extractor, checked_edges, offset_outline
+from systems.contour_extractor import (
+    _Extractor,
+    blob_contours,
+    checked_edges,
+    offset_outline,
+)
 from systems.contour_sampling import closed_contour_samples
 from systems.image_stage import ExtractionStatus, segment_hsv
 from systems.subpixel import outward_normals, refine_boundary
@@ -85,13 +89,7 @@ def blob_outlines(mask: np.ndarray, min_area: float, min_piece: float = MIN_PIEC
     """The outer boundaries (each N x 2, px, on the object's edge: ``offset_outline``) of
     the mask's blobs of at least ``min_piece`` px, the largest first; none unless the
     largest has ``min_area`` (an occluder may cut the object in pieces)."""
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    areas = [cv2.contourArea(contour) for contour in contours]
-    if not contours or max(areas) < min_area:
-        return []
-    order = np.argsort(areas)[::-1]
-    return [offset_outline(contours[j][:, 0, :].astype(float), 0.5) for j in order
-            if areas[j] >= min_piece and len(contours[j]) >= 3]
+    return [offset_outline(points, 0.5) for points in blob_contours(mask, min_area, min_piece)]
 
 
 def seen_runs(outline: np.ndarray, hidden: np.ndarray,

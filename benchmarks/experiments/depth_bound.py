@@ -22,6 +22,8 @@ from benchmarks.experiments.occlusions import (
     _cell,
     _occluded_rows,
     _targets_seen,
+    error_columns,
+    outcome_columns,
 )
 from benchmarks.experiments.spatial import spatial_offsets
 
@@ -66,11 +68,7 @@ def depth_bounds(output: Path, quick: bool, progress: bool) -> dict:
 def render_depth_bounds(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell["sensor"], f"{cell['fraction']:.0%}",
              "none" if cell["bound_mm"] is None else f"{cell['bound_mm']:g}",
-             f"{cell['successes']}/{cell['runs']}",
-             ", ".join(f"{n} {status}" for status, n in cell["statuses"].items()),
-             count_fmt(cell["median_iterations"]),
-             count_fmt(cell["median_position_mm"], 2), count_fmt(cell["median_rotation_mrad"], 1),
-             count_fmt(cell["max_position_mm"], 2), count_fmt(cell["max_rotation_mrad"], 1),
+             *outcome_columns(cell), *error_columns(cell),
              count_fmt(cell["median_depth_error_mm"], 2), cell["wrong_verdicts"]]
             for cell in numbers["cells"].values()]
     return [

@@ -168,6 +168,19 @@ def _planar_bounds(numbers: dict) -> str:
     return f"|dx|, |dy| up to {1e3 * translation:g} mm, |dtheta| up to {rotation:g} rad"
 
 
+def outcome_columns(cell: dict) -> list[str]:
+    """A cell's success and how its runs ended (the tables' success, statuses)."""
+    return [f"{cell['successes']}/{cell['runs']}", _statuses(cell)]
+
+
+def error_columns(cell: dict) -> list[str]:
+    """A cell's median iterations and the converged runs' median and largest position
+    (mm) and rotation (mrad) errors, as the tables print them."""
+    return [count_fmt(cell["median_iterations"]),
+            count_fmt(cell["median_position_mm"], 2), count_fmt(cell["median_rotation_mrad"], 1),
+            count_fmt(cell["max_position_mm"], 2), count_fmt(cell["max_rotation_mrad"], 1)]
+
+
 def _statuses(cell: dict) -> str:
     return ", ".join(f"{n} {status}" for status, n in cell["statuses"].items())
 
@@ -175,14 +188,11 @@ def _statuses(cell: dict) -> str:
 def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
     rows = [[cell.get("scene", SCENE), cell.get("sensor", "projected"), cell["contour"],
              f"{cell['fraction']:.0%}",
-             cell["occlusion"], f"{cell['successes']}/{cell['runs']}", _statuses(cell),
+             cell["occlusion"], *outcome_columns(cell),
              count_fmt(cell["median_final_hidden"] and 100 * cell["median_final_hidden"]),
              count_fmt(cell.get("median_final_found_hidden") and
                        100 * cell["median_final_found_hidden"]),
-             count_fmt(cell["max_hidden"] and 100 * cell["max_hidden"]),
-             count_fmt(cell["median_iterations"]),
-             count_fmt(cell["median_position_mm"], 2), count_fmt(cell["median_rotation_mrad"], 1),
-             count_fmt(cell["max_position_mm"], 2), count_fmt(cell["max_rotation_mrad"], 1),
+             count_fmt(cell["max_hidden"] and 100 * cell["max_hidden"]), *error_columns(cell),
              cell["wrong_verdicts"]]
             for cell in numbers["cells"].values()]
     bar = numbers["bar"]
