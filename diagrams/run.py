@@ -66,6 +66,7 @@ class ClosedLoop:
     loggers: dict[str, VectorLogSink]
     seed: int
     companions: tuple = ()
+    target_outline: np.ndarray | None = None  # the object's outline at the target (px)
 
     @property
     def controller(self) -> ServoController:
@@ -73,8 +74,14 @@ class ClosedLoop:
 
     def create_context(self):
         """Robot at rest at the initial pose, object as it starts, random sources
-        (contour noise) seeded with the loop's seed."""
-        return seeded_context(self.diagram, self.seed, (self.station, *self.companions))
+        (contour noise) seeded with the loop's seed; the sensor told the target's outline
+        where it fills hidden stretches from it."""
+        context = seeded_context(self.diagram, self.seed, (self.station, *self.companions))
+        if self.target_outline is not None:
+            extractor = self.station.diagram.GetSubsystemByName("contour_extractor")
+            extractor.set_target_outline(extractor.GetMyMutableContextFromRoot(context),
+                                         self.target_outline, self.target_contour)
+        return context
 
     def log(self, name: str, root_context) -> np.ndarray:
         """Everything logged of ``name`` so far, one row per sampling instant from t = 0."""
@@ -85,7 +92,7 @@ class ClosedLoop:
 def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int = 0,
                       meshcat: Meshcat | None = None, log=tuple(LOGGED),
                       companions=(), faults=(), target_pose=None,
-                      target_points=None) -> ClosedLoop:
+                      target_points=None, target_outline=None) -> ClosedLoop:
     """Station + servo + constant target contour; exports the station's outputs and the
     servo's ``SERVO_OUTPUTS``; logs ``log`` (names of ``LOGGED``, or ``contour``) every
     servo period. ``companions``: parts simulated in the same diagram, each with a
@@ -94,7 +101,9 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     between the station's contour and the servo's (``systems.fault_injector``, seeded by
     ``seed``). ``target_pose``, ``target_points``: where the target contour was recorded
     and the object's points there (display only: a spatial scene's 2-D target drawn at
-    the plate's depth there, or the cable's)."""
+    the plate's depth there, or the cable's). ``target_outline``: the object's outline
+    at the target (``Recorded.outline``), which a sensor that tells occlusions fills
+    hidden stretches from."""
     K = scenario.servo.num_samples
     target_contour = np.asarray(target_contour, dtype=float)
     size = scenario.servo.contour_size
@@ -166,7 +175,7 @@ def build_closed_loop(scenario: Scenario, target_contour: np.ndarray, seed: int 
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{scenario.name}")
     return ClosedLoop(scenario, station, servo, diagram, target_contour, loggers, seed,
-                      tuple(companions))
+                      tuple(companions), target_outline)
 
 
 def occlusion_summary(hidden: np.ndarray | None, truth: np.ndarray | None) -> dict:
@@ -292,16 +301,17 @@ def run(scenario: Scenario, seed: int = 0, target_offset=None,
         raise ValueError(f"target offset of a {space.name} scenario must be "
                          f"{space.dimension} finite numbers: {names}")
     target_pose = scenario.target_pose(target_offset)
-    recorded, target_points = target_contour is None, None
+    recorded, target_points, target_outline = target_contour is None, None, None
     if recorded:
         if scenario.driver.kind != "simulated":
             raise ValueError("with a real arm the target contour is given (record it with "
                              "the arm at the target pose); it is not simulated")
-        target_contour, target_points = record_target(scenario, target_pose,
-                                                      target_noise_seed(seed))
+        target_contour, target_points, target_outline = record_target(
+            scenario, target_pose, target_noise_seed(seed))
     log = (*LOGGED, "contour") if log_contours else tuple(LOGGED)
     loop = build_closed_loop(scenario, target_contour, seed, meshcat, log, companions, faults,
-                             target_pose if recorded else None, target_points)
+                             target_pose if recorded else None, target_points,
+                             target_outline)
     simulator = Simulator(loop.diagram, loop.create_context())
     simulator.set_target_realtime_rate(realtime_rate)
     bar = tqdm(total=scenario.max_iterations, unit="it", desc=f"{scenario.name}/"

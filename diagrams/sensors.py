@@ -257,6 +257,7 @@ class Rendered:
                         edges=self.edges))
                 builder.Connect(depth_image, extractor.get_depth_image_input_port())
                 extra["hidden_fraction"] = extractor.get_hidden_fraction_output_port()
+                extra["object_outline"] = extractor.get_object_outline_output_port()
             else:
                 extractor = builder.AddNamedSystem("contour_extractor", ContourExtractor(
                     K, low, high, start_rule=start_rule, edges=self.edges))

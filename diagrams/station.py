@@ -146,11 +146,14 @@ class OpenLoop:
 
 
 class Recorded(NamedTuple):
-    """What a target recording saw: the contour, and the object's shape points in the
-    world (m; None where the station cannot know them: a real arm)."""
+    """What a target recording saw: the contour, the object's shape points in the world
+    (m; None where the station cannot know them: a real arm) and its outline in the image
+    (N x 2 px; None unless the sensor tells occlusions and saw it whole: what fills the
+    run's hidden stretches, ``OccludedContourExtractor.set_target_outline``)."""
 
     contour: np.ndarray
     object_points: np.ndarray | None
+    outline: np.ndarray | None = None
 
 
 def target_pose_problem(scenario, pose) -> str | None:
@@ -196,5 +199,7 @@ def record_target(scenario, pose, seed: int = 0) -> Recorded:
             f"the camera cannot see the object's contour at the target pose "
             f"{np.round(pose, 4).tolist()} ({status.name.lower()}): it is occluded or "
             "leaves the image; move the camera or choose another target")
-    known = loop.station.diagram.HasOutputPort("object_points")
-    return Recorded(contour, loop.read("object_points") if known else None)
+    diagram = loop.station.diagram
+    outline = loop.read("object_outline") if diagram.HasOutputPort("object_outline") else None
+    return Recorded(contour, loop.read("object_points") if diagram.HasOutputPort(
+        "object_points") else None, outline if outline is not None and len(outline) else None)

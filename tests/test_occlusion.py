@@ -217,13 +217,16 @@ GRASP = np.array([215.0, 235.0])
 BAR_COLUMNS = (380, 440)
 
 
-def camera_images(bar: bool, shift: float = 0.0):
-    """(rgb, depth) of the plate moved ``shift`` px right, with or without the bar."""
+def camera_images(bar: bool, shift: float = 0.0, stretch: float = 1.0):
+    """(rgb, depth) of the plate moved ``shift`` px right and ``stretch``ed along its
+    length from its left end, with or without the bar."""
     import cv2
 
     rgb = np.full((480, 640, 3), (216, 216, 204), np.uint8)
     depth = np.full((480, 640), 1.2, np.float32)
-    corners = np.round((PLATE + [shift, 0.0]) * 16).astype(np.int32)
+    plate = PLATE.copy()
+    plate[:, 0] = PLATE[0, 0] + stretch * (PLATE[:, 0] - PLATE[0, 0])
+    corners = np.round((plate + [shift, 0.0]) * 16).astype(np.int32)
     cv2.fillPoly(rgb, [corners], (25, 75, 230), cv2.LINE_8, 4)
     cv2.fillPoly(depth, [corners], 1.0, cv2.LINE_8, 4)
     if bar:
@@ -232,11 +235,12 @@ def camera_images(bar: bool, shift: float = 0.0):
     return rgb, depth
 
 
-def extracted(rgb, depth, previous=None):
+def extracted(rgb, depth, previous=None, target=None):
     from systems.appearance import BLUE_HSV
     from systems.occluded_outline import extract_occluded_contour
 
-    return extract_occluded_contour(rgb, depth, GRASP, K, *BLUE_HSV, (0.06, 4.9), previous)
+    return extract_occluded_contour(rgb, depth, GRASP, K, *BLUE_HSV, (0.06, 4.9), previous,
+                                    target=target)
 
 
 def test_the_bars_edge_is_hidden_and_the_plates_own_edges_are_seen():
@@ -250,6 +254,60 @@ def test_the_bars_edge_is_hidden_and_the_plates_own_edges_are_seen():
     on_bar = outline[:, 0] > BAR_COLUMNS[0] - 2
     assert hidden[on_bar].all()  # the cut along the bar
     assert not hidden[outline[:, 0] < BAR_COLUMNS[0] - 8].any()  # the plate's own edges
+
+
+def test_a_plate_seen_edge_on_is_not_taken_for_an_occluder():
+    """Seen at a grazing angle only the plate's lit side face is segmented: a strip three
+    pixels high, its unlit top face beyond (farther) and the table below, one row of
+    which the blurred mask takes in. Nothing there is nearer than the plate: nothing is
+    hidden (the depth 3 px inside is the table's, the one a pixel inside the plate's)."""
+    from systems.occluded_outline import blob_outlines, hidden_outline_points
+
+    depth = np.full((480, 640), 1.3, np.float32)  # the table
+    depth[180:200, 200:420] = 1.02  # the top face, receding
+    depth[200:203, 200:420] = 1.0  # the side face
+    mask = np.zeros((480, 640), bool)
+    mask[200:204, 200:420] = True  # the side face and a row of the table
+    outline = blob_outlines(mask.astype(np.uint8) * 255, 200.0)[0]
+    assert not hidden_outline_points(outline, depth, 0.06, 4.9, mask).any()
+    depth[190:200, 300:340] = 0.6  # a bar in front of the top face, over the strip's edge
+    hidden = hidden_outline_points(outline, depth, 0.06, 4.9, mask)
+    assert hidden[(outline[:, 0] > 305) & (outline[:, 0] < 335) & (outline[:, 1] < 201)].all()
+    assert not hidden[outline[:, 0] < 290].any()
+
+
+def rectangle_outline(corners: np.ndarray) -> np.ndarray:
+    """A closed outline through ``corners`` (4 x 2), about a pixel between points."""
+    edges = [np.linspace(a, b, int(np.ceil(np.linalg.norm(b - a))), endpoint=False)
+             for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True)]
+    return np.vstack(edges)
+
+
+def test_the_registration_places_a_hidden_end_by_the_seen_part_alone():
+    """The plate turned 3 degrees, scaled by 2 % and moved, its right third hidden: the
+    registered outline puts the hidden end where it is (a similarity: nothing the seen
+    part leaves open), whatever homography the iterations start from (no memory of the
+    path); an outline that is not the remembered one moved is refused."""
+    from systems.occluded_outline import _mapped, registered
+
+    reference = rectangle_outline(PLATE)
+    angle, scale = np.radians(3.0), 1.02
+    turn = scale * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    truth = np.eye(3)
+    truth[:2, :2], truth[:2, 2] = turn, [6.0, -4.0]
+    current = _mapped(truth.ravel()[:8], reference)[0]
+    seen = current[reference[:, 0] < 350.0]
+    ends = []
+    for start in (np.eye(3), np.array([[1.01, 0.02, 4.0], [-0.01, 0.99, -2.0],
+                                       [1e-5, -1e-5, 1.0]])):
+        homography = registered(reference, seen, start)
+        ends.append(_mapped((homography / homography[2, 2]).ravel()[:8], reference)[0])
+    hidden = reference[:, 0] >= 350.0
+    assert np.abs(ends[0][hidden] - current[hidden]).max() < 0.05
+    np.testing.assert_allclose(ends[0], ends[1], atol=1e-3)
+    strip = rectangle_outline(np.array([[200.0, 265.0], [420.0, 265.0], [420.0, 270.0],
+                                        [200.0, 270.0]]))
+    assert registered(reference, strip, np.eye(3)) is None
 
 
 def test_a_plate_seen_whole_then_behind_a_bar_keeps_its_seen_samples():
@@ -273,6 +331,26 @@ def test_a_plate_seen_whole_then_behind_a_bar_keeps_its_seen_samples():
     assert np.nanmax(np.abs(forgetful - moved_whole)) > 1.0
 
 
+def test_at_the_target_behind_a_bar_the_seen_samples_are_the_targets():
+    """The last whole outline seen 8 % longer than the plate is now: filled from it, the
+    hidden end is misplaced and the seen samples slide along the outline; filled from the
+    target's own outline (the run's target is where the plate is), they are the target's
+    samples."""
+    from systems.occluded_outline import TargetOutline
+
+    target, _, recorded, _ = extracted(*camera_images(bar=False))
+    memory = extracted(*camera_images(bar=False, stretch=1.08))[2]
+    behind = camera_images(bar=True)
+    seen = np.isfinite(extracted(*behind, memory)[0].reshape(K, 2)[:, 0])
+    slid = extracted(*behind, memory)[0].reshape(K, 2)[seen]
+    assert np.abs(slid - target.reshape(K, 2)[seen]).max() > 0.5
+    told = TargetOutline(recorded[0], target.reshape(K, 2))
+    cut = extracted(*behind, memory, told)[0].reshape(K, 2)
+    seen = np.isfinite(cut[:, 0])
+    np.testing.assert_array_equal(~seen, target.reshape(K, 2)[:, 0] > BAR_COLUMNS[0])
+    np.testing.assert_allclose(cut[seen], target.reshape(K, 2)[seen], atol=1e-6)
+
+
 def test_the_occluded_extractor_system_and_its_one_line_errors():
     from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
@@ -293,6 +371,15 @@ def test_the_occluded_extractor_system_and_its_one_line_errors():
     contour = system.get_contour_output_port().Eval(context)
     assert 0 < np.isnan(contour).sum() < contour.size
     assert system.get_hidden_fraction_output_port().Eval(context)[0] > 0.1
+    assert system.get_object_outline_output_port().Eval(context).shape == (0, 2)  # not whole
+    with pytest.raises(ValueError, match="a target outline is"):
+        system.set_target_outline(context, np.zeros((3, 2)), np.zeros(2 * K))
+    system.set_target_outline(context, rectangle_outline(PLATE), np.zeros(3 * K))  # RGB-D
+    image.mutable_data[:, :, 0] = camera_images(bar=False)[1]
+    color.mutable_data[:, :, :3] = camera_images(bar=False)[0]
+    system.get_color_image_input_port().FixValue(context, color)
+    system.get_depth_image_input_port().FixValue(context, image)
+    assert len(system.get_object_outline_output_port().Eval(context)) > 500
     system.get_depth_image_input_port().FixValue(context, ImageDepth32F(320, 240))
     with pytest.raises(ValueError, match="one camera's two images"):
         system.get_contour_output_port().Eval(context)
