@@ -40,6 +40,7 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from systems._framework import object_cache_producer
 from systems.camera_model import PinholeCamera
+from systems.contour_sampling import signed_area
 from systems.subpixel import outward_normals
 
 #: px around a sample in which its depth is looked for (a 5 x 5 window).
@@ -149,18 +150,48 @@ def bilinear_depths(image: np.ndarray, points: np.ndarray, near: float,
     return np.where(valid, total, np.nan)
 
 
+def seen_normals(uv: np.ndarray, closed: bool) -> np.ndarray:
+    """Unit normals (K x 2) of a contour's samples (K x 2) whose hidden ones are NaN,
+    each from its neighbours along its own seen stretch (one-sided at a stretch's ends,
+    zero for a sample seen alone, NaN at a hidden one): a chord across a hidden stretch
+    is no tangent of the outline. With nothing hidden, ``outward_normals``' (half window
+    1)."""
+    uv = np.asarray(uv, dtype=float)
+    seen = np.all(np.isfinite(uv), axis=1)
+    if seen.all():
+        return outward_normals(uv, closed, half_window=1)
+    normals = np.full(uv.shape, np.nan)
+    if np.count_nonzero(seen) < 3:
+        return normals
+    index = np.arange(len(uv))
+    ahead, behind = (np.roll(index, -1), np.roll(index, 1)) if closed else (
+        np.minimum(index + 1, len(uv) - 1), np.maximum(index - 1, 0))
+    ahead = np.where(seen[ahead], ahead, index)
+    behind = np.where(seen[behind], behind, index)
+    tangent = uv[ahead] - uv[behind]
+    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    if closed and signed_area(uv[seen]) < 0:
+        normal = -normal
+    normals[seen] = normal[seen]
+    return normals
+
+
 def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: float,
-                  far: float, steps=INWARD_STEPS, tolerance: float = INWARD_TOLERANCE
-                  ) -> np.ndarray:
+                  far: float, steps=INWARD_STEPS, tolerance: float = INWARD_TOLERANCE,
+                  normals: np.ndarray | None = None) -> np.ndarray:
     """The object's own depth (m) at each sample: for a closed outline read at ``steps``
     px along its inward normal and extrapolated to the sample (a line fitted to the
     inverse depths: exact for a planar face), NaN unless every step is valid and within
     ``tolerance`` (relative) of the line; for a centre line (``closed`` False) the
-    median of the valid depths ``ACROSS_STEPS`` px across it."""
+    median of the valid depths ``ACROSS_STEPS`` px across it. ``normals``: the samples'
+    (``seen_normals``; default ``outward_normals``'), NaN where one is zero."""
     image = np.asarray(depth_image, dtype=float).reshape(depth_image.shape[0],
                                                           depth_image.shape[1])
     uv = np.asarray(uv, dtype=float)
-    normals = outward_normals(uv, closed, half_window=1)
+    normals = outward_normals(uv, closed, half_window=1) if normals is None else \
+        np.asarray(normals, dtype=float)
     if not closed:
         across = np.asarray(ACROSS_STEPS)
         values = bilinear_depths(image, uv[:, None] + across[None, :, None] *
@@ -181,7 +212,7 @@ def inward_depths(depth_image: np.ndarray, uv: np.ndarray, closed: bool, near: f
     with np.errstate(divide="ignore", invalid="ignore"):
         depth = 1.0 / fit[0]
         good = np.all(np.isfinite(values), axis=1) & np.all(residual <= tolerance, axis=1) \
-            & (depth >= near) & (depth <= far)
+            & (depth >= near) & (depth <= far) & np.any(normals != 0, axis=1)
     return np.where(good, depth, np.nan)
 
 
@@ -396,15 +427,17 @@ class ImageContourDepth(LeafSystem):
 
     def _calc_depths(self, context, value):
         """The depths of the contour's seen samples (NaN at a hidden one: a sample NaN in
-        the contour, ``systems.occlusion``), read along the seen ones' own polyline."""
+        the contour, ``systems.occlusion``), each read along its normal on its own seen
+        stretch (``seen_normals``)."""
         uv = np.asarray(self._contour_port.Eval(context), dtype=float).reshape(-1, 2)
         seen = np.all(np.isfinite(uv), axis=1)
         depths = np.full(len(uv), np.nan)
         if np.count_nonzero(seen) >= 3:
             image = self._depth_port.Eval(context).data
             depths[seen] = sampled_depths(image, uv[seen], *self._range) \
-                if self._reading == "nearest" else inward_depths(image, uv[seen], self._closed,
-                                                                 *self._range)
+                if self._reading == "nearest" else inward_depths(
+                    image, uv[seen], self._closed, *self._range,
+                    normals=seen_normals(uv, self._closed)[seen])
         value.set_value((depths, seen))
 
     def _calc(self, context, output):

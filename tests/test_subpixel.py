@@ -290,6 +290,35 @@ def test_inward_depths_refuse_an_occluder_and_read_a_cable_across_its_centre():
     assert np.allclose(inward_depths(cable, line, False, 0.06, 4.9), 0.9)
 
 
+def test_a_samples_normal_is_its_own_seen_stretchs_not_a_chord_across_a_hidden_one():
+    """A plate's right end hidden (its samples NaN): the samples either side of the gap
+    keep their side's normal (one-sided), where the polyline of the seen samples alone
+    would take the chord across the gap for a tangent; with nothing hidden the normals
+    are outward_normals'; a sample seen alone has none."""
+    from systems.contour_depth import seen_normals
+    from systems.subpixel import outward_normals
+
+    corners = np.array([[20.0, 30.0], [220.0, 30.0], [220.0, 70.0], [20.0, 70.0]])
+    uv = np.vstack([np.linspace(corners[i], corners[(i + 1) % 4], 13, endpoint=False)
+                    for i in range(4)])
+    np.testing.assert_array_equal(seen_normals(uv, True), outward_normals(uv, True, 1))
+    hidden = uv[:, 0] > 155
+    normals = seen_normals(np.where(hidden[:, None], np.nan, uv), True)
+    assert np.all(np.isnan(normals[hidden]))
+    top, bottom = ~hidden & (uv[:, 1] == 30.0), ~hidden & (uv[:, 1] == 70.0)
+    ends = ~hidden & (np.roll(hidden, 1) | np.roll(hidden, -1))
+    inner = uv[:, 0] > 20.0  # not the left corners
+    np.testing.assert_allclose(normals[top & inner], np.tile([0.0, -1.0], (8, 1)),
+                               atol=1e-12)
+    np.testing.assert_allclose(normals[bottom & inner], np.tile([0.0, 1.0], (8, 1)),
+                               atol=1e-12)
+    chords = outward_normals(uv[~hidden], True, 1)[ends[~hidden]]
+    assert np.all(np.abs(chords[:, 0]) > 0.1)  # what the seen polyline alone would say
+    alone = np.full(uv.shape, np.nan)
+    alone[[0, 5, 10]] = uv[[0, 5, 10]]
+    assert np.all(seen_normals(alone, True)[[0, 5, 10]] == 0.0)
+
+
 @pytest.mark.slow  # two rendered stations
 def test_the_sensing_costs_are_timed_per_stage():
     """benchmarks.servo_step's sensing costs: every stage timed; the 2 x 2 render draws four

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from benchmarks.experiments.common import Experiment, count_fmt, default_scenario, table
@@ -55,12 +54,8 @@ def depth_bounds(output: Path, quick: bool, progress: bool) -> dict:
             settings.append(f"servo.max_depth_error_mm={bound}")
         scenario = default_scenario(SCENE, *settings, sensor=sensor)
         rows, hidden = _occluded_rows(scenario, offsets, seen, fraction)
-        depths = [row["final_depth_error_mm"] for row in rows
-                  if row["status"] == "converged" and row.get("final_depth_error_mm")
-                  is not None]
         numbers["cells"][f"{sensor}/{fraction:g}/{bound}"] = {
             "sensor": sensor, "fraction": fraction, "bound_mm": bound,
-            "median_depth_error_mm": float(np.median(depths)) if depths else None,
             **_cell(rows, hidden)}
     return numbers
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.experiments.cameras import SENSINGS
 from benchmarks.experiments.common import Experiment, count_fmt, default_scenario, table
 from benchmarks.experiments.spatial import spatial_offsets
 from diagrams.occluder import OccluderConfig
@@ -28,8 +29,10 @@ CONTOURS = ("2d", "rgbd")
 TARGETS = 20
 MAX_ITERATIONS = {"projected": 1500, "rendered": 600}
 #: The rendered cells: the RGB-D contour, unoccluded and at the largest share, the
-#: camera telling its hidden samples by depth (sensor.occlusions depth).
+#: camera telling its hidden samples by depth (sensor.occlusions depth), with each of
+#: camera_errors' sensings (its pixels as rendered; supersampled, sub-pixel, inward).
 RENDERED_FRACTIONS = (0.0, 0.3)
+RENDERED_SENSINGS = tuple(SENSINGS)
 #: The bar: long along y, it comes in along -x (plate_6dof; the planar box's, long along x,
 #: along -y: its long side is the one a share of 30 % needs), at this share of the way
 #: from the plate's centre to the camera; in after the M = 8 initial frames (0.27 s),
@@ -76,7 +79,10 @@ def _cell(rows: list[dict], hidden: list[float]) -> dict:
              for row in rows if row.get("occlusion")]
     found = [row["occlusion"]["final_hidden_fraction"] for row in rows
              if row.get("occlusion") and "final_true_hidden_fraction" in row["occlusion"]]
+    depths = [row["final_depth_error_mm"] for row in converged
+              if row.get("final_depth_error_mm") is not None]
     return {**summarize(rows), "rows": rows, "statuses": status_counts(rows),
+            "median_depth_error_mm": float(np.median(depths)) if depths else None,
             "target_hidden": hidden,
             "median_final_hidden": float(np.median(final)) if final else None,
             # What a camera found hidden at the end (rendered: the projection knows the
@@ -104,12 +110,12 @@ def occlusions(output: Path, quick: bool, progress: bool) -> dict:
     del output
     count = 1 if quick else TARGETS
     largest = FRACTIONS[-1]
-    cells = [(SCENE, "projected", contour, fraction, "complete") for contour in CONTOURS
-             for fraction in FRACTIONS]
-    cells += [(SCENE, "projected", contour, largest, "hold") for contour in CONTOURS]
-    cells += [(SCENE, "rendered", "rgbd", fraction, "complete")
-              for fraction in RENDERED_FRACTIONS]
-    cells += [(PLANAR_SCENE, "projected", "2d", fraction, occlusion)
+    cells = [(SCENE, "projected", contour, fraction, "complete", None)
+             for contour in CONTOURS for fraction in FRACTIONS]
+    cells += [(SCENE, "projected", contour, largest, "hold", None) for contour in CONTOURS]
+    cells += [(SCENE, "rendered", "rgbd", fraction, "complete", sensing)
+              for sensing in RENDERED_SENSINGS for fraction in RENDERED_FRACTIONS]
+    cells += [(PLANAR_SCENE, "projected", "2d", fraction, occlusion, None)
               for fraction, occlusion in ((0.0, "complete"), (largest, "complete"),
                                           (largest, "hold"))]
     targets = {SCENE: spatial_offsets(default_scenario(SCENE), count),
@@ -118,9 +124,11 @@ def occlusions(output: Path, quick: bool, progress: bool) -> dict:
                "bar": {"size": list(BAR_SIZE), "share": BAR_SHARE,
                        "start_time": BAR_START_TIME, "duration": BAR_DURATION}, "cells": {}}
     recorded = {}
-    for scene, sensor, contour, fraction, occlusion in tqdm(
+    for scene, sensor, contour, fraction, occlusion, sensing in tqdm(
             cells[:2] if quick else cells, desc="occlusions", disable=not progress):
-        vision = ("sensor.occlusions=depth",) if sensor == "rendered" else ()
+        scene_settings, sensor_settings = SENSINGS[sensing] if sensing else ((), ())
+        vision = ("sensor.occlusions=depth", *scene_settings, *sensor_settings) \
+            if sensor == "rendered" else ()
         cap = 40 if quick else MAX_ITERATIONS[sensor]
         scenario = default_scenario(scene, f"servo.contour={contour}",
                                     f"servo.occlusion={occlusion}", *vision,
@@ -128,9 +136,10 @@ def occlusions(output: Path, quick: bool, progress: bool) -> dict:
         if scene not in recorded:
             recorded[scene] = _targets_seen(scene, targets[scene])
         rows, hidden = _occluded_rows(scenario, targets[scene], recorded[scene], fraction)
-        numbers["cells"][f"{scene}/{sensor}/{contour}/{fraction:g}/{occlusion}"] = {
+        key = f"{scene}/{sensor}/{contour}/{fraction:g}/{occlusion}"
+        numbers["cells"][key if sensing in (None, "pixel") else f"{key}/{sensing}"] = {
             "scene": scene, "sensor": sensor, "contour": contour, "fraction": fraction,
-            "occlusion": occlusion, **_cell(rows, hidden)}
+            "occlusion": occlusion, "sensing": sensing, **_cell(rows, hidden)}
     return numbers
 
 
@@ -186,14 +195,15 @@ def _statuses(cell: dict) -> str:
 
 
 def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[cell.get("scene", SCENE), cell.get("sensor", "projected"), cell["contour"],
-             f"{cell['fraction']:.0%}",
+    rows = [[cell.get("scene", SCENE), cell.get("sensor", "projected"),
+             cell.get("sensing") or ("pixel" if cell.get("sensor") == "rendered" else "-"),
+             cell["contour"], f"{cell['fraction']:.0%}",
              cell["occlusion"], *outcome_columns(cell),
              count_fmt(cell["median_final_hidden"] and 100 * cell["median_final_hidden"]),
              count_fmt(cell.get("median_final_found_hidden") and
                        100 * cell["median_final_found_hidden"]),
              count_fmt(cell["max_hidden"] and 100 * cell["max_hidden"]), *error_columns(cell),
-             cell["wrong_verdicts"]]
+             count_fmt(cell.get("median_depth_error_mm"), 2), cell["wrong_verdicts"]]
             for cell in numbers["cells"].values()]
     bar = numbers["bar"]
     return [
@@ -205,7 +215,10 @@ def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
                   "servo does with a partial contour, not how a camera finds one) and the "
                   "rendered camera telling its hidden samples by depth (`sensor.occlusions: "
                   "depth`, systems/occluded_outline.py: found hidden, its median share at "
-                  "the end), the adaptive step. A bar "
+                  "the end; its hidden stretches filled from the target's outline near the "
+                  "target) with each sensing of `camera_errors` (`pixel`: as rendered; "
+                  "`2x2, sub-pixel, inward`: supersampled, sub-pixel edges, inward depths), "
+                  "the adaptive step. A bar "
                   f"{' x '.join(f'{1e3 * s:g}' for s in bar['size'])} mm (x y z; on the box "
                   "long along x), "
                   f"{bar['share']:.0%} of the way from the plate to the camera, comes in at "
@@ -215,14 +228,16 @@ def render_occlusions(numbers: dict) -> list[tuple[str, str]]:
                   "PCA window's model, the ASE on the seen ones (`servo.occlusion: "
                   "complete`, systems/occlusion.py); `hold`: the paper's loop, no contour "
                   "while any sample is hidden. Hidden %: of the K samples at the end "
-                  "(median) and at any frame (max); pose errors of the converged runs; a "
+                  "(median) and at any frame (max); pose errors and the RMS depth difference from "
+                  "the target's (RGB-D, seen samples) of the converged runs; a "
                   f"wrong verdict is a run converged more than {WRONG_MM:g} mm or "
                   f"{WRONG_MRAD:g} mrad from the target pose."),
-        ("table", table(["scene", "sensor", "contour", "hidden at target", "servo.occlusion",
+        ("table", table(["scene", "sensor", "sensing", "contour", "hidden at target",
+                         "servo.occlusion",
                          "success", "statuses", "median hidden % at end", "found hidden % at end",
                          "max hidden %",
                          "median its", "median mm", "median mrad", "max mm", "max mrad",
-                         "wrong verdicts"], rows)),
+                         "median depth error mm", "wrong verdicts"], rows)),
     ]
 
 
