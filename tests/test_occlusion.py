@@ -185,13 +185,13 @@ def test_an_occluder_moves_then_stays_and_bad_ones_are_one_line_errors():
         "occlusion must be one of ('hold', 'complete'), got 'guess'"]
 
 
-def plate_through_a_bar(occlusion: str, contour: str = "2d"):
+def plate_through_a_bar(occlusion: str, contour: str = "2d", *settings: str, **kinds):
     from diagrams.overrides import Override
     from diagrams.run import run
     from diagrams.scenario import load_scenario
 
-    scenario = load_scenario("plate_6dof", [Override.set(f"servo.occlusion={occlusion}"),
-                                            Override.set(f"servo.contour={contour}")])
+    scenario = load_scenario("plate_6dof", [Override.set(text) for text in (
+        f"servo.occlusion={occlusion}", f"servo.contour={contour}", *settings)], **kinds)
     bar = OccluderConfig(size=[0.04, 0.6, 0.04], start=[0.9, -0.22, 0.36],
                          end=[0.35, -0.22, 0.36], start_time=0.3, duration=0.5)
     return run(dataclasses.replace(scenario, occluder=bar, max_iterations=300), seed=0)
@@ -209,6 +209,24 @@ def test_the_plate_converges_behind_a_bar_that_hides_a_third_of_it(contour):
     assert np.linalg.norm(result["final_pose_error"][:3]) < 1e-3
     assert result["final_shape_error_mm"]["max"] < 1.0
     assert plate_through_a_bar("hold", contour)["status"] == "lost"
+
+
+@pytest.mark.slow  # a rendered, supersampled run (14 s here)
+def test_the_rendered_camera_finds_the_bar_and_the_servo_converges_behind_it():
+    """The rendered RGB-D camera (supersampled, sub-pixel, inward depths) tells the
+    samples the bar hides by depth: it finds about the share the projection says, and the
+    servo converges behind the bar within the wrong-verdict line of the experiments (10 mm
+    of the plate's shape; measured 6.1 mm, its depths 1.5 mm RMS off the target's)."""
+    result = plate_through_a_bar("complete", "rgbd", "sensor.occlusions=depth",
+                                 "camera.supersampling=2", "sensor.edges=subpixel",
+                                 "sensor.depth=inward", sensor="rendered")
+    occlusion = result["occlusion"]
+    assert result["status"] == "converged"
+    assert occlusion["final_true_hidden_fraction"] >= 0.25
+    assert abs(occlusion["final_hidden_fraction"] - occlusion["final_true_hidden_fraction"]) \
+        <= 0.1
+    assert result["final_shape_error_mm"]["max"] < 10.0
+    assert result["final_depth_error_mm"] < 3.0
 
 
 # The camera's side: a blue plate on a table at 1 m, a grey bar at 0.6 m across one end.
