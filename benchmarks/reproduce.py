@@ -27,6 +27,7 @@ from benchmarks.experiments import (
     dofs,
     faults,
     features,
+    occlusion_floor,
     occlusions,
     ours,
     regression,
@@ -45,7 +46,7 @@ from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
                for module in (features, comparisons, sponge, ours, faults, spatial, dofs,
-                              cameras, occlusions, depth_bound, regression)
+                              cameras, occlusions, occlusion_floor, depth_bound, regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}
