@@ -80,18 +80,20 @@ def hidden_outline_points(outline: np.ndarray, depth_image: np.ndarray, near: fl
     outline = np.asarray(outline, dtype=float)
     image = np.asarray(depth_image, dtype=float).reshape(depth_image.shape[0],
                                                           depth_image.shape[1])
-    inner, outer = (image, image) if mask is None else \
-        (np.where(mask, image, np.nan), np.where(mask, np.nan, image))
     normals = outward_normals(outline, True, half_window=2)
-    outside = bilinear_depths(outer, outline + reach * normals, near, far)
-    inside = bilinear_depths(inner, outline - reach * normals, near, far)
-    deeper = bilinear_depths(inner, outline - 2 * reach * normals, near, far)
+
+    def depths(points: np.ndarray, of_object: bool) -> np.ndarray:
+        return bilinear_depths(image, points, near, far) if mask is None else \
+            _masked_depths(image, mask, points, near, far, of_object)
+
+    outside = depths(outline + reach * normals, False)
+    inside = depths(outline - reach * normals, True)
+    deeper = depths(outline - 2 * reach * normals, True)
     # The object's surface continued outwards (a steep face changes depth fast across
     # the image), the depths inside and the one a pixel in: what the depth outside must
     # be nearer than, every one of them (a thin blob's mask may take in a pixel of what
     # is behind it).
-    estimates = np.stack([3 * inside - 2 * deeper, inside,
-                          bilinear_depths(inner, outline - normals, near, far)])
+    estimates = np.stack([3 * inside - 2 * deeper, inside, depths(outline - normals, True)])
     nearest = np.min(np.where(np.isfinite(estimates), estimates, np.inf), axis=0)
     with np.errstate(invalid="ignore"):
         hidden = np.isfinite(nearest) & (nearest - outside > margin)
@@ -104,6 +106,19 @@ def hidden_outline_points(outline: np.ndarray, depth_image: np.ndarray, near: fl
             grown |= np.roll(hidden, shift) | np.roll(hidden, -shift)
         hidden = grown
     return hidden
+
+
+def _masked_depths(image: np.ndarray, mask: np.ndarray, points: np.ndarray, near: float,
+                   far: float, of_object: bool) -> np.ndarray:
+    """``bilinear_depths`` at ``points`` (N x 2), NaN unless the four pixels around each
+    are all the object's (``of_object``: in ``mask``) or all not."""
+    height, width = mask.shape
+    u0 = np.clip(np.floor(points[:, 0]).astype(int), 0, width - 2)
+    v0 = np.clip(np.floor(points[:, 1]).astype(int), 0, height - 2)
+    alike = np.ones(len(points), bool)
+    for du, dv in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        alike &= mask[v0 + dv, u0 + du] == of_object
+    return np.where(alike, bilinear_depths(image, points, near, far), np.nan)
 
 
 def blob_outlines(mask: np.ndarray, min_area: float, min_piece: float = MIN_PIECE_AREA
