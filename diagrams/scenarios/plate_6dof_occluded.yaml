@@ -5,7 +5,9 @@
 # (servo.occlusion complete; the paper's loop, hold, has no contour while any sample is
 # hidden and ends lost); the RGB-D contour. The projected sensor knows which samples the
 # bar hides; --sensor rendered with --set sensor.occlusions=depth finds them in the depth
-# image (docs/vision.md "Occlusions"; measured in docs/results.md "Occlusions").
+# image, best with the sharp sensing (--set camera.supersampling=2 --set
+# sensor.edges=subpixel --set sensor.depth=inward: 19 of 20 targets behind the bar)
+# (docs/vision.md "Occlusions"; measured in docs/results.md "Occlusions").
 base: plate_6dof
 name: plate_6dof_occluded
 servo:
