@@ -393,6 +393,10 @@ def test_the_occluded_extractor_system_and_its_one_line_errors():
     with pytest.raises(ValueError, match="a target outline is"):
         system.set_target_outline(context, np.zeros((3, 2)), np.zeros(2 * K))
     system.set_target_outline(context, rectangle_outline(PLATE), np.zeros(3 * K))  # RGB-D
+    clone, fresh = context.Clone(), system.CreateDefaultContext()
+    told = clone.get_abstract_parameter(0).get_value()  # the Context carries it, cloned
+    np.testing.assert_array_equal(told.outline, rectangle_outline(PLATE))
+    assert not hasattr(fresh.get_abstract_parameter(0).get_value(), "outline")
     image.mutable_data[:, :, 0] = camera_images(bar=False)[1]
     color.mutable_data[:, :, :3] = camera_images(bar=False)[0]
     system.get_color_image_input_port().FixValue(context, color)
