@@ -40,8 +40,7 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from systems._framework import object_cache_producer
 from systems.camera_model import PinholeCamera
-from systems.contour_sampling import signed_area
-from systems.subpixel import outward_normals
+from systems.subpixel import chord_normals, outward_normals
 
 #: px around a sample in which its depth is looked for (a 5 x 5 window).
 DEPTH_WINDOW_RADIUS = 2
@@ -168,13 +167,7 @@ def seen_normals(uv: np.ndarray, closed: bool) -> np.ndarray:
         np.minimum(index + 1, len(uv) - 1), np.maximum(index - 1, 0))
     ahead = np.where(seen[ahead], ahead, index)
     behind = np.where(seen[behind], behind, index)
-    tangent = uv[ahead] - uv[behind]
-    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-    if closed and signed_area(uv[seen]) < 0:
-        normal = -normal
-    normals[seen] = normal[seen]
+    normals[seen] = chord_normals(uv[ahead], uv[behind], uv[seen] if closed else None)[seen]
     return normals
 
 

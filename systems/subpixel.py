@@ -46,11 +46,19 @@ def outward_normals(points: np.ndarray, closed: bool = True,
         index = np.arange(n)
         ahead = points[np.minimum(index + half_window, n - 1)]
         behind = points[np.maximum(index - half_window, 0)]
+    return chord_normals(ahead, behind, points if closed else None)
+
+
+def chord_normals(ahead: np.ndarray, behind: np.ndarray,
+                  polygon: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals (N, 2) of the chords ``behind`` -> ``ahead`` ((t_v, -t_u), zero for a
+    chord of no length), pointing out of ``polygon`` (a closed outline in the chords'
+    order) when given."""
     tangent = ahead - behind
     normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
     length = np.linalg.norm(normal, axis=1, keepdims=True)
     normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-    if closed and signed_area(points) < 0:
+    if polygon is not None and signed_area(polygon) < 0:
         normal = -normal
     return normal
 
