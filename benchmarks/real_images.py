@@ -1,6 +1,7 @@
 """The cable extraction on real photographs: the Ariadne cables dataset format.
 
     python -m benchmarks.real_images --dataset DIR [--output OUT] [--segmentation auto]
+        [--method geodesic|mask] [--edges pixel|subpixel] [--baseline OLD/results.json]
 
 ``DIR`` is a folder the user downloaded (e.g. a clone of ``m4nh/cables_dataset``: it
 carries no licence, so nothing of it is in this repository and the benchmark downloads
@@ -16,8 +17,14 @@ from the K samples to the annotated centre line (the interpolating spline throug
 control points), whether another cable crosses it, and its colour (``dark`` or a hue
 class). ``OUT/results.json`` holds the records and a summary; ``OUT/overlays/`` one PNG
 per image (green: ok, red: rejected or lost; the annotated centre line in yellow).
+``--edges subpixel`` (the mask method) moves the blob's sides onto the image's edges
+before they are averaged (``systems.subpixel``). ``--baseline`` compares each cable with
+its record in an earlier run's ``results.json`` (another method, other edges): how many
+changed from ok within 10 px, ok beyond 10 px (trusted but wrong), rejected or lost to
+which, and the change of the mean distance of the cables ok in both.
 """
 
+import json
 import sys
 from pathlib import Path
 
@@ -35,7 +42,7 @@ from diagrams.cli import (
     writable_file,
 )
 from diagrams.results import write_json_atomically
-from systems.contour_extractor import centre_line_of, extract_open_contour
+from systems.contour_extractor import EDGES, centre_line_of, extract_open_contour
 from systems.geodesic import geodesic_centre_line
 from systems.image_stage import ExtractionStatus
 from systems.segmentation import Segmentation
@@ -113,16 +120,19 @@ def images_in(dataset: Path) -> list[Path]:
                   if p.with_suffix(".txt").is_file() and p.stem.isdigit())
 
 
-def extractor(method: str, segmentation: Segmentation):
-    """(rgb, ends, roi) -> (contour, status, roi) of the chosen method."""
+def extractor(method: str, segmentation: Segmentation, edges: str = "pixel"):
+    """(rgb, ends, roi) -> (contour, status, roi) of the chosen method (``edges``: the
+    mask method's, of ``EDGES``)."""
     if method == "geodesic":
         return lambda rgb, ends, roi: geodesic_centre_line(rgb, ends, K, roi)
-    return lambda rgb, ends, roi: extract_open_contour(rgb, ends, K, roi, segmentation)
+    return lambda rgb, ends, roi: extract_open_contour(rgb, ends, K, roi, segmentation,
+                                                       edges=edges)
 
 
 def run(dataset: Path, segmentation: Segmentation, output: Path | None,
-        progress: bool, method: str = "geodesic") -> tuple[list[dict], dict]:
-    records, extract = [], extractor(method, segmentation)
+        progress: bool, method: str = "geodesic",
+        edges: str = "pixel") -> tuple[list[dict], dict]:
+    records, extract = [], extractor(method, segmentation, edges)
     for path in tqdm(images_in(dataset), desc="images", disable=not progress):
         bgr = cv2.imread(str(path))
         if bgr is None:
@@ -198,6 +208,12 @@ def main(argv=None) -> int:
     parser.add_argument("--method", choices=("geodesic", "mask"), default="geodesic",
                         help="geodesic: the cheapest path between the ends on the colour "
                              "model (default); mask: segmentation, the blob, its sides")
+    parser.add_argument("--edges", choices=EDGES, default="pixel",
+                        help="mask method: the blob's sides on the segmented pixels' "
+                             "boundary (pixel, default) or on the image's edges (subpixel)")
+    parser.add_argument("--baseline", type=Path, default=None, metavar="FILE",
+                        help="an earlier run's OUT/results.json: count how each cable's "
+                             "outcome changed against it")
     parser.add_argument("--segmentation", default="auto",
                         help="mask method: dark | bright | auto | hsv:H1,S1,V1,H2,S2,V2 "
                              "(default auto)")
@@ -210,6 +226,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         segmentation = Segmentation.parse(args.segmentation)
+        if args.edges != "pixel" and args.method != "mask":
+            raise ValueError(f"--edges {args.edges} needs --method mask (the geodesic "
+                             "path has no sides to move)")
+        baseline = None if args.baseline is None else read_baseline(args.baseline)
         if not args.dataset.is_dir() or not images_in(args.dataset):
             raise ValueError(f"--dataset {args.dataset}: no NNNNN.jpg with its NNNNN.txt "
                              "below it (the Ariadne format)")
@@ -222,23 +242,73 @@ def main(argv=None) -> int:
                   f"{args.dataset} ({args.method})")
             return 0
         records, summary = run(args.dataset, segmentation, args.output, show_progress(args.quiet),
-                               args.method)
+                               args.method, args.edges)
     except (ValueError, OSError) as error:
         parser.exit(2, f"{parser.prog}: error: {' '.join(str(error).split())}\n")
     for name, modes in summary.items():
         for mode, rates in modes.items():
             print(f"{name:20} {mode:12} " + " ".join(f"{k}={v}" for k, v in rates.items()))
+    run_of = {"method": args.method, "edges": args.edges, "segmentation": args.segmentation}
+    compared = {} if baseline is None else {
+        "baseline": against_baseline(records, baseline)}
+    for mode in ("first_frame", "tracked_roi") if baseline is not None else ():
+        changed = {f"{a}_to_{b}": compared["baseline"][mode]["transitions"][f"{a}_to_{b}"]
+                   for a in OUTCOMES for b in OUTCOMES if a != b}
+        print(f"against the baseline, {mode}: " + (" ".join(
+            f"{k}={v}" for k, v in changed.items() if v) or "no outcome changed"))
     if args.output is not None:
         write_json_atomically(args.output / "results.json",
-                              {"method": args.method, "segmentation": args.segmentation,
-                               "records": records,
-                               "summary": summary})
+                              {**run_of, "records": records, "summary": summary, **compared})
     if args.json is not None:
         write_json_atomically(args.json, {
-            "dataset": args.dataset.resolve().name, "method": args.method,
-            "segmentation": args.segmentation, "images": len(images_in(args.dataset)),
-            "summary": summary})
+            "dataset": args.dataset.resolve().name, **run_of,
+            "images": len(images_in(args.dataset)), "summary": summary, **compared})
     return 0
+
+
+#: A record's outcome, as the comparison with a baseline counts it.
+OUTCOMES = ("within", "beyond", "rejected", "lost")
+OUTCOME_NAMES = {"within": "ok within 10 px", "beyond": "ok beyond 10 px",
+                 "rejected": "rejected", "lost": "lost"}
+
+
+def outcome(result: dict) -> str:
+    """ok within 10 px, ok beyond 10 px (trusted but wrong), rejected or lost."""
+    if result["status"] == "ok":
+        return "within" if result["max_px"] < 10.0 else "beyond"
+    return "rejected" if result["status"] == "contour_rejected" else "lost"
+
+
+def read_baseline(path: Path) -> dict:
+    """An earlier run's records, keyed by (image, cable); a ValueError naming the file when
+    it is not a ``results.json`` of this benchmark."""
+    try:
+        records = json.loads(path.read_text())["records"]
+        return {(r["image"], r["cable"]): r for r in records}
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"--baseline {path}: not a results.json of this benchmark "
+                         f"({error})") from None
+
+
+def against_baseline(records: list[dict], baseline: dict) -> dict:
+    """Per frame (first, tracked): how many cables went from each outcome of the baseline to
+    each of this run's (``OUTCOMES``; "a_to_b", the unchanged ones too), and the median
+    change (px) of the mean distance of the cables ok in both; cables the baseline lacks
+    are counted apart."""
+    shared = [(record, baseline[key]) for record in records
+              if (key := (record["image"], record["cable"])) in baseline]
+    numbers = {"cables": len(shared), "not_in_baseline": len(records) - len(shared)}
+    for mode, key in (("first_frame", None), ("tracked_roi", "tracked")):
+        pairs = [(old if key is None else old[key], new if key is None else new[key])
+                 for new, old in shared]
+        counts = {f"{a}_to_{b}": 0 for a in OUTCOMES for b in OUTCOMES}
+        for old, new in pairs:
+            counts[f"{outcome(old)}_to_{outcome(new)}"] += 1
+        changes = [new["mean_px"] - old["mean_px"] for old, new in pairs
+                   if old["status"] == new["status"] == "ok"]
+        numbers[mode] = {"transitions": counts, "median_mean_change_px":
+                         float(np.median(changes)) if changes else None}
+    return numbers
 
 
 GROUPS = (("uncrossed_dark", "dark, uncrossed"), ("crossed_dark", "dark, crossed"),
@@ -259,10 +329,33 @@ def render(numbers: dict) -> list[tuple[str, str]]:
             rows.append([name, label, rates["cables"], rates["ok_within_10px"],
                          rates["ok_beyond_10px"], rates["rejected"], rates["lost"],
                          "-" if median is None else f"{median:.2f}"])
-    return [("table", table(["cables", "frame", "n", "ok within 10 px", "ok beyond 10 px",
-                             "rejected", "lost", "median mean px (ok)"], rows)),
-            ("setup", f"{numbers['images']} images of `{numbers['dataset']}`, method "
-                      f"{numbers['method']} (segmentation {numbers['segmentation']}).")]
+    edges = numbers.get("edges", "pixel")
+    parts = [("table", table(["cables", "frame", "n", "ok within 10 px", "ok beyond 10 px",
+                              "rejected", "lost", "median mean px (ok)"], rows)),
+             ("setup", f"{numbers['images']} images of `{numbers['dataset']}`, method "
+                       f"{numbers['method']}" + (f", {edges} edges" if edges != "pixel" else "")
+                       + f" (segmentation {numbers['segmentation']}).")]
+    if "baseline" in numbers:
+        parts.append(("baseline", _baseline_text(numbers["baseline"])))
+    return parts
+
+
+def _baseline_text(compared: dict) -> str:
+    """The comparison with the baseline in a sentence per frame: the outcomes that
+    changed (none: each cable's outcome is the baseline's) and the mean distance's change."""
+    sentences = [f"Against the baseline ({compared['cables']} cables in both):"]
+    for mode, label in (("first_frame", "first frame"), ("tracked_roi", "tracked")):
+        numbers = compared[mode]
+        changed = [f"{n} {OUTCOME_NAMES[a]} to {OUTCOME_NAMES[b]}"
+                   for key, n in numbers["transitions"].items()
+                   for a, b in [key.split("_to_")] if a != b and n]
+        change = numbers["median_mean_change_px"]
+        sentences.append(
+            f"{label}: " + ("no cable's outcome changed" if not changed else ", ".join(changed))
+            + ("" if change is None else
+               f"; the mean distance of the cables ok in both changed by {change:+.3f} px "
+                "(median)") + ".")
+    return " ".join(sentences)
 
 
 if __name__ == "__main__":

@@ -179,10 +179,29 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
     if (boundary[:, 0].min() <= 0 or boundary[:, 1].min() <= 0
             or boundary[:, 0].max() >= w - 1 or boundary[:, 1].max() >= h - 1):
         return _rejected(num_samples, roi)
+    centre = _centre_between_sides(boundary, ends, num_samples, end_tolerance)
+    if centre is None:
+        return _rejected(num_samples, roi)
     if image is not None:  # the mean width of a thin blob: twice its area per perimeter
+        # The checks decide on the segmented pixels alone; the edges only place the
+        # sides (a refinement that breaks a check keeps the pixels' centre line).
         width = 2.0 * cv2.contourArea(outline) / max(cv2.arcLength(outline, True), 1.0)
-        boundary = refine_boundary(image, offset_outline(boundary, 0.5),
-                                   reach=min(EDGE_REACH, 0.4 * width))
+        refined = _centre_between_sides(
+            refine_boundary(image, offset_outline(boundary, 0.5),
+                            reach=min(EDGE_REACH, 0.4 * width)),
+            ends, num_samples, end_tolerance)
+        centre = centre if refined is None else refined
+    # A square (separable: ~10x faster than a disc of the same reach) is as good a
+    # search region for the next frame.
+    kernel = np.ones((2 * roi_dilation + 1,) * 2, np.uint8)
+    return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
+
+
+def _centre_between_sides(boundary: np.ndarray, ends: np.ndarray, num_samples: int,
+                          end_tolerance) -> np.ndarray | None:
+    """The mean of a thin blob's two sides (``boundary`` split at ``ends``), trimmed to
+    the ends and resampled (K, 2); None when the sides part far more than the blob is
+    wide (something else joined it) or the centre line leaves a gap."""
     try:
         side_a, side_b = split_at_ends(boundary, ends[0], ends[1])
         dense = 4 * num_samples
@@ -191,20 +210,16 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
         width = np.linalg.norm(side_a - side_b, axis=1)[dense // 10:-(dense // 10)]
         if width.size and (np.median(width) > MAX_WIDTH or width.max() > max(
                 2.5 * np.median(width), np.median(width) + 8.0)):
-            return _rejected(num_samples, roi)
+            return None
         trimmed = trim_to_ends(0.5 * (side_a + side_b), ends[0], ends[1])
         steps = np.linalg.norm(np.diff(trimmed, axis=0), axis=1)
         gap = max(4.0 * np.median(steps), 2.0 * END_TOLERANCE)
         if steps[1:-1].max(initial=0.0) > gap or steps[0] > gap + end_tolerance[0] or \
                 steps[-1] > gap + end_tolerance[1]:
-            return _rejected(num_samples, roi)
-        centre = resample_polyline(trimmed, num_samples, closed=False)
+            return None
+        return resample_polyline(trimmed, num_samples, closed=False)
     except ValueError:
-        return _rejected(num_samples, roi)
-    # A square (separable: ~10x faster than a disc of the same reach) is as good a
-    # search region for the next frame.
-    kernel = np.ones((2 * roi_dilation + 1,) * 2, np.uint8)
-    return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
+        return None
 
 
 

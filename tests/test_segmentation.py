@@ -92,16 +92,7 @@ def test_the_real_image_benchmark_reads_the_ariadne_format(tmp_path, capsys):
 
     from benchmarks.real_images import main, render
 
-    folder = tmp_path / "dataset" / "part"
-    folder.mkdir(parents=True)
-    cv2.imwrite(str(folder / "00000.jpg"), cv2.cvtColor(photo(), cv2.COLOR_RGB2BGR),
-                [cv2.IMWRITE_JPEG_QUALITY, 95])
-    control = cable_points(samples=40)  # dense: the spline through them is the polyline
-    (folder / "00000.txt").write_text(f"{len(control)} " + " ".join(
-        f"{u:.2f} {v:.2f}" for u, v in control) + "\n")
-    mask = np.zeros((480, 640), np.uint8)
-    cv2.polylines(mask, [np.round(cable_points()).astype(np.int32)], False, 255, 9)
-    cv2.imwrite(str(folder / "00000_mask_0.png"), mask)
+    _ariadne_dataset(tmp_path / "dataset")
     assert main(["--dataset", str(tmp_path / "dataset"), "--output", str(tmp_path / "out"),
                  "--json", str(tmp_path / "summary.json"), "--quiet"]) == 0
     results = json.loads((tmp_path / "out" / "results.json").read_text())
@@ -117,6 +108,59 @@ def test_the_real_image_benchmark_reads_the_ariadne_format(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--dataset", str(tmp_path / "nothing"), "--quiet"])
     assert exit_info.value.code == 2 and "Ariadne" in capsys.readouterr().err
+
+
+def _ariadne_dataset(root):
+    """One generated image in the dataset's format below ``root``: the photo-like cable,
+    its control points and its mask."""
+    folder = root / "part"
+    folder.mkdir(parents=True)
+    cv2.imwrite(str(folder / "00000.jpg"), cv2.cvtColor(photo(), cv2.COLOR_RGB2BGR),
+                [cv2.IMWRITE_JPEG_QUALITY, 95])
+    control = cable_points(samples=40)  # dense: the spline through them is the polyline
+    (folder / "00000.txt").write_text(f"{len(control)} " + " ".join(
+        f"{u:.2f} {v:.2f}" for u, v in control) + "\n")
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.polylines(mask, [np.round(cable_points()).astype(np.int32)], False, 255, 9)
+    cv2.imwrite(str(folder / "00000_mask_0.png"), mask)
+
+
+def test_the_real_image_benchmark_compares_edges_against_a_baseline(tmp_path, capsys):
+    """--edges subpixel (the mask method) against a baseline run with the pixels' edges:
+    each cable's outcome kept (the checks decide on the segmented pixels), its centre
+    line as near the annotated one; a bad --baseline or --edges without the mask method
+    is a one-line error, exit 2."""
+    import json
+
+    from benchmarks.real_images import main, render
+
+    _ariadne_dataset(tmp_path / "dataset")
+    common = ["--dataset", str(tmp_path / "dataset"), "--method", "mask", "--quiet"]
+    assert main([*common, "--output", str(tmp_path / "pixel")]) == 0
+    baseline = tmp_path / "pixel" / "results.json"
+    assert main([*common, "--edges", "subpixel", "--baseline", str(baseline),
+                 "--output", str(tmp_path / "sub"), "--json", str(tmp_path / "s.json")]) == 0
+    pixel, sub = (json.loads(path.read_text())
+                  for path in (baseline, tmp_path / "sub" / "results.json"))
+    assert sub["edges"] == "subpixel" and pixel["edges"] == "pixel"
+    first = sub["baseline"]["first_frame"]
+    assert first["transitions"]["within_to_within"] == 1
+    assert sum(first["transitions"].values()) == 1
+    (old,), (new,) = pixel["records"], sub["records"]
+    assert first["median_mean_change_px"] == pytest.approx(new["mean_px"] - old["mean_px"])
+    # A centre line averages its two sides, whose pixel steps largely cancel: the edges
+    # move it by hundredths of a pixel (measured: 0.357 -> 0.377 px here).
+    assert max(new["mean_px"], old["mean_px"]) < 0.5
+    assert abs(new["mean_px"] - old["mean_px"]) < 0.1
+    text = dict(render(json.loads((tmp_path / "s.json").read_text())))["baseline"]
+    assert "first frame: no cable's outcome changed" in text
+    capsys.readouterr()
+    for bad in (["--edges", "subpixel", "--method", "geodesic"],
+                ["--baseline", str(tmp_path / "dataset" / "part" / "00000.txt")]):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["--dataset", str(tmp_path / "dataset"), "--quiet", *bad])
+        err = capsys.readouterr().err
+        assert exit_info.value.code == 2 and err.count("\n") == 1, err
 
 
 def test_the_scenario_chooses_the_segmentation(tmp_path):

@@ -5,7 +5,9 @@ target's for either rule to be met; how often a bound turns a wrong end into a r
 servos on (or stalls), and what it costs, on plate_6dof over spatial_targets' targets
 (``depth_bounds``): the projected sensor (exact depths) and the rendered camera (its depth
 image read in a 5 x 5 window), unoccluded, and the rendered camera behind
-``occlusions``' bar."""
+``occlusions``' bar. And the ASE threshold against the sensing's floor
+(``ase_thresholds``): a threshold the camera's contour resolves lets the servo on past
+the ends the depths could not tell apart."""
 
 from __future__ import annotations
 
@@ -39,32 +41,61 @@ CELLS = (("projected", None, 0.0, (None, 1.0)),
          ("rendered", SHARP, 0.0, (3.0,)),
          ("rendered", SHARP, 0.3, (3.0,)))
 MAX_ITERATIONS = {"projected": 1500, "rendered": 600}
+#: ase_thresholds' cells: (sensor, sensing, share hidden, ASE thresholds px). 0.1 is the
+#: scene's (for the projected sensor, from the contour's sensitivity: a millimetre moves
+#: it a few hundredths of a px); 0.03 is 3 x the sharp sensing's floor (camera_errors: the
+#: contour's change between nearby poses, p90 0.011 px on plate_6dof), 0.05 and 0.02
+#: beside it.
+THRESHOLD_CELLS = (("projected", None, 0.0, (0.03,)),
+                   ("projected", None, 0.3, (0.03,)),
+                   ("rendered", SHARP, 0.0, (0.1, 0.05, 0.03, 0.02)),
+                   ("rendered", SHARP, 0.3, (0.1, 0.03)))
 
 
 def depth_bounds(output: Path, quick: bool, progress: bool) -> dict:
     """Each cell of ``CELLS`` over ``TARGETS`` targets: RGB-D, adaptive, completed
     occlusions (``occlusions``' bar where a share is hidden), each bound."""
     del output
+    runs = [(sensor, sensing, fraction, {"bound_mm": bound})
+            for sensor, sensing, fraction, bounds in CELLS for bound in bounds]
+    return _termination_cells(runs, quick, progress, "depth_bounds")
+
+
+def ase_thresholds(output: Path, quick: bool, progress: bool) -> dict:
+    """Each cell of ``THRESHOLD_CELLS`` over ``TARGETS`` targets, as ``depth_bounds``'
+    (no depth bound), each ASE threshold."""
+    del output
+    runs = [(sensor, sensing, fraction, {"threshold_px": threshold})
+            for sensor, sensing, fraction, thresholds in THRESHOLD_CELLS
+            for threshold in thresholds]
+    return _termination_cells(runs, quick, progress, "ase_thresholds")
+
+
+def _termination_cells(runs: list, quick: bool, progress: bool, desc: str) -> dict:
+    """plate_6dof's RGB-D servo over ``TARGETS`` targets in each of ``runs``: (sensor,
+    sensing, share hidden, the termination's setting: {"bound_mm": depth bound or None} or
+    {"threshold_px": ASE threshold})."""
     count = 1 if quick else TARGETS
     offsets = spatial_offsets(default_scenario(SCENE), count)
     seen = _targets_seen(SCENE, offsets)
-    runs = [(sensor, sensing, fraction, bound) for sensor, sensing, fraction, bounds in CELLS
-            for bound in bounds]
     numbers = {"targets": count, "cells": {}}
-    for sensor, sensing, fraction, bound in tqdm(runs[:1] if quick else runs,
-                                                 desc="depth_bounds", disable=not progress):
+    for sensor, sensing, fraction, setting in tqdm(runs[:1] if quick else runs, desc=desc,
+                                                   disable=not progress):
         settings = ["servo.contour=rgbd", "servo.occlusion=complete",
                     f"max_iterations={40 if quick else MAX_ITERATIONS[sensor]}"]
         if sensor == "rendered":
             settings += ["sensor.occlusions=depth", *(part for parts in SENSINGS[sensing]
                                                       for part in parts)]
-        if bound is not None:
-            settings.append(f"servo.max_depth_error_mm={bound}")
+        (name, value), = setting.items()
+        if name == "bound_mm" and value is not None:
+            settings.append(f"servo.max_depth_error_mm={value}")
+        elif name == "threshold_px":
+            settings.append(f"servo.ase_threshold={value}")
         scenario = default_scenario(SCENE, *settings, sensor=sensor)
         rows, hidden = _occluded_rows(scenario, offsets, seen, fraction)
-        key = f"{sensor}/{fraction:g}/{bound}"
+        key = f"{sensor}/{fraction:g}/{value}"
         numbers["cells"][key if sensing in (None, "pixel") else f"{key}/{sensing}"] = {
-            "sensor": sensor, "sensing": sensing, "fraction": fraction, "bound_mm": bound,
+            "sensor": sensor, "sensing": sensing, "fraction": fraction, name: value,
             **_cell(rows, hidden)}
     return numbers
 
@@ -94,4 +125,43 @@ def render_depth_bounds(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
-EXPERIMENTS = (Experiment("depth_bounds", depth_bounds, render_depth_bounds),)
+#: Issue 27's goals for the rendered camera on plate_6dof: share hidden -> (converged of
+#: 20, median mm, median mrad; None: no bound), and no wrong verdict behind the bar.
+GOALS = {0.0: (19, 1.0, 10.0), 0.3: (16, None, None)}
+
+
+def threshold_goals(cell: dict) -> str:
+    """Whether a rendered cell meets issue 27's goal for its share hidden."""
+    least, mm, mrad = GOALS[cell["fraction"]]
+    met = cell["successes"] >= least * cell["runs"] / TARGETS and (
+        mm is None or cell["median_position_mm"] <= mm and
+        cell["median_rotation_mrad"] <= mrad) and (mm is not None or not cell["wrong_verdicts"])
+    return "met" if met else "not met"
+
+
+def render_ase_thresholds(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["sensor"], cell.get("sensing") or "-", f"{cell['fraction']:.0%}",
+             f"{cell['threshold_px']:g}", *outcome_columns(cell), *error_columns(cell),
+             count_fmt(cell["median_shape_error_mm"], 2),
+             count_fmt(cell["max_shape_error_mm"], 2),
+             count_fmt(cell["median_depth_error_mm"], 2), cell["wrong_verdicts"],
+             threshold_goals(cell) if cell["sensor"] == "rendered" else "-"]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## The ASE threshold and the sensing's floor (issue 27)"),
+        ("setup", f"`{SCENE}`, the RGB-D contour, {numbers['targets']} of spatial_targets' "
+                  "targets, as `depth_bounds` (no depth bound), each `servo.ase_threshold` "
+                  "(the scene's: 0.1 px). Pose, shape (the largest distance of a plate "
+                  "point from where it was at the target) and depth errors of the "
+                  f"converged runs; wrong verdicts as there; the goal: issue 27's for the "
+                  "rendered camera (no bar: >= 19/20 converged, median <= 1 mm and <= 10 "
+                  "mrad; 30 % hidden: >= 16/20 and no wrong verdict)."),
+        ("table", table(["sensor", "sensing", "hidden at target", "ASE threshold px",
+                         "success", "statuses", "median its", "median mm", "median mrad",
+                         "max mm", "max mrad", "median shape mm", "max shape mm",
+                         "median depth error mm", "wrong verdicts", "goal"], rows)),
+    ]
+
+
+EXPERIMENTS = (Experiment("depth_bounds", depth_bounds, render_depth_bounds),
+               Experiment("ase_thresholds", ase_thresholds, render_ase_thresholds))
