@@ -237,7 +237,7 @@ def summarize(*, scenario_name: str, method: str, seed: int, robot: str, sensor:
         "target_contour": _contour_list(contours.get("target")),
         "pose": readable_poses(space, poses).tolist(),
         "pose_command": readable_poses(space, commands).tolist(),
-        "params": params,
+        "params": strict_json(params),  # an .inf (no bound) as the file has it: null
     }
 
 

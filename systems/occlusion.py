@@ -158,3 +158,14 @@ class ContourCompletion(LeafSystem):
                                          np.asarray(self._mean_port.Eval(context)), basis)
         output.SetFromVector(np.full(contour.size, np.nan) if completed is None
                              else completed)
+
+
+def seen_target(target: np.ndarray, visible: np.ndarray, mean: np.ndarray,
+                basis: np.ndarray, per_sample: int) -> np.ndarray:
+    """The target as a window's model (``mean`` + ``basis``) sees it where a contour's
+    samples are hidden: its hidden samples completed from its ``visible`` ones, as the
+    contour's were (``complete_contour``), so that feature errors compare like with like;
+    the target itself where the fit is not determined."""
+    rows = sample_rows(visible, per_sample)
+    completed = complete_contour(np.where(rows, target, np.nan), visible, mean, basis)
+    return target if completed is None else completed

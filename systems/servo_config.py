@@ -140,6 +140,10 @@ class ServoConfig:
     pseudo_inverse_rcond: float = 0.01  # pinv(L_hat) drops singular values < this x largest
     normalize_motions: bool = True  # estimate in units of the initial motion amplitudes
     motion_limit_factor: float = 1.0  # per-iteration motion <= this x init amplitudes
+    # Anti-windup (not in the paper; issue 27): each servo step starts from the last
+    # command, its lead on the measured pose bounded by this x the init amplitudes (the
+    # lead's direction kept). .inf: none, the default (the command integrates its steps).
+    max_lead: float = np.inf
     # Persistent excitation (not in the paper): each servo motion gets a seeded random
     # component uniform in +- this x the init amplitudes (0: off, the paper).
     excitation: float = 0.0
@@ -209,6 +213,7 @@ class ServoConfig:
         "excitation": Range(0, 10, "x the initial amplitudes"),
         "motion_limit_factor": Range(0, np.inf, "x the initial amplitudes (.inf: none)",
                                      open_low=True),
+        "max_lead": Range(0, np.inf, "x the initial amplitudes (.inf: none)", open_low=True),
         "ase_threshold": Range(0, 1000, "pixels", open_low=True),
         "termination_median": Range(1, 100, "frames"),
         "max_sample_error_px": Range(0, np.inf, "px (.inf: no bound)", open_low=True),
@@ -225,7 +230,7 @@ class ServoConfig:
     def problems(self) -> list[str]:
         """What is wrong with these values (empty when they are valid)."""
         floats = {f.name: getattr(self, f.name) for f in fields(self)
-                  if f.type is float and f.name != "motion_limit_factor"}
+                  if f.type is float and f.name not in ("motion_limit_factor", "max_lead")}
         problems = [f"{name} must be finite, got {value}" for name, value in floats.items()
                     if not np.isfinite(value)]
         problems += range_problems(self, "servo.")
@@ -260,6 +265,7 @@ class ServoConfig:
              f"pseudo_inverse_rcond must be in [0, 1), got {self.pseudo_inverse_rcond}"),
             (self.ase_threshold > 0, "ase_threshold must be > 0 pixels"),
             (self.motion_limit_factor > 0, "motion_limit_factor must be > 0 (.inf disables)"),
+            (self.max_lead > 0, "max_lead must be > 0 (.inf disables)"),
             (self.excitation >= 0, f"excitation must be >= 0, got {self.excitation}"),
             (self.stall_iterations >= 0, "stall_iterations must be >= 0 (0 disables)"),
             (0 < self.stall_tolerance < 1, "stall_tolerance must be in (0, 1)"),

@@ -54,7 +54,7 @@ from systems.control_law import (
 )
 from systems.frame_gate import FrameVerdict
 from systems.local_target import LocalTarget, local_target
-from systems.occlusion import complete_contour, sample_rows
+from systems.occlusion import seen_target
 from systems.servo_config import ServoConfig, ServoMethod
 from systems.servo_state import MOVING, NO_LAG, REST_PX, TERMINATED, ServoState, ServoStatus
 from systems.termination import (
@@ -174,6 +174,7 @@ class ServoController(LeafSystem):
         # servo commands (``ServoConfig.dofs``): the others hold.
         self._excited = self._amplitudes * config.dof_mask
         self._motion_limit = config.motion_limit_factor * self._amplitudes
+        self._lead_limit = config.max_lead * self._amplitudes
         self._local_target = method.feature == "pca"
         normalized = method.normalized_control or config.control == "normalized"
         self._normalized_step = config.normalized_step if normalized else None
@@ -533,21 +534,16 @@ class ServoController(LeafSystem):
             return self._stuck(previous, draft)
         if terminated is not None and config.hold_on_convergence:
             return self._hold(previous, draft, terminated)
-        if not seen.all() and self._local_target:
-            target = self._seen_target(context, target, seen)
+        if not seen.all() and self._local_target:  # the hidden samples as the model sees them
+            target = seen_target(target, seen, np.asarray(self._mean_port.Eval(context)),
+                                 self._basis(context, target.size),
+                                 config.coordinates_per_sample)
         return self._servo_motion(context, previous, draft, contour, target, terminated)
 
-    def _seen_target(self, context, target: np.ndarray, seen: np.ndarray) -> np.ndarray:
-        """The target as the window's model sees it where this frame's samples are hidden:
-        its hidden samples completed from its seen ones, as the contour's were
-        (``systems.occlusion``), so that the feature errors compare like with like (the
-        fit of the same rows); the target itself where the fit is not determined."""
-        basis = np.asarray(self._basis_port.Eval(context)).reshape(
-            target.size, self._basis_columns, order="F")
-        rows = sample_rows(seen, self._config.coordinates_per_sample)
-        completed = complete_contour(np.where(rows, target, np.nan), seen,
-                                     np.asarray(self._mean_port.Eval(context)), basis)
-        return target if completed is None else completed
+    def _basis(self, context, size: int) -> np.ndarray:
+        """The window's PCA basis (``size`` rows), as its port gives it column by column."""
+        return np.asarray(self._basis_port.Eval(context)).reshape(
+            size, self._basis_columns, order="F")
 
     def _servo_motion(self, context, previous: ServoState, draft: ServoState,
                       contour: np.ndarray, target: np.ndarray,
@@ -559,10 +555,9 @@ class ServoController(LeafSystem):
         config = self._config
         feature = np.asarray(self._feature_port.Eval(context))
         if self._local_target:
-            basis = np.asarray(self._basis_port.Eval(context)).reshape(
-                contour.size, self._basis_columns, order="F")
-            target_i = local_target(basis, np.asarray(self._mean_port.Eval(context)),
-                                    contour, target, self._k, config.local_target_threshold,
+            target_i = local_target(self._basis(context, contour.size),
+                                    np.asarray(self._mean_port.Eval(context)), contour, target,
+                                    self._k, config.local_target_threshold,
                                     config.local_target_eta_max, config.local_target_norm)
         else:
             target_i = LocalTarget(np.asarray(self._target_feature_port.Eval(context)), 0, 1.0)
@@ -593,7 +588,7 @@ class ServoController(LeafSystem):
                 return self._hold(previous, draft, ServoStatus.CONVERGED)
             status = terminated = ServoStatus.CONVERGED
         limited_motion, limited = limit_motion(motion, self._motion_limit)
-        pose = previous.pose
+        pose = self._unwound(context, previous.pose)
         unclamped = self._space.step(pose, limited_motion)
         command = self._workspace.clamp(unclamped, pose)
         executed = self._space.difference(pose, command)
@@ -652,14 +647,28 @@ class ServoController(LeafSystem):
         return contour_converged(state.ase, state.max_sample_error, self._config.ase_threshold,
                                  self._sample_bound, state.depth_error, self._depth_bound)
 
+    def _measured(self, context) -> np.ndarray | None:
+        """The robot's measured pose (None: not connected, or not finite)."""
+        if not self._measured_port.HasValue(context):
+            return None
+        measured = np.asarray(self._measured_port.Eval(context), dtype=float)
+        return measured if np.all(np.isfinite(measured)) else None
+
     def _lag(self, context, previous: ServoState) -> np.ndarray:
         """How far the measured pose is from the last command (m, rad; NaN: not known)."""
-        if not self._measured_port.HasValue(context):
-            return np.array(NO_LAG)
-        measured = np.asarray(self._measured_port.Eval(context), dtype=float)
-        if not np.all(np.isfinite(measured)):
-            return np.array(NO_LAG)
-        return self._space.distance(previous.pose, measured)
+        measured = self._measured(context)
+        return np.array(NO_LAG) if measured is None else \
+            self._space.distance(previous.pose, measured)
+
+    def _unwound(self, context, pose: np.ndarray) -> np.ndarray:
+        """The pose a servo step starts from: the last command ``pose``, its lead on the
+        measured pose bounded by ``max_lead`` (anti-windup: the command of a robot that
+        cannot follow does not run on ahead of it)."""
+        measured = self._measured(context)
+        if measured is None or not np.all(np.isfinite(self._lead_limit)):
+            return pose
+        lead, _ = limit_motion(self._space.difference(measured, pose), self._lead_limit)
+        return self._space.step(measured, lead)
 
     def _settle(self, context, previous: ServoState, draft: ServoState) -> ServoState:
         """The rule met with the robot away from its command: send it no further than the

@@ -658,3 +658,27 @@ def test_the_sensors_bounds_are_the_ones_the_committed_measurement_picks():
     made_up = {"cells": {"a": {"sensor": "projected", "rows": [
         row(0.3, 1.0, 5.0), row(2.4, 4.0, 20.0), row(9.0, 30.0, 400.0)]}}}
     assert chosen_bounds(made_up) == {"projected": 3.0}  # 2.4 rounded up; 9 px not reached
+
+
+def test_max_lead_bounds_how_far_the_command_runs_ahead_of_the_measured_pose():
+    """Anti-windup: the last command 10 cm ahead of a robot that did not follow. With
+    servo.max_lead = 1 (x the init amplitudes: 15 mm, 5 deg) the step starts 15 mm ahead
+    of the measured pose (the lead's direction kept), the same motion added; with none
+    (.inf, the default) it starts from the last command, as the paper integrates."""
+    target = np.linspace(100, 200, 2 * K)
+
+    def command(**config):
+        controller = make_controller(initial_pose=(0.1, 0.0, 0.0), **config)
+        context = fixed_controller_context(controller, target + 5.0, target, M + 5,
+                                           ServoStatus.SERVOING, 10.0)
+        controller.get_measured_pose_input_port().FixValue(context, np.zeros(3))
+        advance_periodic(controller, context)
+        return controller.get_pose_command_output_port().Eval(context).copy()
+
+    wound, unwound = command(), command(max_lead=1.0)
+    motion = wound - [0.1, 0.0, 0.0]
+    assert 0 < np.max(np.abs(motion[:2])) < 0.015
+    np.testing.assert_allclose(unwound, np.array([0.015, 0.0, 0.0]) + motion, atol=1e-12)
+    np.testing.assert_allclose(command(max_lead=10.0), wound, atol=1e-12)  # within its lead
+    for bad in (0.0, -1.0, np.nan):
+        assert any("max_lead" in p for p in ServoConfig(max_lead=bad).problems()), bad
