@@ -73,8 +73,8 @@ def ase_thresholds(output: Path, quick: bool, progress: bool) -> dict:
 
 def _termination_cells(runs: list, quick: bool, progress: bool, desc: str) -> dict:
     """plate_6dof's RGB-D servo over ``TARGETS`` targets in each of ``runs``: (sensor,
-    sensing, share hidden, the termination's setting: {"bound_mm": depth bound or None} or
-    {"threshold_px": ASE threshold})."""
+    sensing, share hidden, its settings: ``SETTINGS``' names -> values, None: the
+    default)."""
     count = 1 if quick else TARGETS
     offsets = spatial_offsets(default_scenario(SCENE), count)
     seen = _targets_seen(SCENE, offsets)
@@ -86,18 +86,20 @@ def _termination_cells(runs: list, quick: bool, progress: bool, desc: str) -> di
         if sensor == "rendered":
             settings += ["sensor.occlusions=depth", *(part for parts in SENSINGS[sensing]
                                                       for part in parts)]
-        (name, value), = setting.items()
-        if name == "bound_mm" and value is not None:
-            settings.append(f"servo.max_depth_error_mm={value}")
-        elif name == "threshold_px":
-            settings.append(f"servo.ase_threshold={value}")
+        settings += [f"servo.{SETTINGS[name]}={value}" for name, value in setting.items()
+                     if value is not None]
         scenario = default_scenario(SCENE, *settings, sensor=sensor)
         rows, hidden = _occluded_rows(scenario, offsets, seen, fraction)
-        key = f"{sensor}/{fraction:g}/{value}"
+        key = "/".join([sensor, f"{fraction:g}", *map(str, setting.values())])
         numbers["cells"][key if sensing in (None, "pixel") else f"{key}/{sensing}"] = {
-            "sensor": sensor, "sensing": sensing, "fraction": fraction, name: value,
+            "sensor": sensor, "sensing": sensing, "fraction": fraction, **setting,
             **_cell(rows, hidden)}
     return numbers
+
+
+#: The settings a cell of ``_termination_cells`` may carry: its name -> the servo's field.
+SETTINGS = {"bound_mm": "max_depth_error_mm", "threshold_px": "ase_threshold",
+            "max_lead": "max_lead"}
 
 
 def render_depth_bounds(numbers: dict) -> list[tuple[str, str]]:
@@ -163,5 +165,47 @@ def render_ase_thresholds(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
+#: anti_windup's cells: (sensor, sensing, share hidden, ASE threshold px, max_lead values
+#: x the init amplitudes). 0.3 is 3 x the settling's lag bound (0.1 x the amplitudes), 1
+#: the per-iteration motion limit; the rendered cells at ase_thresholds' 0.03 px (their
+#: row without a bound is there), the projected at the scene's threshold.
+LEAD_CELLS = (("projected", None, 0.0, 0.1, (0.3,)),
+              ("projected", None, 0.3, 0.1, (0.3,)),
+              ("rendered", SHARP, 0.0, 0.03, (0.3, 1.0)),
+              ("rendered", SHARP, 0.3, 0.03, (0.3, 1.0)))
+
+
+def anti_windup(output: Path, quick: bool, progress: bool) -> dict:
+    """Each cell of ``LEAD_CELLS`` over ``TARGETS`` targets, as ``ase_thresholds``', each
+    ``servo.max_lead``."""
+    del output
+    runs = [(sensor, sensing, fraction, {"threshold_px": threshold, "max_lead": lead})
+            for sensor, sensing, fraction, threshold, leads in LEAD_CELLS for lead in leads]
+    return _termination_cells(runs, quick, progress, "anti_windup")
+
+
+def render_anti_windup(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["sensor"], cell.get("sensing") or "-", f"{cell['fraction']:.0%}",
+             f"{cell['threshold_px']:g}", f"{cell['max_lead']:g}", *outcome_columns(cell),
+             *error_columns(cell), count_fmt(cell["median_shape_error_mm"], 2),
+             count_fmt(cell["max_shape_error_mm"], 2), cell["wrong_verdicts"],
+             threshold_goals(cell) if cell["sensor"] == "rendered" else "-"]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## Anti-windup: the command's lead on the robot bounded (issue 27)"),
+        ("setup", f"`{SCENE}`, the RGB-D contour, {numbers['targets']} of spatial_targets' "
+                  "targets, as `ase_thresholds`, with `servo.max_lead` (x the initial "
+                  "amplitudes: 15 mm and 5 deg; none, the default, is the paper's "
+                  "integration: the rendered rows without it are `ase_thresholds`' at the "
+                  "same threshold, the projected `occlusions`'). Columns and goal as "
+                  "there."),
+        ("table", table(["sensor", "sensing", "hidden at target", "ASE threshold px",
+                         "max lead", "success", "statuses", "median its", "median mm",
+                         "median mrad", "max mm", "max mrad", "median shape mm",
+                         "max shape mm", "wrong verdicts", "goal"], rows)),
+    ]
+
+
 EXPERIMENTS = (Experiment("depth_bounds", depth_bounds, render_depth_bounds),
-               Experiment("ase_thresholds", ase_thresholds, render_ase_thresholds))
+               Experiment("ase_thresholds", ase_thresholds, render_ase_thresholds),
+               Experiment("anti_windup", anti_windup, render_anti_windup))
