@@ -162,4 +162,63 @@ def render_camera_errors(numbers: dict) -> list[tuple[str, str]]:
     ]
 
 
-EXPERIMENTS = (Experiment("camera_errors", camera_errors, render_camera_errors),)
+#: spatial_thresholds' cells: (sensor, its sensing: None for the projected sensor, ASE
+#: thresholds px). The deformables' scenes take the paper's 1 px; their sensing floors
+#: (camera_errors: the change p90, 0.013-0.041 px sharp) leave room far below it.
+THRESHOLD_CELLS = (("projected", None, (0.3, 0.1)),
+                   ("rendered", "2x2, sub-pixel, inward", (0.3, 0.1)))
+
+
+def spatial_thresholds(output: Path, quick: bool, progress: bool) -> dict:
+    """The RGB-D servo (adaptive) on the deformables in space (``SPATIAL_SCENES``) over
+    spatial_targets' targets, each cell of ``THRESHOLD_CELLS`` at each threshold."""
+    del output
+    cells = [(scene, sensor, sensing, threshold) for scene in SPATIAL_SCENES
+             for sensor, sensing, thresholds in THRESHOLD_CELLS for threshold in thresholds]
+    numbers = {"cells": {}}
+    for scene, sensor, sensing, threshold in tqdm(cells[:1] if quick else cells,
+                                                  desc="spatial_thresholds",
+                                                  disable=not progress):
+        share, reach = SERVO_SCENES[scene]
+        offsets = spatial_offsets(default_scenario(scene), 1 if quick else round(20 * share),
+                                  bounds=reach)
+        settings, own = SENSINGS[sensing] if sensing else ((), ())
+        scenario = default_scenario(
+            scene, "servo.contour=rgbd", "servo.step_policy=adaptive", *settings, *own,
+            f"servo.ase_threshold={threshold}",
+            f"max_iterations={40 if quick else MAX_ITERATIONS[sensor]}", sensor=sensor)
+        numbers["cells"][f"{scene}/{sensor}/{sensing}/{threshold}"] = {
+            "scene": scene, "sensor": sensor, "sensing": sensing, "threshold_px": threshold,
+            **spatial_cell(scenario, offsets)}
+    return numbers
+
+
+def render_spatial_thresholds(numbers: dict) -> list[tuple[str, str]]:
+    rows = [[cell["scene"], cell["sensor"], cell["sensing"] or "-",
+             f"{cell['threshold_px']:g}", success_text(cell),
+             count_fmt(cell["median_iterations"]), count_fmt(cell["p90_iterations"]),
+             count_fmt(cell["median_shape_error_mm"], 1),
+             count_fmt(cell["max_shape_error_mm"], 1),
+             count_fmt(cell["median_position_error_mm"], 1),
+             count_fmt(cell["median_rotation_error_mrad"])]
+            for cell in numbers["cells"].values()]
+    return [
+        ("title", "## The ASE threshold on the deformables in space (issue 27)"),
+        ("setup", "The RGB-D servo (adaptive) on `cable_3d` and `sponge_6dof` over "
+                  "`spatial_targets`' targets, as there, with each `servo.ase_threshold` "
+                  "(the scenes' own: 1 px, whose rows are `spatial_targets`' projected RGB-D "
+                  "adaptive cells and `camera_errors`' sharp servo cells); the projected "
+                  "sensor and the rendered camera with `camera_errors`' sharp sensing. "
+                  "Success as there; the true shape error (the largest distance of one of "
+                  "the object's points from where it was at the target) and the gripper's "
+                  "pose error of the successes."),
+        ("table", table(["scene", "sensor", "sensing", "ASE threshold px", "success",
+                         "median its", "p90 its", "median shape error mm",
+                         "largest shape error mm", "median position error mm",
+                         "median rotation error mrad"], rows)),
+    ]
+
+
+EXPERIMENTS = (Experiment("camera_errors", camera_errors, render_camera_errors),
+               Experiment("spatial_thresholds", spatial_thresholds,
+                          render_spatial_thresholds))
