@@ -31,6 +31,7 @@ PAPER = (
     ("servo.local_target_norm", "l1", "Psi of Algorithm 1 as written: sums of |s^p_j|"),
     ("servo.excitation", "0.0", "no persistent excitation"),
     ("servo.motion_limit_factor", ".inf", "no per-iteration motion limit"),
+    ("servo.max_lead", ".inf", "no anti-windup: each step from the last command"),
     ("estimator_pose", "commanded", "the pose window r_{i+1} = r_i + dr_i"),
     ("contour_start", "ray", "closed contours start where the ray grasp point -> centroid "
                              "leaves them"),
