@@ -419,13 +419,18 @@ def save_debug_frame(image: np.ndarray | None, size: tuple[int, int], closed: bo
     else:
         image = np.full((size[1], size[0], 3), (204, 216, 216), np.uint8)
     for points, color in ((target_contour, (0, 0, 230)), (contour, (0, 230, 255))):
-        if np.all(np.isfinite(points)):
-            points = np.round(points.reshape(-1, 2)).astype(np.int32)
-            for ink, grow in (((0, 0, 0), 1), (color, 0)):  # a black edge, then the colour
-                cv2.polylines(image, [points], closed, ink, 1 + 2 * grow, cv2.LINE_AA)
-                for p in points:
-                    cv2.circle(image, tuple(int(x) for x in p), 2 + grow, ink, -1,
-                               cv2.LINE_AA)
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        seen = np.all(np.isfinite(points), axis=1)  # a hidden sample (NaN) is not drawn
+        index = np.arange(len(points))
+        pairs = np.column_stack([index, np.roll(index, -1)])[:None if closed else -1]
+        pairs = pairs[seen[pairs[:, 0]] & seen[pairs[:, 1]]]
+        pixels = np.round(np.where(seen[:, None], points, 0.0)).astype(np.int32)
+        for ink, grow in (((0, 0, 0), 1), (color, 0)):  # a black edge, then the colour
+            for a, b in pairs:
+                cv2.line(image, tuple(map(int, pixels[a])), tuple(map(int, pixels[b])), ink,
+                         1 + 2 * grow, cv2.LINE_AA)
+            for p in pixels[seen]:
+                cv2.circle(image, tuple(int(x) for x in p), 2 + grow, ink, -1, cv2.LINE_AA)
     text = f"i={iteration} {status.name.lower()} ASE={ase:.3f} px"
     (width, height), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.6, 1)
     cv2.rectangle(image, (4, 4), (16 + width, 30), (245, 245, 245), -1)  # legible anywhere

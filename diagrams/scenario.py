@@ -241,9 +241,10 @@ class Scenario:
             problems += self.occluder.problems() or self.occluder.camera_problems(
                 self.camera.position)
         if getattr(self.sensor, "occlusions", "none") != "none" and \
-                not self.object.closed_contour:
-            problems.append("sensor occlusions depth tells hidden samples of a closed outline "
-                            "(a plate, a sponge): a cable's contour has none yet")
+                not self.object.closed_contour and self.sensor.extraction != "mask":
+            problems.append("sensor occlusions depth tells a cable's hidden samples with "
+                            "sensor extraction mask (the segmented blob's sides), not "
+                            f"{self.sensor.extraction}")
         if self.driver.kind == "lcm":
             problems += lcm_bus_problems(self.lcm_buses, self.driver.lcm_bus)
             if self.sensor.kind != "rendered":

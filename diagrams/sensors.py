@@ -35,6 +35,7 @@ from systems.contour_extractor import (
 from systems.contour_sensor import ProjectedContourSensor
 from systems.marker_tracker import MarkerTracker
 from systems.object_points import ShapePoints
+from systems.occluded_centre_line import OccludedOpenContourExtractor
 from systems.occluded_outline import OccludedContourExtractor
 from systems.occluder import OccludedContour
 from systems.segmentation import Segmentation
@@ -165,10 +166,12 @@ class Rendered:
     # edge ("subpixel": systems/subpixel.py; a cable's two sides, with extraction mask;
     # with camera.supersampling > 1, as a real sensor's pixels, docs/vision.md).
     edges: str = "pixel"
-    # Which samples an occluder hides (closed contours): "none" (every sample is the
-    # object's, the default) or "depth" (a depth discontinuity toward the camera at the
-    # outline, or the image border: systems/occluded_outline.py; the camera renders depth
-    # for it). The hidden samples are NaN: servo.occlusion complete fills them.
+    # Which samples an occluder hides: "none" (every sample is the object's, the default)
+    # or "depth" (closed contours: a depth discontinuity toward the camera at the outline,
+    # or the image border, systems/occluded_outline.py; a cable, extraction mask: nearer
+    # than its own depth along its last centre line, systems/occluded_centre_line.py; the
+    # camera renders depth for it). The hidden samples are NaN: servo.occlusion complete
+    # fills them.
     occlusions: str = "none"
 
     def problems(self) -> list[str]:
@@ -243,14 +246,14 @@ class Rendered:
             grasp_pixel = tracker.get_marker_point_output_port()
             extra["marker_status"] = tracker.get_status_output_port()
         segmentation = Segmentation.parse(self.segmentation) if self.segmentation else None
+        if self.occlusions == "depth" and depth_image is None:
+            raise ValueError("sensor occlusions depth needs the camera's depth image")
         if closed:
             if segmentation is not None and segmentation.mode != "hsv":
                 raise ValueError("a closed contour is segmented by colour: sensor segmentation "
                                  "hsv:H1,S1,V1,H2,S2,V2")
             low, high = (segmentation.low, segmentation.high) if segmentation else BLUE_HSV
             if self.occlusions == "depth":
-                if depth_image is None:
-                    raise ValueError("sensor occlusions depth needs the camera's depth image")
                 extractor = builder.AddNamedSystem(
                     "contour_extractor", OccludedContourExtractor(
                         K, low, high, DEPTH_RANGE, period, start_rule=start_rule,
@@ -264,10 +267,18 @@ class Rendered:
             builder.Connect(grasp_pixel, extractor.get_grasp_point_input_port())
         else:
             held_end = max(END_TOLERANCE, gripper_occlusion_px + OCCLUSION_MARGIN)
-            extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
-                K, period, segmentation or Segmentation("dark"),
-                end_tolerance=(END_TOLERANCE, held_end), method=self.extraction,
-                edges=self.edges))
+            if self.occlusions == "depth":
+                extractor = builder.AddNamedSystem(
+                    "contour_extractor", OccludedOpenContourExtractor(
+                        K, DEPTH_RANGE, period, segmentation or Segmentation("dark"),
+                        end_tolerance=(END_TOLERANCE, held_end), edges=self.edges))
+                builder.Connect(depth_image, extractor.get_depth_image_input_port())
+                extra["hidden_fraction"] = extractor.get_hidden_fraction_output_port()
+            else:
+                extractor = builder.AddNamedSystem("contour_extractor", OpenContourExtractor(
+                    K, period, segmentation or Segmentation("dark"),
+                    end_tolerance=(END_TOLERANCE, held_end), method=self.extraction,
+                    edges=self.edges))
             # The two known ends: the clamp (fixed, where it was installed) and the
             # gripper (tracked).
             if self.tracking == "marker":

@@ -146,25 +146,33 @@ def extract_open_contour(rgb: np.ndarray, ends: np.ndarray, num_samples: int,
     if not np.all(np.isfinite(ends)):
         return np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi
     ends = np.asarray(ends, dtype=float).reshape(2, 2)
+    return centre_line_of(cable_mask(rgb, ends, roi, segmentation, min_area), ends,
+                          num_samples, roi, min_area, roi_dilation, end_tolerance,
+                          rgb if edges == "subpixel" else None)
+
+
+def cable_mask(rgb: np.ndarray, ends: np.ndarray, roi: np.ndarray | None,
+               segmentation: Segmentation = DARK, min_area: float = 100.0) -> np.ndarray:
+    """The thin object's segmented mask (uint8 0 / 255) within ``roi``; the whole
+    image's when the ROI holds too little of it or it reaches the ROI's border (it moved
+    further than the ROI's margin since the last frame: search everywhere, do not cut)."""
     mask = segment(rgb, segmentation, ends, roi)
     if roi is not None and (np.count_nonzero(mask) < min_area or np.any(
             mask & (roi - cv2.erode(roi, np.ones((3, 3), np.uint8))))):
-        # Nothing in the ROI, or the object reaches its border: it moved further than
-        # the ROI margin since the last frame. Search the whole image, do not cut it.
         mask = segment(rgb, segmentation, ends, None)
-    return centre_line_of(mask, ends, num_samples, roi, min_area, roi_dilation,
-                          end_tolerance, rgb if edges == "subpixel" else None)
+    return mask
 
 
 def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
                    roi: np.ndarray | None = None, min_area: float = 100.0,
                    roi_dilation: int = 15, end_tolerance=(END_TOLERANCE, END_TOLERANCE),
-                   image: np.ndarray | None = None
+                   image: np.ndarray | None = None, polyline: bool = False
                    ) -> tuple[np.ndarray, ExtractionStatus, np.ndarray | None]:
     """The shape stages of ``extract_open_contour`` on a segmented ``mask``: the blob
     through both ends, its sides (moved onto ``image``'s edges when given: the profile's
     inner end within 0.4 of the blob's mean width, so that it stays in the object), their
-    mean, the checks, Algorithm 2."""
+    mean, the checks, Algorithm 2 (``polyline``: the centre line before it, N x 2, whose
+    arc-length samples are the contour)."""
     lost = (np.full(2 * num_samples, np.nan), ExtractionStatus.OBJECT_LOST, roi)
     ends = np.asarray(ends, dtype=float).reshape(2, 2)
     blob, reached = component_through(mask, ends, end_tolerance)
@@ -194,14 +202,16 @@ def centre_line_of(mask: np.ndarray, ends: np.ndarray, num_samples: int,
     # A square (separable: ~10x faster than a disc of the same reach) is as good a
     # search region for the next frame.
     kernel = np.ones((2 * roi_dilation + 1,) * 2, np.uint8)
-    return centre.ravel(), ExtractionStatus.OK, cv2.dilate(blob, kernel)
+    centre = centre if polyline else resample_polyline(centre, num_samples,
+                                                       closed=False).ravel()
+    return centre, ExtractionStatus.OK, cv2.dilate(blob, kernel)
 
 
 def _centre_between_sides(boundary: np.ndarray, ends: np.ndarray, num_samples: int,
                           end_tolerance) -> np.ndarray | None:
     """The mean of a thin blob's two sides (``boundary`` split at ``ends``), trimmed to
-    the ends and resampled (K, 2); None when the sides part far more than the blob is
-    wide (something else joined it) or the centre line leaves a gap."""
+    the ends (N x 2); None when the sides part far more than the blob is wide (something
+    else joined it) or the centre line leaves a gap."""
     try:
         side_a, side_b = split_at_ends(boundary, ends[0], ends[1])
         dense = 4 * num_samples
@@ -217,7 +227,7 @@ def _centre_between_sides(boundary: np.ndarray, ends: np.ndarray, num_samples: i
         if steps[1:-1].max(initial=0.0) > gap or steps[0] > gap + end_tolerance[0] or \
                 steps[-1] > gap + end_tolerance[1]:
             return None
-        return resample_polyline(trimmed, num_samples, closed=False)
+        return trimmed
     except ValueError:
         return None
 
@@ -376,7 +386,6 @@ class OpenContourExtractor(_Extractor):
             self._extract)
 
     def _extract(self, context, rgb: np.ndarray) -> tuple:
-        nothing = np.full(2 * self._K, np.nan)
         ends, roi = np.asarray(self._ends_port.Eval(context)), self.region_of_interest(context)
         if self._method == "geodesic":
             contour, status, roi = geodesic_centre_line(rgb, ends, self._K, roi,
@@ -385,17 +394,25 @@ class OpenContourExtractor(_Extractor):
             contour, status, roi = extract_open_contour(
                 rgb, ends, self._K, roi, self._segmentation, self._min_area, self._dilation,
                 end_tolerance=self._end_tolerance, edges=self._edges)
+        return self._jump_checked(context, contour, status, roi)
+
+    def _jump_checked(self, context, contour: np.ndarray, status: ExtractionStatus, roi,
+                      whole: np.ndarray | None = None) -> tuple:
+        """(contour, status, roi, the candidate the next frame compares with): a contour
+        ``whole`` (``contour`` itself unless given: one with hidden samples) too far from
+        the previous frame's is rejected."""
         if status != ExtractionStatus.OK:
             return contour, status, roi, None
+        whole = contour if whole is None else whole
         previous = context.get_abstract_state(self._previous_state).get_value()
-        jump = np.mean(np.linalg.norm((contour - previous).reshape(-1, 2), axis=1))
+        jump = np.mean(np.linalg.norm((whole - previous).reshape(-1, 2), axis=1))
         if np.all(np.isfinite(previous)) and jump > self._max_jump:
-            return nothing, ExtractionStatus.CONTOUR_REJECTED, roi, contour
-        return contour, status, roi, contour
+            return np.full(2 * self._K, np.nan), ExtractionStatus.CONTOUR_REJECTED, roi, whole
+        return contour, status, roi, whole
 
     def _track_roi(self, context, state):
         extracted = self._cache.Eval(context)
-        _, _, roi, candidate = extracted
+        roi, candidate = extracted[2:4]
         self._stamp(context, state, extracted)
         if candidate is not None:  # extracted (even if rejected as a jump)
             state.get_mutable_abstract_state(int(self._roi_state)).set_value(roi)

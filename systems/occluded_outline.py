@@ -408,6 +408,17 @@ def _on_target(composite: tuple, runs: list[np.ndarray], target: TargetOutline,
                                            target.outline)[0])
 
 
+def camera_depth(image: ImageDepth32F, rgb: np.ndarray) -> np.ndarray:
+    """The depth image's pixels (H x W, m) when it is the colour image's camera's (its
+    size); a one-line error otherwise."""
+    depth = np.asarray(image.data)
+    if depth.shape[:2] != rgb.shape[:2]:
+        raise ValueError(f"the depth image is {depth.shape[1]} x {depth.shape[0]} px, the "
+                         f"colour image {rgb.shape[1]} x {rgb.shape[0]}: one camera's "
+                         "two images are needed")
+    return depth.reshape(depth.shape[0], depth.shape[1])
+
+
 class OccludedContourExtractor(_Extractor):
     """Closed-contour extraction that tells the object's samples from those an occluder
     hides, from the same camera's depth image (see the module).
@@ -503,11 +514,7 @@ class OccludedContourExtractor(_Extractor):
             self._extract)
 
     def _extract(self, context, rgb: np.ndarray) -> tuple:
-        depth = np.asarray(self._depth_port.Eval(context).data)
-        if depth.shape[:2] != rgb.shape[:2]:
-            raise ValueError(f"the depth image is {depth.shape[1]} x {depth.shape[0]} px, the "
-                             f"colour image {rgb.shape[1]} x {rgb.shape[0]}: one camera's "
-                             "two images are needed")
+        depth = camera_depth(self._depth_port.Eval(context), rgb)
         previous = context.get_abstract_state(self._previous_state).get_value()
         target = context.get_abstract_parameter(int(self._target_parameter)).get_value()
         return extract_occluded_contour(
