@@ -21,6 +21,7 @@ from pathlib import Path
 
 from benchmarks.cluster import add_cluster_arguments, sweep_cluster
 from benchmarks.experiments import (
+    cable_occlusions,
     cameras,
     comparisons,
     depth_bound,
@@ -46,7 +47,8 @@ from diagrams.results import strict_json, write_atomically
 
 EXPERIMENTS = {experiment.name: experiment
                for module in (features, comparisons, sponge, ours, faults, spatial, dofs,
-                              cameras, occlusions, occlusion_floor, depth_bound, regression)
+                              cameras, occlusions, occlusion_floor, depth_bound, cable_occlusions,
+                              regression)
                for experiment in module.EXPERIMENTS}
 #: Options of experiments that take them: experiment -> (argparse dest, keyword).
 OPTIONS = {"target_sweeps": ("sweep_targets", "targets")}

@@ -33,12 +33,13 @@ MAX_ITERATIONS = {"projected": 1500, "rendered": 600}
 #: camera_errors' sensings (its pixels as rendered; supersampled, sub-pixel, inward).
 RENDERED_FRACTIONS = (0.0, 0.3)
 RENDERED_SENSINGS = tuple(SENSINGS)
-#: The bar: long along y, it comes in along -x (plate_6dof; the planar box's, long along x,
-#: along -y: its long side is the one a share of 30 % needs), at this share of the way
+#: The bar: long along y, it comes in along -x (plate_6dof, cable_3d; the planar box's and
+#: cable's, long along x, along -y: the box's long side is the one a share of 30 % needs,
+#: and the cable, held along x, is crossed), at this share of the way
 #: from the plate's centre to the camera; in after the M = 8 initial frames (0.27 s),
 #: 0.5 s on its way.
 BAR_SIZE = (0.04, 0.6, 0.04)
-BAR_AXES = {SCENE: 0, PLANAR_SCENE: 1}
+BAR_AXES = {SCENE: 0, PLANAR_SCENE: 1, "cable": 1, "cable_3d": 0}
 BAR_SHARE = 0.4
 BAR_TRAVEL = 0.5
 BAR_START_TIME, BAR_DURATION = 0.3, 0.5
