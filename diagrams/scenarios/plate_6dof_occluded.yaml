@@ -6,8 +6,10 @@
 # hidden and ends lost); the RGB-D contour. The projected sensor knows which samples the
 # bar hides; --sensor rendered with --set sensor.occlusions=depth finds them in the depth
 # image, best with the sharp sensing (--set camera.supersampling=2 --set
-# sensor.edges=subpixel --set sensor.depth=inward: 19 of 20 targets behind the bar)
-# (docs/vision.md "Occlusions"; measured in docs/results.md "Occlusions").
+# sensor.edges=subpixel --set sensor.depth=inward: 19 of 20 targets behind the bar, one
+# of them converged 10.7 mm off) and a threshold it resolves (--set
+# servo.ase_threshold=0.03: 17 of 20, none off) (docs/vision.md "Occlusions"; measured
+# in docs/results.md "Occlusions" and "The ASE threshold and the sensing's floor").
 base: plate_6dof
 name: plate_6dof_occluded
 servo:
