@@ -277,3 +277,27 @@ def test_the_python_share_of_a_loop_is_a_fraction_and_the_plant_dominates():
         "max_iterations=20", "post_termination_iterations=20",
         "servo.hold_on_convergence=false", "servo.termination=paper")])
     assert 0.02 < python_share(scenario) < 0.8
+
+
+@pytest.mark.slow
+def test_the_termination_and_cable_occlusion_experiments_run_and_report(tmp_path):
+    """Quick versions of issue 27's later experiments: each cell carries the setting it
+    ran with; the cable with the detection and nothing in front finds nothing hidden."""
+    assert main(["ase_thresholds", "anti_windup", "spatial_thresholds", "cable_occlusions",
+                 "--output", str(tmp_path), *QUICK]) == 0
+    numbers = json.loads((tmp_path / "results.json").read_text())
+    (threshold,) = numbers["ase_thresholds"]["cells"].values()
+    assert threshold["threshold_px"] == 0.03 and len(threshold["rows"]) == 1
+    (lead,) = numbers["anti_windup"]["cells"].values()
+    assert (lead["threshold_px"], lead["max_lead"]) == (0.1, 0.3)
+    (deformable,) = numbers["spatial_thresholds"]["cells"].values()
+    assert deformable["scene"] == "cable_3d" and deformable["threshold_px"] == 0.3
+    assert deformable["rows"][0]["final_shape_error_mm"] is not None
+    (cable,) = numbers["cable_occlusions"]["cells"].values()
+    assert cable["scene"] == "cable" and cable["fraction"] == 0.0
+    assert cable["rows"][0]["occlusion"]["max_hidden_fraction"] == 0.0
+    report = (tmp_path / "report.md").read_text()
+    for title in ("## The ASE threshold and the sensing's floor", "## Anti-windup",
+                  "## The ASE threshold on the deformables in space",
+                  "## A cable behind a bar"):
+        assert title in report
