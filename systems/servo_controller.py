@@ -664,8 +664,8 @@ class ServoController(LeafSystem):
         """The pose a servo step starts from: the last command ``pose``, its lead on the
         measured pose bounded by ``max_lead`` (anti-windup: the command of a robot that
         cannot follow does not run on ahead of it)."""
-        measured = self._measured(context)
-        if measured is None or not np.all(np.isfinite(self._lead_limit)):
+        if not np.all(np.isfinite(self._lead_limit)) or \
+                (measured := self._measured(context)) is None:  # the default reads no port
             return pose
         lead, _ = limit_motion(self._space.difference(measured, pose), self._lead_limit)
         return self._space.step(measured, lead)

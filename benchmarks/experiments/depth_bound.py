@@ -141,13 +141,20 @@ def threshold_goals(cell: dict) -> str:
     return "met" if met else "not met"
 
 
+def _goal_row(cell: dict, settings: tuple[str, ...], depth: bool) -> list:
+    """A cell's row in the goal tables: sensor, sensing, share hidden, its ``settings``,
+    outcomes, pose and shape errors, (``depth``: the depth error,) wrong verdicts, goal."""
+    return [cell["sensor"], cell.get("sensing") or "-", f"{cell['fraction']:.0%}",
+            *(f"{cell[name]:g}" for name in settings), *outcome_columns(cell),
+            *error_columns(cell), count_fmt(cell["median_shape_error_mm"], 2),
+            count_fmt(cell["max_shape_error_mm"], 2),
+            *([count_fmt(cell["median_depth_error_mm"], 2)] if depth else []),
+            cell["wrong_verdicts"],
+            threshold_goals(cell) if cell["sensor"] == "rendered" else "-"]
+
+
 def render_ase_thresholds(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[cell["sensor"], cell.get("sensing") or "-", f"{cell['fraction']:.0%}",
-             f"{cell['threshold_px']:g}", *outcome_columns(cell), *error_columns(cell),
-             count_fmt(cell["median_shape_error_mm"], 2),
-             count_fmt(cell["max_shape_error_mm"], 2),
-             count_fmt(cell["median_depth_error_mm"], 2), cell["wrong_verdicts"],
-             threshold_goals(cell) if cell["sensor"] == "rendered" else "-"]
+    rows = [_goal_row(cell, ("threshold_px",), depth=True)
             for cell in numbers["cells"].values()]
     return [
         ("title", "## The ASE threshold and the sensing's floor (issue 27)"),
@@ -185,11 +192,7 @@ def anti_windup(output: Path, quick: bool, progress: bool) -> dict:
 
 
 def render_anti_windup(numbers: dict) -> list[tuple[str, str]]:
-    rows = [[cell["sensor"], cell.get("sensing") or "-", f"{cell['fraction']:.0%}",
-             f"{cell['threshold_px']:g}", f"{cell['max_lead']:g}", *outcome_columns(cell),
-             *error_columns(cell), count_fmt(cell["median_shape_error_mm"], 2),
-             count_fmt(cell["max_shape_error_mm"], 2), cell["wrong_verdicts"],
-             threshold_goals(cell) if cell["sensor"] == "rendered" else "-"]
+    rows = [_goal_row(cell, ("threshold_px", "max_lead"), depth=False)
             for cell in numbers["cells"].values()]
     return [
         ("title", "## Anti-windup: the command's lead on the robot bounded (issue 27)"),
